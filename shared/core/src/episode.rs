@@ -1,0 +1,598 @@
+//! The episode runner (the authors' `evaluate.py:run_planner`, fast): local planning steps, the
+//! triggers of the global planner, termination, and every metric of the paper's tables.
+//!
+//! Presets: [`Preset::Paper`] reproduces the authors' code (sampled rays, teleporting global moves,
+//! stuck after 20 zero-gain moves, 20 min limit extended by zero-gain moves). [`Preset::Default`] is what
+//! a real robot needs: exact ray traversal, global paths that are driven and timed, stuck after 5 (the
+//! paper's value), a fixed time limit.
+
+use crate::encoding::LocalMap;
+use crate::frontier::{is_local_minimum, ReachableFrom};
+use crate::global::{plan_drive, plan_teleport, GlobalParams};
+use crate::grid::{GridPose, OccupancyGrid};
+use crate::motion::{MotionModel, RobotProfile};
+use crate::planner::{LocalPlan, LocalPlanner, PlanContext, RaycastGain};
+use crate::sensor::{Sensor, SensorModel};
+use crate::sim::{Robot, SegmentCheck};
+use crate::world::World;
+use crate::CoreError;
+use rand::RngCore;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// A named bundle of episode settings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Preset {
+    /// Reproduces the authors' code and the golden values.
+    Paper,
+    /// For a real robot: exact sensing, driven global paths.
+    Default,
+}
+
+impl std::str::FromStr for Preset {
+    type Err = CoreError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "paper" => Ok(Self::Paper),
+            "default" => Ok(Self::Default),
+            _ => Err(CoreError::InvalidParameter(format!(
+                "unknown preset `{s}` (paper, default)"
+            ))),
+        }
+    }
+}
+
+/// How the robot gets to a global goal.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum GlobalMove {
+    /// The authors' teleport: no time, no distance, random yaw.
+    Teleport,
+    /// Drive a collision-free path through known free space; time and distance count.
+    Drive,
+}
+
+/// Everything that configures one episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeConfig {
+    /// The preset these settings came from.
+    pub preset: Preset,
+    /// Robot limits and camera.
+    pub robot: RobotProfile,
+    /// Ray traversal.
+    pub sensor_model: SensorModel,
+    /// Move feasibility check.
+    pub segment_check: SegmentCheck,
+    /// Global move execution.
+    pub global_move: GlobalMove,
+    /// Where reachable free space grows from in frontier detection.
+    pub frontier_rule: ReachableFrom,
+    /// Global planner parameters.
+    pub global: GlobalParams,
+    /// Edge of L_t in cells (2 × range / resolution; 50 in the paper).
+    pub local_map_cells: usize,
+    /// Consecutive executed moves without a new cell before the global planner is called.
+    pub stuck_threshold: u32,
+    /// Time limit (s of simulated time).
+    pub time_limit_s: f64,
+    /// The authors' rule: every zero-gain move extends the time limit by its duration.
+    pub extend_limit_on_zero_gain: bool,
+    /// Start-up 360° scan range (m; the authors' initial safety margin); 0 disables it.
+    pub startup_scan_m: f64,
+    /// Safety cap on loop iterations.
+    pub max_iterations: usize,
+}
+
+impl EpisodeConfig {
+    /// The settings of a preset for a grid of `resolution_m` metres per cell.
+    pub fn preset(preset: Preset, resolution_m: f64) -> Self {
+        let robot = RobotProfile::paper();
+        let local_map_cells = local_map_cells(&robot, resolution_m);
+        match preset {
+            Preset::Paper => Self {
+                preset,
+                robot,
+                sensor_model: SensorModel::PaperSampled,
+                segment_check: SegmentCheck::PaperSampled,
+                global_move: GlobalMove::Teleport,
+                frontier_rule: ReachableFrom::FlooredCellPaperQuirk,
+                global: GlobalParams::default(),
+                local_map_cells,
+                stuck_threshold: 20,
+                time_limit_s: 20.0 * 60.0,
+                extend_limit_on_zero_gain: true,
+                startup_scan_m: 2.0,
+                max_iterations: 100_000,
+            },
+            Preset::Default => Self {
+                preset,
+                robot,
+                sensor_model: SensorModel::ExactTraversal,
+                segment_check: SegmentCheck::ExactTraversal,
+                global_move: GlobalMove::Drive,
+                frontier_rule: ReachableFrom::Cell,
+                global: GlobalParams::default(),
+                local_map_cells,
+                stuck_threshold: 5,
+                time_limit_s: 60.0 * 60.0,
+                extend_limit_on_zero_gain: false,
+                startup_scan_m: 2.0,
+                max_iterations: 100_000,
+            },
+        }
+    }
+
+    /// Replaces the robot profile (and the local map size that follows from its range).
+    pub fn with_robot(mut self, robot: RobotProfile, resolution_m: f64) -> Self {
+        self.local_map_cells = local_map_cells(&robot, resolution_m);
+        self.robot = robot;
+        self
+    }
+
+    /// Checks every value; the error names the offending key.
+    pub fn validate(&self) -> Result<(), CoreError> {
+        self.robot.validate().map_err(CoreError::InvalidParameter)?;
+        let bad = |key: &str, why: String| {
+            Err(CoreError::InvalidParameter(format!(
+                "episode config `{key}`: {why}"
+            )))
+        };
+        if self.local_map_cells < 4 {
+            return bad(
+                "local_map_cells",
+                format!("must be ≥ 4, got {}", self.local_map_cells),
+            );
+        }
+        if !(self.time_limit_s.is_finite() && self.time_limit_s > 0.0) {
+            return bad(
+                "time_limit_s",
+                format!("must be finite and > 0, got {}", self.time_limit_s),
+            );
+        }
+        if self.stuck_threshold == 0 {
+            return bad("stuck_threshold", "must be ≥ 1".into());
+        }
+        if !(self.startup_scan_m.is_finite() && self.startup_scan_m >= 0.0) {
+            return bad(
+                "startup_scan_m",
+                format!("must be finite and ≥ 0, got {}", self.startup_scan_m),
+            );
+        }
+        if self.global.min_frontier_cells == 0 {
+            return bad("global.min_frontier_cells", "must be ≥ 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// L_t edge in cells: twice the sensor range, rounded to an even number of cells.
+pub fn local_map_cells(robot: &RobotProfile, resolution_m: f64) -> usize {
+    ((robot.range_m / resolution_m).round() as usize).max(2) * 2
+}
+
+/// Why the global planner was called.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GlobalReason {
+    /// No reachable unknown space in L_t.
+    Minimum,
+    /// Too many consecutive moves without a new cell.
+    Stuck,
+    /// The local planner found no feasible view.
+    Failed,
+}
+
+/// Global planner calls by reason.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct GlobalCalls {
+    /// Local minimum.
+    pub minimum: usize,
+    /// Stuck.
+    pub stuck: usize,
+    /// Local planning failure.
+    pub failed: usize,
+}
+
+/// Why an episode ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndReason {
+    /// No frontier left: exploration complete.
+    Complete,
+    /// Simulated time ran past the limit.
+    TimeLimit,
+    /// The iteration cap was hit.
+    IterationLimit,
+}
+
+/// One point of the progress curve.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProgressPoint {
+    /// Simulated time (s).
+    pub time_s: f64,
+    /// Known cells (the authors' "explored area").
+    pub known_cells: usize,
+}
+
+/// A pose the robot reached, and whether it got there by teleport.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrajectoryPoint {
+    /// Pose (grid coordinates).
+    pub pose: GridPose,
+    /// Reached by a global teleport (not driven).
+    pub teleported: bool,
+}
+
+/// Everything one episode produced.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct EpisodeResult {
+    /// Method name.
+    pub method: String,
+    /// World name.
+    pub world: String,
+    /// The settings used.
+    pub config: EpisodeConfig,
+    /// Explorable cells from the start.
+    pub explorable_cells: usize,
+    /// Progress curve (one point per loop iteration, and the end).
+    pub series: Vec<ProgressPoint>,
+    /// Why it ended.
+    pub end_reason: EndReason,
+    /// Simulated time at the end (s).
+    pub end_time_s: f64,
+    /// Travelled distance (voxels; global teleports count nothing).
+    pub distance_vox: f64,
+    /// Executed local moves.
+    pub local_steps: usize,
+    /// Global planner calls.
+    pub global_calls: GlobalCalls,
+    /// Wall-clock compute per local planning step (ms).
+    pub plan_ms: Vec<f64>,
+    /// True utility of each chosen local action: ray-cast gain (cells) / time to reach (s).
+    pub true_utility: Vec<f64>,
+    /// Moves refused because they crossed a ground-truth obstacle (must be 0).
+    pub collisions: usize,
+    /// Poses after each executed move.
+    pub trajectory: Vec<TrajectoryPoint>,
+    /// The robot pose at the last local plan and that plan (for pictures).
+    pub last_plan: Option<(GridPose, LocalPlan)>,
+    /// The robot's map at the end.
+    pub final_map: OccupancyGrid,
+}
+
+impl EpisodeResult {
+    /// Explored fraction (known / explorable; may slightly exceed 1, as in the original) at the end.
+    pub fn explored_fraction(&self) -> f64 {
+        self.series.last().map_or(0.0, |p| {
+            p.known_cells as f64 / self.explorable_cells.max(1) as f64
+        })
+    }
+
+    /// First simulated time (s) at which the explored fraction reached `fraction`.
+    pub fn time_to_fraction(&self, fraction: f64) -> Option<f64> {
+        let need = fraction * self.explorable_cells as f64;
+        self.series
+            .iter()
+            .find(|p| p.known_cells as f64 >= need)
+            .map(|p| p.time_s)
+    }
+
+    /// Time (s) to complete exploration, if it completed.
+    pub fn time_to_complete_s(&self) -> Option<f64> {
+        (self.end_reason == EndReason::Complete).then_some(self.end_time_s)
+    }
+
+    /// Travelled distance (m).
+    pub fn distance_m(&self) -> f64 {
+        self.distance_vox * self.final_map.resolution_m()
+    }
+
+    /// Mean compute per local planning step (ms).
+    pub fn mean_plan_ms(&self) -> f64 {
+        mean(&self.plan_ms)
+    }
+
+    /// Mean true utility of the chosen actions (cells/s).
+    pub fn mean_true_utility(&self) -> f64 {
+        mean(&self.true_utility)
+    }
+
+    /// Explored fraction at simulated time `t_s` (linear interpolation, held after the end).
+    pub fn fraction_at(&self, t_s: f64) -> f64 {
+        let total = self.explorable_cells.max(1) as f64;
+        let s = &self.series;
+        match s.iter().position(|p| p.time_s >= t_s) {
+            None => s.last().map_or(0.0, |p| p.known_cells as f64 / total),
+            Some(0) => s[0].known_cells as f64 / total,
+            Some(i) => {
+                let (a, b) = (s[i - 1], s[i]);
+                let w = if b.time_s > a.time_s {
+                    (t_s - a.time_s) / (b.time_s - a.time_s)
+                } else {
+                    1.0
+                };
+                (a.known_cells as f64 + w * (b.known_cells as f64 - a.known_cells as f64)) / total
+            }
+        }
+    }
+}
+
+fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        0.0
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}
+
+/// Progress reported to an observer once per loop iteration.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress {
+    /// Simulated time (s).
+    pub time_s: f64,
+    /// Explored fraction.
+    pub fraction: f64,
+}
+
+/// Runs one episode of `planner` in `world` from `start` (grid coordinates), with every random draw from
+/// `rng`. `observe` is called once per loop iteration (for progress bars).
+pub fn run_episode(
+    world: &World,
+    start: GridPose,
+    planner: &mut dyn LocalPlanner,
+    config: &EpisodeConfig,
+    rng: &mut dyn RngCore,
+    observe: &mut dyn FnMut(Progress),
+) -> Result<EpisodeResult, CoreError> {
+    config.validate()?;
+    world.check_start(&start)?;
+    let res = world.truth.resolution_m();
+    let sensor = Sensor::new(
+        config.robot.fov_deg,
+        config.robot.range_m,
+        res,
+        config.sensor_model,
+    );
+    let motion = MotionModel::for_resolution(&config.robot, res);
+    let mut robot = Robot::start(
+        world,
+        start,
+        sensor,
+        motion,
+        config.segment_check,
+        config.startup_scan_m,
+    );
+    let explorable = world.explorable_area(&start);
+    let mut state = Runner {
+        series: Vec::new(),
+        time_s: 0.0,
+        max_time_s: config.time_limit_s,
+        distance_vox: 0.0,
+        stuck: 0,
+        local_steps: 0,
+        global_calls: GlobalCalls::default(),
+        plan_ms: Vec::new(),
+        true_utility: Vec::new(),
+        collisions: 0,
+        trajectory: vec![TrajectoryPoint {
+            pose: start,
+            teleported: false,
+        }],
+        last_plan: None,
+    };
+    let mut raycast = RaycastGain::default();
+    let half = (config.local_map_cells / 2) as i64;
+    let mut iterations = 0;
+    let end_reason = loop {
+        iterations += 1;
+        state.series.push(ProgressPoint {
+            time_s: state.time_s,
+            known_cells: robot.known_cells(),
+        });
+        observe(Progress {
+            time_s: state.time_s,
+            fraction: robot.known_cells() as f64 / explorable.max(1) as f64,
+        });
+        if state.time_s > state.max_time_s {
+            break EndReason::TimeLimit;
+        }
+        if iterations > config.max_iterations {
+            break EndReason::IterationLimit;
+        }
+        let local = LocalMap::crop(&robot.observed, &robot.pose, config.local_map_cells);
+        let mut reason = if state.stuck >= config.stuck_threshold {
+            Some(GlobalReason::Stuck)
+        } else if is_local_minimum(
+            &local.grid,
+            config.frontier_rule,
+            config.global.min_frontier_cells,
+        ) {
+            Some(GlobalReason::Minimum)
+        } else {
+            None
+        };
+        if reason.is_none() {
+            let ctx = PlanContext {
+                observed: &robot.observed,
+                local: &local,
+                pose: robot.pose,
+                sensor: &robot.sensor,
+                motion: &robot.motion,
+                segment_check: config.segment_check,
+                half_extent_vox: half,
+            };
+            let t0 = Instant::now();
+            let plan = planner.plan(&ctx, rng)?;
+            state.plan_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+            match plan {
+                None => reason = Some(GlobalReason::Failed),
+                Some(plan) => {
+                    let c = plan.chosen.candidate;
+                    let t = ctx.time_to(&c);
+                    state
+                        .true_utility
+                        .push(crate::planner::time_normalised_utility(
+                            raycast.gain_of(&ctx, &c) as f64,
+                            t,
+                        ));
+                    let pose_before = robot.pose;
+                    state.execute_local(&mut robot, world, &c, config);
+                    let after_local =
+                        LocalMap::crop(&robot.observed, &robot.pose, config.local_map_cells);
+                    let ctx_after = PlanContext {
+                        observed: &robot.observed,
+                        local: &after_local,
+                        pose: robot.pose,
+                        sensor: &robot.sensor,
+                        motion: &robot.motion,
+                        segment_check: config.segment_check,
+                        half_extent_vox: half,
+                    };
+                    planner.after_move(&ctx_after, &plan);
+                    state.last_plan = Some((pose_before, plan));
+                }
+            }
+        }
+        let Some(reason) = reason else { continue };
+        match reason {
+            GlobalReason::Minimum => state.global_calls.minimum += 1,
+            GlobalReason::Stuck => state.global_calls.stuck += 1,
+            GlobalReason::Failed => state.global_calls.failed += 1,
+        }
+        planner.reset();
+        state.stuck = 0;
+        if !state.execute_global(&mut robot, world, config, rng) {
+            break EndReason::Complete;
+        }
+    };
+    state.series.push(ProgressPoint {
+        time_s: state.time_s,
+        known_cells: robot.known_cells(),
+    });
+    Ok(EpisodeResult {
+        method: planner.name(),
+        world: world.name.clone(),
+        config: config.clone(),
+        explorable_cells: explorable,
+        series: state.series,
+        end_reason,
+        end_time_s: state.time_s,
+        distance_vox: state.distance_vox,
+        local_steps: state.local_steps,
+        global_calls: state.global_calls,
+        plan_ms: state.plan_ms,
+        true_utility: state.true_utility,
+        collisions: state.collisions,
+        trajectory: state.trajectory,
+        last_plan: state.last_plan,
+        final_map: robot.observed,
+    })
+}
+
+/// The mutable bookkeeping of a running episode.
+struct Runner {
+    series: Vec<ProgressPoint>,
+    time_s: f64,
+    max_time_s: f64,
+    distance_vox: f64,
+    stuck: u32,
+    local_steps: usize,
+    global_calls: GlobalCalls,
+    plan_ms: Vec<f64>,
+    true_utility: Vec<f64>,
+    collisions: usize,
+    trajectory: Vec<TrajectoryPoint>,
+    last_plan: Option<(GridPose, LocalPlan)>,
+}
+
+impl Runner {
+    fn execute_local(
+        &mut self,
+        robot: &mut Robot,
+        world: &World,
+        c: &crate::planner::Candidate,
+        config: &EpisodeConfig,
+    ) {
+        let out = robot.execute_move(&world.truth, c.offset_vox, c.yaw_rad);
+        self.local_steps += 1;
+        if out.collided {
+            self.collisions += 1;
+        }
+        self.time_s += out.duration_s;
+        self.distance_vox += out.distance_vox;
+        if out.newly_observed == 0 {
+            self.stuck += 1;
+            if config.extend_limit_on_zero_gain {
+                self.max_time_s += out.duration_s;
+            }
+        } else {
+            self.stuck = 0;
+        }
+        self.trajectory.push(TrajectoryPoint {
+            pose: robot.pose,
+            teleported: false,
+        });
+    }
+
+    /// Plans and executes a global move; `false` when no frontier is left.
+    fn execute_global(
+        &mut self,
+        robot: &mut Robot,
+        world: &World,
+        config: &EpisodeConfig,
+        rng: &mut dyn RngCore,
+    ) -> bool {
+        match config.global_move {
+            GlobalMove::Teleport => {
+                let Some(goal) = plan_teleport(&robot.observed, &robot.pose, &config.global, rng)
+                else {
+                    return false;
+                };
+                robot.teleport(&world.truth, goal);
+                self.trajectory.push(TrajectoryPoint {
+                    pose: goal,
+                    teleported: true,
+                });
+            }
+            GlobalMove::Drive => {
+                let Some(path) = plan_drive(
+                    &robot.observed,
+                    &robot.pose,
+                    &config.global,
+                    config.segment_check,
+                ) else {
+                    return false;
+                };
+                let n = path.waypoints.len();
+                if n == 1 {
+                    // Already next to the frontier: turn to face it.
+                    robot.execute_move(
+                        &world.truth,
+                        nalgebra::Vector2::zeros(),
+                        path.final_yaw_rad,
+                    );
+                }
+                for (k, w) in path.waypoints.windows(2).enumerate() {
+                    let delta = w[1] - robot.pose.position;
+                    let yaw = if k + 2 == n || delta.norm() < 1e-9 {
+                        path.final_yaw_rad
+                    } else {
+                        delta.y.atan2(delta.x)
+                    };
+                    let out = robot.execute_move(&world.truth, delta, yaw);
+                    if out.collided {
+                        self.collisions += 1;
+                        break;
+                    }
+                    self.time_s += out.duration_s;
+                    self.distance_vox += out.distance_vox;
+                    self.trajectory.push(TrajectoryPoint {
+                        pose: robot.pose,
+                        teleported: false,
+                    });
+                }
+            }
+        }
+        true
+    }
+}

@@ -1,0 +1,361 @@
+//! The global planner for local minima (ORIGINAL_SPEC §6.3): pick a frontier and get there.
+//!
+//! * [`plan_teleport`] — the authors' rule (the `paper` preset): closest frontier cell by straight-line
+//!   distance, a random observed-free goal within ±11 voxels of it, a random yaw; the caller teleports.
+//! * [`plan_drive`] — the default: the frontier closest *by path* through known free space (Dijkstra,
+//!   8-connected, no corner cutting), a path to the free cell next to it, shortened by line-of-sight
+//!   checks, ending facing the frontier. The robot drives it and the time and distance count.
+
+use crate::frontier::{frontier_cells, ReachableFrom};
+use crate::grid::{Cell, GridPose, OccupancyGrid};
+use crate::sim::{is_safe, SegmentCheck};
+use nalgebra::{Point2, Vector2};
+use rand::{Rng, RngCore};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::f64::consts::TAU;
+
+/// Parameters of the global planner (metres, as in the original's config).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GlobalParams {
+    /// Frontier clusters smaller than this (cells) are ignored (3).
+    pub min_frontier_cells: usize,
+    /// Frontier cells closer than this to a rejected target are dropped with it (1 m).
+    pub consolidation_radius_m: f64,
+    /// Half-width of the square in which a teleport goal is sampled around the frontier (2 m → ±11 cells).
+    pub goal_radius_m: f64,
+}
+
+impl Default for GlobalParams {
+    fn default() -> Self {
+        Self {
+            min_frontier_cells: 3,
+            consolidation_radius_m: 1.0,
+            goal_radius_m: 2.0,
+        }
+    }
+}
+
+/// The authors' global move: returns the teleport goal, or `None` when no frontier is left (exploration
+/// complete).
+pub fn plan_teleport(
+    observed: &OccupancyGrid,
+    pose: &GridPose,
+    params: &GlobalParams,
+    rng: &mut dyn RngCore,
+) -> Option<GridPose> {
+    let res = observed.resolution_m();
+    let mut frontier = frontier_cells(
+        observed,
+        (pose.position.x, pose.position.y),
+        ReachableFrom::FlooredCellPaperQuirk,
+        params.min_frontier_cells,
+    );
+    let range = (params.goal_radius_m / res) as i64 + 1;
+    while !frontier.is_empty() {
+        let d2 = |c: &(usize, usize)| {
+            (c.0 as f64 - pose.position.x).powi(2) + (c.1 as f64 - pose.position.y).powi(2)
+        };
+        let mut best = 0;
+        for (i, c) in frontier.iter().enumerate() {
+            if d2(c) < d2(&frontier[best]) {
+                best = i;
+            }
+        }
+        let target = frontier.remove(best);
+        let yaw = rng.gen_range(0.0..TAU);
+        frontier.retain(|c| {
+            let d = ((c.0 as f64 - target.0 as f64).powi(2)
+                + (c.1 as f64 - target.1 as f64).powi(2))
+            .sqrt();
+            d * res >= params.consolidation_radius_m
+        });
+        for _ in 0..1000 {
+            let gx = target.0 as i64 + rng.gen_range(-range..=range);
+            let gy = target.1 as i64 + rng.gen_range(-range..=range);
+            if observed.get_checked(gx, gy) == Some(Cell::Free) {
+                return Some(GridPose::new(Point2::new(gx as f64, gy as f64), yaw));
+            }
+        }
+    }
+    None
+}
+
+/// A path to drive: waypoints in grid coordinates (the first is the robot's position) and the heading
+/// to take at the end.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GlobalPath {
+    /// Waypoints (grid coordinates), robot position first; consecutive points are safe straight segments.
+    pub waypoints: Vec<Point2<f64>>,
+    /// Heading at the goal, facing the frontier (rad).
+    pub final_yaw_rad: f64,
+    /// The frontier cell the path leads to.
+    pub frontier_cell: (usize, usize),
+}
+
+impl GlobalPath {
+    /// Path length (voxels).
+    pub fn length_vox(&self) -> f64 {
+        self.waypoints
+            .windows(2)
+            .map(|w| (w[1] - w[0]).norm())
+            .sum()
+    }
+}
+
+const ORTHO: u32 = 10;
+const DIAG: u32 = 14;
+
+/// The default global move: the frontier nearest by path, and a collision-free path to it through known
+/// free space. `None` when no frontier is reachable (exploration complete).
+pub fn plan_drive(
+    observed: &OccupancyGrid,
+    pose: &GridPose,
+    params: &GlobalParams,
+    check: SegmentCheck,
+) -> Option<GlobalPath> {
+    let (nx, ny) = (observed.size_x(), observed.size_y());
+    let frontier = frontier_cells(
+        observed,
+        (pose.position.x, pose.position.y),
+        ReachableFrom::Cell,
+        params.min_frontier_cells,
+    );
+    if frontier.is_empty() {
+        return None;
+    }
+    let mut is_frontier = vec![false; nx * ny];
+    for &(x, y) in &frontier {
+        is_frontier[observed.index(x, y)] = true;
+    }
+    let (sx, sy) = pose.cell(observed);
+    let start = observed.index(sx, sy);
+    let (goal, frontier_idx, parent) = dijkstra_to_frontier(observed, start, &is_frontier)?;
+    let cells = reconstruct(&parent, start, goal, ny);
+    let mut waypoints = vec![pose.position];
+    waypoints.extend(shortcut(observed, pose.position, &cells, check));
+    let frontier_cell = (frontier_idx / ny, frontier_idx % ny);
+    let last = *waypoints.last()?;
+    let facing = frontier_centroid(&frontier, frontier_cell, 8.0) - last;
+    let final_yaw_rad = if facing.norm() > 1e-9 {
+        facing.y.atan2(facing.x).rem_euclid(TAU)
+    } else {
+        pose.yaw_rad
+    };
+    Some(GlobalPath {
+        waypoints,
+        final_yaw_rad,
+        frontier_cell,
+    })
+}
+
+/// Dijkstra over free cells from `start` until the first settled cell with a 4-neighbour frontier cell.
+/// Returns (goal cell, that frontier cell, parents).
+fn dijkstra_to_frontier(
+    g: &OccupancyGrid,
+    start: usize,
+    is_frontier: &[bool],
+) -> Option<(usize, usize, Vec<u32>)> {
+    let (nx, ny) = (g.size_x() as i64, g.size_y() as i64);
+    let mut dist = vec![u32::MAX; g.cells().len()];
+    let mut parent = vec![u32::MAX; g.cells().len()];
+    let mut heap = BinaryHeap::new();
+    dist[start] = 0;
+    heap.push(Reverse((0u32, start)));
+    let free = |x: i64, y: i64| g.get_checked(x, y) == Some(Cell::Free);
+    while let Some(Reverse((d, i))) = heap.pop() {
+        if d > dist[i] {
+            continue;
+        }
+        let (x, y) = ((i as i64) / ny, (i as i64) % ny);
+        for (ddx, ddy) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
+            let (fx, fy) = (x + ddx, y + ddy);
+            if fx >= 0 && fy >= 0 && fx < nx && fy < ny && is_frontier[(fx * ny + fy) as usize] {
+                return Some((i, (fx * ny + fy) as usize, parent));
+            }
+        }
+        for ddx in -1i64..=1 {
+            for ddy in -1i64..=1 {
+                if (ddx, ddy) == (0, 0) || !free(x + ddx, y + ddy) {
+                    continue;
+                }
+                let diagonal = ddx != 0 && ddy != 0;
+                if diagonal && !(free(x + ddx, y) && free(x, y + ddy)) {
+                    continue;
+                }
+                let j = ((x + ddx) * ny + y + ddy) as usize;
+                let nd = d + if diagonal { DIAG } else { ORTHO };
+                if nd < dist[j] {
+                    dist[j] = nd;
+                    parent[j] = i as u32;
+                    heap.push(Reverse((nd, j)));
+                }
+            }
+        }
+    }
+    None
+}
+
+fn reconstruct(parent: &[u32], start: usize, goal: usize, ny: usize) -> Vec<Point2<f64>> {
+    let mut cells = vec![goal];
+    let mut i = goal;
+    while i != start {
+        i = parent[i] as usize;
+        cells.push(i);
+    }
+    cells.reverse();
+    cells
+        .into_iter()
+        .map(|i| Point2::new((i / ny) as f64, (i % ny) as f64))
+        .collect()
+}
+
+/// Greedy line-of-sight shortening: from each waypoint, jump to the farthest later cell reachable in a
+/// straight safe segment. Returns the waypoints after `from` (the goal cell last).
+fn shortcut(
+    g: &OccupancyGrid,
+    from: Point2<f64>,
+    cells: &[Point2<f64>],
+    check: SegmentCheck,
+) -> Vec<Point2<f64>> {
+    let mut out = Vec::new();
+    let mut current = from;
+    let mut i = usize::from(cells.first() == Some(&from));
+    while i < cells.len() {
+        let mut best = None;
+        for (j, c) in cells.iter().enumerate().skip(i) {
+            if is_safe(g, current, *c - current, check) {
+                best = Some(j);
+            } else if best.is_some_and(|b| j > b + 8) {
+                break;
+            }
+        }
+        // The next grid step is always safe for an 8-connected path without corner cutting.
+        let j = best.unwrap_or(i);
+        current = cells[j];
+        out.push(current);
+        i = j + 1;
+    }
+    out
+}
+
+/// Mean of the frontier cells within `radius_vox` of `cell` (grid coordinates).
+fn frontier_centroid(
+    frontier: &[(usize, usize)],
+    cell: (usize, usize),
+    radius_vox: f64,
+) -> Point2<f64> {
+    let c = Point2::new(cell.0 as f64, cell.1 as f64);
+    let (mut sum, mut n) = (Vector2::zeros(), 0.0);
+    for &(x, y) in frontier {
+        let p = Point2::new(x as f64, y as f64);
+        if (p - c).norm() <= radius_vox {
+            sum += p.coords;
+            n += 1.0;
+        }
+    }
+    if n > 0.0 {
+        Point2::from(sum / n)
+    } else {
+        c
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frontier::tests::fixture;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    const ROOMS: &str = "
+        ##############
+        #.....#......#
+        #.....#......#
+        #.....#...????
+        #............#
+        ##############
+        ";
+
+    #[test]
+    fn driven_path_goes_around_walls_to_the_frontier() {
+        let g = fixture(ROOMS);
+        let pose = GridPose::new(Point2::new(2.0, 2.0), 0.0);
+        let path = plan_drive(
+            &g,
+            &pose,
+            &GlobalParams::default(),
+            SegmentCheck::ExactTraversal,
+        )
+        .expect("frontier reachable");
+        assert_eq!(path.waypoints[0], pose.position);
+        for w in path.waypoints.windows(2) {
+            assert!(
+                is_safe(&g, w[0], w[1] - w[0], SegmentCheck::ExactTraversal),
+                "segment {w:?} must be safe"
+            );
+        }
+        let goal = *path.waypoints.last().unwrap();
+        let (fx, fy) = path.frontier_cell;
+        assert_eq!(g.get(fx, fy), Cell::Unknown);
+        assert!(
+            (goal.x - fx as f64).abs() + (goal.y - fy as f64).abs() == 1.0,
+            "goal next to the frontier"
+        );
+        assert!(
+            !is_safe(
+                &g,
+                pose.position,
+                goal - pose.position,
+                SegmentCheck::ExactTraversal
+            ),
+            "no straight way"
+        );
+        assert!(
+            path.length_vox() > (goal - pose.position).norm() + 0.5,
+            "the path detours through the door"
+        );
+    }
+
+    #[test]
+    fn no_frontier_means_done() {
+        let g = fixture(
+            "
+            #####
+            #...#
+            #####
+            ",
+        );
+        let pose = GridPose::new(Point2::new(1.0, 1.0), 0.0);
+        assert!(plan_drive(
+            &g,
+            &pose,
+            &GlobalParams::default(),
+            SegmentCheck::ExactTraversal
+        )
+        .is_none());
+        assert!(plan_teleport(
+            &g,
+            &pose,
+            &GlobalParams::default(),
+            &mut ChaCha8Rng::seed_from_u64(1)
+        )
+        .is_none());
+    }
+
+    #[test]
+    fn teleport_goal_is_known_free_near_the_closest_frontier() {
+        let g = fixture(ROOMS);
+        let pose = GridPose::new(Point2::new(2.0, 2.0), 0.0);
+        let goal = plan_teleport(
+            &g,
+            &pose,
+            &GlobalParams::default(),
+            &mut ChaCha8Rng::seed_from_u64(5),
+        )
+        .unwrap();
+        let (x, y) = (goal.position.x as usize, goal.position.y as usize);
+        assert_eq!(g.get(x, y), Cell::Free);
+        assert!((0.0..TAU).contains(&goal.yaw_rad));
+    }
+}

@@ -1,0 +1,288 @@
+//! Occupancy grids: free / occupied / unknown cells with a metric origin and resolution.
+//!
+//! Cells are indexed `(x, y)` with `x` the first index, exactly as the authors' `map[x, y]`; storage is
+//! x-major (`index = x * size_y + y`). Inside the core, positions are *grid coordinates* in voxels: the
+//! centre of cell `(i, j)` is at grid coordinate `(i, j)` and a point belongs to the cell given by
+//! rounding (half to even, like `numpy.round`). At every interface positions are metres in the map frame;
+//! [`OccupancyGrid::grid_from_map`] and [`OccupancyGrid::map_from_grid`] convert between the two.
+
+use nalgebra::{Isometry2, Point2, Vector2};
+use serde::{Deserialize, Serialize};
+
+/// State of one cell, with the authors' numeric codes (0 free, 1 occupied, 2 unknown).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum Cell {
+    /// Known traversable space.
+    Free = 0,
+    /// Known obstacle.
+    Occupied = 1,
+    /// Not observed yet.
+    Unknown = 2,
+}
+
+impl Cell {
+    /// The authors' numeric code of this cell (0 free, 1 occupied, 2 unknown).
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+}
+
+/// Counts of each cell state in a grid.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CellCounts {
+    /// Number of free cells.
+    pub free: usize,
+    /// Number of occupied cells.
+    pub occupied: usize,
+    /// Number of unknown cells.
+    pub unknown: usize,
+}
+
+/// A 2-D occupancy grid with a metric placement.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OccupancyGrid {
+    size_x: usize,
+    size_y: usize,
+    resolution_m: f64,
+    /// Map-frame position (m) of the outer corner of cell (0, 0) (ROS map_server `origin`, yaw 0).
+    origin_m: Point2<f64>,
+    cells: Vec<Cell>,
+}
+
+impl OccupancyGrid {
+    /// A grid of `size_x × size_y` cells, all set to `fill`, with the given resolution (m/cell) and the
+    /// map-frame position of the corner of cell (0, 0) (m).
+    pub fn new(
+        size_x: usize,
+        size_y: usize,
+        resolution_m: f64,
+        origin_m: Point2<f64>,
+        fill: Cell,
+    ) -> Self {
+        Self {
+            size_x,
+            size_y,
+            resolution_m,
+            origin_m,
+            cells: vec![fill; size_x * size_y],
+        }
+    }
+
+    /// Number of cells along x (the first index).
+    pub fn size_x(&self) -> usize {
+        self.size_x
+    }
+
+    /// Number of cells along y (the second index).
+    pub fn size_y(&self) -> usize {
+        self.size_y
+    }
+
+    /// Cell edge length in metres.
+    pub fn resolution_m(&self) -> f64 {
+        self.resolution_m
+    }
+
+    /// Map-frame position (m) of the outer corner of cell (0, 0).
+    pub fn origin_m(&self) -> Point2<f64> {
+        self.origin_m
+    }
+
+    /// All cells, x-major (`index = x * size_y + y`).
+    pub fn cells(&self) -> &[Cell] {
+        &self.cells
+    }
+
+    /// Flat index of cell `(x, y)`; the caller guarantees it is inside.
+    #[inline]
+    pub fn index(&self, x: usize, y: usize) -> usize {
+        x * self.size_y + y
+    }
+
+    /// Whether the signed cell index `(x, y)` lies inside the grid.
+    #[inline]
+    pub fn contains(&self, x: i64, y: i64) -> bool {
+        x >= 0 && y >= 0 && (x as usize) < self.size_x && (y as usize) < self.size_y
+    }
+
+    /// The cell at `(x, y)`; panics if outside (internal use with checked indices).
+    #[inline]
+    pub fn get(&self, x: usize, y: usize) -> Cell {
+        self.cells[x * self.size_y + y]
+    }
+
+    /// The cell at signed `(x, y)`, or `None` outside the grid.
+    #[inline]
+    pub fn get_checked(&self, x: i64, y: i64) -> Option<Cell> {
+        self.contains(x, y)
+            .then(|| self.cells[x as usize * self.size_y + y as usize])
+    }
+
+    /// Sets the cell at `(x, y)` (inside the grid).
+    #[inline]
+    pub fn set(&mut self, x: usize, y: usize, cell: Cell) {
+        let i = x * self.size_y + y;
+        self.cells[i] = cell;
+    }
+
+    /// The cell at a flat index.
+    #[inline]
+    pub fn at(&self, index: usize) -> Cell {
+        self.cells[index]
+    }
+
+    /// Sets the cell at a flat index.
+    #[inline]
+    pub fn set_at(&mut self, index: usize, cell: Cell) {
+        self.cells[index] = cell;
+    }
+
+    /// Counts of free, occupied and unknown cells.
+    pub fn counts(&self) -> CellCounts {
+        let mut c = CellCounts::default();
+        for cell in &self.cells {
+            match cell {
+                Cell::Free => c.free += 1,
+                Cell::Occupied => c.occupied += 1,
+                Cell::Unknown => c.unknown += 1,
+            }
+        }
+        c
+    }
+
+    /// A grid of the same shape and placement with every cell set to `fill`.
+    pub fn like(&self, fill: Cell) -> Self {
+        Self::new(
+            self.size_x,
+            self.size_y,
+            self.resolution_m,
+            self.origin_m,
+            fill,
+        )
+    }
+
+    /// Grid coordinate (voxels; cell centres at integers) of a map-frame point (m).
+    pub fn grid_from_map(&self, p_map_m: Point2<f64>) -> Point2<f64> {
+        let v = (p_map_m - self.origin_m) / self.resolution_m;
+        Point2::new(v.x - 0.5, v.y - 0.5)
+    }
+
+    /// Map-frame point (m) of a grid coordinate (voxels; cell centres at integers).
+    pub fn map_from_grid(&self, p_grid: Point2<f64>) -> Point2<f64> {
+        self.origin_m + Vector2::new(p_grid.x + 0.5, p_grid.y + 0.5) * self.resolution_m
+    }
+
+    /// Cell containing a grid coordinate: round half to even (like `numpy.round`), clamped to the grid.
+    #[inline]
+    pub fn clamp_cell(&self, gx: f64, gy: f64) -> (usize, usize) {
+        (clamp_round(gx, self.size_x), clamp_round(gy, self.size_y))
+    }
+
+    /// Pose in grid coordinates of a map-frame pose (m, rad).
+    pub fn grid_pose_from_map(&self, map_from_robot: &Isometry2<f64>) -> GridPose {
+        let t = map_from_robot.translation.vector;
+        GridPose::new(
+            self.grid_from_map(Point2::new(t.x, t.y)),
+            map_from_robot
+                .rotation
+                .angle()
+                .rem_euclid(std::f64::consts::TAU),
+        )
+    }
+
+    /// Map-frame pose (m, rad) of a pose in grid coordinates.
+    pub fn map_pose_from_grid(&self, pose: &GridPose) -> Isometry2<f64> {
+        let p = self.map_from_grid(pose.position);
+        Isometry2::new(Vector2::new(p.x, p.y), pose.yaw_rad)
+    }
+}
+
+/// Rounds half to even and clamps into `[0, size - 1]` (the authors' `bound_query_voxels`).
+#[inline]
+pub fn clamp_round(v: f64, size: usize) -> usize {
+    let r = v.round_ties_even();
+    if r <= 0.0 || r.is_nan() {
+        0
+    } else if r >= (size - 1) as f64 {
+        size - 1
+    } else {
+        r as usize
+    }
+}
+
+/// A robot pose in grid coordinates: position in voxels (cell centres at integers), yaw in radians in the
+/// map frame (0 along +x). Used only inside the core; interfaces take [`Isometry2`] in metres.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GridPose {
+    /// Position in grid coordinates (voxels).
+    pub position: Point2<f64>,
+    /// Heading in radians, map frame, 0 along +x.
+    pub yaw_rad: f64,
+}
+
+impl GridPose {
+    /// A pose at `position` (voxels) with heading `yaw_rad`.
+    pub fn new(position: Point2<f64>, yaw_rad: f64) -> Self {
+        Self { position, yaw_rad }
+    }
+
+    /// The cell the pose lies in (round half to even, clamped), as the authors' code finds it.
+    pub fn cell(&self, grid: &OccupancyGrid) -> (usize, usize) {
+        grid.clamp_cell(self.position.x, self.position.y)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn metric_and_grid_coordinates_round_trip() {
+        let g = OccupancyGrid::new(10, 20, 0.2, Point2::new(-1.0, 2.0), Cell::Unknown);
+        let p = Point2::new(0.3, 3.1);
+        let back = g.map_from_grid(g.grid_from_map(p));
+        assert!((back - p).norm() < 1e-12);
+        // Corner of cell (0, 0) is half a cell before its centre.
+        assert_eq!(
+            g.grid_from_map(Point2::new(-1.0, 2.0)),
+            Point2::new(-0.5, -0.5)
+        );
+    }
+
+    #[test]
+    fn rounding_is_half_to_even_and_clamped() {
+        assert_eq!(clamp_round(2.5, 10), 2);
+        assert_eq!(clamp_round(3.5, 10), 4);
+        assert_eq!(clamp_round(-3.0, 10), 0);
+        assert_eq!(clamp_round(42.0, 10), 9);
+        assert_eq!(clamp_round(f64::NAN, 10), 0);
+    }
+
+    #[test]
+    fn counts_and_indexing_follow_x_major_layout() {
+        let mut g = OccupancyGrid::new(3, 4, 1.0, Point2::origin(), Cell::Unknown);
+        g.set(2, 1, Cell::Occupied);
+        g.set(0, 3, Cell::Free);
+        assert_eq!(g.index(2, 1), 9);
+        assert_eq!(g.at(9), Cell::Occupied);
+        assert_eq!(g.get_checked(-1, 0), None);
+        assert_eq!(
+            g.counts(),
+            CellCounts {
+                free: 1,
+                occupied: 1,
+                unknown: 10
+            }
+        );
+    }
+
+    #[test]
+    fn pose_conversion_keeps_yaw_in_zero_two_pi() {
+        let g = OccupancyGrid::new(10, 10, 0.5, Point2::origin(), Cell::Free);
+        let iso = Isometry2::new(Vector2::new(1.25, 2.25), -0.5);
+        let gp = g.grid_pose_from_map(&iso);
+        assert!((gp.position - Point2::new(2.0, 4.0)).norm() < 1e-12);
+        assert!((gp.yaw_rad - (std::f64::consts::TAU - 0.5)).abs() < 1e-12);
+    }
+}

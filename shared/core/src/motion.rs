@@ -1,0 +1,262 @@
+//! Motion and time model: rest-to-rest trapezoidal ramps for translation and yaw (ORIGINAL_SPEC §2.1–2.2)
+//! and the robot profiles that set their limits.
+//!
+//! Translation and rotation run simultaneously and independently; a move takes
+//! `T = max(T_pos(distance), T_yaw(|Δψ|))`. Inside the core distances are in voxels, so the position
+//! ramp's limits are divided by the grid resolution ([`MotionModel::for_resolution`]).
+
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{PI, TAU};
+
+/// A 1-D rest-to-rest velocity ramp (trapezoidal, or triangular for short goals).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VelocityRamp {
+    /// Velocity limit (units/s).
+    pub v_max: f64,
+    /// Acceleration limit (units/s²).
+    pub a_max: f64,
+}
+
+impl VelocityRamp {
+    /// Time (s) to travel `goal ≥ 0` units from rest to rest.
+    pub fn duration(&self, goal: f64) -> f64 {
+        let (v, a) = (self.v_max, self.a_max);
+        if goal > v * v / a {
+            v / a + goal / v
+        } else {
+            2.0 * (goal / a).sqrt()
+        }
+    }
+
+    /// Distance travelled (units) at time `t` (s) on the ramp towards `goal`.
+    pub fn position_at(&self, goal: f64, t: f64) -> f64 {
+        let (v, a) = (self.v_max, self.a_max);
+        if goal > v * v / a {
+            let t1 = v / a;
+            let t_max = t1 + goal / v;
+            let t2 = t_max - t1;
+            let x1 = v * v / (2.0 * a);
+            let x2 = goal - x1;
+            if t <= t1 {
+                a * t * t / 2.0
+            } else if t <= t2 {
+                x1 + v * (t - t1)
+            } else if t < t_max {
+                x2 + v * (t - t2) - a * (t - t2) * (t - t2) / 2.0
+            } else {
+                goal
+            }
+        } else {
+            let t1 = (goal / a).sqrt();
+            let x1 = goal / 2.0;
+            if t <= t1 {
+                a * t * t / 2.0
+            } else if t < 2.0 * t1 {
+                x1 + a * t1 * (t - t1) - a * (t - t1) * (t - t1) / 2.0
+            } else {
+                goal
+            }
+        }
+    }
+}
+
+/// Shortest signed yaw difference `target − current` in (−π, π] (the authors' rule: fmod, then one wrap).
+pub fn shortest_yaw_diff(current_rad: f64, target_rad: f64) -> f64 {
+    let mut d = (target_rad - current_rad) % TAU;
+    if d.abs() > PI {
+        d -= d.signum() * TAU;
+    }
+    d
+}
+
+/// Speed and acceleration limits of a robot, and its camera (metres, radians, seconds).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobotProfile {
+    /// Profile name (`paper`, `turtlebot3`).
+    pub name: String,
+    /// Maximum linear speed (m/s).
+    pub max_speed_mps: f64,
+    /// Linear acceleration limit (m/s²).
+    pub max_accel_mps2: f64,
+    /// Maximum yaw rate (rad/s).
+    pub max_yaw_rate_radps: f64,
+    /// Yaw acceleration limit (rad/s²).
+    pub max_yaw_accel_radps2: f64,
+    /// Camera horizontal field of view (degrees; 360 = lidar).
+    pub fov_deg: f64,
+    /// Camera range (m).
+    pub range_m: f64,
+    /// Camera rate (Hz): measurements are taken at this rate while moving.
+    pub camera_rate_hz: f64,
+}
+
+impl RobotProfile {
+    /// The authors' simulated robot: 1 m/s, 1 m/s², π rad/s, 2π rad/s², 90° FoV, 5 m range, 5 Hz.
+    pub fn paper() -> Self {
+        Self {
+            name: "paper".into(),
+            max_speed_mps: 1.0,
+            max_accel_mps2: 1.0,
+            max_yaw_rate_radps: PI,
+            max_yaw_accel_radps2: TAU,
+            fov_deg: 90.0,
+            range_m: 5.0,
+            camera_rate_hz: 5.0,
+        }
+    }
+
+    /// The paper's real-robot experiment: a TurtleBot3 at 0.08 m/s and 0.3 rad/s with an 87° depth
+    /// camera of 2.5 m range. The paper gives no accelerations; 0.5 m/s² and 1.5 rad/s² are
+    /// conservative values for a TurtleBot3 Burger.
+    pub fn turtlebot3() -> Self {
+        Self {
+            name: "turtlebot3".into(),
+            max_speed_mps: 0.08,
+            max_accel_mps2: 0.5,
+            max_yaw_rate_radps: 0.3,
+            max_yaw_accel_radps2: 1.5,
+            fov_deg: 87.0,
+            range_m: 2.5,
+            camera_rate_hz: 5.0,
+        }
+    }
+
+    /// A profile by name, or `None` if unknown.
+    pub fn by_name(name: &str) -> Option<Self> {
+        match name {
+            "paper" => Some(Self::paper()),
+            "turtlebot3" => Some(Self::turtlebot3()),
+            _ => None,
+        }
+    }
+
+    /// Checks that every limit is finite and positive (and the FoV in (0, 360]).
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("max_speed_mps", self.max_speed_mps),
+            ("max_accel_mps2", self.max_accel_mps2),
+            ("max_yaw_rate_radps", self.max_yaw_rate_radps),
+            ("max_yaw_accel_radps2", self.max_yaw_accel_radps2),
+            ("range_m", self.range_m),
+            ("camera_rate_hz", self.camera_rate_hz),
+        ];
+        for (key, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!(
+                    "robot profile `{}`: {key} must be finite and > 0, got {v}",
+                    self.name
+                ));
+            }
+        }
+        if !(self.fov_deg > 0.0 && self.fov_deg <= 360.0) {
+            return Err(format!(
+                "robot profile `{}`: fov_deg must be in (0, 360], got {}",
+                self.name, self.fov_deg
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The ramps in grid units: position in voxels, yaw in radians.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MotionModel {
+    /// Position ramp (voxel/s, voxel/s²).
+    pub position: VelocityRamp,
+    /// Yaw ramp (rad/s, rad/s²).
+    pub yaw: VelocityRamp,
+    /// Camera rate (Hz).
+    pub camera_rate_hz: f64,
+}
+
+impl MotionModel {
+    /// The motion model of `profile` on a grid of `resolution_m` metres per cell.
+    pub fn for_resolution(profile: &RobotProfile, resolution_m: f64) -> Self {
+        Self {
+            position: VelocityRamp {
+                v_max: profile.max_speed_mps / resolution_m,
+                a_max: profile.max_accel_mps2 / resolution_m,
+            },
+            yaw: VelocityRamp {
+                v_max: profile.max_yaw_rate_radps,
+                a_max: profile.max_yaw_accel_radps2,
+            },
+            camera_rate_hz: profile.camera_rate_hz,
+        }
+    }
+
+    /// Time (s) of a move of `distance_vox` voxels and a yaw change of `|yaw_change_rad|`, both from rest.
+    pub fn move_duration(&self, distance_vox: f64, yaw_change_rad: f64) -> f64 {
+        self.position
+            .duration(distance_vox)
+            .max(self.yaw.duration(yaw_change_rad.abs()))
+    }
+
+    /// Time (s) to reach a robot-relative offset (voxels) with absolute target yaw from `current_yaw_rad`.
+    pub fn time_to_reach(
+        &self,
+        dx_vox: f64,
+        dy_vox: f64,
+        current_yaw_rad: f64,
+        target_yaw_rad: f64,
+    ) -> f64 {
+        let d = (dx_vox * dx_vox + dy_vox * dy_vox).sqrt();
+        self.move_duration(d, shortest_yaw_diff(current_yaw_rad, target_yaw_rad))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper_model() -> MotionModel {
+        MotionModel::for_resolution(&RobotProfile::paper(), 0.2)
+    }
+
+    #[test]
+    fn ramp_times_match_the_golden_values() {
+        // ORIGINAL_SPEC Appendix A: T_pos(25) = 6 s, T_pos(5) = 2 s, T_pos(1) = 0.894 s,
+        // T_yaw(π) = 1.5 s, T_yaw(π/2) = 1 s.
+        let m = paper_model();
+        assert!((m.position.duration(25.0) - 6.0).abs() < 1e-12);
+        assert!((m.position.duration(5.0) - 2.0).abs() < 1e-12);
+        assert!((m.position.duration(1.0) - 2.0 * (0.2f64).sqrt()).abs() < 1e-12);
+        assert_eq!((m.position.duration(1.0) * 1000.0).round(), 894.0);
+        assert!((m.yaw.duration(PI) - 1.5).abs() < 1e-12);
+        assert!((m.yaw.duration(PI / 2.0) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn ramp_position_is_continuous_and_reaches_the_goal() {
+        let r = paper_model().position;
+        for goal in [0.5, 5.0, 12.0, 35.36] {
+            let t = r.duration(goal);
+            let mut prev = 0.0;
+            for i in 0..=1000 {
+                let x = r.position_at(goal, t * i as f64 / 1000.0);
+                assert!(x + 1e-9 >= prev, "ramp must be monotone");
+                assert!(x - prev < goal / 100.0 + 0.2, "ramp must be continuous");
+                prev = x;
+            }
+            assert!((r.position_at(goal, t) - goal).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn yaw_difference_is_shortest_arc() {
+        assert!((shortest_yaw_diff(0.1, TAU - 0.1) + 0.2).abs() < 1e-12);
+        assert!((shortest_yaw_diff(TAU - 0.1, 0.1) - 0.2).abs() < 1e-12);
+        assert!((shortest_yaw_diff(0.0, PI) - PI).abs() < 1e-12);
+        let m = paper_model();
+        assert!((m.time_to_reach(0.0, 0.0, 0.0, PI) - 1.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn profiles_validate() {
+        assert!(RobotProfile::paper().validate().is_ok());
+        assert!(RobotProfile::turtlebot3().validate().is_ok());
+        let mut bad = RobotProfile::paper();
+        bad.max_speed_mps = f64::NAN;
+        assert!(bad.validate().unwrap_err().contains("max_speed_mps"));
+    }
+}

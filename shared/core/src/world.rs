@@ -1,0 +1,375 @@
+//! Ground-truth worlds: the *Maze* and *Cluttered* generators of ORIGINAL_SPEC §1 (seeded), start poses
+//! with the safety margin (§1.5), and the explorable area.
+
+use crate::frontier::{component_4, dilate_cross};
+use crate::grid::{Cell, GridPose, OccupancyGrid};
+use crate::CoreError;
+use nalgebra::Point2;
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+/// A ground-truth world: a grid of free and occupied cells (no unknown) and a name.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct World {
+    /// Human-readable name (`maze-seed-3`, `demo_maze`, a file name).
+    pub name: String,
+    /// Ground truth; unknown cells of a loaded map are stored as occupied (never traversable).
+    pub truth: OccupancyGrid,
+}
+
+/// Parameters of the *Maze* generator (ORIGINAL_SPEC §1.3; the experiments use these defaults).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MazeParams {
+    /// World edge length (m); the grid has `floor(size/res)` cells per side.
+    pub world_size_m: f64,
+    /// Cell size (m).
+    pub resolution_m: f64,
+    /// Inclusive range of the number of walls.
+    pub n_walls: (u32, u32),
+    /// Wall thickness (m).
+    pub wall_thickness_m: f64,
+    /// Inclusive range of wall lengths (whole metres).
+    pub wall_length_m: (u32, u32),
+    /// Lattice spacing of wall seeds (m).
+    pub wall_spacing_m: f64,
+}
+
+impl Default for MazeParams {
+    fn default() -> Self {
+        Self {
+            world_size_m: 50.0,
+            resolution_m: 0.2,
+            n_walls: (100, 200),
+            wall_thickness_m: 0.5,
+            wall_length_m: (30, 45),
+            wall_spacing_m: 5.0,
+        }
+    }
+}
+
+/// Parameters of the *Cluttered* (cubes and spheres) generator; defaults are the experiment's overrides
+/// (`explore_worlds.py`: 10–30 cubes and spheres, sides 1–8 m, radii 1–4 m).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClutteredParams {
+    /// World edge length (m).
+    pub world_size_m: f64,
+    /// Cell size (m).
+    pub resolution_m: f64,
+    /// Inclusive range of the number of cubes.
+    pub n_cubes: (u32, u32),
+    /// Inclusive range of the number of spheres (discs).
+    pub n_spheres: (u32, u32),
+    /// Range of cube side lengths (m).
+    pub cube_side_m: (f64, f64),
+    /// Range of sphere radii (m).
+    pub sphere_radius_m: (f64, f64),
+}
+
+impl Default for ClutteredParams {
+    fn default() -> Self {
+        Self {
+            world_size_m: 50.0,
+            resolution_m: 0.2,
+            n_cubes: (10, 30),
+            n_spheres: (10, 30),
+            cube_side_m: (1.0, 8.0),
+            sphere_radius_m: (1.0, 4.0),
+        }
+    }
+}
+
+/// An empty square world with an occupied border (the authors' `create_random_world`).
+fn bordered_grid(world_size_m: f64, resolution_m: f64) -> Result<OccupancyGrid, CoreError> {
+    if !(resolution_m.is_finite() && resolution_m > 0.0 && world_size_m.is_finite()) {
+        return Err(CoreError::InvalidParameter(format!(
+            "world size {world_size_m} m / resolution {resolution_m} m must be finite and positive"
+        )));
+    }
+    let n = (world_size_m / resolution_m).floor() as usize;
+    if n < 8 {
+        return Err(CoreError::InvalidParameter(format!(
+            "world of {world_size_m} m at {resolution_m} m/cell has only {n} cells per side (need ≥ 8)"
+        )));
+    }
+    let mut g = OccupancyGrid::new(n, n, resolution_m, Point2::origin(), Cell::Free);
+    for i in 0..n {
+        g.set(i, 0, Cell::Occupied);
+        g.set(i, n - 1, Cell::Occupied);
+        g.set(0, i, Cell::Occupied);
+        g.set(n - 1, i, Cell::Occupied);
+    }
+    Ok(g)
+}
+
+fn check_range<T: PartialOrd + std::fmt::Debug>(name: &str, r: (T, T)) -> Result<(), CoreError> {
+    if r.0 > r.1 {
+        return Err(CoreError::InvalidParameter(format!(
+            "{name}: lower bound {:?} exceeds upper bound {:?}",
+            r.0, r.1
+        )));
+    }
+    Ok(())
+}
+
+impl World {
+    /// A seeded *Maze* world (ORIGINAL_SPEC §1.3): 2-voxel walls grown from a 25-voxel lattice until they
+    /// hit an obstacle or reach their length.
+    pub fn maze<R: Rng + ?Sized>(params: &MazeParams, rng: &mut R) -> Result<Self, CoreError> {
+        check_range("n_walls", params.n_walls)?;
+        check_range("wall_length_m", params.wall_length_m)?;
+        let mut g = bordered_grid(params.world_size_m, params.resolution_m)?;
+        let n = g.size_x();
+        let max = n - 1;
+        let thickness = (params.wall_thickness_m / params.resolution_m).floor() as usize;
+        let spacing = ((params.wall_spacing_m / params.resolution_m).floor() as usize).max(1);
+        let n_walls = rng.gen_range(params.n_walls.0..=params.n_walls.1);
+        for _ in 0..n_walls {
+            let x = rng.gen_range(0..=max) / spacing * spacing;
+            let y = rng.gen_range(0..=max) / spacing * spacing;
+            let direction = rng.gen_range(0..=3u8);
+            let j_max = rng.gen_range(params.wall_length_m.0..=params.wall_length_m.1) as f64
+                / params.resolution_m;
+            let mut j = 0usize;
+            loop {
+                let (cx, cy) = match direction {
+                    0 => (x as i64 + j as i64, y as i64),
+                    1 => (x as i64 - j as i64, y as i64),
+                    2 => (x as i64, y as i64 + j as i64),
+                    _ => (x as i64, y as i64 - j as i64),
+                };
+                if (j as f64) >= j_max || g.get_checked(cx, cy) != Some(Cell::Free) {
+                    break;
+                }
+                let (cx, cy) = (cx as usize, cy as usize);
+                if direction < 2 {
+                    for yy in cy..(cy + thickness).min(max) {
+                        g.set(cx, yy, Cell::Occupied);
+                    }
+                } else {
+                    for xx in cx..(cx + thickness).min(max) {
+                        g.set(xx, cy, Cell::Occupied);
+                    }
+                }
+                j += 1;
+            }
+        }
+        Ok(Self {
+            name: "maze".into(),
+            truth: g,
+        })
+    }
+
+    /// A seeded *Cluttered* world (ORIGINAL_SPEC §1.4): discs first, then axis-aligned boxes.
+    pub fn cluttered<R: Rng + ?Sized>(
+        params: &ClutteredParams,
+        rng: &mut R,
+    ) -> Result<Self, CoreError> {
+        check_range("n_cubes", params.n_cubes)?;
+        check_range("n_spheres", params.n_spheres)?;
+        check_range("cube_side_m", params.cube_side_m)?;
+        check_range("sphere_radius_m", params.sphere_radius_m)?;
+        let mut g = bordered_grid(params.world_size_m, params.resolution_m)?;
+        let n = g.size_x();
+        let max = n - 1;
+        let n_spheres = rng.gen_range(params.n_spheres.0..=params.n_spheres.1);
+        let n_cubes = rng.gen_range(params.n_cubes.0..=params.n_cubes.1);
+        for _ in 0..n_spheres {
+            let cx = rng.gen_range(0..=max) as f64;
+            let cy = rng.gen_range(0..=max) as f64;
+            let (lo, hi) = params.sphere_radius_m;
+            let r = if hi > lo { rng.gen_range(lo..hi) } else { lo } / params.resolution_m;
+            let (x0, x1) = (
+                (cx - r).floor().max(0.0) as usize,
+                ((cx + r).ceil() as usize).min(max),
+            );
+            let (y0, y1) = (
+                (cy - r).floor().max(0.0) as usize,
+                ((cy + r).ceil() as usize).min(max),
+            );
+            for i in x0..=x1 {
+                for j in y0..=y1 {
+                    let (di, dj) = (i as f64 - cx, j as f64 - cy);
+                    if di * di + dj * dj < r * r {
+                        g.set(i, j, Cell::Occupied);
+                    }
+                }
+            }
+        }
+        let side_lo = (params.cube_side_m.0 / params.resolution_m).floor() as usize;
+        let side_hi = (params.cube_side_m.1 / params.resolution_m).floor() as usize;
+        for _ in 0..n_cubes {
+            let x = rng.gen_range(0..=max);
+            let y = rng.gen_range(0..=max);
+            let x_len = rng.gen_range(side_lo..=side_hi);
+            let y_len = rng.gen_range(side_lo..=side_hi);
+            for i in x..(x + x_len).min(max) {
+                for j in y..(y + y_len).min(max) {
+                    g.set(i, j, Cell::Occupied);
+                }
+            }
+        }
+        Ok(Self {
+            name: "cluttered".into(),
+            truth: g,
+        })
+    }
+
+    /// Draws a start pose (ORIGINAL_SPEC §1.5): a cell whose `2·offset`-wide square (rows
+    /// `x − offset … x + offset − 1`) is free, `offset = int(margin / res)`, and a uniform yaw. Fails after
+    /// `max_tries` draws with a clear error (a world with no free start).
+    pub fn sample_start<R: Rng + ?Sized>(
+        &self,
+        safety_margin_m: f64,
+        rng: &mut R,
+        max_tries: usize,
+    ) -> Result<GridPose, CoreError> {
+        let g = &self.truth;
+        let offset = (safety_margin_m / g.resolution_m()) as i64;
+        for _ in 0..max_tries {
+            let px = rng.gen_range(0..g.size_x()) as i64;
+            let py = rng.gen_range(0..g.size_y()) as i64;
+            if self.start_is_clear(px, py, offset) {
+                let yaw = rng.gen_range(0.0..std::f64::consts::TAU);
+                return Ok(GridPose::new(Point2::new(px as f64, py as f64), yaw));
+            }
+        }
+        Err(CoreError::NoFreeStart {
+            world: self.name.clone(),
+            margin_m: safety_margin_m,
+            tries: max_tries,
+        })
+    }
+
+    fn start_is_clear(&self, px: i64, py: i64, offset: i64) -> bool {
+        let g = &self.truth;
+        if offset <= 0 {
+            return g.get_checked(px, py) == Some(Cell::Free);
+        }
+        if px - offset < 0
+            || py - offset < 0
+            || px + offset > g.size_x() as i64 - 1
+            || py + offset > g.size_y() as i64 - 1
+        {
+            return false;
+        }
+        (px - offset..px + offset).all(|x| {
+            (py - offset..py + offset).all(|y| g.get(x as usize, y as usize) == Cell::Free)
+        })
+    }
+
+    /// Checks that a start pose is on a free cell of the ground truth.
+    pub fn check_start(&self, pose: &GridPose) -> Result<(), CoreError> {
+        let (x, y) = (
+            pose.position.x.round() as i64,
+            pose.position.y.round() as i64,
+        );
+        match self.truth.get_checked(x, y) {
+            Some(Cell::Free) if pose.position.x.is_finite() && pose.position.y.is_finite() => {
+                Ok(())
+            }
+            Some(_) => Err(CoreError::InvalidStart(format!(
+                "start cell ({x}, {y}) of world `{}` is not free",
+                self.name
+            ))),
+            None => Err(CoreError::InvalidStart(format!(
+                "start ({:.2}, {:.2}) voxels lies outside world `{}` ({} × {} cells)",
+                pose.position.x,
+                pose.position.y,
+                self.name,
+                self.truth.size_x(),
+                self.truth.size_y()
+            ))),
+        }
+    }
+
+    /// Explorable area (cells): the 4-connected free component containing the start (floored, as the
+    /// authors do), dilated once with the 4-neighbour cross so that bounding walls count.
+    pub fn explorable_area(&self, start: &GridPose) -> usize {
+        let g = &self.truth;
+        let (sx, sy) = (start.position.x as i64, start.position.y as i64);
+        if g.get_checked(sx, sy) != Some(Cell::Free) {
+            return 0;
+        }
+        let free: Vec<bool> = g.cells().iter().map(|c| *c == Cell::Free).collect();
+        let comp = component_4(&free, g.size_x(), g.size_y(), (sx as usize, sy as usize));
+        dilate_cross(&comp, g.size_x(), g.size_y())
+            .iter()
+            .filter(|b| **b)
+            .count()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn maze_is_deterministic_per_seed_and_has_lattice_walls() {
+        let p = MazeParams::default();
+        let a = World::maze(&p, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
+        let b = World::maze(&p, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
+        let c = World::maze(&p, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
+        assert_eq!(a, b);
+        assert_ne!(a.truth, c.truth);
+        assert_eq!(a.truth.size_x(), 250);
+        let counts = a.truth.counts();
+        assert_eq!(counts.unknown, 0);
+        // Border plus walls: thousands of occupied cells, most of the map free.
+        assert!(
+            counts.occupied > 996 + 1000 && counts.free > 40_000,
+            "{counts:?}"
+        );
+    }
+
+    #[test]
+    fn cluttered_worlds_are_seeded_and_bordered() {
+        let p = ClutteredParams::default();
+        let a = World::cluttered(&p, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        let b = World::cluttered(&p, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(a.truth.get(0, 100), Cell::Occupied);
+        assert_eq!(a.truth.get(249, 17), Cell::Occupied);
+    }
+
+    #[test]
+    fn start_pose_respects_the_margin() {
+        let w = World::maze(&MazeParams::default(), &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for _ in 0..20 {
+            let s = w.sample_start(2.0, &mut rng, 100_000).unwrap();
+            let (x, y) = (s.position.x as usize, s.position.y as usize);
+            for i in x - 10..x + 10 {
+                for j in y - 10..y + 10 {
+                    assert_eq!(w.truth.get(i, j), Cell::Free);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_world_without_free_start_is_a_clear_error() {
+        let mut w = World::maze(&MazeParams::default(), &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        w.truth = w.truth.like(Cell::Occupied);
+        let e = w
+            .sample_start(2.0, &mut ChaCha8Rng::seed_from_u64(1), 1000)
+            .unwrap_err();
+        assert!(matches!(e, CoreError::NoFreeStart { .. }));
+        assert!(e.to_string().contains("no free start"), "{e}");
+    }
+
+    #[test]
+    fn bad_generator_parameters_are_errors() {
+        let p = MazeParams {
+            n_walls: (5, 1),
+            ..MazeParams::default()
+        };
+        assert!(World::maze(&p, &mut ChaCha8Rng::seed_from_u64(1)).is_err());
+        let p = MazeParams {
+            resolution_m: 0.0,
+            ..MazeParams::default()
+        };
+        assert!(World::maze(&p, &mut ChaCha8Rng::seed_from_u64(1)).is_err());
+    }
+}
