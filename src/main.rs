@@ -1,1 +1,39 @@
-fn main() {}
+//! The `vantage` command: explore a world with one planner, evaluate protocols of many runs, and (as the
+//! other crates land) generate datasets, train models and bring up the runtime services.
+//!
+//! Everything here is thin: argument parsing, files, progress bars and pictures. The work is done by
+//! `vantage-core`.
+
+mod eval;
+mod explore;
+mod methods;
+mod plot;
+mod render;
+mod worlds;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+/// Learned sampling-based local exploration for ground robots.
+#[derive(Parser, Debug)]
+#[command(name = "vantage", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run one exploration episode and report it (summary, metrics.json, a picture).
+    Explore(explore::ExploreArgs),
+    /// Run an evaluation protocol (methods × N × worlds × runs) in parallel; write CSV, tables, plots.
+    Eval(eval::EvalArgs),
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Explore(args) => explore::run(args),
+        Command::Eval(args) => eval::run(args),
+    }
+}

@@ -198,10 +198,23 @@ impl OccupancyGrid {
     }
 }
 
+/// Rounds half to even, like `numpy.round`. Exact for |v| < 2⁵¹ (adding and removing 1.5 · 2⁵² leaves
+/// the rounding to the FPU's default round-half-even mode); much faster than `f64::round_ties_even`,
+/// which is a library call on baseline x86-64. Larger magnitudes are returned by `round_ties_even`.
+#[inline]
+pub fn round_half_even(v: f64) -> f64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    if v.abs() < 2_251_799_813_685_248.0 {
+        (v + MAGIC) - MAGIC
+    } else {
+        v.round_ties_even()
+    }
+}
+
 /// Rounds half to even and clamps into `[0, size - 1]` (the authors' `bound_query_voxels`).
 #[inline]
 pub fn clamp_round(v: f64, size: usize) -> usize {
-    let r = v.round_ties_even();
+    let r = round_half_even(v);
     if r <= 0.0 || r.is_nan() {
         0
     } else if r >= (size - 1) as f64 {
@@ -257,6 +270,20 @@ mod tests {
         assert_eq!(clamp_round(-3.0, 10), 0);
         assert_eq!(clamp_round(42.0, 10), 9);
         assert_eq!(clamp_round(f64::NAN, 10), 0);
+    }
+
+    #[test]
+    fn fast_rounding_equals_round_ties_even() {
+        let mut x = -1000.0f64;
+        while x < 1000.0 {
+            for v in [x, x + 0.5, x + 0.499_999_999_999, x + 0.500_000_000_001, -x - 0.5] {
+                assert_eq!(round_half_even(v), v.round_ties_even(), "{v}");
+            }
+            x += 0.73;
+        }
+        assert_eq!(round_half_even(2.5), 2.0);
+        assert_eq!(round_half_even(-2.5), -2.0);
+        assert_eq!(round_half_even(1e300), 1e300);
     }
 
     #[test]

@@ -12,7 +12,7 @@
 //! Rays stop at the first occupied cell (which is itself seen). For the gain, unknown cells are
 //! transparent (optimistic) and only known-occupied cells stop a ray.
 
-use crate::grid::{clamp_round, Cell, GridPose, OccupancyGrid};
+use crate::grid::{clamp_round, round_half_even, Cell, GridPose, OccupancyGrid};
 use serde::{Deserialize, Serialize};
 
 /// How a ray visits the cells along it.
@@ -59,6 +59,18 @@ impl Sensor {
         }
     }
 
+    /// Samples per ray of the paper pattern: the authors' `r = 0; while r <= range: r += 1` loop gives
+    /// radii 1 … floor(range) + 1.
+    fn samples_per_ray(&self) -> usize {
+        let mut r = 0.0;
+        let mut n = 0;
+        while r <= self.range_vox {
+            r += 1.0;
+            n += 1;
+        }
+        n
+    }
+
     /// Angle (rad, map frame) of ray `i` for a camera heading `yaw_rad`.
     #[inline]
     fn ray_angle(&self, yaw_rad: f64, i: usize) -> f64 {
@@ -75,10 +87,11 @@ impl Sensor {
         pose: &GridPose,
         mut visit: F,
     ) {
+        let n_samples = self.samples_per_ray();
         for i in 0..self.n_rays {
             let phi = self.ray_angle(pose.yaw_rad, i);
             match self.model {
-                SensorModel::PaperSampled => self.cast_sampled(grid, pose, phi, &mut visit),
+                SensorModel::PaperSampled => self.cast_sampled(grid, pose, phi, n_samples, &mut visit),
                 SensorModel::ExactTraversal => self.cast_exact(grid, pose, phi, &mut visit),
             }
         }
@@ -89,14 +102,28 @@ impl Sensor {
         grid: &OccupancyGrid,
         pose: &GridPose,
         phi: f64,
+        n_samples: usize,
         visit: &mut F,
     ) {
         let (s, c) = phi.sin_cos();
         let (px, py) = (pose.position.x, pose.position.y);
         let (nx, ny) = (grid.size_x(), grid.size_y());
-        let mut r = 0.0;
-        while r <= self.range_vox {
-            r += 1.0;
+        // Fast path: a ray whose both ends lie inside the grid needs no clamping on the way.
+        let last = n_samples as f64;
+        let inside = |v: f64, n: usize| v >= 0.0 && v <= (n - 1) as f64;
+        if inside(px, nx) && inside(py, ny) && inside(px + last * c, nx) && inside(py + last * s, ny) {
+            for k in 1..=n_samples {
+                let r = k as f64;
+                let x = round_half_even(px + r * c) as usize;
+                let y = round_half_even(py + r * s) as usize;
+                if visit(x * ny + y) == RayStep::Stop {
+                    return;
+                }
+            }
+            return;
+        }
+        for k in 1..=n_samples {
+            let r = k as f64;
             let x = clamp_round(px + r * c, nx);
             let y = clamp_round(py + r * s, ny);
             if visit(grid.index(x, y)) == RayStep::Stop {
@@ -192,7 +219,7 @@ impl Sensor {
                     }
                 };
                 match self.model {
-                    SensorModel::PaperSampled => self.cast_sampled(truth, pose, phi, &mut one),
+                    SensorModel::PaperSampled => self.cast_sampled(truth, pose, phi, self.samples_per_ray(), &mut one),
                     SensorModel::ExactTraversal => self.cast_exact(truth, pose, phi, &mut one),
                 }
                 hit.map(|idx| {

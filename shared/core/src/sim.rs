@@ -33,6 +33,11 @@ pub fn segment_all(
     if !(tx >= 0.0 && ty >= 0.0 && tx < grid.size_x() as f64 && ty < grid.size_y() as f64) {
         return false;
     }
+    // The end cell is part of every check: test it first, it rejects most random samples at once.
+    let (ex, ey) = grid.clamp_cell(to.x, to.y);
+    if !pred(grid.get(ex, ey)) {
+        return false;
+    }
     let dist = delta.norm();
     match check {
         SegmentCheck::PaperSampled => {

@@ -6,7 +6,8 @@ use rand_chacha::ChaCha8Rng;
 use vantage_core::builtin::{demo_maze, generated};
 use vantage_core::planner::nbvp::NbvpPlanner;
 use vantage_core::planner::{LocalPlanner, SamplingPlanner};
-use vantage_core::{run_episode, EndReason, EpisodeConfig, EpisodeResult, Preset};
+use vantage_core::sim::segment_all;
+use vantage_core::{run_episode, Cell, EndReason, EpisodeConfig, EpisodeResult, Preset};
 
 fn run(
     world_start: (vantage_core::World, vantage_core::GridPose),
@@ -16,18 +17,22 @@ fn run(
 ) -> EpisodeResult {
     let (world, start) = world_start;
     let cfg = EpisodeConfig::preset(preset, world.truth.resolution_m());
-    run_episode(
-        &world,
-        start,
-        planner,
-        &cfg,
-        &mut ChaCha8Rng::seed_from_u64(seed),
-        &mut |_| {},
-    )
-    .expect("episode runs")
+    let r = run_episode(&world, start, planner, &cfg, &mut ChaCha8Rng::seed_from_u64(seed), &mut |_| {})
+        .expect("episode runs");
+    check_consistent(&r, &world.truth);
+    r
 }
 
-fn check_consistent(r: &EpisodeResult) {
+fn check_consistent(r: &EpisodeResult, truth: &vantage_core::OccupancyGrid) {
+    for w in r.trajectory.windows(2) {
+        if !w[1].teleported {
+            let (a, b) = (w[0].pose.position, w[1].pose.position);
+            assert!(
+                segment_all(truth, a, b - a, r.config.segment_check, |c| c == Cell::Free),
+                "driven segment {a:?} -> {b:?} crosses an obstacle"
+            );
+        }
+    }
     assert_eq!(r.collisions, 0, "{}: no collision in any episode", r.method);
     assert_eq!(
         r.plan_ms.len(),
@@ -52,7 +57,6 @@ fn uniform_explores_the_demo_maze_in_the_paper_preset() {
         Preset::Paper,
         1,
     );
-    check_consistent(&r);
     eprintln!(
         "paper uniform N=10: {:?} at {:.1} min, {:.3} explored, {} steps, dist {:.0} vox, globals {:?}, plan {:.3} ms",
         r.end_reason,
@@ -84,7 +88,6 @@ fn default_preset_drives_its_global_paths() {
         Preset::Default,
         2,
     );
-    check_consistent(&r);
     eprintln!(
         "default uniform N=10: {:?} at {:.1} min, {:.3} explored, {} steps, dist {:.0} m, globals {:?}",
         r.end_reason,
@@ -110,7 +113,6 @@ fn nbvp_completes_a_generated_maze() {
         Preset::Paper,
         3,
     );
-    check_consistent(&r);
     eprintln!(
         "nbvp N=5 maze-11: {:?} at {:.1} min, {:.3}",
         r.end_reason,

@@ -1,0 +1,124 @@
+//! World specifications as users write them: `demo_maze`, `maze`, `maze:SEED`, `cluttered:SEED`, or a
+//! ROS map_server YAML file; with an optional start pose in metres.
+
+use anyhow::{bail, Context, Result};
+use nalgebra::{Isometry2, Vector2};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+use vantage_core::builtin::{demo_maze, generated};
+use vantage_core::{Cell, GridPose, World};
+
+/// Resolves a world spec. Generators without `:SEED` use `default_seed`. The start is `start_m`
+/// (map frame, metres and radians) if given, else the world's own (demo_maze, generators), else drawn
+/// with a 2 m free margin from `default_seed`.
+pub fn resolve(spec: &str, default_seed: u64, start_m: Option<[f64; 3]>) -> Result<(World, GridPose)> {
+    let (world, own_start) = load(spec, default_seed)?;
+    let start = match start_m {
+        Some([x, y, yaw]) => {
+            if !(x.is_finite() && y.is_finite() && yaw.is_finite()) {
+                bail!("--start must be three finite numbers X,Y,YAW (m, m, rad), got {x},{y},{yaw}");
+            }
+            let p = world.truth.grid_pose_from_map(&Isometry2::new(Vector2::new(x, y), yaw));
+            world.check_start(&p).with_context(|| format!("start ({x}, {y}, {yaw}) in world `{}`", world.name))?;
+            p
+        }
+        None => match own_start {
+            Some(s) => s,
+            None => sample_start(&world, default_seed)?,
+        },
+    };
+    Ok((world, start))
+}
+
+fn load(spec: &str, default_seed: u64) -> Result<(World, Option<GridPose>)> {
+    if spec == "demo_maze" {
+        let (w, s) = demo_maze()?;
+        return Ok((w, Some(s)));
+    }
+    let (kind, seed) = match spec.split_once(':') {
+        Some((k, s)) => (k, Some(s)),
+        None => (spec, None),
+    };
+    if kind == "maze" || kind == "cluttered" {
+        let seed = match seed {
+            Some(s) => s.parse::<u64>().with_context(|| format!("world `{spec}`: seed `{s}` is not a non-negative integer"))?,
+            None => default_seed,
+        };
+        let (w, s) = generated(kind, seed)?;
+        return Ok((w, Some(s)));
+    }
+    let path = Path::new(spec);
+    if path.extension().and_then(|e| e.to_str()) != Some("yaml") && path.extension().and_then(|e| e.to_str()) != Some("yml") {
+        bail!("unknown world `{spec}`: use demo_maze, maze[:SEED], cluttered[:SEED] or a map_server FILE.yaml");
+    }
+    let mut truth = vantage_core::mapfile::load_map_yaml(path)?;
+    // Unknown cells of a ground-truth map are never traversable.
+    for i in 0..truth.cells().len() {
+        if truth.at(i) == Cell::Unknown {
+            truth.set_at(i, Cell::Occupied);
+        }
+    }
+    if truth.counts().free == 0 {
+        bail!("map {}: no free cell, nothing to explore", path.display());
+    }
+    let name = path.file_stem().map_or_else(|| spec.to_string(), |s| s.to_string_lossy().into_owned());
+    Ok((World { name, truth }, None))
+}
+
+fn sample_start(world: &World, seed: u64) -> Result<GridPose> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    // The experiments' 2 m margin first; small maps may only allow less.
+    for margin in [2.0, 1.0, 0.5, 0.0] {
+        if let Ok(s) = world.sample_start(margin, &mut rng, 200_000) {
+            return Ok(s);
+        }
+    }
+    bail!("world `{}` has no free cell to start from; give one with --start X,Y,YAW", world.name)
+}
+
+/// Parses `X,Y,YAW`.
+pub fn parse_start(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(format!("expected X,Y,YAW (metres, metres, radians), got `{s}`"));
+    }
+    let mut out = [0.0; 3];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        *o = p.parse::<f64>().map_err(|_| format!("`{p}` in `{s}` is not a number"))?;
+        if !o.is_finite() {
+            return Err(format!("`{p}` in `{s}` is not finite"));
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn specs_resolve_and_bad_ones_say_why() {
+        let (w, s) = resolve("demo_maze", 0, None).unwrap();
+        assert_eq!(w.name, "demo_maze");
+        assert_eq!((s.position.x, s.position.y), (87.0, 31.0));
+        let (w, _) = resolve("maze:4", 0, None).unwrap();
+        assert_eq!(w.name, "maze-4");
+        let e = resolve("maze:x", 0, None).unwrap_err().to_string();
+        assert!(e.contains("seed `x`"), "{e}");
+        let e = resolve("atlantis", 0, None).unwrap_err().to_string();
+        assert!(e.contains("unknown world"), "{e}");
+        let e = format!("{:#}", resolve("demo_maze", 0, Some([0.1, 0.1, 0.0])).unwrap_err());
+        assert!(e.contains("not free"), "{e}");
+        // (87, 31) cell centre in metres.
+        let (_, s) = resolve("demo_maze", 0, Some([17.5, 6.3, 1.0])).unwrap();
+        assert!((s.position.x - 87.0).abs() < 1e-9 && (s.position.y - 31.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn start_strings_parse() {
+        assert_eq!(parse_start("1,2.5,-3").unwrap(), [1.0, 2.5, -3.0]);
+        assert!(parse_start("1,2").is_err());
+        assert!(parse_start("1,nan,2").is_err());
+    }
+}
