@@ -43,7 +43,7 @@ pub struct ExploreArgs {
     #[arg(long, default_value_t = 1)]
     pub orientations: usize,
     /// Override the preset's time limit (seconds of simulated time).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub time_limit_s: Option<f64>,
     /// Folder for metrics.json and map.png.
     #[arg(long)]

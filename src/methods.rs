@@ -46,9 +46,9 @@ mod tests {
         for m in METHODS {
             assert_eq!(build(m, 5, MethodOptions::default()).unwrap().name(), *m);
         }
-        let e = build("uniform", 0, MethodOptions::default()).unwrap_err().to_string();
+        let e = build("uniform", 0, MethodOptions::default()).err().expect("N = 0 is refused").to_string();
         assert!(e.contains("at least 1"), "{e}");
-        let e = build("magic", 5, MethodOptions::default()).unwrap_err().to_string();
+        let e = build("magic", 5, MethodOptions::default()).err().expect("unknown name is refused").to_string();
         assert!(e.contains("unknown planner `magic`") && e.contains("uniform"), "{e}");
     }
 }
