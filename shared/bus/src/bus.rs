@@ -1,0 +1,652 @@
+//! The [`Bus`]: typed publishers and subscribers whose transport — Zenoh, iceoryx2 or the
+//! in-memory hub — is chosen per topic by the [`BusConfig`], so a service never names a transport.
+//!
+//! Every subscriber has a bounded queue (`bus.queue_capacity`): a message arriving at a full queue
+//! is dropped and counted. Bytes that do not decode are logged, counted and dropped; the
+//! subscriber keeps running.
+
+use std::any::Any;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use tokio::sync::mpsc;
+use vantage_msgs::topics::{liveliness_key, topic_key};
+use vantage_msgs::{
+    decode, encode, DecodeError, Encoded, FixedShape, Topic, WireMessage, ZeroCopy,
+};
+
+use crate::config::{BusConfig, TransportKind};
+use crate::error::{BusError, PublishError};
+use crate::iox::IoxNode;
+use crate::memory::{ByteCallback, MemoryHub};
+use crate::zenoh_transport as zt;
+
+/// Message counters of one port or of a whole bus.
+#[derive(Debug, Default)]
+struct Counters {
+    published: AtomicU64,
+    received: AtomicU64,
+    decode_errors: AtomicU64,
+    dropped_full: AtomicU64,
+}
+
+impl Counters {
+    fn snapshot(&self) -> Stats {
+        Stats {
+            published: self.published.load(Ordering::Relaxed),
+            received: self.received.load(Ordering::Relaxed),
+            decode_errors: self.decode_errors.load(Ordering::Relaxed),
+            dropped_full: self.dropped_full.load(Ordering::Relaxed),
+        }
+    }
+}
+
+/// A snapshot of message counters.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Stats {
+    /// Messages published.
+    pub published: u64,
+    /// Messages received, decoded and queued.
+    pub received: u64,
+    /// Messages dropped because they did not decode.
+    pub decode_errors: u64,
+    /// Messages dropped because the subscriber's queue was full.
+    pub dropped_full: u64,
+}
+
+/// Publish or subscribe.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Direction {
+    /// A publisher.
+    Publish,
+    /// A subscriber.
+    Subscribe,
+}
+
+/// What one port is: logged at start-up and listed by [`Bus::ports`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PortInfo {
+    /// Topic name, e.g. `local_map`.
+    pub topic: &'static str,
+    /// Full key, e.g. `vantage/tb3/local_map`.
+    pub key: String,
+    /// Message type.
+    pub message: &'static str,
+    /// Transport carrying it.
+    pub transport: TransportKind,
+    /// Whether iceoryx2 carries the fixed-shape payload (else codec bytes).
+    pub zero_copy: bool,
+    /// Publish or subscribe.
+    pub direction: Direction,
+}
+
+impl std::fmt::Display for PortInfo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let dir = match self.direction {
+            Direction::Publish => "publishes",
+            Direction::Subscribe => "subscribes",
+        };
+        let zc = if self.zero_copy { " (zero-copy)" } else { "" };
+        write!(
+            f,
+            "{dir} {} [{}] over {}{zc}",
+            self.key, self.message, self.transport
+        )
+    }
+}
+
+/// Hands received messages to a subscriber's bounded queue, counting and logging drops.
+struct Deliver<T> {
+    tx: mpsc::Sender<T>,
+    port: Arc<Counters>,
+    bus: Arc<Counters>,
+    key: Arc<str>,
+}
+
+impl<T: WireMessage> Deliver<T> {
+    fn result(&self, r: Result<T, DecodeError>) {
+        match r {
+            Ok(msg) => match self.tx.try_send(msg) {
+                Ok(()) => {
+                    self.port.received.fetch_add(1, Ordering::Relaxed);
+                    self.bus.received.fetch_add(1, Ordering::Relaxed);
+                }
+                Err(mpsc::error::TrySendError::Full(_)) => {
+                    let n = self.port.dropped_full.fetch_add(1, Ordering::Relaxed) + 1;
+                    self.bus.dropped_full.fetch_add(1, Ordering::Relaxed);
+                    if n.is_power_of_two() {
+                        tracing::warn!(key = %self.key, dropped = n, "subscriber queue full: message dropped");
+                    }
+                }
+                Err(mpsc::error::TrySendError::Closed(_)) => {}
+            },
+            Err(error) => {
+                self.port.decode_errors.fetch_add(1, Ordering::Relaxed);
+                self.bus.decode_errors.fetch_add(1, Ordering::Relaxed);
+                tracing::warn!(key = %self.key, %error, "dropped a message that did not decode");
+            }
+        }
+    }
+
+    fn into_byte_callback(self) -> ByteCallback {
+        Arc::new(move |bytes: &[u8]| self.result(decode::<T>(bytes)))
+    }
+}
+
+trait Sink<T>: Send + Sync {
+    fn send(&self, msg: &T) -> Result<(), PublishError>;
+}
+
+/// Sends codec bytes through one of the byte transports.
+enum ByteSink {
+    Memory(MemoryHub),
+    Zenoh(zt::ZenohSink),
+    Iox(Box<crate::iox::BytesPub>),
+}
+
+struct BytePort {
+    sink: ByteSink,
+    key: String,
+    transport: TransportKind,
+}
+
+impl BytePort {
+    fn send_bytes(&self, bytes: Vec<u8>) -> Result<(), PublishError> {
+        let r = match &self.sink {
+            ByteSink::Memory(hub) => {
+                hub.publish(&self.key, &bytes);
+                Ok(())
+            }
+            ByteSink::Zenoh(z) => z.send(bytes),
+            ByteSink::Iox(p) => p.send(&bytes),
+        };
+        r.map_err(|reason| PublishError::Transport {
+            key: self.key.clone(),
+            transport: self.transport,
+            reason,
+        })
+    }
+}
+
+impl<T: WireMessage> Sink<T> for BytePort {
+    fn send(&self, msg: &T) -> Result<(), PublishError> {
+        self.send_bytes(encode(msg))
+    }
+}
+
+struct FixedSink<T: FixedShape> {
+    publisher: crate::iox::FixedPub<T>,
+    key: String,
+}
+
+impl<T: FixedShape> Sink<T> for FixedSink<T> {
+    fn send(&self, msg: &T) -> Result<(), PublishError> {
+        let fixed = msg.to_fixed().map_err(|source| PublishError::TooLarge {
+            key: self.key.clone(),
+            source,
+        })?;
+        self.publisher
+            .send(fixed)
+            .map_err(|reason| PublishError::Transport {
+                key: self.key.clone(),
+                transport: TransportKind::Iceoryx2,
+                reason,
+            })
+    }
+}
+
+/// How a topic's messages travel over iceoryx2; implemented for [`Encoded`] and [`ZeroCopy`].
+pub trait Carrier<T: WireMessage>: 'static {
+    /// Whether iceoryx2 carries the fixed-shape payload.
+    const ZERO_COPY: bool;
+    #[doc(hidden)]
+    fn iox_publisher(node: &IoxNode, key: &str) -> Result<Box<dyn SinkObj<T>>, BusError>;
+    #[doc(hidden)]
+    fn iox_subscriber(
+        node: &IoxNode,
+        key: &str,
+        deliver: DeliverObj<T>,
+    ) -> Result<Box<dyn Any + Send + Sync>, BusError>;
+    #[doc(hidden)]
+    fn iox_raw(node: &IoxNode, key: &str) -> Result<crate::iox::BytesPub, BusError>;
+}
+
+#[doc(hidden)]
+pub trait SinkObj<T>: Send + Sync {
+    fn send_obj(&self, msg: &T) -> Result<(), PublishError>;
+}
+impl<T, S: Sink<T>> SinkObj<T> for S {
+    fn send_obj(&self, msg: &T) -> Result<(), PublishError> {
+        self.send(msg)
+    }
+}
+
+#[doc(hidden)]
+pub struct DeliverObj<T>(Deliver<T>);
+
+impl<T: WireMessage> Carrier<T> for Encoded {
+    const ZERO_COPY: bool = false;
+    fn iox_publisher(node: &IoxNode, key: &str) -> Result<Box<dyn SinkObj<T>>, BusError> {
+        let sink = ByteSink::Iox(Box::new(node.bytes_publisher(key)?));
+        Ok(Box::new(BytePort {
+            sink,
+            key: key.to_string(),
+            transport: TransportKind::Iceoryx2,
+        }))
+    }
+    fn iox_subscriber(
+        node: &IoxNode,
+        key: &str,
+        deliver: DeliverObj<T>,
+    ) -> Result<Box<dyn Any + Send + Sync>, BusError> {
+        let d = deliver.0;
+        Ok(Box::new(node.bytes_subscriber(key, move |b| {
+            d.result(decode::<T>(b))
+        })?))
+    }
+    fn iox_raw(node: &IoxNode, key: &str) -> Result<crate::iox::BytesPub, BusError> {
+        node.bytes_publisher(key)
+    }
+}
+
+impl<T: FixedShape> Carrier<T> for ZeroCopy {
+    const ZERO_COPY: bool = true;
+    fn iox_publisher(node: &IoxNode, key: &str) -> Result<Box<dyn SinkObj<T>>, BusError> {
+        Ok(Box::new(FixedSink {
+            publisher: node.fixed_publisher::<T>(key)?,
+            key: key.to_string(),
+        }))
+    }
+    fn iox_subscriber(
+        node: &IoxNode,
+        key: &str,
+        deliver: DeliverObj<T>,
+    ) -> Result<Box<dyn Any + Send + Sync>, BusError> {
+        let d = deliver.0;
+        Ok(Box::new(
+            node.fixed_subscriber::<T>(key, move |r| d.result(r))?,
+        ))
+    }
+    fn iox_raw(_node: &IoxNode, key: &str) -> Result<crate::iox::BytesPub, BusError> {
+        Err(BusError::RawNotSupported {
+            key: key.to_string(),
+        })
+    }
+}
+
+/// Publishes messages of type `T` on one topic.
+pub struct Publisher<T> {
+    sink: Box<dyn SinkObj<T>>,
+    info: PortInfo,
+    port: Arc<Counters>,
+    bus: Arc<Counters>,
+}
+
+impl<T: WireMessage> Publisher<T> {
+    /// Publishes one message; never blocks on slow subscribers (they drop instead).
+    pub fn publish(&self, msg: &T) -> Result<(), PublishError> {
+        self.sink.send_obj(msg)?;
+        self.port.published.fetch_add(1, Ordering::Relaxed);
+        self.bus.published.fetch_add(1, Ordering::Relaxed);
+        Ok(())
+    }
+
+    /// What this port is.
+    pub fn info(&self) -> &PortInfo {
+        &self.info
+    }
+
+    /// This port's counters.
+    pub fn stats(&self) -> Stats {
+        self.port.snapshot()
+    }
+}
+
+/// Receives messages of type `T` from one topic through a bounded queue.
+pub struct Subscriber<T> {
+    rx: mpsc::Receiver<T>,
+    info: PortInfo,
+    port: Arc<Counters>,
+    _guard: Box<dyn Any + Send + Sync>,
+}
+
+impl<T: WireMessage> Subscriber<T> {
+    /// The next message; `None` only if the transport went away.
+    pub async fn recv(&mut self) -> Option<T> {
+        self.rx.recv().await
+    }
+
+    /// The next message if one arrives within `timeout`.
+    pub async fn recv_timeout(&mut self, timeout: Duration) -> Option<T> {
+        tokio::time::timeout(timeout, self.rx.recv())
+            .await
+            .ok()
+            .flatten()
+    }
+
+    /// A queued message, without waiting.
+    pub fn try_recv(&mut self) -> Option<T> {
+        self.rx.try_recv().ok()
+    }
+
+    /// Waits for the next message on a thread outside any async runtime.
+    pub fn blocking_recv(&mut self) -> Option<T> {
+        self.rx.blocking_recv()
+    }
+
+    /// What this port is.
+    pub fn info(&self) -> &PortInfo {
+        &self.info
+    }
+
+    /// This port's counters (received, decode errors, queue-full drops).
+    pub fn stats(&self) -> Stats {
+        self.port.snapshot()
+    }
+}
+
+/// Publishes arbitrary bytes on a topic: for fault-injection tests and tools, never for services.
+pub struct RawPublisher {
+    port: BytePort,
+}
+
+impl RawPublisher {
+    /// Publishes `bytes` as they are.
+    pub fn publish_bytes(&self, bytes: &[u8]) -> Result<(), PublishError> {
+        self.port.send_bytes(bytes.to_vec())
+    }
+}
+
+/// Keeps a service's liveliness token declared while held.
+pub struct AliveToken {
+    key: String,
+    _guard: Box<dyn Any + Send + Sync>,
+}
+
+impl AliveToken {
+    /// The token's key, `vantage/<robot>/alive/<service>`.
+    pub fn key(&self) -> &str {
+        &self.key
+    }
+}
+
+struct Inner {
+    config: BusConfig,
+    node_name: String,
+    memory: MemoryHub,
+    zenoh: Option<zenoh::Session>,
+    iox: Option<IoxNode>,
+    counters: Arc<Counters>,
+    ports: Mutex<Vec<PortInfo>>,
+}
+
+/// One process's connection to every transport its config uses. Cheap to clone.
+#[derive(Clone)]
+pub struct Bus {
+    inner: Arc<Inner>,
+}
+
+impl std::fmt::Debug for Bus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Bus")
+            .field("robot_id", &self.inner.config.robot_id)
+            .field("node", &self.inner.node_name)
+            .finish()
+    }
+}
+
+impl Bus {
+    /// Opens the transports `config` uses (a Zenoh peer session, an iceoryx2 node in the domain).
+    /// `node_name` names this process in logs and iceoryx2. Needs tokio's multi-threaded runtime.
+    pub async fn open(config: BusConfig, node_name: &str) -> Result<Self, BusError> {
+        Self::open_with_hub(config, node_name, MemoryHub::new()).await
+    }
+
+    /// As [`Bus::open`], with `memory` topics going through `hub` (shared by the test's buses).
+    pub async fn open_with_hub(
+        config: BusConfig,
+        node_name: &str,
+        hub: MemoryHub,
+    ) -> Result<Self, BusError> {
+        let zenoh = if config.uses(TransportKind::Zenoh) {
+            if tokio::runtime::Handle::try_current()
+                .map(|h| h.runtime_flavor())
+                .ok()
+                != Some(tokio::runtime::RuntimeFlavor::MultiThread)
+            {
+                return Err(BusError::Runtime("zenoh needs a multi-threaded tokio runtime (#[tokio::main] or flavor = \"multi_thread\")".into()));
+            }
+            Some(zt::open(&config.zenoh).await?)
+        } else {
+            None
+        };
+        let iox = if config.uses(TransportKind::Iceoryx2) {
+            Some(IoxNode::new(&config.iceoryx2, node_name)?)
+        } else {
+            None
+        };
+        tracing::info!(node = node_name, robot = %config.robot_id, zenoh = zenoh.is_some(), iceoryx2 = iox.is_some(),
+            listen = ?config.zenoh.listen, connect = ?config.zenoh.connect, domain = %config.iceoryx2.domain, "bus open");
+        Ok(Self {
+            inner: Arc::new(Inner {
+                config,
+                node_name: node_name.to_string(),
+                memory: hub,
+                zenoh,
+                iox,
+                counters: Arc::default(),
+                ports: Mutex::default(),
+            }),
+        })
+    }
+
+    /// A bus with every topic on the in-memory `hub`: for unit tests of services.
+    pub fn in_memory(robot_id: &str, node_name: &str, hub: &MemoryHub) -> Result<Self, BusError> {
+        let config = BusConfig::with_defaults(robot_id, TransportKind::Memory)?;
+        Ok(Self {
+            inner: Arc::new(Inner {
+                config,
+                node_name: node_name.to_string(),
+                memory: hub.clone(),
+                zenoh: None,
+                iox: None,
+                counters: Arc::default(),
+                ports: Mutex::default(),
+            }),
+        })
+    }
+
+    /// The configuration it was opened with.
+    pub fn config(&self) -> &BusConfig {
+        &self.inner.config
+    }
+
+    /// This robot's id.
+    pub fn robot_id(&self) -> &str {
+        &self.inner.config.robot_id
+    }
+
+    /// This process's node name.
+    pub fn node_name(&self) -> &str {
+        &self.inner.node_name
+    }
+
+    /// The transport that carries `topic`.
+    pub fn transport_of<T, R>(&self, topic: Topic<T, R>) -> TransportKind {
+        self.inner.config.transport_for(topic.name())
+    }
+
+    /// Every port opened so far.
+    pub fn ports(&self) -> Vec<PortInfo> {
+        self.inner
+            .ports
+            .lock()
+            .map(|p| p.clone())
+            .unwrap_or_default()
+    }
+
+    /// Counters summed over every port.
+    pub fn stats(&self) -> Stats {
+        self.inner.counters.snapshot()
+    }
+
+    fn port_info<T: WireMessage, R: Carrier<T>>(
+        &self,
+        topic: Topic<T, R>,
+        direction: Direction,
+    ) -> PortInfo {
+        let transport = self.transport_of(topic);
+        PortInfo {
+            topic: topic.name(),
+            key: topic_key(self.robot_id(), topic.name()),
+            message: T::NAME,
+            transport,
+            zero_copy: transport == TransportKind::Iceoryx2 && R::ZERO_COPY,
+            direction,
+        }
+    }
+
+    fn record(&self, info: &PortInfo) {
+        tracing::info!(node = %self.inner.node_name, "{info}");
+        if let Ok(mut p) = self.inner.ports.lock() {
+            p.push(info.clone());
+        }
+    }
+
+    fn zenoh(&self) -> Result<&zenoh::Session, BusError> {
+        self.inner
+            .zenoh
+            .as_ref()
+            .ok_or_else(|| BusError::Runtime("zenoh session not open".into()))
+    }
+
+    fn iox(&self) -> Result<&IoxNode, BusError> {
+        self.inner
+            .iox
+            .as_ref()
+            .ok_or_else(|| BusError::Runtime("iceoryx2 node not open".into()))
+    }
+
+    /// A publisher on `topic`, over the transport the config assigns to it.
+    pub async fn publisher<T: WireMessage, R: Carrier<T>>(
+        &self,
+        topic: Topic<T, R>,
+    ) -> Result<Publisher<T>, BusError> {
+        let info = self.port_info(topic, Direction::Publish);
+        let key = info.key.clone();
+        let sink: Box<dyn SinkObj<T>> = match info.transport {
+            TransportKind::Memory => Box::new(BytePort {
+                sink: ByteSink::Memory(self.inner.memory.clone()),
+                key,
+                transport: info.transport,
+            }),
+            TransportKind::Zenoh => {
+                let z = zt::ZenohSink::new(self.zenoh()?, key.clone()).await?;
+                Box::new(BytePort {
+                    sink: ByteSink::Zenoh(z),
+                    key,
+                    transport: info.transport,
+                })
+            }
+            TransportKind::Iceoryx2 => R::iox_publisher(self.iox()?, &key)?,
+        };
+        self.record(&info);
+        Ok(Publisher {
+            sink,
+            info,
+            port: Arc::default(),
+            bus: self.inner.counters.clone(),
+        })
+    }
+
+    /// A subscriber on `topic`, over the transport the config assigns to it.
+    pub async fn subscriber<T: WireMessage, R: Carrier<T>>(
+        &self,
+        topic: Topic<T, R>,
+    ) -> Result<Subscriber<T>, BusError> {
+        let info = self.port_info(topic, Direction::Subscribe);
+        let (tx, rx) = mpsc::channel(self.inner.config.queue_capacity);
+        let port = Arc::<Counters>::default();
+        let deliver = Deliver {
+            tx,
+            port: port.clone(),
+            bus: self.inner.counters.clone(),
+            key: info.key.as_str().into(),
+        };
+        let guard: Box<dyn Any + Send + Sync> = match info.transport {
+            TransportKind::Memory => Box::new(
+                self.inner
+                    .memory
+                    .subscribe(&info.key, deliver.into_byte_callback()),
+            ),
+            TransportKind::Zenoh => Box::new(
+                zt::subscribe(
+                    self.zenoh()?,
+                    info.key.clone(),
+                    deliver.into_byte_callback(),
+                )
+                .await?,
+            ),
+            TransportKind::Iceoryx2 => {
+                R::iox_subscriber(self.iox()?, &info.key, DeliverObj(deliver))?
+            }
+        };
+        self.record(&info);
+        Ok(Subscriber {
+            rx,
+            info,
+            port,
+            _guard: guard,
+        })
+    }
+
+    /// A publisher of raw bytes on `topic` (fault injection). Not available for topics that
+    /// iceoryx2 carries as fixed-shape payloads.
+    pub async fn raw_publisher<T: WireMessage, R: Carrier<T>>(
+        &self,
+        topic: Topic<T, R>,
+    ) -> Result<RawPublisher, BusError> {
+        let key = topic.key(self.robot_id());
+        let transport = self.transport_of(topic);
+        let sink = match transport {
+            TransportKind::Memory => ByteSink::Memory(self.inner.memory.clone()),
+            TransportKind::Zenoh => {
+                ByteSink::Zenoh(zt::ZenohSink::new(self.zenoh()?, key.clone()).await?)
+            }
+            TransportKind::Iceoryx2 => ByteSink::Iox(Box::new(R::iox_raw(self.iox()?, &key)?)),
+        };
+        Ok(RawPublisher {
+            port: BytePort {
+                sink,
+                key,
+                transport,
+            },
+        })
+    }
+
+    /// Declares `service` alive (a Zenoh liveliness token when Zenoh is open, else in memory)
+    /// until the token is dropped.
+    pub async fn declare_alive(&self, service: &str) -> Result<AliveToken, BusError> {
+        let key = liveliness_key(self.robot_id(), service);
+        let guard: Box<dyn Any + Send + Sync> = match &self.inner.zenoh {
+            Some(z) => Box::new(zt::declare_token(z, key.clone()).await?),
+            None => Box::new(self.inner.memory.declare_alive(&key)),
+        };
+        Ok(AliveToken { key, _guard: guard })
+    }
+
+    /// Names of this robot's services that are alive right now, sorted (waits up to `timeout`
+    /// for Zenoh replies).
+    pub async fn alive_services(&self, timeout: Duration) -> Result<Vec<String>, BusError> {
+        let prefix = liveliness_key(self.robot_id(), "");
+        let keys = match &self.inner.zenoh {
+            Some(z) => zt::live_tokens(z, format!("{prefix}*"), timeout).await?,
+            None => self.inner.memory.alive_with_prefix(&prefix),
+        };
+        Ok(keys
+            .into_iter()
+            .filter_map(|k| k.strip_prefix(&prefix).map(str::to_string))
+            .collect())
+    }
+}

@@ -1,0 +1,303 @@
+//! The iceoryx2 transport: one node per process in this host's domain (file prefix), a
+//! publish-subscribe service per topic — codec bytes in a shared-memory slice, or a fixed-shape
+//! `#[repr(C)]` payload — and an event service per topic that wakes subscribers.
+//!
+//! Each subscriber gets a thread that waits (event or spin), drains the samples, decodes or
+//! converts them and hands them to the subscriber's bounded queue.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use iceoryx2::node::Node;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher as IoxPublisher;
+use iceoryx2::prelude::*;
+use iceoryx2::service::ipc_threadsafe;
+use vantage_msgs::{DecodeError, FixedShape};
+
+use crate::config::{IoxSettings, IoxWake};
+use crate::error::BusError;
+
+type Svc = ipc_threadsafe::Service;
+
+/// How long an event-mode subscriber thread sleeps at most before checking whether it should stop.
+const STOP_CHECK: Duration = Duration::from_millis(50);
+
+fn ierr<'a>(what: &'static str, key: &'a str) -> impl FnOnce(String) -> BusError + 'a {
+    move |reason| BusError::Iceoryx2 {
+        what,
+        key: key.to_string(),
+        reason,
+    }
+}
+
+/// A process's iceoryx2 node in this host's domain (internal; named in [`crate::Carrier`]).
+pub struct IoxNode {
+    node: Node<Svc>,
+    settings: IoxSettings,
+}
+
+impl IoxNode {
+    pub(crate) fn new(settings: &IoxSettings, node_name: &str) -> Result<Self, BusError> {
+        let mut config = iceoryx2::config::Config::default();
+        let prefix = format!("{}_", settings.domain);
+        config.global.prefix = FileName::new(prefix.as_bytes())
+            .map_err(|e| ierr("using the domain prefix", &prefix)(format!("{e:?}")))?;
+        let name = NodeName::new(node_name)
+            .map_err(|e| ierr("naming the node", node_name)(format!("{e:?}")))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            // Signals belong to the service's shutdown handling, not to iceoryx2.
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Svc>()
+            .map_err(|e| ierr("creating the node", node_name)(format!("{e:?}")))?;
+        Ok(Self {
+            node,
+            settings: settings.clone(),
+        })
+    }
+
+    fn service_name(key: &str) -> Result<ServiceName, BusError> {
+        ServiceName::new(key).map_err(|e| ierr("naming the service", key)(format!("{e:?}")))
+    }
+
+    fn notifier(&self, key: &str) -> Result<Notifier<Svc>, BusError> {
+        let s = &self.settings;
+        let event = self
+            .node
+            .service_builder(&Self::service_name(key)?)
+            .event()
+            .max_notifiers(s.max_publishers)
+            .max_listeners(s.max_subscribers)
+            .max_nodes(s.max_nodes)
+            .open_or_create()
+            .map_err(|e| ierr("opening the event service", key)(format!("{e:?}")))?;
+        event
+            .notifier_builder()
+            .create()
+            .map_err(|e| ierr("creating a notifier on", key)(format!("{e:?}")))
+    }
+
+    fn listener(&self, key: &str) -> Result<iceoryx2::port::listener::Listener<Svc>, BusError> {
+        let s = &self.settings;
+        let event = self
+            .node
+            .service_builder(&Self::service_name(key)?)
+            .event()
+            .max_notifiers(s.max_publishers)
+            .max_listeners(s.max_subscribers)
+            .max_nodes(s.max_nodes)
+            .open_or_create()
+            .map_err(|e| ierr("opening the event service", key)(format!("{e:?}")))?;
+        event
+            .listener_builder()
+            .create()
+            .map_err(|e| ierr("creating a listener on", key)(format!("{e:?}")))
+    }
+
+    fn pubsub_builder<P: ?Sized + IceoryxSend + std::fmt::Debug>(
+        &self,
+        key: &str,
+    ) -> Result<iceoryx2::service::builder::publish_subscribe::Builder<P, (), Svc>, BusError> {
+        let s = &self.settings;
+        Ok(self
+            .node
+            .service_builder(&Self::service_name(key)?)
+            .publish_subscribe::<P>()
+            .max_publishers(s.max_publishers)
+            .max_subscribers(s.max_subscribers)
+            .max_nodes(s.max_nodes)
+            .subscriber_max_buffer_size(s.buffer_size)
+            .history_size(0)
+            .enable_safe_overflow(true))
+    }
+
+    pub(crate) fn bytes_publisher(&self, key: &str) -> Result<BytesPub, BusError> {
+        let factory = self
+            .pubsub_builder::<[u8]>(key)?
+            .open_or_create()
+            .map_err(|e| ierr("opening the byte service", key)(format!("{e:?}")))?;
+        let publisher = factory
+            .publisher_builder()
+            .initial_max_slice_len(self.settings.initial_slice_len)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(|e| ierr("creating a publisher on", key)(format!("{e:?}")))?;
+        Ok(BytesPub {
+            publisher,
+            notifier: self.notifier(key)?,
+        })
+    }
+
+    pub(crate) fn fixed_publisher<T: FixedShape>(
+        &self,
+        key: &str,
+    ) -> Result<FixedPub<T>, BusError> {
+        let factory = self
+            .pubsub_builder::<T::Fixed>(key)?
+            .open_or_create()
+            .map_err(|e| ierr("opening the fixed-shape service", key)(format!("{e:?}")))?;
+        let publisher = factory
+            .publisher_builder()
+            .create()
+            .map_err(|e| ierr("creating a publisher on", key)(format!("{e:?}")))?;
+        Ok(FixedPub {
+            publisher,
+            notifier: self.notifier(key)?,
+        })
+    }
+
+    pub(crate) fn bytes_subscriber(
+        &self,
+        key: &str,
+        deliver: impl Fn(&[u8]) + Send + 'static,
+    ) -> Result<IoxSubscription, BusError> {
+        let factory = self
+            .pubsub_builder::<[u8]>(key)?
+            .open_or_create()
+            .map_err(|e| ierr("opening the byte service", key)(format!("{e:?}")))?;
+        let subscriber = factory
+            .subscriber_builder()
+            .create()
+            .map_err(|e| ierr("creating a subscriber on", key)(format!("{e:?}")))?;
+        let listener = self.listener(key)?;
+        let k = key.to_string();
+        self.spawn(key, listener, move || loop {
+            match subscriber.receive() {
+                Ok(Some(sample)) => deliver(sample.payload()),
+                Ok(None) => return,
+                Err(e) => {
+                    tracing::warn!(key = %k, error = ?e, "iceoryx2 receive failed");
+                    return;
+                }
+            }
+        })
+    }
+
+    pub(crate) fn fixed_subscriber<T: FixedShape>(
+        &self,
+        key: &str,
+        deliver: impl Fn(Result<T, DecodeError>) + Send + 'static,
+    ) -> Result<IoxSubscription, BusError> {
+        let factory = self
+            .pubsub_builder::<T::Fixed>(key)?
+            .open_or_create()
+            .map_err(|e| ierr("opening the fixed-shape service", key)(format!("{e:?}")))?;
+        let subscriber = factory
+            .subscriber_builder()
+            .create()
+            .map_err(|e| ierr("creating a subscriber on", key)(format!("{e:?}")))?;
+        let listener = self.listener(key)?;
+        let k = key.to_string();
+        self.spawn(key, listener, move || loop {
+            match subscriber.receive() {
+                Ok(Some(sample)) => deliver(T::from_fixed(sample.payload())),
+                Ok(None) => return,
+                Err(e) => {
+                    tracing::warn!(key = %k, error = ?e, "iceoryx2 receive failed");
+                    return;
+                }
+            }
+        })
+    }
+
+    /// Starts the thread that waits for samples and calls `drain` to take them all.
+    fn spawn(
+        &self,
+        key: &str,
+        listener: iceoryx2::port::listener::Listener<Svc>,
+        drain: impl Fn() + Send + 'static,
+    ) -> Result<IoxSubscription, BusError> {
+        let stop = Arc::new(AtomicBool::new(false));
+        let stop_thread = stop.clone();
+        let wake = self.settings.wake;
+        let k = key.to_string();
+        let thread = std::thread::Builder::new()
+            .name(format!("iox-{}", key.rsplit('/').next().unwrap_or(key)))
+            .spawn(move || {
+                while !stop_thread.load(Ordering::Relaxed) {
+                    drain();
+                    match wake {
+                        IoxWake::Event => {
+                            if let Err(e) = listener.timed_wait(|_| {}, STOP_CHECK) {
+                                tracing::warn!(key = %k, error = ?e, "iceoryx2 event wait failed");
+                                std::thread::sleep(STOP_CHECK);
+                            }
+                        }
+                        IoxWake::Spin => std::hint::spin_loop(),
+                    }
+                }
+            })
+            .map_err(|e| ierr("starting the subscriber thread for", key)(e.to_string()))?;
+        Ok(IoxSubscription {
+            stop,
+            thread: Some(thread),
+        })
+    }
+}
+
+/// Publishes codec bytes into shared-memory slices.
+pub struct BytesPub {
+    publisher: IoxPublisher<Svc, [u8], ()>,
+    notifier: Notifier<Svc>,
+}
+
+impl BytesPub {
+    pub(crate) fn send(&self, bytes: &[u8]) -> Result<(), String> {
+        let sample = self
+            .publisher
+            .loan_slice_uninit(bytes.len())
+            .map_err(|e| format!("loan of {} bytes: {e:?}", bytes.len()))?;
+        sample
+            .write_from_slice(bytes)
+            .send()
+            .map_err(|e| format!("send: {e:?}"))?;
+        self.notifier
+            .notify()
+            .map_err(|e| format!("notify: {e:?}"))?;
+        Ok(())
+    }
+}
+
+/// Publishes fixed-shape payloads.
+pub(crate) struct FixedPub<T: FixedShape> {
+    publisher: IoxPublisher<Svc, T::Fixed, ()>,
+    notifier: Notifier<Svc>,
+}
+
+impl<T: FixedShape> FixedPub<T> {
+    pub(crate) fn send(&self, fixed: T::Fixed) -> Result<(), String> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| format!("loan: {e:?}"))?;
+        sample
+            .write_payload(fixed)
+            .send()
+            .map_err(|e| format!("send: {e:?}"))?;
+        self.notifier
+            .notify()
+            .map_err(|e| format!("notify: {e:?}"))?;
+        Ok(())
+    }
+}
+
+/// Stops the subscriber thread when dropped and waits for it (at most one wait period, 50 ms),
+/// so its iceoryx2 ports are released before the node and nothing is left in `/dev/shm`.
+pub(crate) struct IoxSubscription {
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Drop for IoxSubscription {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            if t.join().is_err() {
+                tracing::error!("iceoryx2 subscriber thread panicked");
+            }
+        }
+    }
+}

@@ -1,0 +1,229 @@
+//! The service lifecycle: a [`Service`] trait each `services/<name>` implements in its library,
+//! a [`Shutdown`] signal passed in (so tests stop services without signals), and [`run_service`],
+//! which logs the start-up diagnostics, holds the liveliness token, publishes heartbeats and gives
+//! the service `bus.stop_grace_s` to finish after shutdown.
+
+use std::future::Future;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use tokio::sync::watch;
+use vantage_msgs::{frames, topics, Header, Heartbeat, ServiceState, Stamp};
+
+use crate::bus::Bus;
+use crate::config::TransportKind;
+use crate::error::{BusError, PublishError};
+
+/// Resolves once shutdown is asked for. Clone it into every task.
+#[derive(Debug, Clone)]
+pub struct Shutdown {
+    rx: watch::Receiver<bool>,
+}
+
+impl Shutdown {
+    /// Waits until shutdown is triggered (or the trigger is dropped).
+    pub async fn wait(&self) {
+        let mut rx = self.rx.clone();
+        // Err means the trigger is gone: nobody can ask any more, so treat it as a shutdown.
+        let _ = rx.wait_for(|stop| *stop).await;
+    }
+
+    /// Whether shutdown has been triggered.
+    pub fn is_triggered(&self) -> bool {
+        *self.rx.borrow() || self.rx.has_changed().is_err()
+    }
+}
+
+/// Triggers a [`Shutdown`].
+#[derive(Debug)]
+pub struct ShutdownTrigger {
+    tx: watch::Sender<bool>,
+}
+
+impl ShutdownTrigger {
+    /// Asks every holder of the matching [`Shutdown`] to stop.
+    pub fn trigger(&self) {
+        self.tx.send_replace(true);
+    }
+
+    /// Another receiver of this trigger.
+    pub fn subscribe(&self) -> Shutdown {
+        Shutdown {
+            rx: self.tx.subscribe(),
+        }
+    }
+}
+
+/// A new trigger and its signal.
+pub fn shutdown_channel() -> (ShutdownTrigger, Shutdown) {
+    let (tx, rx) = watch::channel(false);
+    (ShutdownTrigger { tx }, Shutdown { rx })
+}
+
+/// A [`Shutdown`] that fires on SIGINT or SIGTERM (spawns a task; call inside the runtime).
+pub fn shutdown_on_signals() -> std::io::Result<Shutdown> {
+    use tokio::signal::unix::{signal, SignalKind};
+    let mut int = signal(SignalKind::interrupt())?;
+    let mut term = signal(SignalKind::terminate())?;
+    let (trigger, shutdown) = shutdown_channel();
+    tokio::spawn(async move {
+        let name = tokio::select! {
+            _ = int.recv() => "SIGINT",
+            _ = term.recv() => "SIGTERM",
+        };
+        tracing::info!(signal = name, "shutdown requested");
+        trigger.trigger();
+    });
+    Ok(shutdown)
+}
+
+/// Topics a service uses and what it waits for, for the start-up log.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ServicePorts {
+    /// Topic names it subscribes to.
+    pub subscribes: Vec<&'static str>,
+    /// Topic names it publishes.
+    pub publishes: Vec<&'static str>,
+    /// What it waits for before working (e.g. "first map", "model models/gain_mlp.onnx").
+    pub waits_for: Vec<String>,
+}
+
+/// Why a service stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum ServiceError {
+    /// Opening a port failed.
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    /// Publishing failed.
+    #[error(transparent)]
+    Publish(#[from] PublishError),
+    /// The service's own failure.
+    #[error("{0}")]
+    Failed(String),
+    /// The service did not stop within `bus.stop_grace_s` after shutdown.
+    #[error("{service} did not stop within {grace_s} s of the shutdown signal")]
+    StopTimeout {
+        /// Service name.
+        service: String,
+        /// The grace period, seconds.
+        grace_s: f64,
+    },
+}
+
+/// What a running service is handed.
+#[derive(Debug, Clone)]
+pub struct ServiceContext {
+    /// The bus to open ports on.
+    pub bus: Bus,
+    /// Fires when the service must stop; `run` should return soon after.
+    pub shutdown: Shutdown,
+}
+
+/// One service: its behaviour lives in a library and is tested over the in-memory bus.
+pub trait Service: Send + 'static {
+    /// Name, e.g. `mapper`: the liveliness key and heartbeat name (`[A-Za-z0-9_-]`).
+    fn name(&self) -> &str;
+    /// Topics it uses, logged at start-up with the transport of each.
+    fn ports(&self) -> ServicePorts {
+        ServicePorts::default()
+    }
+    /// Runs until done or until `ctx.shutdown` fires.
+    fn run(self, ctx: ServiceContext) -> impl Future<Output = Result<(), ServiceError>> + Send;
+}
+
+fn wall_s() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
+}
+
+/// Runs `service` on `bus` until it returns or `shutdown` fires (then it has `bus.stop_grace_s`).
+/// Logs its ports with their transports, declares it alive, and publishes a heartbeat on
+/// `health` every `bus.health_period_s`.
+pub async fn run_service<S: Service>(
+    service: S,
+    bus: Bus,
+    shutdown: Shutdown,
+) -> Result<(), ServiceError> {
+    let name = service.name().to_string();
+    let ports = service.ports();
+    let cfg = bus.config().clone();
+    tracing::info!(service = %name, robot = %cfg.robot_id, "starting");
+    let line = |t: &&str| {
+        format!(
+            "{t} → {} over {}",
+            topics::topic_key(&cfg.robot_id, t),
+            cfg.transport_for(t)
+        )
+    };
+    for t in &ports.subscribes {
+        tracing::info!(service = %name, "listens to {}", line(t));
+    }
+    for t in &ports.publishes {
+        tracing::info!(service = %name, "publishes {}", line(t));
+    }
+    for w in &ports.waits_for {
+        tracing::info!(service = %name, "waits for {w}");
+    }
+    if cfg.uses(TransportKind::Zenoh) {
+        tracing::info!(service = %name, listen = ?cfg.zenoh.listen, connect = ?cfg.zenoh.connect,
+            multicast = cfg.zenoh.multicast_scouting, gossip = cfg.zenoh.gossip_scouting, "zenoh peer");
+    }
+    if cfg.uses(TransportKind::Iceoryx2) {
+        tracing::info!(service = %name, domain = %cfg.iceoryx2.domain, "iceoryx2 domain");
+    }
+    let _alive = bus.declare_alive(&name).await?;
+    let health = bus.publisher(topics::HEALTH).await?;
+
+    let started = Instant::now();
+    let beat = {
+        let (bus, name, shutdown) = (bus.clone(), name.clone(), shutdown.clone());
+        let period = Duration::from_secs_f64(cfg.health_period_s);
+        async move {
+            let mut seq = 0u64;
+            let mut tick = tokio::time::interval(period);
+            loop {
+                tokio::select! {
+                    _ = tick.tick() => {}
+                    _ = shutdown.wait() => return,
+                }
+                let s = bus.stats();
+                let hb = Heartbeat {
+                    header: Header::new(bus.robot_id(), seq, Stamp::wall(wall_s()), frames::MAP),
+                    service: name.clone(),
+                    state: ServiceState::Running,
+                    uptime_s: started.elapsed().as_secs_f64(),
+                    messages_in: s.received,
+                    messages_out: s.published,
+                    decode_errors: s.decode_errors,
+                };
+                seq += 1;
+                if let Err(e) = health.publish(&hb) {
+                    tracing::warn!(service = %name, error = %e, "heartbeat not sent");
+                }
+            }
+        }
+    };
+    let beat = tokio::spawn(beat);
+
+    let ctx = ServiceContext {
+        bus: bus.clone(),
+        shutdown: shutdown.clone(),
+    };
+    let run = service.run(ctx);
+    tokio::pin!(run);
+    let grace = Duration::from_secs_f64(cfg.stop_grace_s);
+    let result = tokio::select! {
+        r = &mut run => r,
+        _ = shutdown.wait() => match tokio::time::timeout(grace, &mut run).await {
+            Ok(r) => r,
+            Err(_) => Err(ServiceError::StopTimeout { service: name.clone(), grace_s: cfg.stop_grace_s }),
+        },
+    };
+    beat.abort();
+    match &result {
+        Ok(()) => tracing::info!(service = %name, "stopped"),
+        Err(e) => tracing::error!(service = %name, error = %e, "stopped with an error"),
+    }
+    result
+}

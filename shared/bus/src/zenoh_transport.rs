@@ -1,0 +1,154 @@
+//! The Zenoh transport: one peer-mode session per process with explicit endpoints, codec bytes on
+//! every key, liveliness tokens per service.
+
+use std::time::Duration;
+
+use zenoh::Wait;
+
+use crate::config::{TlsSettings, ZenohSettings};
+use crate::error::BusError;
+use crate::memory::ByteCallback;
+
+fn zerr<'a>(what: &'static str, key: &'a str) -> impl FnOnce(zenoh::Error) -> BusError + 'a {
+    move |e| BusError::Zenoh {
+        what,
+        key: key.to_string(),
+        reason: e.to_string(),
+    }
+}
+
+/// The Zenoh configuration this bus opens: peer mode, the given endpoints, scouting as set.
+pub fn zenoh_config(s: &ZenohSettings) -> Result<zenoh::Config, BusError> {
+    let mut c = zenoh::Config::default();
+    let json = |v: &serde_json::Value| v.to_string();
+    let mut set = |key: &'static str, value: String| {
+        c.insert_json5(key, &value).map_err(zerr("setting", key))
+    };
+    set("mode", json(&"peer".into()))?;
+    set("listen/endpoints", json(&s.listen.clone().into()))?;
+    set("connect/endpoints", json(&s.connect.clone().into()))?;
+    set(
+        "scouting/multicast/enabled",
+        json(&s.multicast_scouting.into()),
+    )?;
+    set("scouting/gossip/enabled", json(&s.gossip_scouting.into()))?;
+    if let Some(TlsSettings {
+        root_ca_certificate,
+        listen_certificate,
+        listen_private_key,
+        connect_certificate,
+        connect_private_key,
+        enable_mtls,
+    }) = &s.tls
+    {
+        let path = |p: &Option<std::path::PathBuf>| {
+            p.as_ref().map(|p| json(&p.display().to_string().into()))
+        };
+        for (key, value) in [
+            (
+                "transport/link/tls/root_ca_certificate",
+                path(root_ca_certificate),
+            ),
+            (
+                "transport/link/tls/listen_certificate",
+                path(listen_certificate),
+            ),
+            (
+                "transport/link/tls/listen_private_key",
+                path(listen_private_key),
+            ),
+            (
+                "transport/link/tls/connect_certificate",
+                path(connect_certificate),
+            ),
+            (
+                "transport/link/tls/connect_private_key",
+                path(connect_private_key),
+            ),
+        ] {
+            if let Some(v) = value {
+                set(key, v)?;
+            }
+        }
+        set(
+            "transport/link/tls/enable_mtls",
+            json(&(*enable_mtls).into()),
+        )?;
+    }
+    Ok(c)
+}
+
+pub(crate) async fn open(s: &ZenohSettings) -> Result<zenoh::Session, BusError> {
+    let endpoints = format!("listen {:?} connect {:?}", s.listen, s.connect);
+    zenoh::open(zenoh_config(s)?)
+        .await
+        .map_err(|e| BusError::Zenoh {
+            what: "opening a peer session on",
+            key: endpoints,
+            reason: e.to_string(),
+        })
+}
+
+pub(crate) struct ZenohSink {
+    publisher: zenoh::pubsub::Publisher<'static>,
+}
+
+impl ZenohSink {
+    pub(crate) async fn new(session: &zenoh::Session, key: String) -> Result<Self, BusError> {
+        let publisher = session
+            .declare_publisher(key.clone())
+            .await
+            .map_err(zerr("declaring a publisher on", &key))?;
+        Ok(Self { publisher })
+    }
+
+    pub(crate) fn send(&self, bytes: Vec<u8>) -> Result<(), String> {
+        self.publisher.put(bytes).wait().map_err(|e| e.to_string())
+    }
+}
+
+pub(crate) async fn subscribe(
+    session: &zenoh::Session,
+    key: String,
+    deliver: ByteCallback,
+) -> Result<zenoh::pubsub::Subscriber<()>, BusError> {
+    session
+        .declare_subscriber(key.clone())
+        .callback(move |sample| deliver(&sample.payload().to_bytes()))
+        .await
+        .map_err(zerr("declaring a subscriber on", &key))
+}
+
+pub(crate) async fn declare_token(
+    session: &zenoh::Session,
+    key: String,
+) -> Result<zenoh::liveliness::LivelinessToken, BusError> {
+    session
+        .liveliness()
+        .declare_token(key.clone())
+        .await
+        .map_err(zerr("declaring the liveliness token", &key))
+}
+
+/// Keys of the live tokens matching `selector`, sorted.
+pub(crate) async fn live_tokens(
+    session: &zenoh::Session,
+    selector: String,
+    timeout: Duration,
+) -> Result<Vec<String>, BusError> {
+    let replies = session
+        .liveliness()
+        .get(selector.clone())
+        .timeout(timeout)
+        .await
+        .map_err(zerr("querying liveliness of", &selector))?;
+    let mut keys = Vec::new();
+    while let Ok(reply) = replies.recv_async().await {
+        if let Ok(sample) = reply.result() {
+            keys.push(sample.key_expr().as_str().to_string());
+        }
+    }
+    keys.sort();
+    keys.dedup();
+    Ok(keys)
+}

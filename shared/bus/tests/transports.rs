@@ -1,0 +1,311 @@
+//! One suite run against each transport: round trips of the big and small messages, bad bytes
+//! dropped without killing the subscriber, bounded queues, liveliness, iceoryx2 domain isolation.
+
+use std::time::{Duration, Instant};
+
+use vantage_bus::{Bus, BusConfig, MemoryHub, Publisher, Settings, Subscriber, TransportKind};
+use vantage_msgs::{fixtures as fx, topics, LocalMap, WireMessage};
+
+const WAIT: Duration = Duration::from_secs(10);
+
+/// Publishes `msg` every 20 ms until `sub` receives something (discovery takes a moment on real
+/// transports), and returns what arrived.
+async fn publish_until_received<T: WireMessage>(
+    publisher: &Publisher<T>,
+    sub: &mut Subscriber<T>,
+    msg: &T,
+) -> T {
+    let start = Instant::now();
+    loop {
+        publisher.publish(msg).expect("publish");
+        if let Some(got) = sub.recv_timeout(Duration::from_millis(20)).await {
+            return got;
+        }
+        assert!(
+            start.elapsed() < WAIT,
+            "{}: nothing received on {} within {WAIT:?}",
+            T::NAME,
+            sub.info().key
+        );
+    }
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .expect("bind")
+        .local_addr()
+        .expect("addr")
+        .port()
+}
+
+fn config(toml: &str) -> BusConfig {
+    Settings::builder()
+        .toml(toml)
+        .without_env()
+        .build()
+        .expect("settings")
+        .bus()
+        .expect("bus config")
+}
+
+/// Two zenoh peers on loopback: `a` listens, `b` connects.
+fn zenoh_pair() -> (BusConfig, BusConfig) {
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let a = config(&format!("[bus]\nrobot_id = \"tb3\"\ndefault_transport = \"zenoh\"\n[bus.zenoh]\nlisten = [\"{ep}\"]\n"));
+    let b = config(&format!("[bus]\nrobot_id = \"tb3\"\ndefault_transport = \"zenoh\"\n[bus.zenoh]\nconnect = [\"{ep}\"]\n"));
+    (a, b)
+}
+
+fn iox_config(domain: &str) -> BusConfig {
+    config(&format!("[bus]\nrobot_id = \"tb3\"\ndefault_transport = \"iceoryx2\"\n[bus.iceoryx2]\ndomain = \"{domain}\"\n"))
+}
+
+/// A domain unique to this test process; its one persistent 16-byte iceoryx2 file
+/// (`<domain>_…global_mgmt`) is removed when the guard drops.
+struct Domain(String);
+
+impl Drop for Domain {
+    fn drop(&mut self) {
+        let prefix = format!("{}_", self.0);
+        for entry in std::fs::read_dir("/dev/shm")
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            if entry.file_name().to_string_lossy().starts_with(&prefix) {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
+}
+
+fn unique_domain(tag: &str) -> Domain {
+    Domain(format!("vt{}_{tag}", std::process::id()))
+}
+
+/// The shared suite: every message kind round-trips, and garbage does not stop the subscriber.
+async fn suite(tx: &Bus, rx: &Bus) {
+    // The 10 KB local map: zero-copy over iceoryx2, codec bytes elsewhere.
+    let mut map_sub = rx.subscriber(topics::LOCAL_MAP).await.expect("subscriber");
+    let map_pub = tx.publisher(topics::LOCAL_MAP).await.expect("publisher");
+    let map = fx::local_map("tb3", 1, 100, 100);
+    assert_eq!(
+        publish_until_received(&map_pub, &mut map_sub, &map).await,
+        map
+    );
+    let small = fx::local_map("tb3", 2, 50, 50);
+    map_pub.publish(&small).expect("publish");
+    let got: LocalMap = loop {
+        let m = map_sub.recv_timeout(WAIT).await.expect("second map");
+        if m.header.seq == 2 {
+            break m;
+        }
+    };
+    assert_eq!(got, small);
+
+    let mut scan_sub = rx.subscriber(topics::SCAN).await.expect("subscriber");
+    let scan_pub = tx.publisher(topics::SCAN).await.expect("publisher");
+    let scan = fx::laser_scan("tb3", 3, 360);
+    assert_eq!(
+        publish_until_received(&scan_pub, &mut scan_sub, &scan).await,
+        scan
+    );
+
+    // A small codec-bytes topic, with garbage in between good messages.
+    let mut cmd_sub = rx.subscriber(topics::CMD_VEL).await.expect("subscriber");
+    let cmd_pub = tx.publisher(topics::CMD_VEL).await.expect("publisher");
+    let raw = tx
+        .raw_publisher(topics::CMD_VEL)
+        .await
+        .expect("raw publisher");
+    publish_until_received(&cmd_pub, &mut cmd_sub, &fx::twist("tb3", 0)).await;
+    while cmd_sub.try_recv().is_some() {}
+    let good = fx::twist("tb3", 99);
+    let mut wrong_version = vantage_msgs::encode(&good);
+    wrong_version[2] += 1;
+    let before = cmd_sub.stats().decode_errors;
+    for bad in [
+        &b""[..],
+        b"VT",
+        b"\xff\x00\x13\x37random",
+        &wrong_version,
+        &vantage_msgs::encode(&good)[..9],
+    ] {
+        raw.publish_bytes(bad).expect("raw publish");
+    }
+    cmd_pub.publish(&good).expect("publish");
+    assert_eq!(
+        cmd_sub.recv_timeout(WAIT).await,
+        Some(good),
+        "subscriber survives garbage"
+    );
+    assert_eq!(
+        cmd_sub.stats().decode_errors - before,
+        5,
+        "every bad message counted"
+    );
+    assert!(tx.stats().published >= 3 && rx.stats().decode_errors >= 5);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn memory_round_trip_and_bad_bytes() {
+    let hub = MemoryHub::new();
+    let a = Bus::in_memory("tb3", "a", &hub).expect("bus");
+    let b = Bus::in_memory("tb3", "b", &hub).expect("bus");
+    suite(&a, &b).await;
+    assert!(b
+        .ports()
+        .iter()
+        .all(|p| p.transport == TransportKind::Memory));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn zenoh_tcp_round_trip_and_bad_bytes() {
+    let (ca, cb) = zenoh_pair();
+    let a = Bus::open(ca, "a").await.expect("zenoh listen");
+    let b = Bus::open(cb, "b").await.expect("zenoh connect");
+    suite(&a, &b).await;
+    assert!(b
+        .ports()
+        .iter()
+        .all(|p| p.transport == TransportKind::Zenoh && !p.zero_copy));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn iceoryx2_round_trip_and_bad_bytes() {
+    let domain = unique_domain("rt");
+    let domain = &domain.0;
+    let a = Bus::open(iox_config(domain), "a").await.expect("iox");
+    let b = Bus::open(iox_config(domain), "b").await.expect("iox");
+    suite(&a, &b).await;
+    let zero_copy: Vec<_> = b
+        .ports()
+        .into_iter()
+        .filter(|p| p.zero_copy)
+        .map(|p| p.topic)
+        .collect();
+    assert_eq!(zero_copy, ["local_map", "scan"]);
+    // Fixed-shape topics refuse raw bytes with a clear error instead of opening a mismatched service.
+    let err = a
+        .raw_publisher(topics::LOCAL_MAP)
+        .await
+        .err()
+        .expect("raw on zero-copy topic");
+    assert!(err.to_string().contains("fixed-shape"), "{err}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn iceoryx2_domains_do_not_see_each_other() {
+    let (here_guard, there_guard) = (unique_domain("robot"), unique_domain("laptop"));
+    let (here, there) = (&here_guard.0, &there_guard.0);
+    let tx = Bus::open(iox_config(here), "tx").await.expect("iox");
+    let same = Bus::open(iox_config(here), "same").await.expect("iox");
+    let other = Bus::open(iox_config(there), "other").await.expect("iox");
+    let mut sub_same = same.subscriber(topics::CMD_VEL).await.expect("sub");
+    let mut sub_other = other.subscriber(topics::CMD_VEL).await.expect("sub");
+    let publisher = tx.publisher(topics::CMD_VEL).await.expect("pub");
+    publish_until_received(&publisher, &mut sub_same, &fx::twist("tb3", 1)).await;
+    for _ in 0..10 {
+        publisher.publish(&fx::twist("tb3", 2)).expect("publish");
+    }
+    assert_eq!(
+        sub_other.recv_timeout(Duration::from_millis(300)).await,
+        None,
+        "a message crossed iceoryx2 domains"
+    );
+    assert_eq!(sub_other.stats().received, 0);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn mixed_transports_per_topic() {
+    let domain = unique_domain("mixed");
+    let domain = &domain.0;
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let toml = |zenoh: &str| {
+        format!(
+            "[bus]\nrobot_id = \"tb3\"\n[bus.topics]\nlocal_map = \"iceoryx2\"\n[bus.zenoh]\n{zenoh}\n[bus.iceoryx2]\ndomain = \"{domain}\"\n"
+        )
+    };
+    let a = Bus::open(config(&toml(&format!("listen = [\"{ep}\"]"))), "a")
+        .await
+        .expect("bus a");
+    let b = Bus::open(config(&toml(&format!("connect = [\"{ep}\"]"))), "b")
+        .await
+        .expect("bus b");
+    assert_eq!(a.transport_of(topics::LOCAL_MAP), TransportKind::Iceoryx2);
+    assert_eq!(a.transport_of(topics::NEXT_BEST_VIEW), TransportKind::Zenoh);
+    let mut map_sub = b.subscriber(topics::LOCAL_MAP).await.expect("sub");
+    let mut nbv_sub = b.subscriber(topics::NEXT_BEST_VIEW).await.expect("sub");
+    let map_pub = a.publisher(topics::LOCAL_MAP).await.expect("pub");
+    let nbv_pub = a.publisher(topics::NEXT_BEST_VIEW).await.expect("pub");
+    let map = fx::local_map("tb3", 5, 50, 50);
+    let nbv = fx::next_best_view("tb3", 5);
+    assert_eq!(
+        publish_until_received(&map_pub, &mut map_sub, &map).await,
+        map
+    );
+    assert_eq!(
+        publish_until_received(&nbv_pub, &mut nbv_sub, &nbv).await,
+        nbv
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn zenoh_liveliness_tokens_come_and_go() {
+    let (ca, cb) = zenoh_pair();
+    let a = Bus::open(ca, "a").await.expect("bus");
+    let b = Bus::open(cb, "b").await.expect("bus");
+    let token = a.declare_alive("mapper").await.expect("token");
+    assert_eq!(token.key(), "vantage/tb3/alive/mapper");
+    let start = Instant::now();
+    while b
+        .alive_services(Duration::from_millis(200))
+        .await
+        .expect("query")
+        != ["mapper"]
+    {
+        assert!(start.elapsed() < WAIT, "token never seen");
+    }
+    drop(token);
+    let start = Instant::now();
+    while !b
+        .alive_services(Duration::from_millis(200))
+        .await
+        .expect("query")
+        .is_empty()
+    {
+        assert!(start.elapsed() < WAIT, "token never withdrawn");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn queues_are_bounded_and_count_drops() {
+    let cfg =
+        config("[bus]\nrobot_id = \"tb3\"\ndefault_transport = \"memory\"\nqueue_capacity = 4\n");
+    let hub = MemoryHub::new();
+    let bus = Bus::open_with_hub(cfg, "q", hub).await.expect("bus");
+    let mut sub = bus.subscriber(topics::ODOM).await.expect("sub");
+    let publisher = bus.publisher(topics::ODOM).await.expect("pub");
+    for seq in 0..10 {
+        publisher
+            .publish(&fx::odometry("tb3", seq))
+            .expect("publish");
+    }
+    let s = sub.stats();
+    assert_eq!((s.received, s.dropped_full), (4, 6));
+    let seqs: Vec<u64> = std::iter::from_fn(|| sub.try_recv())
+        .map(|m| m.header.seq)
+        .collect();
+    assert_eq!(
+        seqs,
+        [0, 1, 2, 3],
+        "the oldest are kept, later ones dropped"
+    );
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn zenoh_on_a_current_thread_runtime_is_a_clear_error() {
+    let (ca, _) = zenoh_pair();
+    let err = Bus::open(ca, "a").await.expect_err("refused");
+    assert!(err.to_string().contains("multi-threaded"), "{err}");
+}

@@ -1,0 +1,173 @@
+//! The topic table: every topic's name, message type and iceoryx2 representation, and the one
+//! function that builds keys (`vantage/<robot>/<topic>`).
+//!
+//! A [`Topic<T, R>`] ties a name to its message type `T` at compile time, so a service cannot
+//! publish a scan on the map topic. `R` says how the topic travels when the deploy config puts it
+//! on iceoryx2: [`Encoded`] (codec bytes in a shared-memory slice) or [`ZeroCopy`] (the fixed-shape
+//! `#[repr(C)]` twin from [`crate::fixed`]). Over Zenoh and in memory every topic is codec bytes.
+
+use std::marker::PhantomData;
+
+use crate::control::{GainSwapAck, GainSwapRequest, Heartbeat};
+use crate::map::{LocalMap, OccupancyGrid, OccupancyGridDelta};
+use crate::plan::{NextBestView, Path, PlanRequest, PoseArray, TrackerStatus};
+use crate::sensor::{Clock, LaserScan, Odometry, PoseStamped, Twist};
+use crate::validate::{check_name, InvalidField};
+
+/// First chunk of every key.
+pub const KEY_ROOT: &str = "vantage";
+
+/// Marker: over iceoryx2 the topic carries codec bytes in a shared-memory slice.
+#[derive(Debug, Clone, Copy)]
+pub struct Encoded;
+
+/// Marker: over iceoryx2 the topic carries the fixed-shape `#[repr(C)]` twin of its message.
+#[derive(Debug, Clone, Copy)]
+pub struct ZeroCopy;
+
+/// A typed topic: its name (last key chunk), message type `T` and iceoryx2 representation `R`.
+pub struct Topic<T, R = Encoded> {
+    name: &'static str,
+    _types: PhantomData<fn() -> (T, R)>,
+}
+
+impl<T, R> Clone for Topic<T, R> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T, R> Copy for Topic<T, R> {}
+
+impl<T, R> std::fmt::Debug for Topic<T, R> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Topic({})", self.name)
+    }
+}
+
+impl<T, R> Topic<T, R> {
+    /// A topic with the given name (a key chunk: `[a-z0-9_]`).
+    pub const fn new(name: &'static str) -> Self {
+        Self {
+            name,
+            _types: PhantomData,
+        }
+    }
+
+    /// The topic's name, e.g. `local_map`; the key in the deploy config's `[bus.topics]` table.
+    pub fn name(&self) -> &'static str {
+        self.name
+    }
+
+    /// The full key for a robot: `vantage/<robot>/<name>`.
+    pub fn key(&self, robot_id: &str) -> String {
+        topic_key(robot_id, self.name)
+    }
+}
+
+/// Builds `vantage/<robot>/<topic>`: the only place keys are made.
+pub fn topic_key(robot_id: &str, topic: &str) -> String {
+    format!("{KEY_ROOT}/{robot_id}/{topic}")
+}
+
+/// Builds the liveliness key of a service: `vantage/<robot>/alive/<service>`.
+pub fn liveliness_key(robot_id: &str, service: &str) -> String {
+    format!("{KEY_ROOT}/{robot_id}/alive/{service}")
+}
+
+/// Checks a robot id: `[A-Za-z0-9_-]`, 1..=32 bytes, so it is one key chunk and fits a fixed header.
+pub fn validate_robot_id(robot_id: &str) -> Result<(), InvalidField> {
+    check_name("robot_id", robot_id, false)
+}
+
+/// Scans from the sim bridge (or robot bridge) to the mapper.
+pub const SCAN: Topic<LaserScan, ZeroCopy> = Topic::new("scan");
+/// Robot pose + velocity.
+pub const ODOM: Topic<Odometry> = Topic::new("odom");
+/// Simulated time.
+pub const CLOCK: Topic<Clock> = Topic::new("clock");
+/// The full occupancy map.
+pub const MAP: Topic<OccupancyGrid> = Topic::new("map");
+/// Map deltas between full maps.
+pub const MAP_DELTA: Topic<OccupancyGridDelta> = Topic::new("map_delta");
+/// The local map L_t, cropper → sampler / gain.
+pub const LOCAL_MAP: Topic<LocalMap, ZeroCopy> = Topic::new("local_map");
+/// Candidate poses, sampler → gain.
+pub const CANDIDATES: Topic<PoseArray> = Topic::new("candidates");
+/// The chosen next-best view, gain → tracker.
+pub const NEXT_BEST_VIEW: Topic<NextBestView> = Topic::new("next_best_view");
+/// Frontier path, frontier planner → tracker.
+pub const GLOBAL_PATH: Topic<Path> = Topic::new("global_path");
+/// Velocity commands, tracker → bridge.
+pub const CMD_VEL: Topic<Twist> = Topic::new("cmd_vel");
+/// Pose commands (teleport in the paper preset), tracker → bridge.
+pub const CMD_POSE: Topic<PoseStamped> = Topic::new("cmd_pose");
+/// Plan triggers, tracker / cropper → sampler, frontier.
+pub const PLAN_REQUEST: Topic<PlanRequest> = Topic::new("plan_request");
+/// Gain evaluator swap requests → gain.
+pub const GAIN_SWAP_REQUEST: Topic<GainSwapRequest> = Topic::new("gain_swap_request");
+/// Gain evaluator swap answers, gain →.
+pub const GAIN_SWAP_ACK: Topic<GainSwapAck> = Topic::new("gain_swap_ack");
+/// Tracker progress.
+pub const TRACKER_STATUS: Topic<TrackerStatus> = Topic::new("tracker_status");
+/// Heartbeats of every service.
+pub const HEALTH: Topic<Heartbeat> = Topic::new("health");
+
+/// Names of every topic above, for validating the deploy config's `[bus.topics]` table.
+pub const ALL_TOPIC_NAMES: &[&str] = &[
+    "scan",
+    "odom",
+    "clock",
+    "map",
+    "map_delta",
+    "local_map",
+    "candidates",
+    "next_best_view",
+    "global_path",
+    "cmd_vel",
+    "cmd_pose",
+    "plan_request",
+    "gain_swap_request",
+    "gain_swap_ack",
+    "tracker_status",
+    "health",
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_are_namespaced_per_robot() {
+        assert_eq!(LOCAL_MAP.key("tb3_1"), "vantage/tb3_1/local_map");
+        assert_eq!(liveliness_key("r", "mapper"), "vantage/r/alive/mapper");
+    }
+
+    #[test]
+    fn topic_names_are_unique_and_listed() {
+        let mut names = ALL_TOPIC_NAMES.to_vec();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), ALL_TOPIC_NAMES.len());
+        for t in [
+            SCAN.name(),
+            LOCAL_MAP.name(),
+            MAP.name(),
+            HEALTH.name(),
+            CMD_VEL.name(),
+        ] {
+            assert!(
+                ALL_TOPIC_NAMES.contains(&t),
+                "{t} missing from ALL_TOPIC_NAMES"
+            );
+        }
+    }
+
+    #[test]
+    fn robot_ids_that_would_break_keys_are_refused() {
+        assert!(validate_robot_id("tb3-1_a").is_ok());
+        for bad in ["", "a/b", "r*", "r$", "r?", "r#", &"x".repeat(33)] {
+            let err = validate_robot_id(bad).expect_err(bad);
+            assert_eq!(err.field, "robot_id");
+        }
+    }
+}
