@@ -3,7 +3,7 @@
 //! std per method and N, like the paper's Table II) and `progress_N<n>.svg` (explored % over time).
 
 use crate::explore::{episode_config, Summary};
-use crate::methods::{self, MethodOptions};
+use crate::methods::{self, MethodOptions, ModelStore};
 use crate::plot::{Chart, Series, Style};
 use crate::worlds;
 use anyhow::{bail, Context, Result};
@@ -61,6 +61,8 @@ pub struct Protocol {
     /// Yaws per sampled position (orientation optimisation).
     #[serde(default = "one")]
     pub orientations: usize,
+    /// Folder with the learned models (default: models/).
+    pub models: Option<PathBuf>,
 }
 
 fn default_name() -> String {
@@ -79,22 +81,41 @@ fn one() -> usize {
 impl Protocol {
     /// Reads and checks a protocol file.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read protocol {}", path.display()))?;
-        let p: Protocol = toml::from_str(&text).with_context(|| format!("protocol {} is not valid", path.display()))?;
-        p.validate().with_context(|| format!("protocol {}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read protocol {}", path.display()))?;
+        let p: Protocol = toml::from_str(&text)
+            .with_context(|| format!("protocol {} is not valid", path.display()))?;
+        p.validate()
+            .with_context(|| format!("protocol {}", path.display()))?;
         Ok(p)
     }
 
     fn validate(&self) -> Result<()> {
-        if self.methods.is_empty() || self.samples.is_empty() || self.worlds.is_empty() || self.runs == 0 {
+        if self.methods.is_empty()
+            || self.samples.is_empty()
+            || self.worlds.is_empty()
+            || self.runs == 0
+        {
             bail!("`methods`, `samples` and `worlds` must be non-empty and `runs` ≥ 1");
         }
+        let store = ModelStore::default();
         for m in &self.methods {
             for &n in &self.samples {
-                methods::build(m, n, MethodOptions { orientations: self.orientations }).with_context(|| format!("method `{m}` with N = {n}"))?;
+                methods::build(m, n, &self.method_options(), &store)
+                    .with_context(|| format!("method `{m}` with N = {n}"))?;
             }
         }
         Ok(())
+    }
+
+    fn method_options(&self) -> MethodOptions {
+        MethodOptions {
+            orientations: self.orientations,
+            models_dir: self
+                .models
+                .clone()
+                .unwrap_or_else(methods::default_models_dir),
+        }
     }
 }
 
@@ -110,14 +131,23 @@ struct Job {
 
 /// Stable 64-bit FNV-1a, so run seeds never depend on the platform or the Rust version.
 fn fnv1a(s: &str) -> u64 {
-    s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3))
+    s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
+    })
 }
 
 fn jobs(p: &Protocol) -> Vec<Job> {
     let mut out = Vec::new();
     for world in &p.worlds {
         for method in &p.methods {
-            for &n in &p.samples {
+            // Imitation has no N (one forward pass per step): it runs once, as N = 1.
+            let mut ns: Vec<usize> = p
+                .samples
+                .iter()
+                .map(|&n| methods::effective_n(method, n))
+                .collect();
+            ns.dedup();
+            for n in ns {
                 for run in 0..p.runs {
                     let seed = fnv1a(&format!("{}/{world}/{method}/{n}/{run}", p.seed));
                     out.push(Job {
@@ -144,13 +174,25 @@ struct RunRecord {
 
 const DT_S: f64 = 15.0;
 
-fn run_job(p: &Protocol, job: &Job) -> Result<(EpisodeResult, f64)> {
+fn run_job(p: &Protocol, job: &Job, store: &ModelStore) -> Result<(EpisodeResult, f64)> {
     // Generated worlds in a protocol are named with their seed; the world seed never depends on the run.
     let (world, start) = worlds::resolve(&job.world, 0, None)?;
-    let cfg = episode_config(p.preset, &p.robot, world.truth.resolution_m(), p.time_limit_s)?;
-    let mut planner = methods::build(&job.method, job.n, MethodOptions { orientations: p.orientations })?;
+    let cfg = episode_config(
+        p.preset,
+        &p.robot,
+        world.truth.resolution_m(),
+        p.time_limit_s,
+    )?;
+    let mut planner = methods::build(&job.method, job.n, &p.method_options(), store)?;
     let t0 = Instant::now();
-    let r = run_episode(&world, start, planner.as_mut(), &cfg, &mut ChaCha8Rng::seed_from_u64(job.seed), &mut |_| {})?;
+    let r = run_episode(
+        &world,
+        start,
+        planner.as_mut(),
+        &cfg,
+        &mut ChaCha8Rng::seed_from_u64(job.seed),
+        &mut |_| {},
+    )?;
     Ok((r, t0.elapsed().as_secs_f64()))
 }
 
@@ -164,18 +206,25 @@ pub fn run(args: EvalArgs) -> Result<()> {
         .context("cannot start worker threads")?;
     let bar = ProgressBar::new(jobs.len() as u64);
     bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} runs, {elapsed} elapsed, eta {eta}")
-            .expect("static template")
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{msg} [{bar:30}] {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
+        )
+        .expect("static template")
+        .progress_chars("=> "),
     );
     bar.set_message(protocol.name.clone());
+    let store = ModelStore::default();
     let results: Vec<Result<RunRecord>> = pool.install(|| {
         jobs.par_iter()
             .map(|job| {
-                let (r, wall) = run_job(&protocol, job).with_context(|| format!("{} / {} N={} run {}", job.world, job.method, job.n, job.run))?;
+                let (r, wall) = run_job(&protocol, job, &store).with_context(|| {
+                    format!("{} / {} N={} run {}", job.world, job.method, job.n, job.run)
+                })?;
                 bar.inc(1);
                 let horizon = protocol_horizon_s(&r);
-                let curve = (0..=(horizon / DT_S) as usize).map(|k| r.fraction_at(k as f64 * DT_S)).collect();
+                let curve = (0..=(horizon / DT_S) as usize)
+                    .map(|k| r.fraction_at(k as f64 * DT_S))
+                    .collect();
                 Ok(RunRecord {
                     job: job.clone(),
                     summary: Summary::of(&r, job.n, job.seed, wall),
@@ -186,16 +235,26 @@ pub fn run(args: EvalArgs) -> Result<()> {
     });
     bar.finish_and_clear();
     let records: Vec<RunRecord> = results.into_iter().collect::<Result<_>>()?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
     write(&args.out.join("runs.csv"), &runs_csv(&records))?;
     let table = table_md(&protocol, &records);
     write(&args.out.join("table.md"), &table)?;
     for &n in &protocol.samples {
-        write(&args.out.join(format!("progress_N{n}.svg")), &progress_chart(&protocol, &records, n).to_svg())?;
+        write(
+            &args.out.join(format!("progress_N{n}.svg")),
+            &progress_chart(&protocol, &records, n).to_svg(),
+        )?;
     }
-    write(&args.out.join("pareto.svg"), &pareto_chart(&protocol, &records).to_svg())?;
+    write(
+        &args.out.join("pareto.svg"),
+        &pareto_chart(&protocol, &records).to_svg(),
+    )?;
     println!("{table}");
-    println!("wrote {}/runs.csv, table.md, progress_N*.svg, pareto.svg", args.out.display());
+    println!(
+        "wrote {}/runs.csv, table.md, progress_N*.svg, pareto.svg",
+        args.out.display()
+    );
     Ok(())
 }
 
@@ -254,20 +313,30 @@ pub fn mean_std(v: &[f64]) -> Option<(f64, f64)> {
     }
     let n = v.len() as f64;
     let mean = v.iter().sum::<f64>() / n;
-    let var = if v.len() > 1 { v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) } else { 0.0 };
+    let var = if v.len() > 1 {
+        v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
     Some((mean, var.sqrt()))
 }
 
 fn pm(v: &[f64], scale: f64, digits: usize) -> String {
-    mean_std(v).map_or_else(|| "–".into(), |(m, s)| format!("{:.*} ± {:.*}", digits, m * scale, digits, s * scale))
+    mean_std(v).map_or_else(
+        || "–".into(),
+        |(m, s)| format!("{:.*} ± {:.*}", digits, m * scale, digits, s * scale),
+    )
 }
 
 fn table_md(p: &Protocol, records: &[RunRecord]) -> String {
-    let mut groups: BTreeMap<(usize, usize, usize), Vec<&RunRecord>> = BTreeMap::new();
+    let mut groups: BTreeMap<(usize, usize), Vec<&RunRecord>> = BTreeMap::new();
     for r in records {
-        let mi = p.methods.iter().position(|m| *m == r.job.method).unwrap_or(0);
-        let ni = p.samples.iter().position(|n| *n == r.job.n).unwrap_or(0);
-        groups.entry((ni, mi, 0)).or_default().push(r);
+        let mi = p
+            .methods
+            .iter()
+            .position(|m| *m == r.job.method)
+            .unwrap_or(0);
+        groups.entry((r.job.n, mi)).or_default().push(r);
     }
     let mut s = format!(
         "## {}\n\nPreset `{:?}`, robot `{}`, worlds: {}, {} runs each. Time and distance over completed runs.\n\n",
@@ -279,9 +348,15 @@ fn table_md(p: &Protocol, records: &[RunRecord]) -> String {
     );
     s.push_str("| method | N | complete | time to complete [min] | distance [m] | distance [vox] | t90 [min] | explored [%] | compute / step [ms] |\n");
     s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
-    for ((ni, mi, _), rs) in &groups {
-        let done: Vec<&&RunRecord> = rs.iter().filter(|r| r.summary.time_to_complete_s.is_some()).collect();
-        let ttc: Vec<f64> = done.iter().filter_map(|r| r.summary.time_to_complete_s).collect();
+    for ((n, mi), rs) in &groups {
+        let done: Vec<&&RunRecord> = rs
+            .iter()
+            .filter(|r| r.summary.time_to_complete_s.is_some())
+            .collect();
+        let ttc: Vec<f64> = done
+            .iter()
+            .filter_map(|r| r.summary.time_to_complete_s)
+            .collect();
         let dist: Vec<f64> = done.iter().map(|r| r.summary.distance_m).collect();
         let vox: Vec<f64> = done.iter().map(|r| r.summary.distance_vox).collect();
         let t90: Vec<f64> = rs.iter().filter_map(|r| r.summary.time_to_90_s).collect();
@@ -291,7 +366,7 @@ fn table_md(p: &Protocol, records: &[RunRecord]) -> String {
             s,
             "| {} | {} | {}/{} | {} | {} | {} | {} | {} | {} |",
             p.methods[*mi],
-            p.samples[*ni],
+            n,
             done.len(),
             rs.len(),
             pm(&ttc, 1.0 / 60.0, 1),
@@ -310,13 +385,21 @@ fn progress_chart(p: &Protocol, records: &[RunRecord], n: usize) -> Chart {
         .methods
         .iter()
         .filter_map(|m| {
-            let curves: Vec<&Vec<f64>> = records.iter().filter(|r| r.job.method == *m && r.job.n == n).map(|r| &r.curve).collect();
+            let n = methods::effective_n(m, n);
+            let curves: Vec<&Vec<f64>> = records
+                .iter()
+                .filter(|r| r.job.method == *m && r.job.n == n)
+                .map(|r| &r.curve)
+                .collect();
             let len = curves.iter().map(|c| c.len()).max()?;
             let mut points = Vec::with_capacity(len);
             let mut band = Vec::with_capacity(len);
             for k in 0..len {
                 // Runs that ended earlier hold their last value (the authors' `continue_completed_runs`).
-                let vals: Vec<f64> = curves.iter().map(|c| 100.0 * c.get(k).or(c.last()).copied().unwrap_or(0.0)).collect();
+                let vals: Vec<f64> = curves
+                    .iter()
+                    .map(|c| 100.0 * c.get(k).or(c.last()).copied().unwrap_or(0.0))
+                    .collect();
                 let (mean, std) = mean_std(&vals)?;
                 let t = k as f64 * DT_S / 60.0;
                 points.push((t, mean));
@@ -348,7 +431,10 @@ fn pareto_chart(p: &Protocol, records: &[RunRecord]) -> Chart {
                 .samples
                 .iter()
                 .filter_map(|&n| {
-                    let rs: Vec<&RunRecord> = records.iter().filter(|r| r.job.method == *m && r.job.n == n).collect();
+                    let rs: Vec<&RunRecord> = records
+                        .iter()
+                        .filter(|r| r.job.method == *m && r.job.n == n)
+                        .collect();
                     let plan: Vec<f64> = rs.iter().map(|r| r.summary.mean_plan_ms).collect();
                     let t90: Vec<f64> = rs.iter().filter_map(|r| r.summary.time_to_90_s).collect();
                     Some((mean_std(&plan)?.0, mean_std(&t90)?.0 / 60.0))
@@ -376,7 +462,10 @@ mod tests {
 
     #[test]
     fn seeds_are_stable_and_distinct_per_job() {
-        let p: Protocol = toml::from_str("methods=['uniform','nbvp']\nsamples=[1,5]\nworlds=['demo_maze']\nruns=3\n").unwrap();
+        let p: Protocol = toml::from_str(
+            "methods=['uniform','nbvp']\nsamples=[1,5]\nworlds=['demo_maze']\nruns=3\n",
+        )
+        .unwrap();
         let a = jobs(&p);
         assert_eq!(a.len(), 12);
         let mut seeds: Vec<u64> = a.iter().map(|j| j.seed).collect();
@@ -388,9 +477,14 @@ mod tests {
 
     #[test]
     fn bad_protocols_are_refused_with_the_reason() {
-        let p: Protocol = toml::from_str("methods=['uniform']\nsamples=[0]\nworlds=['demo_maze']\nruns=1\n").unwrap();
+        let p: Protocol =
+            toml::from_str("methods=['uniform']\nsamples=[0]\nworlds=['demo_maze']\nruns=1\n")
+                .unwrap();
         assert!(format!("{:#}", p.validate().unwrap_err()).contains("at least 1"));
-        let e = toml::from_str::<Protocol>("methods=['uniform']\nsamples=[1]\nworlds=['demo_maze']\nruns=1\nbogus=3\n").unwrap_err();
+        let e = toml::from_str::<Protocol>(
+            "methods=['uniform']\nsamples=[1]\nworlds=['demo_maze']\nruns=1\nbogus=3\n",
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("bogus"), "{e}");
     }
 

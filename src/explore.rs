@@ -20,7 +20,7 @@ pub struct ExploreArgs {
     /// World: demo_maze (the authors' world), maze[:SEED], cluttered[:SEED] or a map_server FILE.yaml.
     #[arg(long, default_value = "demo_maze")]
     pub world: String,
-    /// Local planner: uniform or nbvp.
+    /// Local planner: uniform, nbvp, cvae, cvae-g, cvae-gj, cvae-gcnn, uniform-g, uniform-gcnn, imitation.
     #[arg(long, default_value = "uniform")]
     pub planner: String,
     /// Samples per planning step (N).
@@ -45,6 +45,9 @@ pub struct ExploreArgs {
     /// Override the preset's time limit (seconds of simulated time).
     #[arg(long, allow_negative_numbers = true)]
     pub time_limit_s: Option<f64>,
+    /// Folder with the learned models (default: models/).
+    #[arg(long)]
+    pub models: Option<PathBuf>,
     /// Folder for metrics.json and map.png.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -130,8 +133,14 @@ impl Summary {
 }
 
 /// Builds the episode config of a preset, robot profile and optional time limit.
-pub fn episode_config(preset: Preset, robot: &str, resolution_m: f64, time_limit_s: Option<f64>) -> Result<EpisodeConfig> {
-    let profile = RobotProfile::by_name(robot).with_context(|| format!("unknown robot profile `{robot}` (paper, turtlebot3)"))?;
+pub fn episode_config(
+    preset: Preset,
+    robot: &str,
+    resolution_m: f64,
+    time_limit_s: Option<f64>,
+) -> Result<EpisodeConfig> {
+    let profile = RobotProfile::by_name(robot)
+        .with_context(|| format!("unknown robot profile `{robot}` (paper, turtlebot3)"))?;
     let mut cfg = EpisodeConfig::preset(preset, resolution_m).with_robot(profile, resolution_m);
     if let Some(t) = time_limit_s {
         cfg.time_limit_s = t;
@@ -143,8 +152,26 @@ pub fn episode_config(preset: Preset, robot: &str, resolution_m: f64, time_limit
 /// Runs `vantage explore`.
 pub fn run(args: ExploreArgs) -> Result<()> {
     let (world, start) = worlds::resolve(&args.world, args.seed, args.start)?;
-    let cfg = episode_config(args.preset, &args.robot, world.truth.resolution_m(), args.time_limit_s)?;
-    let mut planner = methods::build(&args.planner, args.samples, MethodOptions { orientations: args.orientations })?;
+    let cfg = episode_config(
+        args.preset,
+        &args.robot,
+        world.truth.resolution_m(),
+        args.time_limit_s,
+    )?;
+    let options = MethodOptions {
+        orientations: args.orientations,
+        models_dir: args
+            .models
+            .clone()
+            .unwrap_or_else(methods::default_models_dir),
+    };
+    let samples = methods::effective_n(&args.planner, args.samples);
+    let mut planner = methods::build(
+        &args.planner,
+        samples,
+        &options,
+        &methods::ModelStore::default(),
+    )?;
     let bar = ProgressBar::new(1000);
     bar.set_style(
         ProgressStyle::with_template("{spinner} {msg} [{bar:30}] {percent:>3}% explored")
@@ -154,7 +181,7 @@ pub fn run(args: ExploreArgs) -> Result<()> {
     if args.json {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    bar.set_message(format!("{} N={} on {}", planner.name(), args.samples, world.name));
+    bar.set_message(format!("{} N={samples} on {}", planner.name(), world.name));
     let t0 = Instant::now();
     let result = run_episode(
         &world,
@@ -165,7 +192,7 @@ pub fn run(args: ExploreArgs) -> Result<()> {
         &mut |p| bar.set_position((p.fraction.min(1.0) * 1000.0) as u64),
     )?;
     bar.finish_and_clear();
-    let summary = Summary::of(&result, args.samples, args.seed, t0.elapsed().as_secs_f64());
+    let summary = Summary::of(&result, samples, args.seed, t0.elapsed().as_secs_f64());
     if let Some(dir) = &args.out {
         write_result_folder(dir, &summary, &result, &world)?;
     }
@@ -174,7 +201,11 @@ pub fn run(args: ExploreArgs) -> Result<()> {
     } else {
         print_summary(&summary);
         if let Some(dir) = &args.out {
-            println!("  wrote        {}/metrics.json, {}/map.png", dir.display(), dir.display());
+            println!(
+                "  wrote        {}/metrics.json, {}/map.png",
+                dir.display(),
+                dir.display()
+            );
         }
     }
     Ok(())
@@ -185,9 +216,21 @@ fn minutes(t: Option<f64>) -> String {
 }
 
 fn print_summary(s: &Summary) {
-    println!("{} N={} on {} ({:?} preset, seed {})", s.method, s.samples, s.world, s.preset, s.seed);
-    println!("  end          {:?} at {:.1} min simulated ({:.2} s wall)", s.end_reason, s.end_time_s / 60.0, s.wall_s);
-    println!("  explored     {:.1} % of {} cells", 100.0 * s.explored_fraction, s.explorable_cells);
+    println!(
+        "{} N={} on {} ({:?} preset, seed {})",
+        s.method, s.samples, s.world, s.preset, s.seed
+    );
+    println!(
+        "  end          {:?} at {:.1} min simulated ({:.2} s wall)",
+        s.end_reason,
+        s.end_time_s / 60.0,
+        s.wall_s
+    );
+    println!(
+        "  explored     {:.1} % of {} cells",
+        100.0 * s.explored_fraction,
+        s.explorable_cells
+    );
     println!(
         "  time to      90 %: {}, 95 %: {}, 99 %: {}, complete: {}",
         minutes(s.time_to_90_s),
@@ -195,12 +238,18 @@ fn print_summary(s: &Summary) {
         minutes(s.time_to_99_s),
         minutes(s.time_to_complete_s)
     );
-    println!("  distance     {:.1} m ({:.0} voxels)", s.distance_m, s.distance_vox);
+    println!(
+        "  distance     {:.1} m ({:.0} voxels)",
+        s.distance_m, s.distance_vox
+    );
     println!(
         "  steps        {} local, global calls: {} minimum / {} stuck / {} failed",
         s.local_steps, s.global_calls.minimum, s.global_calls.stuck, s.global_calls.failed
     );
-    println!("  compute      {:.3} ms per local step (mean)", s.mean_plan_ms);
+    println!(
+        "  compute      {:.3} ms per local step (mean)",
+        s.mean_plan_ms
+    );
     println!("  collisions   {}", s.collisions);
 }
 
@@ -216,12 +265,22 @@ struct Metrics<'a> {
 }
 
 /// Writes `metrics.json` and `map.png` into `dir` (created if needed).
-pub fn write_result_folder(dir: &std::path::Path, summary: &Summary, r: &EpisodeResult, world: &vantage_core::World) -> Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder {}", dir.display()))?;
+pub fn write_result_folder(
+    dir: &std::path::Path,
+    summary: &Summary,
+    r: &EpisodeResult,
+    world: &vantage_core::World,
+) -> Result<()> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create output folder {}", dir.display()))?;
     let total = r.explorable_cells.max(1) as f64;
     let metrics = Metrics {
         summary,
-        progress: r.series.iter().map(|p| (p.time_s, p.known_cells as f64 / total)).collect(),
+        progress: r
+            .series
+            .iter()
+            .map(|p| (p.time_s, p.known_cells as f64 / total))
+            .collect(),
         plan_ms: &r.plan_ms,
         true_utility: &r.true_utility,
         trajectory_m: r
@@ -229,15 +288,22 @@ pub fn write_result_folder(dir: &std::path::Path, summary: &Summary, r: &Episode
             .iter()
             .map(|t| {
                 let iso = r.final_map.map_pose_from_grid(&t.pose);
-                (iso.translation.x, iso.translation.y, iso.rotation.angle(), t.teleported)
+                (
+                    iso.translation.x,
+                    iso.translation.y,
+                    iso.rotation.angle(),
+                    t.teleported,
+                )
             })
             .collect(),
         config: &r.config,
     };
     let path = dir.join("metrics.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&metrics)?).with_context(|| format!("cannot write {}", path.display()))?;
+    std::fs::write(&path, serde_json::to_string_pretty(&metrics)?)
+        .with_context(|| format!("cannot write {}", path.display()))?;
     let png = render::render_episode(r, &world.truth);
     let path = dir.join("map.png");
-    png.save(&path).with_context(|| format!("cannot write {}", path.display()))?;
+    png.save(&path)
+        .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }

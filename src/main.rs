@@ -9,10 +9,12 @@ mod explore;
 mod methods;
 mod plot;
 mod render;
+mod up;
 mod worlds;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use std::process::ExitCode;
 
 /// Learned sampling-based local exploration for ground robots.
 #[derive(Parser, Debug)]
@@ -28,12 +30,25 @@ enum Command {
     Explore(explore::ExploreArgs),
     /// Run an evaluation protocol (methods × N × worlds × runs) in parallel; write CSV, tables, plots.
     Eval(eval::EvalArgs),
+    Up(up::UpArgs),
 }
 
-fn main() -> Result<()> {
+fn main() -> ExitCode {
     let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // One line with the whole cause chain; no backtrace for errors that are the user's input.
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Explore(args) => explore::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Up(args) => up::run(args),
     }
 }

@@ -38,7 +38,10 @@ pub struct Chart {
     pub series: Vec<Series>,
 }
 
-const COLOURS: &[&str] = &["#1f77b4", "#d62728", "#2ca02c", "#111111", "#9467bd", "#17becf", "#bcbd22", "#ff7f0e", "#e6ab02"];
+const COLOURS: &[&str] = &[
+    "#1f77b4", "#d62728", "#2ca02c", "#111111", "#9467bd", "#17becf", "#bcbd22", "#ff7f0e",
+    "#e6ab02",
+];
 const W: f64 = 720.0;
 const H: f64 = 440.0;
 const L: f64 = 70.0;
@@ -58,15 +61,22 @@ fn nice_step(range: f64) -> f64 {
 
 impl Chart {
     fn bounds(&self) -> (f64, f64, f64, f64) {
-        let xs = self.series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
+        let xs = self
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.0));
         let ys = self.series.iter().flat_map(|s| {
             s.points
                 .iter()
                 .map(|p| p.1)
                 .chain(s.band.iter().flat_map(|b| [b.1, b.2]))
         });
-        let (mut x0, mut x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
-        let (mut y0, mut y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
+        let (mut x0, mut x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+        let (mut y0, mut y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+            (a.min(y), b.max(y))
+        });
         if !x0.is_finite() {
             (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
         }
@@ -85,44 +95,121 @@ impl Chart {
         let px = |x: f64| L + (x - x0) / (x1 - x0) * (W - L - R);
         let py = |y: f64| H - B - (y - y0) / (y1 - y0) * (H - T - B);
         let mut s = String::new();
-        let _ = writeln!(s, r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="12">"#);
+        let _ = writeln!(
+            s,
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="12">"#
+        );
         let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
-        let _ = writeln!(s, r#"<text x="{}" y="22" font-size="15" text-anchor="middle">{}</text>"#, (L + W - R) / 2.0, esc(&self.title));
+        let _ = writeln!(
+            s,
+            r#"<text x="{}" y="22" font-size="15" text-anchor="middle">{}</text>"#,
+            (L + W - R) / 2.0,
+            esc(&self.title)
+        );
         for (step, horizontal) in [(nice_step(x1 - x0), false), (nice_step(y1 - y0), true)] {
             let (lo, hi) = if horizontal { (y0, y1) } else { (x0, x1) };
             let mut v = (lo / step).ceil() * step;
             while v <= hi + 1e-9 {
                 if horizontal {
-                    let _ = writeln!(s, r##"<line x1="{L}" x2="{}" y1="{:.1}" y2="{:.1}" stroke="#e5e5e5"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##, W - R, py(v), py(v), L - 6.0, py(v) + 4.0, fmt_tick(v));
+                    let _ = writeln!(
+                        s,
+                        r##"<line x1="{L}" x2="{}" y1="{:.1}" y2="{:.1}" stroke="#e5e5e5"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##,
+                        W - R,
+                        py(v),
+                        py(v),
+                        L - 6.0,
+                        py(v) + 4.0,
+                        fmt_tick(v)
+                    );
                 } else {
-                    let _ = writeln!(s, r##"<line y1="{T}" y2="{}" x1="{:.1}" x2="{:.1}" stroke="#e5e5e5"/><text y="{}" x="{:.1}" text-anchor="middle">{}</text>"##, H - B, px(v), px(v), H - B + 16.0, px(v), fmt_tick(v));
+                    let _ = writeln!(
+                        s,
+                        r##"<line y1="{T}" y2="{}" x1="{:.1}" x2="{:.1}" stroke="#e5e5e5"/><text y="{}" x="{:.1}" text-anchor="middle">{}</text>"##,
+                        H - B,
+                        px(v),
+                        px(v),
+                        H - B + 16.0,
+                        px(v),
+                        fmt_tick(v)
+                    );
                 }
                 v += step;
             }
         }
-        let _ = writeln!(s, r#"<rect x="{L}" y="{T}" width="{}" height="{}" fill="none" stroke="black"/>"#, W - L - R, H - T - B);
-        let _ = writeln!(s, r#"<text x="{}" y="{}" text-anchor="middle">{}</text>"#, (L + W - R) / 2.0, H - 14.0, esc(&self.x_label));
-        let _ = writeln!(s, r#"<text transform="translate(18 {}) rotate(-90)" text-anchor="middle">{}</text>"#, (T + H - B) / 2.0, esc(&self.y_label));
+        let _ = writeln!(
+            s,
+            r#"<rect x="{L}" y="{T}" width="{}" height="{}" fill="none" stroke="black"/>"#,
+            W - L - R,
+            H - T - B
+        );
+        let _ = writeln!(
+            s,
+            r#"<text x="{}" y="{}" text-anchor="middle">{}</text>"#,
+            (L + W - R) / 2.0,
+            H - 14.0,
+            esc(&self.x_label)
+        );
+        let _ = writeln!(
+            s,
+            r#"<text transform="translate(18 {}) rotate(-90)" text-anchor="middle">{}</text>"#,
+            (T + H - B) / 2.0,
+            esc(&self.y_label)
+        );
         for (i, series) in self.series.iter().enumerate() {
             let c = COLOURS[i % COLOURS.len()];
             if !series.band.is_empty() {
-                let upper: Vec<String> = series.band.iter().map(|b| format!("{:.1},{:.1}", px(b.0), py(b.2))).collect();
-                let lower: Vec<String> = series.band.iter().rev().map(|b| format!("{:.1},{:.1}", px(b.0), py(b.1))).collect();
-                let _ = writeln!(s, r#"<polygon points="{} {}" fill="{c}" fill-opacity="0.15" stroke="none"/>"#, upper.join(" "), lower.join(" "));
+                let upper: Vec<String> = series
+                    .band
+                    .iter()
+                    .map(|b| format!("{:.1},{:.1}", px(b.0), py(b.2)))
+                    .collect();
+                let lower: Vec<String> = series
+                    .band
+                    .iter()
+                    .rev()
+                    .map(|b| format!("{:.1},{:.1}", px(b.0), py(b.1)))
+                    .collect();
+                let _ = writeln!(
+                    s,
+                    r#"<polygon points="{} {}" fill="{c}" fill-opacity="0.15" stroke="none"/>"#,
+                    upper.join(" "),
+                    lower.join(" ")
+                );
             }
             match series.style {
                 Style::Line => {
-                    let pts: Vec<String> = series.points.iter().map(|p| format!("{:.1},{:.1}", px(p.0), py(p.1))).collect();
-                    let _ = writeln!(s, r#"<polyline points="{}" fill="none" stroke="{c}" stroke-width="2"/>"#, pts.join(" "));
+                    let pts: Vec<String> = series
+                        .points
+                        .iter()
+                        .map(|p| format!("{:.1},{:.1}", px(p.0), py(p.1)))
+                        .collect();
+                    let _ = writeln!(
+                        s,
+                        r#"<polyline points="{}" fill="none" stroke="{c}" stroke-width="2"/>"#,
+                        pts.join(" ")
+                    );
                 }
                 Style::Points => {
                     for p in &series.points {
-                        let _ = writeln!(s, r#"<circle cx="{:.1}" cy="{:.1}" r="4" fill="{c}"/>"#, px(p.0), py(p.1));
+                        let _ = writeln!(
+                            s,
+                            r#"<circle cx="{:.1}" cy="{:.1}" r="4" fill="{c}"/>"#,
+                            px(p.0),
+                            py(p.1)
+                        );
                     }
                 }
             }
             let ly = T + 14.0 + 18.0 * i as f64;
-            let _ = writeln!(s, r#"<rect x="{}" y="{}" width="14" height="4" fill="{c}"/><text x="{}" y="{}">{}</text>"#, W - R + 12.0, ly - 4.0, W - R + 32.0, ly + 1.0, esc(&series.name));
+            let _ = writeln!(
+                s,
+                r#"<rect x="{}" y="{}" width="14" height="4" fill="{c}"/><text x="{}" y="{}">{}</text>"#,
+                W - R + 12.0,
+                ly - 4.0,
+                W - R + 32.0,
+                ly + 1.0,
+                esc(&series.name)
+            );
         }
         s.push_str("</svg>\n");
         s
@@ -138,7 +225,9 @@ fn fmt_tick(v: f64) -> String {
 }
 
 fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 #[cfg(test)]

@@ -74,15 +74,23 @@ impl Canvas {
         self.line(from, tip, width, c, 0.0);
         for side in [2.5f64, -2.5] {
             let a = yaw_img + side;
-            self.line(tip, (tip.0 + 0.35 * len * a.cos(), tip.1 + 0.35 * len * a.sin()), width, c, 0.0);
+            self.line(
+                tip,
+                (tip.0 + 0.35 * len * a.cos(), tip.1 + 0.35 * len * a.sin()),
+                width,
+                c,
+                0.0,
+            );
         }
         self.disc(from.0, from.1, width, c);
     }
 
     /// Writes the canvas as an 8-bit RGB PNG.
     pub fn save(&self, path: &Path) -> Result<()> {
-        let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-        let mut enc = png::Encoder::new(BufWriter::new(file), self.width as u32, self.height as u32);
+        let file = std::fs::File::create(path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
+        let mut enc =
+            png::Encoder::new(BufWriter::new(file), self.width as u32, self.height as u32);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         let mut w = enc.write_header()?;
@@ -101,7 +109,10 @@ fn scale_for(cells: usize) -> f64 {
 pub fn render_episode(r: &EpisodeResult, truth: &OccupancyGrid) -> Canvas {
     let map = &r.final_map;
     let s = scale_for(map.size_x().max(map.size_y()));
-    let (w, h) = ((map.size_x() as f64 * s) as usize, (map.size_y() as f64 * s) as usize);
+    let (w, h) = (
+        (map.size_x() as f64 * s) as usize,
+        (map.size_y() as f64 * s) as usize,
+    );
     let mut canvas = Canvas::new(w, h, UNKNOWN);
     for x in 0..map.size_x() {
         for y in 0..map.size_y() {
@@ -113,7 +124,10 @@ pub fn render_episode(r: &EpisodeResult, truth: &OccupancyGrid) -> Canvas {
             };
             for px in 0..s as usize {
                 for py in 0..s as usize {
-                    let (ix, iy) = ((x as f64 * s) as usize + px, h - 1 - ((y as f64 * s) as usize + py));
+                    let (ix, iy) = (
+                        (x as f64 * s) as usize + px,
+                        h - 1 - ((y as f64 * s) as usize + py),
+                    );
                     canvas.pixels[iy * w + ix] = c;
                 }
             }
@@ -134,10 +148,22 @@ pub fn render_episode(r: &EpisodeResult, truth: &OccupancyGrid) -> Canvas {
     if let Some((pose, plan)) = &r.last_plan {
         for c in &plan.candidates {
             let p = c.candidate.pose_from(pose);
-            canvas.arrow(to_img(p.position), yaw_img(p.yaw_rad), arrow_len, 1.5, SAMPLE);
+            canvas.arrow(
+                to_img(p.position),
+                yaw_img(p.yaw_rad),
+                arrow_len,
+                1.5,
+                SAMPLE,
+            );
         }
         let chosen = plan.chosen.candidate.pose_from(pose);
-        canvas.arrow(to_img(chosen.position), yaw_img(chosen.yaw_rad), arrow_len * 1.4, 3.0, CHOSEN);
+        canvas.arrow(
+            to_img(chosen.position),
+            yaw_img(chosen.yaw_rad),
+            arrow_len * 1.4,
+            3.0,
+            CHOSEN,
+        );
     }
     if let Some(first) = r.trajectory.first() {
         draw_pose(&mut canvas, &first.pose, to_img, s, START);
@@ -148,7 +174,13 @@ pub fn render_episode(r: &EpisodeResult, truth: &OccupancyGrid) -> Canvas {
     canvas
 }
 
-fn draw_pose(canvas: &mut Canvas, pose: &GridPose, to_img: impl Fn(Point2<f64>) -> (f64, f64), s: f64, c: Rgb) {
+fn draw_pose(
+    canvas: &mut Canvas,
+    pose: &GridPose,
+    to_img: impl Fn(Point2<f64>) -> (f64, f64),
+    s: f64,
+    c: Rgb,
+) {
     let p = to_img(pose.position);
     canvas.disc(p.0, p.1, 1.5 * s, c);
     canvas.arrow(p, -pose.yaw_rad, 5.0 * s, 2.0, c);

@@ -12,15 +12,25 @@ use vantage_core::{Cell, GridPose, World};
 /// Resolves a world spec. Generators without `:SEED` use `default_seed`. The start is `start_m`
 /// (map frame, metres and radians) if given, else the world's own (demo_maze, generators), else drawn
 /// with a 2 m free margin from `default_seed`.
-pub fn resolve(spec: &str, default_seed: u64, start_m: Option<[f64; 3]>) -> Result<(World, GridPose)> {
+pub fn resolve(
+    spec: &str,
+    default_seed: u64,
+    start_m: Option<[f64; 3]>,
+) -> Result<(World, GridPose)> {
     let (world, own_start) = load(spec, default_seed)?;
     let start = match start_m {
         Some([x, y, yaw]) => {
             if !(x.is_finite() && y.is_finite() && yaw.is_finite()) {
-                bail!("--start must be three finite numbers X,Y,YAW (m, m, rad), got {x},{y},{yaw}");
+                bail!(
+                    "--start must be three finite numbers X,Y,YAW (m, m, rad), got {x},{y},{yaw}"
+                );
             }
-            let p = world.truth.grid_pose_from_map(&Isometry2::new(Vector2::new(x, y), yaw));
-            world.check_start(&p).with_context(|| format!("start ({x}, {y}, {yaw}) in world `{}`", world.name))?;
+            let p = world
+                .truth
+                .grid_pose_from_map(&Isometry2::new(Vector2::new(x, y), yaw));
+            world
+                .check_start(&p)
+                .with_context(|| format!("start ({x}, {y}, {yaw}) in world `{}`", world.name))?;
             p
         }
         None => match own_start {
@@ -42,14 +52,18 @@ fn load(spec: &str, default_seed: u64) -> Result<(World, Option<GridPose>)> {
     };
     if kind == "maze" || kind == "cluttered" {
         let seed = match seed {
-            Some(s) => s.parse::<u64>().with_context(|| format!("world `{spec}`: seed `{s}` is not a non-negative integer"))?,
+            Some(s) => s.parse::<u64>().with_context(|| {
+                format!("world `{spec}`: seed `{s}` is not a non-negative integer")
+            })?,
             None => default_seed,
         };
         let (w, s) = generated(kind, seed)?;
         return Ok((w, Some(s)));
     }
     let path = Path::new(spec);
-    if path.extension().and_then(|e| e.to_str()) != Some("yaml") && path.extension().and_then(|e| e.to_str()) != Some("yml") {
+    if path.extension().and_then(|e| e.to_str()) != Some("yaml")
+        && path.extension().and_then(|e| e.to_str()) != Some("yml")
+    {
         bail!("unknown world `{spec}`: use demo_maze, maze[:SEED], cluttered[:SEED] or a map_server FILE.yaml");
     }
     let mut truth = vantage_core::mapfile::load_map_yaml(path)?;
@@ -62,7 +76,9 @@ fn load(spec: &str, default_seed: u64) -> Result<(World, Option<GridPose>)> {
     if truth.counts().free == 0 {
         bail!("map {}: no free cell, nothing to explore", path.display());
     }
-    let name = path.file_stem().map_or_else(|| spec.to_string(), |s| s.to_string_lossy().into_owned());
+    let name = path
+        .file_stem()
+        .map_or_else(|| spec.to_string(), |s| s.to_string_lossy().into_owned());
     Ok((World { name, truth }, None))
 }
 
@@ -74,18 +90,25 @@ fn sample_start(world: &World, seed: u64) -> Result<GridPose> {
             return Ok(s);
         }
     }
-    bail!("world `{}` has no free cell to start from; give one with --start X,Y,YAW", world.name)
+    bail!(
+        "world `{}` has no free cell to start from; give one with --start X,Y,YAW",
+        world.name
+    )
 }
 
 /// Parses `X,Y,YAW`.
 pub fn parse_start(s: &str) -> Result<[f64; 3], String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     if parts.len() != 3 {
-        return Err(format!("expected X,Y,YAW (metres, metres, radians), got `{s}`"));
+        return Err(format!(
+            "expected X,Y,YAW (metres, metres, radians), got `{s}`"
+        ));
     }
     let mut out = [0.0; 3];
     for (o, p) in out.iter_mut().zip(&parts) {
-        *o = p.parse::<f64>().map_err(|_| format!("`{p}` in `{s}` is not a number"))?;
+        *o = p
+            .parse::<f64>()
+            .map_err(|_| format!("`{p}` in `{s}` is not a number"))?;
         if !o.is_finite() {
             return Err(format!("`{p}` in `{s}` is not finite"));
         }
@@ -108,7 +131,10 @@ mod tests {
         assert!(e.contains("seed `x`"), "{e}");
         let e = resolve("atlantis", 0, None).unwrap_err().to_string();
         assert!(e.contains("unknown world"), "{e}");
-        let e = format!("{:#}", resolve("demo_maze", 0, Some([0.1, 0.1, 0.0])).unwrap_err());
+        let e = format!(
+            "{:#}",
+            resolve("demo_maze", 0, Some([0.1, 0.1, 0.0])).unwrap_err()
+        );
         assert!(e.contains("not free"), "{e}");
         // (87, 31) cell centre in metres.
         let (_, s) = resolve("demo_maze", 0, Some([17.5, 6.3, 1.0])).unwrap();

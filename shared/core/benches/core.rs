@@ -60,7 +60,15 @@ fn benches(c: &mut Criterion) {
         b.iter(|| {
             seed += 1;
             let mut planner = SamplingPlanner::uniform(10);
-            run_episode(&world, start, &mut planner, &cfg, &mut ChaCha8Rng::seed_from_u64(seed), &mut |_| {}).expect("episode")
+            run_episode(
+                &world,
+                start,
+                &mut planner,
+                &cfg,
+                &mut ChaCha8Rng::seed_from_u64(seed),
+                &mut |_| {},
+            )
+            .expect("episode")
         })
     });
     group.finish();

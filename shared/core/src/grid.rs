@@ -211,6 +211,14 @@ pub fn round_half_even(v: f64) -> f64 {
     }
 }
 
+/// Round half to even of a value known to lie in `[0, 2³¹)`, straight to an index: after adding
+/// 1.5 · 2⁵² the rounded integer sits in the low mantissa bits.
+#[inline]
+pub fn round_half_even_index(v: f64) -> usize {
+    debug_assert!((0.0..2_147_483_648.0).contains(&v));
+    ((v + 6_755_399_441_055_744.0).to_bits() as u32) as usize
+}
+
 /// Rounds half to even and clamps into `[0, size - 1]` (the authors' `bound_query_voxels`).
 #[inline]
 pub fn clamp_round(v: f64, size: usize) -> usize {
@@ -276,7 +284,13 @@ mod tests {
     fn fast_rounding_equals_round_ties_even() {
         let mut x = -1000.0f64;
         while x < 1000.0 {
-            for v in [x, x + 0.5, x + 0.499_999_999_999, x + 0.500_000_000_001, -x - 0.5] {
+            for v in [
+                x,
+                x + 0.5,
+                x + 0.499_999_999_999,
+                x + 0.500_000_000_001,
+                -x - 0.5,
+            ] {
                 assert_eq!(round_half_even(v), v.round_ties_even(), "{v}");
             }
             x += 0.73;
@@ -284,6 +298,13 @@ mod tests {
         assert_eq!(round_half_even(2.5), 2.0);
         assert_eq!(round_half_even(-2.5), -2.0);
         assert_eq!(round_half_even(1e300), 1e300);
+        for v in [0.0, 0.5, 1.5, 2.5, 248.5, 249.49, 17.500_000_1] {
+            assert_eq!(
+                round_half_even_index(v),
+                v.round_ties_even() as usize,
+                "{v}"
+            );
+        }
     }
 
     #[test]

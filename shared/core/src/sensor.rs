@@ -12,7 +12,7 @@
 //! Rays stop at the first occupied cell (which is itself seen). For the gain, unknown cells are
 //! transparent (optimistic) and only known-occupied cells stop a ray.
 
-use crate::grid::{clamp_round, round_half_even, Cell, GridPose, OccupancyGrid};
+use crate::grid::{clamp_round, round_half_even_index, Cell, GridPose, OccupancyGrid};
 use serde::{Deserialize, Serialize};
 
 /// How a ray visits the cells along it.
@@ -91,7 +91,9 @@ impl Sensor {
         for i in 0..self.n_rays {
             let phi = self.ray_angle(pose.yaw_rad, i);
             match self.model {
-                SensorModel::PaperSampled => self.cast_sampled(grid, pose, phi, n_samples, &mut visit),
+                SensorModel::PaperSampled => {
+                    self.cast_sampled(grid, pose, phi, n_samples, &mut visit)
+                }
                 SensorModel::ExactTraversal => self.cast_exact(grid, pose, phi, &mut visit),
             }
         }
@@ -108,25 +110,18 @@ impl Sensor {
         let (s, c) = phi.sin_cos();
         let (px, py) = (pose.position.x, pose.position.y);
         let (nx, ny) = (grid.size_x(), grid.size_y());
-        // Fast path: a ray whose both ends lie inside the grid needs no clamping on the way.
-        let last = n_samples as f64;
-        let inside = |v: f64, n: usize| v >= 0.0 && v <= (n - 1) as f64;
-        if inside(px, nx) && inside(py, ny) && inside(px + last * c, nx) && inside(py + last * s, ny) {
-            for k in 1..=n_samples {
-                let r = k as f64;
-                let x = round_half_even(px + r * c) as usize;
-                let y = round_half_even(py + r * s) as usize;
-                if visit(x * ny + y) == RayStep::Stop {
-                    return;
-                }
-            }
-            return;
-        }
+        // Samples inside the grid need no clamping; the grid is convex, so once a ray has left it, it
+        // stays out and every later sample is clamped onto the border.
+        let (max_x, max_y) = ((nx - 1) as f64, (ny - 1) as f64);
         for k in 1..=n_samples {
             let r = k as f64;
-            let x = clamp_round(px + r * c, nx);
-            let y = clamp_round(py + r * s, ny);
-            if visit(grid.index(x, y)) == RayStep::Stop {
+            let (fx, fy) = (px + r * c, py + r * s);
+            let index = if fx >= 0.0 && fx <= max_x && fy >= 0.0 && fy <= max_y {
+                round_half_even_index(fx) * ny + round_half_even_index(fy)
+            } else {
+                clamp_round(fx, nx) * ny + clamp_round(fy, ny)
+            };
+            if visit(index) == RayStep::Stop {
                 return;
             }
         }
@@ -219,7 +214,9 @@ impl Sensor {
                     }
                 };
                 match self.model {
-                    SensorModel::PaperSampled => self.cast_sampled(truth, pose, phi, self.samples_per_ray(), &mut one),
+                    SensorModel::PaperSampled => {
+                        self.cast_sampled(truth, pose, phi, self.samples_per_ray(), &mut one)
+                    }
                     SensorModel::ExactTraversal => self.cast_exact(truth, pose, phi, &mut one),
                 }
                 hit.map(|idx| {

@@ -17,8 +17,15 @@ fn run(
 ) -> EpisodeResult {
     let (world, start) = world_start;
     let cfg = EpisodeConfig::preset(preset, world.truth.resolution_m());
-    let r = run_episode(&world, start, planner, &cfg, &mut ChaCha8Rng::seed_from_u64(seed), &mut |_| {})
-        .expect("episode runs");
+    let r = run_episode(
+        &world,
+        start,
+        planner,
+        &cfg,
+        &mut ChaCha8Rng::seed_from_u64(seed),
+        &mut |_| {},
+    )
+    .expect("episode runs");
     check_consistent(&r, &world.truth);
     r
 }

@@ -1,0 +1,295 @@
+//! Model cards: the JSON file next to every shipped model (`foo.onnx` + `foo.card.json`).
+//!
+//! A card says what the model is (its [`ModelKind`]), what goes in (tensor names, shapes, the
+//! input-layout version and what each value means), what comes out (meaning and units), the
+//! normalisation constants, where the weights came from (source, dataset, command) and, optionally,
+//! validation metrics. It also carries the SHA-256 and size of the `.onnx` file it describes, so a
+//! swapped, truncated or corrupted model is caught at load time (see [`crate::model`]).
+//!
+//! The card is the contract a consumer checks: the loader compares it with the ONNX graph's actual
+//! input and output shapes; a consumer compares `kind` and `input_layout_version` with what it feeds.
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+/// The `format` string of cards this crate reads and writes.
+pub const CARD_FORMAT: &str = "vantage-model-card/1";
+
+/// Suffix that replaces `.onnx` in the card's file name.
+pub const CARD_SUFFIX: &str = ".card.json";
+
+/// The path of the card that belongs to the model at `onnx_path` (`foo.onnx` → `foo.card.json`).
+pub fn card_path_for(onnx_path: &Path) -> PathBuf {
+    let stem = onnx_path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    onnx_path.with_file_name(format!("{stem}{CARD_SUFFIX}"))
+}
+
+/// What a model computes; a consumer names the kind it expects and loading refuses any other.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelKind {
+    /// The gain estimator G: a candidate pose plus the map condition → a predicted gain.
+    GainMlp,
+    /// The CNN gain model: the down-sampled local map plus a candidate pose → a predicted gain.
+    GainCnn,
+    /// Imitation (regression): the map condition → one next view.
+    Imitation,
+    /// The CVAE decoder: latent sample plus condition → a next view (plus a gain for CVAE+GJ).
+    CvaeDecoder,
+    /// The CVAE encoder: a view plus condition → latent mean and log-variance.
+    CvaeEncoder,
+}
+
+impl ModelKind {
+    /// The name used in cards and messages.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::GainMlp => "gain_mlp",
+            Self::GainCnn => "gain_cnn",
+            Self::Imitation => "imitation",
+            Self::CvaeDecoder => "cvae_decoder",
+            Self::CvaeEncoder => "cvae_encoder",
+        }
+    }
+}
+
+impl fmt::Display for ModelKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// One dimension of a tensor shape in a card: the symbolic batch dimension (written `"N"`) or a
+/// fixed size (written as a number).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Dim {
+    /// A fixed size.
+    Fixed(usize),
+    /// A named symbolic size; only the batch dimension [`crate::export::BATCH_DIM`] is used.
+    Symbol(String),
+}
+
+impl fmt::Display for Dim {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Fixed(n) => write!(f, "{n}"),
+            Self::Symbol(s) => f.write_str(s),
+        }
+    }
+}
+
+/// An input or output tensor as the card describes it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TensorSpec {
+    /// The tensor's name in the ONNX graph.
+    pub name: String,
+    /// Shape, batch dimension first: `["N", 203]`.
+    pub shape: Vec<Dim>,
+    /// Element type; always `"f32"` for now.
+    pub dtype: String,
+    /// What the values are, in order, with frames and units.
+    pub layout: String,
+    /// Unit of the values (`"voxels"`, `"rad"`, `"mixed"`, ...).
+    pub unit: String,
+}
+
+impl TensorSpec {
+    /// The per-sample dimensions (everything after the batch dimension), if they are all fixed.
+    pub fn per_sample_dims(&self) -> Option<Vec<usize>> {
+        self.shape
+            .iter()
+            .skip(1)
+            .map(|d| match d {
+                Dim::Fixed(n) => Some(*n),
+                Dim::Symbol(_) => None,
+            })
+            .collect()
+    }
+}
+
+/// An affine normalisation of one tensor: `normalised = (raw − mean) / std`, per feature.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Affine {
+    /// The tensor (input or output name).
+    pub tensor: String,
+    /// Per-feature mean (one value = the same for all features).
+    pub mean: Vec<f32>,
+    /// Per-feature standard deviation.
+    pub std: Vec<f32>,
+    /// Whether the graph applies it itself (`true`) or the caller must (`false`).
+    pub in_graph: bool,
+}
+
+/// Normalisation constants: what is done to inputs before, and outputs after, the graph.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Normalisation {
+    /// Input normalisations (empty: raw values go in).
+    #[serde(default)]
+    pub inputs: Vec<Affine>,
+    /// Output normalisations (empty: outputs are in the units the card states).
+    #[serde(default)]
+    pub outputs: Vec<Affine>,
+    /// Anything a user must know beyond the numbers.
+    #[serde(default)]
+    pub note: String,
+}
+
+/// Where the weights came from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    /// The source of the weights (a file, a training run).
+    pub source: String,
+    /// SHA-256 of the source file, where there is one.
+    #[serde(default)]
+    pub source_sha256: Option<String>,
+    /// The data it was trained on.
+    pub dataset: String,
+    /// The command that produced this `.onnx` + card.
+    pub command: String,
+    /// The tool and version that wrote it.
+    pub tool: String,
+}
+
+/// Validation metrics, by name (`"val_mse"`, ...), with the data they were measured on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Validation {
+    /// The validation data.
+    pub dataset: String,
+    /// Metric name → value (sorted on disk).
+    pub metrics: BTreeMap<String, f64>,
+}
+
+/// The card of one model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelCard {
+    /// Always [`CARD_FORMAT`].
+    pub format: String,
+    /// A short name.
+    pub name: String,
+    /// What the model computes.
+    pub kind: ModelKind,
+    /// A paragraph on what it is.
+    pub description: String,
+    /// Version of the input convention (see [`crate::layout`]); a consumer feeds only layouts it knows.
+    pub input_layout_version: String,
+    /// Graph inputs, in graph order.
+    pub inputs: Vec<TensorSpec>,
+    /// Graph outputs, in graph order.
+    pub outputs: Vec<TensorSpec>,
+    /// Normalisation constants.
+    pub normalisation: Normalisation,
+    /// Where it came from.
+    pub provenance: Provenance,
+    /// Validation metrics, where measured.
+    #[serde(default)]
+    pub validation: Option<Validation>,
+    /// Deliberate choices (where paper and code disagree, ...) and the reason for each.
+    #[serde(default)]
+    pub choices: Vec<String>,
+    /// SHA-256 (hex) of the `.onnx` file.
+    pub model_sha256: String,
+    /// Size of the `.onnx` file in bytes.
+    pub model_bytes: u64,
+}
+
+/// Why a card could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: cannot write: {source}")]
+pub struct CardWriteError {
+    /// The file.
+    pub path: PathBuf,
+    /// The underlying error.
+    pub source: std::io::Error,
+}
+
+impl ModelCard {
+    /// The card as pretty JSON with a trailing newline (deterministic: struct order, sorted maps).
+    pub fn to_json(&self) -> String {
+        // Serialising plain structs of strings and numbers cannot fail.
+        let mut s = serde_json::to_string_pretty(self).unwrap_or_default();
+        s.push('\n');
+        s
+    }
+
+    /// Stamps the card with the checksum and size of `model_bytes`.
+    pub fn stamp(&mut self, model_bytes: &[u8]) {
+        self.model_sha256 = sha256_hex(model_bytes);
+        self.model_bytes = model_bytes.len() as u64;
+    }
+}
+
+/// Hex SHA-256 of `bytes`.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Writes `model_bytes` to `onnx_path` and `card` (stamped with their checksum) next to it.
+pub fn write_model_and_card(
+    onnx_path: &Path,
+    model_bytes: &[u8],
+    card: &mut ModelCard,
+) -> Result<PathBuf, CardWriteError> {
+    card.stamp(model_bytes);
+    std::fs::write(onnx_path, model_bytes).map_err(|source| CardWriteError {
+        path: onnx_path.to_path_buf(),
+        source,
+    })?;
+    let card_path = card_path_for(onnx_path);
+    std::fs::write(&card_path, card.to_json()).map_err(|source| CardWriteError {
+        path: card_path.clone(),
+        source,
+    })?;
+    Ok(card_path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn card_path_replaces_extension() {
+        assert_eq!(
+            card_path_for(Path::new("models/a/g.onnx")),
+            PathBuf::from("models/a/g.card.json")
+        );
+    }
+
+    #[test]
+    fn dims_serialise_as_symbol_or_number() {
+        let dims = vec![Dim::Symbol("N".into()), Dim::Fixed(203)];
+        assert_eq!(
+            serde_json::to_string(&dims).expect("serialises"),
+            r#"["N",203]"#
+        );
+        let back: Vec<Dim> = serde_json::from_str(r#"["N", 1, 25]"#).expect("parses");
+        assert_eq!(
+            back,
+            vec![Dim::Symbol("N".into()), Dim::Fixed(1), Dim::Fixed(25)]
+        );
+    }
+
+    #[test]
+    fn sha256_of_empty() {
+        assert_eq!(
+            sha256_hex(b""),
+            "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"
+        );
+    }
+}

@@ -1,0 +1,243 @@
+//! The `.npy` format (NumPy's array file, version 1.0) for the dataset's element types: writing, and
+//! reading back with every field checked.
+//!
+//! Only what the dataset stores: little-endian `<f4` (f32), `|u1` (u8) and `<u4` (u32) arrays in C
+//! order. The header is NumPy's own dictionary literal, padded with spaces so the data starts on a
+//! 64-byte boundary, so `numpy.load` reads the files as they are.
+
+/// The element type of an array.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dtype {
+    /// `<f4`
+    F32,
+    /// `|u1`
+    U8,
+    /// `<u4`
+    U32,
+}
+
+impl Dtype {
+    /// NumPy's `descr` string.
+    pub fn descr(self) -> &'static str {
+        match self {
+            Self::F32 => "<f4",
+            Self::U8 => "|u1",
+            Self::U32 => "<u4",
+        }
+    }
+
+    /// Bytes per element.
+    pub fn size(self) -> usize {
+        match self {
+            Self::F32 | Self::U32 => 4,
+            Self::U8 => 1,
+        }
+    }
+
+    fn from_descr(s: &str) -> Option<Self> {
+        match s {
+            "<f4" => Some(Self::F32),
+            "|u1" | "<u1" => Some(Self::U8),
+            "<u4" => Some(Self::U32),
+            _ => None,
+        }
+    }
+}
+
+const MAGIC: &[u8] = b"\x93NUMPY";
+
+/// The `.npy` header (magic, version 1.0, padded dictionary) for an array of `dtype` and `shape`.
+pub fn header(dtype: Dtype, shape: &[usize]) -> Vec<u8> {
+    let dims = match shape {
+        [n] => format!("({n},)"),
+        _ => format!(
+            "({})",
+            shape
+                .iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    };
+    let mut dict = format!(
+        "{{'descr': '{}', 'fortran_order': False, 'shape': {dims}, }}",
+        dtype.descr()
+    );
+    // magic (6) + version (2) + length (2) + dict + '\n' must be a multiple of 64.
+    let unpadded = 10 + dict.len() + 1;
+    dict.push_str(&" ".repeat((64 - unpadded % 64) % 64));
+    dict.push('\n');
+    let mut out = Vec::with_capacity(10 + dict.len());
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&[1, 0]);
+    // The dictionary of a few shapes is far below 64 KiB.
+    out.extend_from_slice(&(dict.len() as u16).to_le_bytes());
+    out.extend_from_slice(dict.as_bytes());
+    out
+}
+
+/// Values that can be stored as an `.npy` array.
+pub trait Element: Copy {
+    /// The element type.
+    const DTYPE: Dtype;
+    /// Appends the little-endian bytes of `values`.
+    fn extend_le(values: &[Self], out: &mut Vec<u8>);
+    /// Decodes little-endian bytes (`bytes.len()` is a multiple of the element size).
+    fn from_le(bytes: &[u8]) -> Vec<Self>;
+}
+
+impl Element for f32 {
+    const DTYPE: Dtype = Dtype::F32;
+    fn extend_le(values: &[Self], out: &mut Vec<u8>) {
+        out.reserve(values.len() * 4);
+        for v in values {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    fn from_le(bytes: &[u8]) -> Vec<Self> {
+        bytes
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect()
+    }
+}
+
+impl Element for u32 {
+    const DTYPE: Dtype = Dtype::U32;
+    fn extend_le(values: &[Self], out: &mut Vec<u8>) {
+        out.reserve(values.len() * 4);
+        for v in values {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    fn from_le(bytes: &[u8]) -> Vec<Self> {
+        bytes
+            .chunks_exact(4)
+            .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect()
+    }
+}
+
+impl Element for u8 {
+    const DTYPE: Dtype = Dtype::U8;
+    fn extend_le(values: &[Self], out: &mut Vec<u8>) {
+        out.extend_from_slice(values);
+    }
+    fn from_le(bytes: &[u8]) -> Vec<Self> {
+        bytes.to_vec()
+    }
+}
+
+/// The complete `.npy` file of `values` with `shape` (C order; the product of `shape` must equal
+/// `values.len()`, which the callers guarantee).
+pub fn encode<T: Element>(values: &[T], shape: &[usize]) -> Vec<u8> {
+    let mut out = header(T::DTYPE, shape);
+    T::extend_le(values, &mut out);
+    out
+}
+
+/// Parses an `.npy` file that must hold `T` values; returns the shape and the values.
+pub fn decode<T: Element>(bytes: &[u8]) -> Result<(Vec<usize>, Vec<T>), String> {
+    if bytes.len() < 10 || &bytes[..6] != MAGIC {
+        return Err("not an .npy file (bad magic)".into());
+    }
+    let (header_len, start): (usize, usize) = match bytes[6] {
+        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
+        2 | 3 if bytes.len() >= 12 => (
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+            12,
+        ),
+        v => return Err(format!("unsupported .npy version {v}")),
+    };
+    let dict_end = start
+        .checked_add(header_len)
+        .filter(|&e| e <= bytes.len())
+        .ok_or("truncated .npy header")?;
+    let dict = std::str::from_utf8(&bytes[start..dict_end]).map_err(|_| "header is not UTF-8")?;
+    let descr = quoted_value(dict, "descr").ok_or("header has no 'descr'")?;
+    let dtype =
+        Dtype::from_descr(descr).ok_or_else(|| format!("unsupported element type '{descr}'"))?;
+    if dtype != T::DTYPE {
+        return Err(format!(
+            "element type '{descr}', expected '{}'",
+            T::DTYPE.descr()
+        ));
+    }
+    match raw_value(dict, "fortran_order") {
+        Some(v) if v.starts_with("False") => {}
+        Some(_) => return Err("Fortran-order arrays are not supported".into()),
+        None => return Err("header has no 'fortran_order'".into()),
+    }
+    let shape = parse_shape(dict).ok_or("header has no readable 'shape'")?;
+    let count = shape
+        .iter()
+        .try_fold(1usize, |acc, &d| acc.checked_mul(d))
+        .ok_or("shape overflows")?;
+    let data = &bytes[dict_end..];
+    let need = count.checked_mul(dtype.size()).ok_or("shape overflows")?;
+    if data.len() != need {
+        return Err(format!(
+            "shape {shape:?} needs {need} data bytes, the entry has {}",
+            data.len()
+        ));
+    }
+    Ok((shape, T::from_le(data)))
+}
+
+fn raw_value<'a>(dict: &'a str, key: &str) -> Option<&'a str> {
+    let at = dict.find(&format!("'{key}'"))?;
+    let rest = &dict[at + key.len() + 2..];
+    let colon = rest.find(':')?;
+    Some(rest[colon + 1..].trim_start())
+}
+
+fn quoted_value<'a>(dict: &'a str, key: &str) -> Option<&'a str> {
+    let v = raw_value(dict, key)?;
+    let v = v.strip_prefix('\'')?;
+    Some(&v[..v.find('\'')?])
+}
+
+fn parse_shape(dict: &str) -> Option<Vec<usize>> {
+    let v = raw_value(dict, "shape")?.strip_prefix('(')?;
+    let inner = &v[..v.find(')')?];
+    inner
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|s| s.parse().ok())
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn headers_are_aligned_and_round_trip() {
+        for shape in [vec![3usize, 200], vec![7], vec![0, 625]] {
+            let n: usize = shape.iter().product();
+            let values: Vec<f32> = (0..n).map(|i| i as f32 * 0.5).collect();
+            let bytes = encode(&values, &shape);
+            let h = header(Dtype::F32, &shape);
+            assert_eq!(h.len() % 64, 0);
+            assert_eq!(h.last(), Some(&b'\n'));
+            let (s, back) = decode::<f32>(&bytes).expect("decodes");
+            assert_eq!(s, shape);
+            assert_eq!(back, values);
+        }
+        let (s, v) = decode::<u32>(&encode(&[1u32, 2, 3], &[3])).expect("decodes");
+        assert_eq!((s, v), (vec![3], vec![1, 2, 3]));
+    }
+
+    #[test]
+    fn wrong_type_or_size_is_refused() {
+        let bytes = encode(&[1u8, 2, 3], &[3]);
+        let e = decode::<f32>(&bytes).expect_err("u8 is not f32");
+        assert!(e.contains("expected '<f4'"), "{e}");
+        let mut short = encode(&[1.0f32, 2.0], &[2]);
+        short.pop();
+        let e = decode::<f32>(&short).expect_err("truncated");
+        assert!(e.contains("needs 8 data bytes"), "{e}");
+        assert!(decode::<u8>(b"hello world").is_err());
+    }
+}

@@ -1,0 +1,41 @@
+//! `vantage up DEPLOY.toml [--out DIR]`: brings up this host's runtime services.
+//!
+//! The supervisor lives in `vantage-runtime` (the `vantage-up` binary next to this one, which needs
+//! the bus and an async runtime); this command replaces itself with it (`exec`), so signals sent to
+//! `vantage up` reach the supervisor directly and it stops the services.
+
+use anyhow::{bail, Result};
+use clap::Args;
+use std::os::unix::process::CommandExt;
+use std::path::PathBuf;
+
+/// Start the services a deploy file assigns to this host, supervise them, stop them on Ctrl-C; on a
+/// single host, end when the exploration is complete (exit 0) or the time budget runs out (exit 3).
+#[derive(Args, Debug)]
+pub struct UpArgs {
+    /// Deploy file: deploy/single-host.toml, deploy/robot.toml, deploy/laptop.toml, ...
+    pub deploy: PathBuf,
+    /// Result folder (metrics.json, map.yaml/.pgm); default: the deploy file's `up.out`.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Runs `vantage up`: execs `vantage-up` from the folder of this executable.
+pub fn run(args: UpArgs) -> Result<()> {
+    let exe = std::env::current_exe()?;
+    let supervisor = exe.with_file_name("vantage-up");
+    if !supervisor.is_file() {
+        bail!(
+            "{} not found next to {}: build the whole workspace (cargo build --workspace)",
+            supervisor.display(),
+            exe.display()
+        );
+    }
+    let mut cmd = std::process::Command::new(&supervisor);
+    cmd.arg(&args.deploy);
+    if let Some(out) = &args.out {
+        cmd.arg("--out").arg(out);
+    }
+    let err = cmd.exec();
+    bail!("cannot run {}: {err}", supervisor.display())
+}
