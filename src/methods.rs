@@ -184,7 +184,7 @@ pub fn build(
     Ok(match name {
         "uniform" => sampling(
             Box::new(UniformSampler),
-            Box::new(RaycastGain::default()),
+            Box::<RaycastGain>::default(),
             UNIFORM_TRIES,
         ),
         "nbvp" => Box::new(NbvpPlanner::new(n)),
@@ -200,7 +200,7 @@ pub fn build(
         ),
         "cvae" => sampling(
             cvae(Need::Cvae)?,
-            Box::new(RaycastGain::default()),
+            Box::<RaycastGain>::default(),
             LEARNED_TRIES,
         ),
         "cvae-g" => sampling(
@@ -226,7 +226,7 @@ pub fn build(
                 "imitation",
                 store.get(dir, Need::Imitation)?,
             )?),
-            Box::new(RaycastGain::default()),
+            Box::<RaycastGain>::default(),
             1,
             1,
         )),

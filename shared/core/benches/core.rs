@@ -2,6 +2,9 @@
 //! one ray-cast gain, one Uniform planning step at N = 1, 10, 50, and one whole Uniform N = 10 episode.
 //! Run with `cargo bench -p vantage-core --bench core`; numbers are reported in docs/performance.md.
 
+// criterion's macros generate undocumented items.
+#![allow(missing_docs)]
+
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

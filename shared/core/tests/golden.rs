@@ -127,7 +127,7 @@ fn local_window_pooling_condition_and_downsample_match_exactly() {
         .map(|v| v.as_f64().unwrap() as f32)
         .collect();
     assert_eq!(down, want);
-    assert!(local.grid.cells().iter().any(|c| *c == Cell::Free));
+    assert!(local.grid.cells().contains(&Cell::Free));
 }
 
 #[test]

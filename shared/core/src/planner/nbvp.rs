@@ -294,6 +294,6 @@ mod tests {
         let ctx2 = PlanContext { pose: moved, ..ctx };
         planner.after_move(&ctx2, &plan);
         assert_eq!(planner.nodes[0].position, moved.position);
-        assert!(planner.nodes.len() >= 1 && planner.nodes.len() < 6);
+        assert!(!planner.nodes.is_empty() && planner.nodes.len() < 6);
     }
 }
