@@ -339,15 +339,15 @@ fn table_md(p: &Protocol, records: &[RunRecord]) -> String {
         groups.entry((r.job.n, mi)).or_default().push(r);
     }
     let mut s = format!(
-        "## {}\n\nPreset `{:?}`, robot `{}`, worlds: {}, {} runs each. Time and distance over completed runs.\n\n",
+        "## {}\n\nPreset `{:?}`, robot `{}`, worlds: {}, {} runs each. Time and distance over completed runs; true utility = mean over steps of the chosen view's ray-cast gain / time to reach it (the paper's Table I).\n\n",
         p.name,
         p.preset,
         p.robot,
         p.worlds.join(", "),
         p.runs
     );
-    s.push_str("| method | N | complete | time to complete [min] | distance [m] | distance [vox] | t90 [min] | explored [%] | compute / step [ms] |\n");
-    s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    s.push_str("| method | N | complete | time to complete [min] | distance [m] | distance [vox] | t90 [min] | explored [%] | compute / step [ms] | true utility [cells/s] |\n");
+    s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     for ((n, mi), rs) in &groups {
         let done: Vec<&&RunRecord> = rs
             .iter()
@@ -362,9 +362,10 @@ fn table_md(p: &Protocol, records: &[RunRecord]) -> String {
         let t90: Vec<f64> = rs.iter().filter_map(|r| r.summary.time_to_90_s).collect();
         let expl: Vec<f64> = rs.iter().map(|r| r.summary.explored_fraction).collect();
         let plan: Vec<f64> = rs.iter().map(|r| r.summary.mean_plan_ms).collect();
+        let utility: Vec<f64> = rs.iter().map(|r| r.summary.mean_true_utility).collect();
         let _ = writeln!(
             s,
-            "| {} | {} | {}/{} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {}/{} | {} | {} | {} | {} | {} | {} | {} |",
             p.methods[*mi],
             n,
             done.len(),
@@ -374,7 +375,8 @@ fn table_md(p: &Protocol, records: &[RunRecord]) -> String {
             pm(&vox, 1.0, 0),
             pm(&t90, 1.0 / 60.0, 1),
             pm(&expl, 100.0, 1),
-            pm(&plan, 1.0, 3)
+            pm(&plan, 1.0, 3),
+            pm(&utility, 1.0, 1)
         );
     }
     s

@@ -144,7 +144,7 @@ fn shards_merge_to_the_single_run_and_runs_are_deterministic() {
 
     let s0 = make(&config, Shard::parse("0/2").expect("parses"));
     let s1 = make(&config, Shard::parse("1/2").expect("parses"));
-    assert!(s0.len() > 0 && s1.len() > 0);
+    assert!(!s0.is_empty() && !s1.is_empty());
     // Any order of the parts.
     let merged = merge(vec![s1.clone(), s0.clone()]).expect("merges");
     assert_eq!(merged.header.shards, vec![0, 1]);

@@ -165,8 +165,8 @@ pub fn build(ds: &Dataset, config: &TrainConfig) -> Result<Table, TrainError> {
             let mut y = Column::new(1, n);
             for &r in &rows {
                 let p = pose(r);
-                for k in 0..3 {
-                    x.values.push((p[k] - norm.pose_mean[k]) / norm.pose_std[k]);
+                for ((v, m), sd) in p.iter().zip(&norm.pose_mean).zip(&norm.pose_std) {
+                    x.values.push((v - m) / sd);
                 }
                 x.values.extend_from_slice(ds.cond_row(r));
                 y.values.push((ds.gain[r] - norm.gain_mean) / norm.gain_std);

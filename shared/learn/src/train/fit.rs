@@ -176,8 +176,8 @@ impl Trained {
                     )));
                 }
                 for row in raw.chunks_mut(3 + cond) {
-                    for k in 0..3 {
-                        row[k] = (row[k] - n.pose_mean[k]) / n.pose_std[k];
+                    for ((v, m), sd) in row.iter_mut().zip(&n.pose_mean).zip(&n.pose_std) {
+                        *v = (*v - m) / sd;
                     }
                 }
                 let x = Tensor::from_data(
