@@ -1,11 +1,12 @@
-//! The `vantage` command: explore a world with one planner, evaluate protocols of many runs, and (as the
-//! other crates land) generate datasets, train models and bring up the runtime services.
+//! The `vantage` command: explore a world with one planner, evaluate protocols of many runs, generate
+//! datasets, train models, and bring up the runtime services.
 //!
 //! Everything here is thin: argument parsing, files, progress bars and pictures. The work is done by
-//! `vantage-core`.
+//! `vantage-core` and `vantage-learn`.
 
 mod eval;
 mod explore;
+mod learning;
 mod methods;
 mod plot;
 mod render;
@@ -30,6 +31,15 @@ enum Command {
     Explore(explore::ExploreArgs),
     /// Run an evaluation protocol (methods × N × worlds × runs) in parallel; write CSV, tables, plots.
     Eval(eval::EvalArgs),
+    /// Generate a training dataset (the paper's §III-C) from Maze worlds, in parallel, optionally a shard.
+    Dataset(learning::DatasetArgs),
+    /// Join dataset shards made with `vantage dataset --shard i/n`.
+    DatasetMerge(learning::MergeArgs),
+    /// Train a model (cvae, cvae-joint, gain-mlp, gain-cnn, imitation) and export it as ONNX + card.
+    Train(learning::TrainArgs),
+    /// Import the authors' published weights (*.npz) as ONNX + card.
+    ImportPublished(learning::ImportArgs),
+    /// Start the runtime services that a deploy file assigns to this host, and supervise them.
     Up(up::UpArgs),
 }
 
@@ -49,6 +59,10 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Explore(args) => explore::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Dataset(args) => learning::run_dataset(args),
+        Command::DatasetMerge(args) => learning::run_merge(args),
+        Command::Train(args) => learning::run_train(args),
+        Command::ImportPublished(args) => learning::run_import(args),
         Command::Up(args) => up::run(args),
     }
 }

@@ -220,19 +220,30 @@ fn standard_normal(rng: &mut dyn RngCore) -> f32 {
     ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
 }
 
+/// How a decoder takes its latent sample and the condition.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum DecoderInputs {
+    /// One input `concat(z, condition)` (the original's layout).
+    Concatenated,
+    /// Two inputs, `z` and `condition`; `condition_first` gives their order in the graph.
+    Separate { condition_first: bool },
+}
+
 /// The CVAE decoder as a sampler.
 pub struct CvaeSampler {
     name: String,
     model: Arc<LearnedModel>,
     latent_dim: usize,
+    inputs: DecoderInputs,
     with_gain: bool,
     affines: Vec<Option<Affine>>,
     rows: Vec<f32>,
+    conds: Vec<f32>,
 }
 
 impl CvaeSampler {
-    /// Wraps a loaded `cvae_decoder` (input latent + 200 condition values; output 3 values, or 4 with
-    /// a predicted gain).
+    /// Wraps a loaded `cvae_decoder`: inputs `concat(z, condition)`, or `z` and `condition` separately;
+    /// output 3 values (dx, dy, yaw), or 4 with a predicted gain.
     pub fn new(name: impl Into<String>, model: Arc<LearnedModel>) -> Result<Self, AdapterError> {
         check_layout(&model)?;
         if model.card().kind != ModelKind::CvaeDecoder {
@@ -242,14 +253,16 @@ impl CvaeSampler {
             ));
         }
         let lens = model.input_lens();
-        let latent_dim = match lens.as_slice() {
-            [l] if *l > CONDITION_LEN => l - CONDITION_LEN,
-            _ => return Err(shape_error(
-                &model,
-                format!(
-                    "a CVAE decoder needs one input of latent + 200 values, the graph has {lens:?}"
-                ),
-            )),
+        let (latent_dim, inputs) = match lens.as_slice() {
+            [l] if *l > CONDITION_LEN => (l - CONDITION_LEN, DecoderInputs::Concatenated),
+            [z, c] if *c == CONDITION_LEN => (*z, DecoderInputs::Separate { condition_first: false }),
+            [c, z] if *c == CONDITION_LEN => (*z, DecoderInputs::Separate { condition_first: true }),
+            _ => {
+                return Err(shape_error(
+                    &model,
+                    format!("a CVAE decoder takes latent + 200 condition values (one input or two), the graph has {lens:?}"),
+                ))
+            }
         };
         let with_gain = match model.output_lens().first() {
             Some(3) => false,
@@ -266,9 +279,11 @@ impl CvaeSampler {
             name: name.into(),
             model,
             latent_dim,
+            inputs,
             with_gain,
             affines,
             rows: Vec::new(),
+            conds: Vec::new(),
         })
     }
 
@@ -292,16 +307,24 @@ impl Sampler for CvaeSampler {
     ) -> Result<(), PlannerError> {
         let cond = cvae_condition(ctx.local);
         self.rows.clear();
+        self.conds.clear();
+        let concatenated = self.inputs == DecoderInputs::Concatenated;
         for _ in 0..count {
             for _ in 0..self.latent_dim {
                 self.rows.push(standard_normal(rng));
             }
-            self.rows.extend_from_slice(&cond);
+            if concatenated {
+                self.rows.extend_from_slice(&cond);
+            } else {
+                self.conds.extend_from_slice(&cond);
+            }
         }
-        let y = self
-            .model
-            .run(count, &[&self.rows])
-            .map_err(|e| component_error(&self.name, e))?;
+        let y = match self.inputs {
+            DecoderInputs::Concatenated => self.model.run(count, &[&self.rows]),
+            DecoderInputs::Separate { condition_first: false } => self.model.run(count, &[&self.rows, &self.conds]),
+            DecoderInputs::Separate { condition_first: true } => self.model.run(count, &[&self.conds, &self.rows]),
+        }
+        .map_err(|e| component_error(&self.name, e))?;
         let width = if self.with_gain { 4 } else { 3 };
         let a = &self.affines[0];
         for row in y[0].chunks_exact(width) {
