@@ -1,5 +1,5 @@
 //! The `vantage` command: explore a world with one planner, evaluate protocols of many runs, generate
-//! datasets, train models, and bring up the runtime services.
+//! datasets and train models. (`vantage up`, for the runtime services, joins when they do.)
 //!
 //! Everything here is thin: argument parsing, files, progress bars and pictures. The work is done by
 //! `vantage-core` and `vantage-learn`.
@@ -10,7 +10,6 @@ mod learning;
 mod methods;
 mod plot;
 mod render;
-mod up;
 mod worlds;
 
 use anyhow::Result;
@@ -39,8 +38,6 @@ enum Command {
     Train(learning::TrainArgs),
     /// Import the authors' published weights (*.npz) as ONNX + card.
     ImportPublished(learning::ImportArgs),
-    /// Start the runtime services that a deploy file assigns to this host, and supervise them.
-    Up(up::UpArgs),
 }
 
 fn main() -> ExitCode {
@@ -63,6 +60,5 @@ fn run(cli: Cli) -> Result<()> {
         Command::DatasetMerge(args) => learning::run_merge(args),
         Command::Train(args) => learning::run_train(args),
         Command::ImportPublished(args) => learning::run_import(args),
-        Command::Up(args) => up::run(args),
     }
 }

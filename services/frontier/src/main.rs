@@ -1,0 +1,14 @@
+//! `vantage-frontier`: the frontier service as its own process.
+//!
+//! Reads the deploy file given by `--config FILE` (or `VANTAGE_CONFIG`), layered over the
+//! built-in defaults and under `VANTAGE_…` environment overrides; validates its section and the
+//! `[bus]` section (exit 2 with the key at fault); opens the bus; runs until SIGINT/SIGTERM. The
+//! behaviour lives in `vantage_runtime::frontier::Frontier`.
+
+use std::process::ExitCode;
+
+use vantage_runtime::frontier::Frontier;
+
+fn main() -> ExitCode {
+    vantage_runtime::cli::service_main("frontier", Frontier::from_settings)
+}

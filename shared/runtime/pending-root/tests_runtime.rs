@@ -1,0 +1,669 @@
+//! The runtime end to end: real service processes started by `vantage up` from deploy files, on a
+//! small generated maze (20 m, written as a map_server file) with the sim clock at 20× real time.
+//!
+//! Every test waits with generous timeouts and asserts outcomes (explored fraction, restarts, exit
+//! codes, log lines), never durations. The tests share the machine's two cores, so they run one at a
+//! time (a lock), each with its own Zenoh ports and iceoryx2 domain.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use vantage_core::world::MazeParams;
+use vantage_core::World;
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn bin_dir() -> PathBuf {
+    let vantage = PathBuf::from(env!("CARGO_BIN_EXE_vantage"));
+    let dir = vantage.parent().expect("bin dir").to_path_buf();
+    for b in [
+        "vantage-up",
+        "vantage-ctl",
+        "vantage-sim-bridge",
+        "vantage-mapper",
+        "vantage-cropper",
+        "vantage-sampler",
+        "vantage-gain",
+        "vantage-frontier",
+        "vantage-tracker",
+    ] {
+        assert!(
+            dir.join(b).is_file(),
+            "{b} not built next to {}: run the tests with `cargo test --workspace`",
+            vantage.display()
+        );
+    }
+    dir
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("vantage-rt-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("scratch dir");
+    d
+}
+
+/// A 20 m maze (the generator's density) saved as a map file; returns the file and a start pose.
+fn write_world(dir: &Path, seed: u64) -> (PathBuf, [f64; 3]) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let d = MazeParams::default();
+    let p = MazeParams {
+        world_size_m: 20.0,
+        n_walls: (16, 32),
+        wall_length_m: (12, 18),
+        ..d
+    };
+    let world = World::maze(&p, &mut rng).expect("maze");
+    let start = world.sample_start(2.0, &mut rng, 1_000_000).expect("start");
+    let yaml = dir.join("world.yaml");
+    vantage_core::mapfile::save_map_yaml(&world.truth, &yaml).expect("save world");
+    let iso = world.truth.map_pose_from_grid(&start);
+    (
+        yaml,
+        [iso.translation.x, iso.translation.y, iso.rotation.angle()],
+    )
+}
+
+/// A single-host deploy file for a test: own ports, domain and folder.
+fn single_host(dir: &Path, base_port: u16, world: &Path, start: [f64; 3], extra: &str) -> PathBuf {
+    let text = format!(
+        r#"
+[up]
+host = "test"
+base_port = {base_port}
+time_budget_s = 240.0
+out = "{out}"
+
+[bus]
+robot_id = "tb3"
+default_transport = "zenoh"
+[bus.topics]
+scan = "iceoryx2"
+local_map = "iceoryx2"
+candidates = "iceoryx2"
+[bus.zenoh]
+listen = []
+connect = []
+[bus.iceoryx2]
+domain = "vt{base_port}"
+
+[sim_bridge]
+world = "{world}"
+start = [{x}, {y}, {yaw}]
+real_time_factor = 20.0
+
+[mapper]
+width_m = 20.0
+height_m = 20.0
+snapshot_path = "{out}/mapper-snapshot.bin"
+{extra}
+"#,
+        out = dir.join("out").display(),
+        world = world.display(),
+        x = start[0],
+        y = start[1],
+        yaw = start[2],
+    );
+    let path = dir.join("deploy.toml");
+    std::fs::write(&path, text).expect("write deploy");
+    path
+}
+
+/// A running `vantage up` whose output goes to a log file; stopped (SIGTERM) when dropped.
+struct Up {
+    child: Child,
+    log: PathBuf,
+}
+
+impl Up {
+    fn start(
+        deploy: &Path,
+        out: &Path,
+        log: PathBuf,
+        netns: Option<&str>,
+        env: &[(&str, String)],
+    ) -> Self {
+        let f = File::create(&log).expect("log");
+        let vantage = PathBuf::from(env!("CARGO_BIN_EXE_vantage"));
+        let mut cmd = match netns {
+            Some(ns) => {
+                let mut c = Command::new("ip");
+                c.args(["netns", "exec", ns]).arg(&vantage);
+                c
+            }
+            None => Command::new(&vantage),
+        };
+        cmd.arg("up").arg(deploy).arg("--out").arg(out);
+        for (k, v) in env {
+            cmd.env(k, v);
+        }
+        let child = cmd
+            .stdout(Stdio::from(f.try_clone().expect("log")))
+            .stderr(Stdio::from(f))
+            .spawn()
+            .expect("start vantage up");
+        Self { child, log }
+    }
+
+    fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    /// Waits until the log contains `needle` (panics with the log after `timeout`).
+    fn wait_log(&mut self, needle: &str, count: usize, timeout: Duration) {
+        let t0 = Instant::now();
+        while self.log().matches(needle).count() < count {
+            if let Ok(Some(s)) = self.child.try_wait() {
+                panic!(
+                    "vantage up ended ({s}) before logging {needle:?}:\n{}",
+                    tail(&self.log())
+                );
+            }
+            assert!(
+                t0.elapsed() < timeout,
+                "no {needle:?} ×{count} in the log within {timeout:?}:\n{}",
+                tail(&self.log())
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    /// Waits for the exit code.
+    fn wait(&mut self, timeout: Duration) -> i32 {
+        let t0 = Instant::now();
+        loop {
+            if let Ok(Some(s)) = self.child.try_wait() {
+                return s.code().unwrap_or(-1);
+            }
+            assert!(
+                t0.elapsed() < timeout,
+                "vantage up did not end within {timeout:?}:\n{}",
+                tail(&self.log())
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    /// The pid of the latest instance of `service` (from "started <service> (pid N)").
+    fn pid_of(&self, service: &str) -> u32 {
+        let needle = format!("[up] started {service} (pid ");
+        let log = self.log();
+        let line = log
+            .lines()
+            .filter(|l| l.starts_with(&needle))
+            .last()
+            .expect("service started");
+        line[needle.len()..]
+            .trim_end_matches(')')
+            .parse()
+            .expect("pid")
+    }
+
+    fn terminate(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = Command::new("kill")
+                .arg("-TERM")
+                .arg(self.child.id().to_string())
+                .status();
+        }
+    }
+}
+
+impl Drop for Up {
+    fn drop(&mut self) {
+        self.terminate();
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_secs(15) {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let _ = self.child.kill();
+    }
+}
+
+fn tail(s: &str) -> String {
+    let lines: Vec<&str> = s.lines().collect();
+    lines[lines.len().saturating_sub(60)..].join("\n")
+}
+
+fn metrics(out: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(out.join("metrics.json")).expect("metrics.json");
+    serde_json::from_str(&text).expect("metrics json")
+}
+
+fn explored(m: &serde_json::Value) -> f64 {
+    m["summary"]["explored_fraction"]
+        .as_f64()
+        .expect("fraction")
+}
+
+const EXPLORE_TIMEOUT: Duration = Duration::from_secs(300);
+
+#[test]
+fn single_host_seven_processes_explore_a_maze() {
+    let _g = serial();
+    bin_dir();
+    let dir = scratch("single");
+    let (world, start) = write_world(&dir, 11);
+    let deploy = single_host(&dir, 17450, &world, start, "");
+    let out = dir.join("out");
+    let mut up = Up::start(&deploy, &out, dir.join("up.log"), None, &[]);
+    let code = up.wait(EXPLORE_TIMEOUT);
+    let log = up.log();
+    assert_eq!(code, 0, "{}", tail(&log));
+    let m = metrics(&out);
+    assert_eq!(m["summary"]["end_reason"], "complete");
+    assert!(explored(&m) >= 0.95, "explored {}", explored(&m));
+    assert_eq!(m["summary"]["restarts"], 0, "{}", tail(&log));
+    assert!(log.contains("over iceoryx2"), "no topic over iceoryx2");
+    assert!(log.contains("over zenoh"), "no topic over zenoh");
+    for s in [
+        "sim-bridge",
+        "mapper",
+        "cropper",
+        "sampler",
+        "gain",
+        "frontier",
+        "tracker",
+    ] {
+        assert!(
+            log.contains(&format!("[up] started {s} (pid ")),
+            "{s} not started"
+        );
+    }
+}
+
+#[test]
+fn gain_swaps_mid_run_are_acknowledged_and_exploration_completes() {
+    let _g = serial();
+    let bins = bin_dir();
+    let dir = scratch("swap");
+    let (world, start) = write_world(&dir, 12);
+    let deploy = single_host(&dir, 17470, &world, start, "");
+    let out = dir.join("out");
+    let mut up = Up::start(&deploy, &out, dir.join("up.log"), None, &[]);
+    up.wait_log("the sim clock starts", 1, Duration::from_secs(60));
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/published/gain_estimator.onnx");
+    let swap = |evaluator: String| {
+        let o = Command::new(bins.join("vantage-ctl"))
+            .arg("swap-gain")
+            .arg(&deploy)
+            .arg(&evaluator)
+            .output()
+            .expect("vantage-ctl");
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr),
+        )
+    };
+    let (code, text) = swap(format!("gain_mlp:{}", model.display()));
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("Accepted"), "{text}");
+    std::thread::sleep(Duration::from_secs(2));
+    let (code, text) = swap("gain_cnn:/nonexistent/cnn_gain.onnx".into());
+    assert_eq!(code, Some(3), "{text}");
+    assert!(
+        text.contains("Refused") && text.contains("/nonexistent/cnn_gain.onnx"),
+        "{text}"
+    );
+    let (code, text) = swap("raycast".into());
+    assert_eq!(code, Some(0), "{text}");
+    let code = up.wait(EXPLORE_TIMEOUT);
+    assert_eq!(code, 0, "{}", tail(&up.log()));
+    let m = metrics(&out);
+    assert!(explored(&m) >= 0.95, "explored {}", explored(&m));
+    assert_eq!(
+        m["gain_swaps"].as_array().map(Vec::len),
+        Some(3),
+        "{}",
+        m["gain_swaps"]
+    );
+    let evaluators = m["plan_evaluators"].to_string();
+    assert!(
+        evaluators.contains("LearnedMlp"),
+        "no plan scored by the learned model: {evaluators}"
+    );
+    assert_eq!(m["summary"]["restarts"], 0);
+}
+
+#[test]
+fn killed_services_are_restarted_and_the_map_survives() {
+    let _g = serial();
+    bin_dir();
+    let dir = scratch("kill");
+    let (world, start) = write_world(&dir, 13);
+    let deploy = single_host(&dir, 17490, &world, start, "");
+    let out = dir.join("out");
+    let mut up = Up::start(&deploy, &out, dir.join("up.log"), None, &[]);
+    up.wait_log("the sim clock starts", 1, Duration::from_secs(60));
+    for service in ["gain", "sampler", "mapper"] {
+        std::thread::sleep(Duration::from_secs(2));
+        let pid = up.pid_of(service);
+        let st = Command::new("kill")
+            .arg("-9")
+            .arg(pid.to_string())
+            .status()
+            .expect("kill");
+        assert!(st.success());
+        up.wait_log(
+            &format!("[up] started {service} (pid "),
+            2,
+            Duration::from_secs(60),
+        );
+    }
+    let code = up.wait(EXPLORE_TIMEOUT);
+    let log = up.log();
+    assert_eq!(code, 0, "{}", tail(&log));
+    let m = metrics(&out);
+    assert!(explored(&m) >= 0.95, "explored {}", explored(&m));
+    assert_eq!(m["summary"]["restarts"], 3, "{}", m["restarts"]);
+    let checks = m["mapper_restart_checks"].as_array().expect("checks");
+    assert_eq!(checks.len(), 1, "{}", m["mapper_restart_checks"]);
+    assert_eq!(
+        checks[0]["lost"], 0,
+        "the restarted mapper lost cells: {}",
+        checks[0]
+    );
+    assert!(checks[0]["known_before"].as_u64() > Some(0));
+    assert!(log.contains("replayed the scan journal") || log.contains("restored the map snapshot"));
+}
+
+#[test]
+fn bad_input_is_dropped_and_bad_deploy_files_are_refused() {
+    let _g = serial();
+    let bins = bin_dir();
+    let dir = scratch("bad");
+    // Bad deploy files: refused with exit 2 and the key named, nothing started.
+    let vantage = PathBuf::from(env!("CARGO_BIN_EXE_vantage"));
+    for (text, key) in [
+        (
+            "[up]\nservices = [\"mapper\", \"planner\"]\n",
+            "up.services[1]",
+        ),
+        (
+            "[bus.topics]\nscan = \"carrier-pigeon\"\n",
+            "bus.topics.scan",
+        ),
+        (
+            "[sim_bridge]\nreal_time_factor = -3.0\n",
+            "sim_bridge.real_time_factor",
+        ),
+        (
+            "[tracker]\nstuck_threshold = \"five\"\n",
+            "tracker.stuck_threshold",
+        ),
+        ("[bus\nrobot_id = 1\n", "bad.toml"),
+    ] {
+        let path = dir.join("bad.toml");
+        std::fs::write(&path, text).expect("write");
+        let o = Command::new(&vantage)
+            .arg("up")
+            .arg(&path)
+            .output()
+            .expect("vantage up");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{text}: {err}");
+        assert!(
+            err.contains(key),
+            "{text}: error does not name {key}: {err}"
+        );
+        assert!(
+            !String::from_utf8_lossy(&o.stdout).contains("started"),
+            "{text}: something was started"
+        );
+    }
+    // Malformed bytes on every topic mid-run: dropped, no service dies, exploration completes.
+    let (world, start) = write_world(&dir, 14);
+    let deploy = single_host(&dir, 17510, &world, start, "");
+    let out = dir.join("out");
+    let mut up = Up::start(&deploy, &out, dir.join("up.log"), None, &[]);
+    up.wait_log("the sim clock starts", 1, Duration::from_secs(60));
+    let o = Command::new(bins.join("vantage-ctl"))
+        .arg("inject")
+        .arg(&deploy)
+        .arg("3")
+        .output()
+        .expect("vantage-ctl");
+    let report = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{report}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for t in [
+        "odom",
+        "map",
+        "cmd_vel",
+        "plan_request",
+        "next_best_view",
+        "global_path",
+        "gain_swap_request",
+        "clock",
+    ] {
+        assert!(
+            report.contains(&format!("vantage/tb3/{t}: ")),
+            "{t} not injected: {report}"
+        );
+    }
+    let code = up.wait(EXPLORE_TIMEOUT);
+    let log = up.log();
+    assert_eq!(code, 0, "{}", tail(&log));
+    let m = metrics(&out);
+    assert_eq!(
+        m["summary"]["restarts"], 0,
+        "a service died: {}",
+        m["restarts"]
+    );
+    assert!(explored(&m) >= 0.95, "explored {}", explored(&m));
+    assert!(
+        log.contains("dropped a message that did not decode"),
+        "no decode error logged"
+    );
+}
+
+/// Two network namespaces joined by a veth pair (10.42.0.1 robot, 10.42.0.2 laptop); removed on drop.
+struct Netns {
+    names: [String; 2],
+}
+
+impl Netns {
+    fn create() -> Self {
+        let id = std::process::id() % 10_000;
+        let names = [format!("vtrobot{id}"), format!("vtlaptop{id}")];
+        let run = |args: &[&str]| {
+            let o = Command::new("ip").args(args).output().unwrap_or_else(|e| panic!("cannot run `ip {}`: {e}; network namespaces are needed (run as root with iproute2)", args.join(" ")));
+            assert!(o.status.success(), "cannot create the network namespaces for the split test (`ip {}`: {}); this test needs root and iproute2", args.join(" "), String::from_utf8_lossy(&o.stderr));
+        };
+        let ns = Self {
+            names: names.clone(),
+        };
+        let (a, b) = (&names[0], &names[1]);
+        let (va, vb) = (format!("vta{id}"), format!("vtb{id}"));
+        run(&["netns", "add", a]);
+        run(&["netns", "add", b]);
+        run(&["link", "add", &va, "type", "veth", "peer", "name", &vb]);
+        run(&["link", "set", &va, "netns", a]);
+        run(&["link", "set", &vb, "netns", b]);
+        for (n, v, ip) in [(a, &va, "10.42.0.1/24"), (b, &vb, "10.42.0.2/24")] {
+            run(&["-n", n, "addr", "add", ip, "dev", v]);
+            run(&["-n", n, "link", "set", v, "up"]);
+            run(&["-n", n, "link", "set", "lo", "up"]);
+        }
+        ns
+    }
+}
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        for n in &self.names {
+            let _ = Command::new("ip").args(["netns", "del", n]).status();
+        }
+    }
+}
+
+#[test]
+fn robot_and_laptop_split_across_network_namespaces() {
+    let _g = serial();
+    bin_dir();
+    let dir = scratch("split");
+    let (world, start) = write_world(&dir, 15);
+    let ns = Netns::create();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let id = std::process::id();
+    let common = |domain: String| {
+        vec![
+            ("VANTAGE_BUS__ICEORYX2__DOMAIN", domain),
+            ("VANTAGE_SIM_BRIDGE__WORLD", world.display().to_string()),
+            ("VANTAGE_SIM_BRIDGE__REAL_TIME_FACTOR", "20".to_string()),
+            ("VANTAGE_MAPPER__WIDTH_M", "20".to_string()),
+            ("VANTAGE_MAPPER__HEIGHT_M", "20".to_string()),
+            (
+                "VANTAGE_MAPPER__SNAPSHOT_PATH",
+                dir.join("robot-out/snapshot.bin").display().to_string(),
+            ),
+            ("VANTAGE_UP__TIME_BUDGET_S", "240".to_string()),
+        ]
+    };
+    let _ = start;
+    let robot_out = dir.join("robot-out");
+    let mut laptop = Up::start(
+        &root.join("deploy/laptop.toml"),
+        &dir.join("laptop-out"),
+        dir.join("laptop.log"),
+        Some(&ns.names[1]),
+        &common(format!("vtlaptop{id}")),
+    );
+    let mut robot = Up::start(
+        &root.join("deploy/robot.toml"),
+        &robot_out,
+        dir.join("robot.log"),
+        Some(&ns.names[0]),
+        &common(format!("vtrobot{id}")),
+    );
+    let code = robot.wait(EXPLORE_TIMEOUT);
+    assert_eq!(
+        code,
+        0,
+        "robot:\n{}\nlaptop:\n{}",
+        tail(&robot.log()),
+        tail(&laptop.log())
+    );
+    laptop.terminate();
+    assert_eq!(
+        laptop.wait(Duration::from_secs(30)),
+        0,
+        "{}",
+        tail(&laptop.log())
+    );
+    let m = metrics(&robot_out);
+    assert!(explored(&m) >= 0.95, "explored {}", explored(&m));
+    let rlog = robot.log();
+    let llog = laptop.log();
+    assert!(
+        rlog.contains("tcp/10.42.0.2:7454"),
+        "the robot does not dial the laptop"
+    );
+    assert!(
+        llog.contains("[gain]") && llog.contains("over iceoryx2"),
+        "laptop: no iceoryx2 inside the host"
+    );
+    assert!(
+        rlog.contains("over iceoryx2"),
+        "robot: no iceoryx2 inside the host"
+    );
+    drop(ns);
+}
+
+/// The lab runner's explored fraction at `t` (held after the end) from a metrics.json progress list.
+fn fraction_at(progress: &[serde_json::Value], t: f64) -> f64 {
+    let mut f = 0.0;
+    for p in progress {
+        let (pt, pf) = (p[0].as_f64().unwrap_or(0.0), p[1].as_f64().unwrap_or(0.0));
+        if pt > t {
+            break;
+        }
+        f = pf;
+    }
+    f
+}
+
+/// Tolerance of the runtime-vs-lab comparison: at every checked time the runtime's explored fraction
+/// lies within the band spanned by three lab seeds, widened by this much.
+const LAB_TOLERANCE: f64 = 0.15;
+
+#[test]
+fn runtime_and_lab_explore_comparably() {
+    let _g = serial();
+    bin_dir();
+    let dir = scratch("lab");
+    let (world, start) = write_world(&dir, 16);
+    let vantage = PathBuf::from(env!("CARGO_BIN_EXE_vantage"));
+    let mut lab = Vec::new();
+    for seed in 0..3 {
+        let out = dir.join(format!("lab-{seed}"));
+        let o = Command::new(&vantage)
+            .args([
+                "explore",
+                "--planner",
+                "uniform",
+                "--samples",
+                "10",
+                "--preset",
+                "default",
+                "--seed",
+                &seed.to_string(),
+            ])
+            .arg("--world")
+            .arg(&world)
+            .arg("--start")
+            .arg(format!("{},{},{}", start[0], start[1], start[2]))
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .expect("vantage explore");
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        lab.push(
+            metrics(&out)["progress"]
+                .as_array()
+                .expect("progress")
+                .clone(),
+        );
+    }
+    let deploy = single_host(&dir, 17530, &world, start, "");
+    let out = dir.join("out");
+    let mut up = Up::start(&deploy, &out, dir.join("up.log"), None, &[]);
+    assert_eq!(up.wait(EXPLORE_TIMEOUT), 0, "{}", tail(&up.log()));
+    let rt = metrics(&out);
+    let progress = rt["progress"].as_array().expect("progress").clone();
+    let end = progress.last().and_then(|p| p[0].as_f64()).unwrap_or(0.0);
+    let mut report = Vec::new();
+    let mut worst: f64 = 0.0;
+    for k in 1..=20 {
+        let t = end * k as f64 / 20.0;
+        let r = fraction_at(&progress, t);
+        let ls: Vec<f64> = lab.iter().map(|p| fraction_at(p, t)).collect();
+        let lo = ls.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = ls.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let off = (lo - r).max(r - hi).max(0.0);
+        worst = worst.max(off);
+        report.push(format!("t={t:6.1}s runtime {r:.3} lab [{lo:.3}, {hi:.3}]"));
+    }
+    println!("{}", report.join("\n"));
+    assert!(
+        worst <= LAB_TOLERANCE,
+        "runtime leaves the lab band by {worst:.3} (> {LAB_TOLERANCE}):\n{}",
+        report.join("\n")
+    );
+    assert!(explored(&rt) >= 0.95);
+}

@@ -1,0 +1,202 @@
+//! Wire ⇄ core conversions: occupancy grids (row-major `i8` on the wire, x-major cells in the core),
+//! the local map L_t, and poses (metres on the wire, voxels in the core).
+
+use nalgebra::{Isometry2, Point2, Vector2};
+use vantage_core::encoding::LocalMap as CoreLocal;
+use vantage_core::{Cell, GridPose, OccupancyGrid as CoreGrid};
+use vantage_msgs::{
+    frames, Header, LocalMap, MapMetaData, OccupancyGrid, Stamp, LOCAL_FREE, LOCAL_OCCUPIED,
+    LOCAL_UNKNOWN, OCC_FREE, OCC_OCCUPIED, OCC_UNKNOWN,
+};
+
+use crate::RuntimeError;
+
+/// Occupancy values at or above this are occupied (as `map_server`'s 0.65 threshold, in percent).
+pub const OCCUPIED_FROM: i8 = 65;
+
+/// The wire form of a core grid; `seq` is the map version, `stamp_s` the sim time of its newest scan.
+pub fn grid_to_msg(grid: &CoreGrid, robot_id: &str, seq: u64, stamp_s: f64) -> OccupancyGrid {
+    let (w, h) = (grid.size_x(), grid.size_y());
+    let mut data = vec![OCC_UNKNOWN; w * h];
+    for x in 0..w {
+        for y in 0..h {
+            data[y * w + x] = match grid.get(x, y) {
+                Cell::Free => OCC_FREE,
+                Cell::Occupied => OCC_OCCUPIED,
+                Cell::Unknown => OCC_UNKNOWN,
+            };
+        }
+    }
+    let o = grid.origin_m();
+    OccupancyGrid {
+        header: Header::new(robot_id, seq, Stamp::sim(stamp_s), frames::MAP),
+        info: MapMetaData {
+            resolution_m: grid.resolution_m(),
+            width: w as u32,
+            height: h as u32,
+            map_from_grid: Isometry2::new(Vector2::new(o.x, o.y), 0.0),
+        },
+        data,
+    }
+}
+
+/// The core grid of a wire map. Refuses rotated grids (the core's grids are axis-aligned).
+pub fn grid_from_msg(msg: &OccupancyGrid) -> Result<CoreGrid, RuntimeError> {
+    let info = &msg.info;
+    if info.map_from_grid.rotation.angle().abs() > 1e-9 {
+        return Err(RuntimeError::BadMessage(format!(
+            "map seq {}: grid rotated by {} rad; only axis-aligned grids are supported",
+            msg.header.seq,
+            info.map_from_grid.rotation.angle()
+        )));
+    }
+    let (w, h) = (info.width as usize, info.height as usize);
+    if w == 0 || h == 0 {
+        return Err(RuntimeError::BadMessage(format!(
+            "map seq {}: empty grid {w}×{h}",
+            msg.header.seq
+        )));
+    }
+    let t = info.map_from_grid.translation.vector;
+    let mut g = CoreGrid::new(
+        w,
+        h,
+        info.resolution_m,
+        Point2::new(t.x, t.y),
+        Cell::Unknown,
+    );
+    for y in 0..h {
+        for x in 0..w {
+            let v = msg.data[y * w + x];
+            let c = if v < 0 {
+                Cell::Unknown
+            } else if v >= OCCUPIED_FROM {
+                Cell::Occupied
+            } else {
+                Cell::Free
+            };
+            g.set(x, y, c);
+        }
+    }
+    Ok(g)
+}
+
+/// Number of known (not unknown) cells of a wire map.
+pub fn known_cells(msg: &OccupancyGrid) -> usize {
+    msg.data.iter().filter(|v| **v >= 0).count()
+}
+
+/// The wire form of L_t, cut from map version `source_map_seq`; `header.seq` is the plan's seq.
+pub fn local_to_msg(
+    local: &CoreLocal,
+    header: Header,
+    source_map_seq: u64,
+    map_from_robot: Isometry2<f64>,
+    has_reachable_unknown: bool,
+) -> LocalMap {
+    let g = &local.grid;
+    let (w, h) = (g.size_x(), g.size_y());
+    let mut cells = vec![LOCAL_UNKNOWN; w * h];
+    for x in 0..w {
+        for y in 0..h {
+            cells[y * w + x] = match g.get(x, y) {
+                Cell::Free => LOCAL_FREE,
+                Cell::Occupied => LOCAL_OCCUPIED,
+                Cell::Unknown => LOCAL_UNKNOWN,
+            };
+        }
+    }
+    LocalMap {
+        header,
+        source_map_seq,
+        origin_m: g.origin_m(),
+        resolution_m: g.resolution_m(),
+        width: w as u32,
+        height: h as u32,
+        cells,
+        map_from_robot,
+        has_reachable_unknown,
+    }
+}
+
+/// The core L_t of a wire local map, placed on `full` (whose origin gives the window's start cell).
+pub fn local_from_msg(msg: &LocalMap, full: &CoreGrid) -> Result<CoreLocal, RuntimeError> {
+    let (w, h) = (msg.width as usize, msg.height as usize);
+    if w != h || w < 4 {
+        return Err(RuntimeError::BadMessage(format!(
+            "local map seq {}: {w}×{h} cells; expected a square of at least 4",
+            msg.header.seq
+        )));
+    }
+    if (msg.resolution_m - full.resolution_m()).abs() > 1e-9 {
+        return Err(RuntimeError::BadMessage(format!(
+            "local map seq {}: resolution {} m differs from the map's {} m",
+            msg.header.seq,
+            msg.resolution_m,
+            full.resolution_m()
+        )));
+    }
+    let mut grid = CoreGrid::new(w, h, msg.resolution_m, msg.origin_m, Cell::Unknown);
+    for y in 0..h {
+        for x in 0..w {
+            let c = match msg.cells[y * w + x] {
+                LOCAL_FREE => Cell::Free,
+                LOCAL_OCCUPIED => Cell::Occupied,
+                _ => Cell::Unknown,
+            };
+            grid.set(x, y, c);
+        }
+    }
+    let d = (msg.origin_m - full.origin_m()) / full.resolution_m();
+    Ok(CoreLocal {
+        start: (d.x.round() as i64, d.y.round() as i64),
+        grid,
+    })
+}
+
+/// Grid pose of a map-frame pose on `grid`.
+pub fn grid_pose(grid: &CoreGrid, map_from_robot: &Isometry2<f64>) -> GridPose {
+    grid.grid_pose_from_map(map_from_robot)
+}
+
+/// Map-frame pose of a grid pose on `grid`.
+pub fn map_pose(grid: &CoreGrid, pose: &GridPose) -> Isometry2<f64> {
+    grid.map_pose_from_grid(pose)
+}
+
+/// `(x_m, y_m, yaw_rad)` of a pose.
+pub fn xy_yaw(p: &Isometry2<f64>) -> (f64, f64, f64) {
+    (p.translation.x, p.translation.y, p.rotation.angle())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grids_round_trip_through_the_wire() {
+        let mut g = CoreGrid::new(5, 3, 0.2, Point2::new(1.0, -2.0), Cell::Unknown);
+        g.set(4, 0, Cell::Occupied);
+        g.set(1, 2, Cell::Free);
+        let m = grid_to_msg(&g, "r", 7, 1.5);
+        assert_eq!(m.data[4], OCC_OCCUPIED);
+        assert_eq!(m.data[2 * 5 + 1], OCC_FREE);
+        assert_eq!(known_cells(&m), 2);
+        assert_eq!(grid_from_msg(&m).expect("grid"), g);
+        let p = GridPose::new(Point2::new(2.0, 1.0), 0.5);
+        let back = grid_pose(&g, &map_pose(&g, &p));
+        assert!((back.position - p.position).norm() < 1e-9);
+    }
+
+    #[test]
+    fn local_maps_round_trip_and_find_their_start() {
+        let mut full = CoreGrid::new(20, 20, 0.2, Point2::origin(), Cell::Unknown);
+        full.set(10, 10, Cell::Free);
+        full.set(11, 10, Cell::Occupied);
+        let local = CoreLocal::crop(&full, &GridPose::new(Point2::new(10.0, 10.0), 0.0), 8);
+        let h = Header::new("r", 3, Stamp::sim(0.0), frames::MAP);
+        let msg = local_to_msg(&local, h, 1, Isometry2::identity(), true);
+        let back = local_from_msg(&msg, &full).expect("local");
+        assert_eq!(back, local);
+    }
+}

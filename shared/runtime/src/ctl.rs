@@ -1,0 +1,278 @@
+//! `vantage-ctl`: talks to a running deployment as one more Zenoh peer (it dials every service the
+//! deploy file lists). `swap-gain` asks the gain service to switch evaluators and prints the
+//! acknowledgement; `inject` publishes malformed bytes on every topic it can (fault injection).
+
+use std::path::Path;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use vantage_bus::{Bus, BusError, Carrier};
+use vantage_msgs::{
+    encode, fixtures, frames, topics, GainSwapAck, GainSwapRequest, Header, Stamp, SwapOutcome,
+    Topic, WireMessage, WIRE_VERSION,
+};
+
+use crate::deploy::client_settings;
+use crate::gain::parse_evaluator;
+
+/// Opens a client bus for `deploy`.
+pub async fn client_bus(deploy: &Path, node: &str) -> anyhow::Result<Bus> {
+    let (s, _) = client_settings(deploy)?;
+    Ok(Bus::open(s.bus()?, node).await?)
+}
+
+/// Sends a swap request until it is answered (or `timeout`); the answer.
+pub async fn swap_gain(
+    bus: &Bus,
+    evaluator: &str,
+    timeout: Duration,
+) -> anyhow::Result<GainSwapAck> {
+    let evaluator = parse_evaluator(evaluator, "").map_err(anyhow::Error::msg)?;
+    let mut acks = bus.subscriber(topics::GAIN_SWAP_ACK).await?;
+    let req_pub = bus.publisher(topics::GAIN_SWAP_REQUEST).await?;
+    let id = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(1);
+    let req = GainSwapRequest {
+        header: Header::new(bus.robot_id(), id, Stamp::wall(0.0), frames::MAP),
+        request_id: id,
+        evaluator,
+    };
+    let t0 = Instant::now();
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    while t0.elapsed() < timeout {
+        req_pub.publish(&req)?;
+        let until = Instant::now() + Duration::from_millis(500);
+        while Instant::now() < until {
+            if let Some(a) = acks.recv_timeout(until - Instant::now()).await {
+                if a.request_id == id {
+                    return Ok(a);
+                }
+            }
+        }
+    }
+    anyhow::bail!(
+        "no acknowledgement from the gain service within {:.0} s",
+        timeout.as_secs_f64()
+    )
+}
+
+/// Whether an acknowledgement accepted the swap.
+pub fn accepted(a: &GainSwapAck) -> bool {
+    matches!(a.outcome, SwapOutcome::Accepted { .. })
+}
+
+/// Malformed variants of a valid encoding `good` of type id `id`.
+fn bad_payloads(good: &[u8], rng: &mut ChaCha8Rng) -> Vec<Vec<u8>> {
+    let mut v: Vec<Vec<u8>> = vec![Vec::new(), vec![b'V'], b"VT".to_vec()];
+    for len in [1usize, 3, 4, 17, 200, 5000] {
+        v.push((0..len).map(|_| rng.gen()).collect());
+    }
+    let mut wrong_version = good.to_vec();
+    wrong_version[2] = WIRE_VERSION.wrapping_add(1);
+    v.push(wrong_version);
+    let mut wrong_type = good.to_vec();
+    wrong_type[3] = wrong_type[3].wrapping_add(1);
+    v.push(wrong_type);
+    for cut in [good.len() / 2, good.len().saturating_sub(1), 5] {
+        if cut < good.len() {
+            v.push(good[..cut].to_vec());
+        }
+    }
+    let mut random_body = good[..4].to_vec();
+    random_body.extend((0..good.len().max(8)).map(|_| rng.gen::<u8>()));
+    v.push(random_body);
+    let mut trailing = good.to_vec();
+    trailing.extend_from_slice(&[0xde, 0xad]);
+    v.push(trailing);
+    v
+}
+
+async fn inject_topic<T: WireMessage, R: Carrier<T>>(
+    bus: &Bus,
+    topic: Topic<T, R>,
+    sample: T,
+    rounds: usize,
+    rng: &mut ChaCha8Rng,
+    report: &mut Vec<String>,
+) -> anyhow::Result<usize> {
+    let raw = match bus.raw_publisher(topic).await {
+        Ok(r) => r,
+        Err(BusError::RawNotSupported { key }) => {
+            report.push(format!("{key}: skipped (iceoryx2 fixed-shape payload)"));
+            return Ok(0);
+        }
+        Err(e) => return Err(e.into()),
+    };
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let good = encode(&sample);
+    let mut n = 0;
+    for _ in 0..rounds {
+        for p in bad_payloads(&good, rng) {
+            raw.publish_bytes(&p)?;
+            n += 1;
+            tokio::time::sleep(Duration::from_millis(1)).await;
+        }
+    }
+    report.push(format!(
+        "{}: {n} malformed messages over {}",
+        topic.key(bus.robot_id()),
+        bus.transport_of(topic)
+    ));
+    Ok(n)
+}
+
+/// Publishes `rounds` rounds of malformed messages on every topic; returns one line per topic.
+pub async fn inject(bus: &Bus, rounds: usize, seed: u64) -> anyhow::Result<Vec<String>> {
+    let r = bus.robot_id().to_string();
+    let r = r.as_str();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut report = Vec::new();
+    inject_topic(
+        bus,
+        topics::SCAN,
+        fixtures::laser_scan(r, 0, 59),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::ODOM,
+        fixtures::odometry(r, 0),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::CLOCK,
+        fixtures::clock(r, 0),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::MAP,
+        fixtures::occupancy_grid(r, 0),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::MAP_DELTA,
+        fixtures::occupancy_grid_delta(r, 0),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::LOCAL_MAP,
+        fixtures::local_map(r, 0, 50, 50),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::CANDIDATES,
+        fixtures::pose_array(r, 0),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::NEXT_BEST_VIEW,
+        fixtures::next_best_view(r, 0),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::GLOBAL_PATH,
+        fixtures::path(r, 0),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::CMD_VEL,
+        fixtures::twist(r, 0),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::CMD_POSE,
+        fixtures::pose_stamped(r, 0),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::PLAN_REQUEST,
+        fixtures::plan_request(r, 0),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::GAIN_SWAP_REQUEST,
+        fixtures::gain_swap_request(r, 0),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::GAIN_SWAP_ACK,
+        fixtures::gain_swap_ack(r, 0),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::TRACKER_STATUS,
+        fixtures::tracker_status(r, 0),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::HEALTH,
+        fixtures::heartbeat(r, 0),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    Ok(report)
+}

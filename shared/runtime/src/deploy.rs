@@ -1,0 +1,245 @@
+//! The `[up]` section of a deploy file: which services run on this host and how their Zenoh peers
+//! meet. Service `k` of [`crate::ALL_SERVICES`] listens on `tcp/<listen_host>:<base_port + k>` and
+//! dials every other service of this host (`tcp/<dial_host>:<port>`) plus `remote_peers` (the other
+//! host's services), so peers meet through listed endpoints with scouting off. `vantage up` hands
+//! each child its endpoints as `VANTAGE_BUS__ZENOH__LISTEN` / `…__CONNECT` overrides.
+
+use serde::Deserialize;
+use vantage_bus::Settings;
+
+use crate::settings::{positive, section};
+use crate::{RuntimeError, ALL_SERVICES};
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Raw {
+    host: String,
+    services: Vec<String>,
+    listen_host: String,
+    dial_host: String,
+    base_port: u16,
+    remote_peers: Vec<String>,
+    time_budget_s: f64,
+    end_on_complete: bool,
+    out: String,
+    restart_backoff_s: f64,
+    max_backoff_s: f64,
+    max_restarts: u32,
+    restart_window_s: f64,
+}
+
+/// `[up]`, validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UpSpec {
+    /// Name of this host in logs.
+    pub host: String,
+    /// Services started here, in start order.
+    pub services: Vec<String>,
+    /// Address this host's services listen on.
+    pub listen_host: String,
+    /// Address this host's services dial each other on.
+    pub dial_host: String,
+    /// Port of the first service; service k listens on `base_port + k`.
+    pub base_port: u16,
+    /// Endpoints of the other hosts' services.
+    pub remote_peers: Vec<String>,
+    /// Wall-clock budget, seconds (0: none).
+    pub time_budget_s: f64,
+    /// End when the exploration is complete (the host that runs the tracker).
+    pub end_on_complete: bool,
+    /// Result folder.
+    pub out: String,
+    /// First restart delay, seconds (doubles per crash).
+    pub restart_backoff_s: f64,
+    /// Longest restart delay, seconds.
+    pub max_backoff_s: f64,
+    /// Crashes within `restart_window_s` before giving up on a service.
+    pub max_restarts: u32,
+    /// Window of the crash count, seconds.
+    pub restart_window_s: f64,
+}
+
+/// Index of a service in [`ALL_SERVICES`].
+pub fn service_index(name: &str) -> Option<usize> {
+    ALL_SERVICES.iter().position(|s| *s == name)
+}
+
+impl UpSpec {
+    /// Reads and checks `[up]`.
+    pub fn from_settings(s: &Settings) -> Result<Self, RuntimeError> {
+        let r: Raw = section(s, "up")?;
+        if r.services.is_empty() {
+            return Err(RuntimeError::config("up.services", "no service to start"));
+        }
+        for (i, name) in r.services.iter().enumerate() {
+            if service_index(name).is_none() {
+                return Err(RuntimeError::config(
+                    format!("up.services[{i}]"),
+                    format!(
+                        "unknown service {name:?} (known: {})",
+                        ALL_SERVICES.join(", ")
+                    ),
+                ));
+            }
+            if r.services[..i].contains(name) {
+                return Err(RuntimeError::config(
+                    format!("up.services[{i}]"),
+                    format!("{name} listed twice"),
+                ));
+            }
+        }
+        if usize::from(r.base_port) + ALL_SERVICES.len() > 65_535 || r.base_port == 0 {
+            return Err(RuntimeError::config(
+                "up.base_port",
+                format!(
+                    "{} leaves no room for {} ports",
+                    r.base_port,
+                    ALL_SERVICES.len()
+                ),
+            ));
+        }
+        for (key, h) in [
+            ("up.listen_host", &r.listen_host),
+            ("up.dial_host", &r.dial_host),
+        ] {
+            if h.is_empty() || h.contains('/') || h.contains(' ') {
+                return Err(RuntimeError::config(
+                    key,
+                    format!("{h:?} is not a host address"),
+                ));
+            }
+        }
+        for (i, p) in r.remote_peers.iter().enumerate() {
+            if !(p.starts_with("tcp/") || p.starts_with("tls/") || p.starts_with("udp/"))
+                || !p.contains(':')
+            {
+                return Err(RuntimeError::config(
+                    format!("up.remote_peers[{i}]"),
+                    format!("{p:?} is not PROTO/HOST:PORT"),
+                ));
+            }
+        }
+        if !(r.time_budget_s >= 0.0 && r.time_budget_s.is_finite()) {
+            return Err(RuntimeError::config(
+                "up.time_budget_s",
+                "must be ≥ 0 (0: no budget)",
+            ));
+        }
+        Ok(Self {
+            host: r.host,
+            services: r.services,
+            listen_host: r.listen_host,
+            dial_host: r.dial_host,
+            base_port: r.base_port,
+            remote_peers: r.remote_peers,
+            time_budget_s: r.time_budget_s,
+            end_on_complete: r.end_on_complete,
+            out: r.out,
+            restart_backoff_s: positive("up.restart_backoff_s", r.restart_backoff_s)?,
+            max_backoff_s: positive("up.max_backoff_s", r.max_backoff_s)?,
+            max_restarts: r.max_restarts,
+            restart_window_s: positive("up.restart_window_s", r.restart_window_s)?,
+        })
+    }
+
+    fn port(&self, service: &str) -> u16 {
+        self.base_port + service_index(service).unwrap_or(0) as u16
+    }
+
+    /// The endpoint `service` listens on.
+    pub fn listen_endpoint(&self, service: &str) -> String {
+        format!("tcp/{}:{}", self.listen_host, self.port(service))
+    }
+
+    /// The endpoints a process on this host dials: every local service but `except`, and the
+    /// remote peers.
+    pub fn connect_endpoints(&self, except: Option<&str>) -> Vec<String> {
+        self.services
+            .iter()
+            .filter(|s| Some(s.as_str()) != except)
+            .map(|s| format!("tcp/{}:{}", self.dial_host, self.port(s)))
+            .chain(self.remote_peers.iter().cloned())
+            .collect()
+    }
+
+    /// Environment overrides for a service's process.
+    pub fn env_for(&self, service: &str) -> Vec<(String, String)> {
+        vec![
+            (
+                "VANTAGE_BUS__ZENOH__LISTEN".into(),
+                self.listen_endpoint(service),
+            ),
+            (
+                "VANTAGE_BUS__ZENOH__CONNECT".into(),
+                self.connect_endpoints(Some(service)).join(","),
+            ),
+        ]
+    }
+}
+
+/// Settings for a bus client on this host that is not a service (`vantage up`'s monitor,
+/// `vantage-ctl`): it listens nowhere and dials every local service and the remote peers.
+pub fn client_settings(deploy: &std::path::Path) -> Result<(Settings, UpSpec), RuntimeError> {
+    let base = crate::settings::load(Some(deploy))?;
+    let spec = UpSpec::from_settings(&base)?;
+    let list = spec
+        .connect_endpoints(None)
+        .iter()
+        .map(|e| format!("{e:?}"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let s = Settings::builder()
+        .defaults_toml(crate::settings::RUNTIME_DEFAULTS_TOML)
+        .file(deploy)
+        .toml(&format!("[bus.zenoh]\nlisten = []\nconnect = [{list}]\n"))
+        .env_vars(
+            std::env::vars()
+                .filter(|(k, _)| {
+                    k.starts_with("VANTAGE_") && !k.starts_with("VANTAGE_BUS__ZENOH__")
+                })
+                .collect(),
+        )
+        .build()?;
+    Ok((s, spec))
+}
+
+/// Builds the service `name` from `settings` and drops it: the start-up validation `vantage up`
+/// runs before starting anything.
+pub fn validate_service(name: &str, s: &Settings) -> Result<(), RuntimeError> {
+    match name {
+        "sim-bridge" => crate::sim_bridge::SimBridge::from_settings(s).map(drop),
+        "mapper" => crate::mapper::Mapper::from_settings(s).map(drop),
+        "cropper" => crate::cropper::Cropper::from_settings(s).map(drop),
+        "sampler" => crate::sampler::SamplerService::from_settings(s).map(drop),
+        "gain" => crate::gain::GainService::from_settings(s).map(drop),
+        "frontier" => crate::frontier::Frontier::from_settings(s).map(drop),
+        "tracker" => crate::tracker::Tracker::from_settings(s).map(drop),
+        other => Err(RuntimeError::config(
+            "up.services",
+            format!("unknown service {other:?}"),
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_service_gets_its_port_and_dials_the_others() {
+        let s = crate::settings::from_toml(
+            "[up]\nservices = [\"mapper\", \"gain\"]\nremote_peers = [\"tcp/10.0.0.2:7450\"]\n",
+        )
+        .expect("settings");
+        let spec = UpSpec::from_settings(&s).expect("spec");
+        assert_eq!(spec.listen_endpoint("gain"), "tcp/127.0.0.1:7454");
+        assert_eq!(
+            spec.connect_endpoints(Some("gain")),
+            vec!["tcp/127.0.0.1:7451", "tcp/10.0.0.2:7450"]
+        );
+        let bad = crate::settings::from_toml("[up]\nservices = [\"mapper\", \"planner\"]\n")
+            .expect("settings");
+        let e = UpSpec::from_settings(&bad).unwrap_err().to_string();
+        assert!(e.contains("up.services[1]"), "{e}");
+    }
+}

@@ -1,0 +1,161 @@
+//! The frontier planner: on a global `plan_request` it waits for a map and an odometry at least as
+//! new as the request, finds the frontier nearest by path through known free space and a
+//! collision-free path to it (the core's `plan_drive`), and publishes it on `global_path`. An empty
+//! path means no reachable frontier is left: exploration is complete.
+//!
+//! Path poses: one per straight segment end, heading along the segment, the last facing the
+//! frontier (as the lab drives it); a single pose at the robot's position when it only has to turn.
+
+use nalgebra::Point2;
+use serde::Deserialize;
+use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
+use vantage_core::global::{plan_drive, GlobalParams};
+use vantage_core::sim::SegmentCheck;
+use vantage_core::{GridPose, OccupancyGrid};
+use vantage_msgs::{
+    frames, topics, Header, Odometry, Path, PathKind, PlanRequest, PlanScope, Stamp,
+};
+
+use crate::convert::grid_from_msg;
+use crate::settings::section;
+use crate::RuntimeError;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Raw {
+    min_frontier_cells: usize,
+}
+
+/// The frontier service.
+pub struct Frontier {
+    params: GlobalParams,
+}
+
+/// Path poses (map frame) to a frontier for a robot at `pose` on `map`, or `None` when none is left.
+pub fn frontier_path(
+    map: &OccupancyGrid,
+    pose: &GridPose,
+    params: &GlobalParams,
+) -> Option<Vec<nalgebra::Isometry2<f64>>> {
+    let path = plan_drive(map, pose, params, SegmentCheck::ExactTraversal)?;
+    let w = &path.waypoints;
+    let n = w.len();
+    let to_map = |p: Point2<f64>, yaw: f64| map.map_pose_from_grid(&GridPose::new(p, yaw));
+    if n <= 1 {
+        return Some(vec![to_map(pose.position, path.final_yaw_rad)]);
+    }
+    Some(
+        (1..n)
+            .map(|k| {
+                let delta = w[k] - w[k - 1];
+                let yaw = if k + 1 == n || delta.norm() < 1e-9 {
+                    path.final_yaw_rad
+                } else {
+                    delta.y.atan2(delta.x)
+                };
+                to_map(w[k], yaw)
+            })
+            .collect(),
+    )
+}
+
+impl Frontier {
+    /// From settings.
+    pub fn from_settings(s: &Settings) -> Result<Self, RuntimeError> {
+        let r: Raw = section(s, "frontier")?;
+        if r.min_frontier_cells == 0 {
+            return Err(RuntimeError::config(
+                "frontier.min_frontier_cells",
+                "must be ≥ 1",
+            ));
+        }
+        Ok(Self {
+            params: GlobalParams {
+                min_frontier_cells: r.min_frontier_cells,
+                ..GlobalParams::default()
+            },
+        })
+    }
+}
+
+impl Service for Frontier {
+    fn name(&self) -> &str {
+        "frontier"
+    }
+
+    fn ports(&self) -> ServicePorts {
+        ServicePorts {
+            subscribes: vec![
+                topics::PLAN_REQUEST.name(),
+                topics::MAP.name(),
+                topics::ODOM.name(),
+            ],
+            publishes: vec![topics::GLOBAL_PATH.name()],
+            waits_for: vec!["global plan requests".into()],
+        }
+    }
+
+    async fn run(self, ctx: ServiceContext) -> Result<(), ServiceError> {
+        let bus = &ctx.bus;
+        let robot = bus.robot_id().to_string();
+        let mut requests = bus.subscriber(topics::PLAN_REQUEST).await?;
+        let mut maps = bus.subscriber(topics::MAP).await?;
+        let mut odoms = bus.subscriber(topics::ODOM).await?;
+        let path_pub = bus.publisher(topics::GLOBAL_PATH).await?;
+        let mut map: Option<vantage_msgs::OccupancyGrid> = None;
+        let mut odom: Option<Odometry> = None;
+        let mut pending: Option<PlanRequest> = None;
+        let mut answered: Option<u64> = None;
+        loop {
+            tokio::select! {
+                r = requests.recv() => match r {
+                    Some(r) if r.scope == PlanScope::Global && answered != Some(r.plan_seq) => pending = Some(r),
+                    Some(_) => continue,
+                    None => break,
+                },
+                m = maps.recv() => match m { Some(m) => map = Some(m), None => break },
+                o = odoms.recv() => match o { Some(o) => odom = Some(o), None => break },
+                _ = ctx.shutdown.wait() => break,
+            }
+            let (Some(req), Some(m), Some(o)) = (&pending, &map, &odom) else {
+                continue;
+            };
+            let t = req.header.stamp.time_s;
+            if m.header.stamp.time_s < t || o.header.stamp.time_s < t {
+                continue;
+            }
+            let Some(req) = pending.take() else { continue };
+            let grid = match grid_from_msg(m) {
+                Ok(g) => g,
+                Err(e) => {
+                    tracing::warn!(error = %e, "map dropped");
+                    map = None;
+                    continue;
+                }
+            };
+            let pose = grid.grid_pose_from_map(&o.map_from_robot);
+            let poses = frontier_path(&grid, &pose, &self.params).unwrap_or_default();
+            if poses.is_empty() {
+                tracing::info!(
+                    plan = req.plan_seq,
+                    "no reachable frontier left: exploration complete"
+                );
+            } else {
+                tracing::info!(plan = req.plan_seq, reason = ?req.reason, waypoints = poses.len(), "frontier path");
+            }
+            answered = Some(req.plan_seq);
+            path_pub.publish(&Path {
+                header: Header::new(
+                    &robot,
+                    req.plan_seq,
+                    Stamp::sim(m.header.stamp.time_s),
+                    frames::MAP,
+                ),
+                plan_seq: req.plan_seq,
+                kind: PathKind::GlobalFrontier,
+                poses,
+            })?;
+        }
+        Ok(())
+    }
+}

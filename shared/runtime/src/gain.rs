@@ -1,0 +1,281 @@
+//! The gain evaluator: scores the candidates of each plan — ray casting on the full map, or a learned
+//! gain model (MLP on the pooled L_t, or the CNN) — with utility = gain / time to reach, and publishes
+//! the best as the `next_best_view`.
+//!
+//! The evaluator can be swapped at run time: a `gain_swap_request` is answered on `gain_swap_ack`,
+//! `Accepted { effective_from_plan_seq }` (every plan after the last one scored) or `Refused { reason }`
+//! when the model cannot be loaded; the previous evaluator then stays. A repeated request id gets
+//! the same answer again without loading anything.
+
+use std::collections::VecDeque;
+use std::path::Path;
+use std::sync::Arc;
+
+use serde::Deserialize;
+use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
+use vantage_core::motion::RobotProfile;
+use vantage_core::planner::{
+    time_normalised_utility, Candidate, GainEvaluator as CoreGain, RaycastGain,
+};
+use vantage_learn::planners::ModelGain;
+use vantage_learn::{LearnedModel, ModelKind};
+use vantage_msgs::{
+    frames, topics, GainEvaluator, GainSwapAck, GainSwapRequest, Header, LocalMap, NextBestView,
+    PoseArray, Stamp, SwapOutcome,
+};
+
+use crate::convert::grid_from_msg;
+use crate::settings::{robot_profile, section};
+use crate::situation::Situation;
+use crate::RuntimeError;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Raw {
+    evaluator: String,
+    model_path: String,
+}
+
+/// Loads the evaluator a wire description names; the error says why it cannot be used.
+pub fn load_evaluator(e: &GainEvaluator) -> Result<Box<dyn CoreGain>, String> {
+    let learned = |path: &str, kind: ModelKind, name: &str| -> Result<Box<dyn CoreGain>, String> {
+        if !Path::new(path).is_file() {
+            return Err(format!("model file {path} not found"));
+        }
+        let m = LearnedModel::load(Path::new(path), kind).map_err(|e| e.to_string())?;
+        Ok(Box::new(
+            ModelGain::new(name, Arc::new(m)).map_err(|e| e.to_string())?,
+        ))
+    };
+    match e {
+        GainEvaluator::RayCast => Ok(Box::new(RaycastGain::default())),
+        GainEvaluator::LearnedMlp { model_path } => {
+            learned(model_path, ModelKind::GainMlp, "gain-mlp")
+        }
+        GainEvaluator::LearnedCnn { model_path } => {
+            learned(model_path, ModelKind::GainCnn, "gain-cnn")
+        }
+    }
+}
+
+/// Parses `raycast`, `gain_mlp:PATH` / `gain_cnn:PATH` (or a kind with a separate path).
+pub fn parse_evaluator(kind: &str, model_path: &str) -> Result<GainEvaluator, String> {
+    let (kind, inline) = kind
+        .split_once(':')
+        .map_or((kind, None), |(k, p)| (k, Some(p)));
+    let path = inline.unwrap_or(model_path).to_string();
+    match kind {
+        "raycast" => Ok(GainEvaluator::RayCast),
+        "gain_mlp" | "gain_cnn" if path.is_empty() => Err(format!("{kind} needs a model path")),
+        "gain_mlp" => Ok(GainEvaluator::LearnedMlp { model_path: path }),
+        "gain_cnn" => Ok(GainEvaluator::LearnedCnn { model_path: path }),
+        other => Err(format!(
+            "unknown evaluator {other:?} (raycast, gain_mlp, gain_cnn)"
+        )),
+    }
+}
+
+/// The gain service.
+pub struct GainService {
+    active: Box<dyn CoreGain>,
+    active_desc: GainEvaluator,
+    profile: RobotProfile,
+    last_plan: u64,
+    last_swap: Option<(u64, GainSwapAck)>,
+}
+
+impl GainService {
+    /// From settings; the configured evaluator must load.
+    pub fn from_settings(s: &Settings) -> Result<Self, RuntimeError> {
+        let r: Raw = section(s, "gain")?;
+        let desc = parse_evaluator(&r.evaluator, &r.model_path)
+            .map_err(|e| RuntimeError::config("gain.evaluator", e))?;
+        let active =
+            load_evaluator(&desc).map_err(|e| RuntimeError::config("gain.model_path", e))?;
+        Ok(Self {
+            active,
+            active_desc: desc,
+            profile: robot_profile(s)?,
+            last_plan: 0,
+            last_swap: None,
+        })
+    }
+
+    /// The evaluator in use.
+    pub fn active(&self) -> &GainEvaluator {
+        &self.active_desc
+    }
+
+    /// Answers a swap request (loading the model if needed).
+    pub fn swap(&mut self, req: &GainSwapRequest, robot: &str) -> GainSwapAck {
+        if let Some((id, ack)) = &self.last_swap {
+            if *id == req.request_id {
+                return ack.clone();
+            }
+        }
+        let outcome = match load_evaluator(&req.evaluator) {
+            Ok(e) => {
+                self.active = e;
+                self.active_desc = req.evaluator.clone();
+                tracing::info!(evaluator = ?req.evaluator, from_plan = self.last_plan + 1, "gain evaluator swapped");
+                SwapOutcome::Accepted {
+                    effective_from_plan_seq: self.last_plan + 1,
+                }
+            }
+            Err(reason) => {
+                tracing::warn!(evaluator = ?req.evaluator, %reason, "gain swap refused");
+                SwapOutcome::Refused { reason }
+            }
+        };
+        let ack = GainSwapAck {
+            header: Header::new(
+                robot,
+                req.request_id,
+                Stamp::sim(req.header.stamp.time_s),
+                frames::MAP,
+            ),
+            request_id: req.request_id,
+            outcome,
+            active: self.active_desc.clone(),
+        };
+        self.last_swap = Some((req.request_id, ack.clone()));
+        ack
+    }
+
+    /// Scores `cands` on the situation of `local` / `map`; the best view.
+    pub fn choose(
+        &mut self,
+        map: &vantage_msgs::OccupancyGrid,
+        local: &LocalMap,
+        cands: &PoseArray,
+        robot: &str,
+    ) -> Result<Option<NextBestView>, RuntimeError> {
+        let full = grid_from_msg(map)?;
+        let sit = Situation::new(full, local, &self.profile)?;
+        let ctx = sit.ctx();
+        let candidates: Vec<Candidate> = cands
+            .poses
+            .iter()
+            .map(|p| {
+                let g = sit.full.grid_pose_from_map(p);
+                Candidate::new(
+                    g.position.x - sit.pose.position.x,
+                    g.position.y - sit.pose.position.y,
+                    g.yaw_rad,
+                )
+            })
+            .collect();
+        if candidates.is_empty() {
+            return Ok(None);
+        }
+        let mut gains = Vec::new();
+        self.active
+            .evaluate(&ctx, &candidates, &mut gains)
+            .map_err(|e| RuntimeError::BadMessage(e.to_string()))?;
+        let scored: Vec<(f64, f64, f64)> = candidates
+            .iter()
+            .zip(&gains)
+            .map(|(c, &g)| {
+                let t = ctx.time_to(c);
+                (g, t, time_normalised_utility(g, t))
+            })
+            .collect();
+        // First strictly-better wins, as in the core; NaN never wins.
+        let mut best = 0;
+        for (i, s) in scored.iter().enumerate() {
+            if s.2 > scored[best].2 || scored[best].2.is_nan() {
+                best = i;
+            }
+        }
+        self.last_plan = self.last_plan.max(cands.plan_seq);
+        let (g, t, _) = scored[best];
+        let area = sit.full.resolution_m().powi(2);
+        let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
+        Ok(Some(NextBestView {
+            header: Header::new(
+                robot,
+                cands.plan_seq,
+                Stamp::sim(cands.header.stamp.time_s),
+                frames::MAP,
+            ),
+            plan_seq: cands.plan_seq,
+            map_from_goal: cands.poses[best],
+            gain_m2: finite(g * area),
+            time_to_reach_s: finite(t),
+            utility_m2_per_s: finite(time_normalised_utility(g * area, t)),
+            evaluator: self.active_desc.clone(),
+        }))
+    }
+}
+
+impl Service for GainService {
+    fn name(&self) -> &str {
+        "gain"
+    }
+
+    fn ports(&self) -> ServicePorts {
+        ServicePorts {
+            subscribes: vec![
+                topics::CANDIDATES.name(),
+                topics::LOCAL_MAP.name(),
+                topics::MAP.name(),
+                topics::GAIN_SWAP_REQUEST.name(),
+            ],
+            publishes: vec![topics::NEXT_BEST_VIEW.name(), topics::GAIN_SWAP_ACK.name()],
+            waits_for: vec![format!("candidates (evaluator {:?})", self.active_desc)],
+        }
+    }
+
+    async fn run(mut self, ctx: ServiceContext) -> Result<(), ServiceError> {
+        let bus = &ctx.bus;
+        let robot = bus.robot_id().to_string();
+        let mut cands = bus.subscriber(topics::CANDIDATES).await?;
+        let mut locals = bus.subscriber(topics::LOCAL_MAP).await?;
+        let mut maps = bus.subscriber(topics::MAP).await?;
+        let mut swaps = bus.subscriber(topics::GAIN_SWAP_REQUEST).await?;
+        let nbv_pub = bus.publisher(topics::NEXT_BEST_VIEW).await?;
+        let ack_pub = bus.publisher(topics::GAIN_SWAP_ACK).await?;
+        let mut recent: VecDeque<LocalMap> = VecDeque::new();
+        let mut map: Option<vantage_msgs::OccupancyGrid> = None;
+        let mut pending: Option<PoseArray> = None;
+        loop {
+            tokio::select! {
+                c = cands.recv() => match c { Some(c) => pending = Some(c), None => break },
+                l = locals.recv() => match l {
+                    Some(l) => {
+                        recent.push_back(l);
+                        if recent.len() > 8 {
+                            recent.pop_front();
+                        }
+                    }
+                    None => break,
+                },
+                m = maps.recv() => match m { Some(m) => map = Some(m), None => break },
+                r = swaps.recv() => match r {
+                    Some(r) => {
+                        let ack = self.swap(&r, &robot);
+                        ack_pub.publish(&ack)?;
+                    }
+                    None => break,
+                },
+                _ = ctx.shutdown.wait() => break,
+            }
+            let Some(c) = &pending else { continue };
+            let Some(l) = recent.iter().rev().find(|l| l.header.seq == c.plan_seq) else {
+                continue;
+            };
+            let Some(m) = &map else { continue };
+            if m.header.seq < l.source_map_seq {
+                continue;
+            }
+            let Some(c) = pending.take() else { continue };
+            let l = l.clone();
+            match self.choose(m, &l, &c, &robot) {
+                Ok(Some(nbv)) => nbv_pub.publish(&nbv)?,
+                Ok(None) => tracing::warn!(plan = c.plan_seq, "no candidates to score"),
+                Err(e) => tracing::warn!(plan = c.plan_seq, error = %e, "candidates dropped"),
+            }
+        }
+        Ok(())
+    }
+}

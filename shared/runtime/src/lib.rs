@@ -1,0 +1,98 @@
+//! vantage-runtime: what the seven Vantage services do, as [`vantage_bus::Service`]s tested over the
+//! in-memory bus, plus the supervisor behind `vantage up` and the `vantage-ctl` tool.
+//!
+//! * Services (one module each, one binary each under `services/<name>`): [`sim_bridge`],
+//!   [`mapper`], [`cropper`], [`sampler`], [`gain`], [`frontier`], [`tracker`]. Each reads its own
+//!   settings section (`[sim_bridge]`, `[mapper]`, ...) with [`settings`], validated at start-up.
+//! * [`convert`] — the only place where wire messages (metres, row-major grids) become core types
+//!   (voxels, x-major grids) and back.
+//! * [`scan`] — the camera as ray casting on the ground truth (sim bridge) and the inverse, fusing a
+//!   scan into an occupancy grid (mapper); both walk the same cells.
+//! * [`deploy`] — the `[up]` section of a deploy file: which services run on this host and the Zenoh
+//!   endpoints each gets. [`supervisor`] starts, restarts and stops them; [`monitor`] watches the bus
+//!   and writes the result folder; [`ctl`] is `vantage-ctl` (gain swap, fault injection).
+//! * [`cli`] — the shared `main` of every service binary.
+//!
+//! Plan cycle (one `plan_seq` per plan, chosen by the tracker): tracker → `plan_request` (local) →
+//! cropper (waits for a map at least as new as the request) → `local_map` (header.seq = plan_seq) →
+//! sampler → `candidates` → gain → `next_best_view` → tracker drives → next request. A local minimum
+//! (cropper), no feasible sample (sampler) or too many stuck moves (tracker) make a `plan_request`
+//! with scope global → frontier → `global_path`; an empty global path means no frontier is left:
+//! exploration is complete.
+//!
+//! Invariants: services never touch bytes or name a transport; bad messages are dropped with a
+//! warning, never a panic; every random draw comes from a seeded RNG.
+
+pub mod cli;
+pub mod convert;
+pub mod cropper;
+pub mod ctl;
+pub mod deploy;
+pub mod frontier;
+pub mod gain;
+pub mod mapper;
+pub mod monitor;
+pub mod sampler;
+pub mod scan;
+pub mod settings;
+pub mod sim_bridge;
+pub mod situation;
+pub mod supervisor;
+pub mod tracker;
+pub mod world;
+
+/// Errors of the runtime services.
+#[derive(Debug, thiserror::Error)]
+pub enum RuntimeError {
+    /// A settings value is invalid; names the key.
+    #[error("settings key `{key}`: {reason}")]
+    Config {
+        /// Full key, e.g. `mapper.resolution_m`.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A message is well-formed but does not fit this service (wrong geometry, ...).
+    #[error("{0}")]
+    BadMessage(String),
+    /// The core refused something.
+    #[error(transparent)]
+    Core(#[from] vantage_core::CoreError),
+    /// File I/O.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Settings could not be loaded.
+    #[error(transparent)]
+    Settings(#[from] vantage_bus::ConfigError),
+}
+
+impl RuntimeError {
+    pub(crate) fn config(key: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self::Config {
+            key: key.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+impl From<RuntimeError> for vantage_bus::ServiceError {
+    fn from(e: RuntimeError) -> Self {
+        Self::Failed(e.to_string())
+    }
+}
+
+/// The seven services, in the order that fixes their Zenoh port offsets (`up.base_port + index`).
+pub const ALL_SERVICES: [&str; 7] = [
+    "sim-bridge",
+    "mapper",
+    "cropper",
+    "sampler",
+    "gain",
+    "frontier",
+    "tracker",
+];

@@ -1,0 +1,247 @@
+//! `vantage up`'s view of the exploration: it listens to the map, odometry, plans and paths,
+//! notices the end (an empty global path), checks that a restarted mapper kept every known cell, and
+//! writes the result folder (`metrics.json`, and the final map as `map.yaml` + `map.pgm`).
+
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use serde::Serialize;
+use tokio::sync::watch;
+use vantage_bus::Bus;
+use vantage_msgs::{topics, OccupancyGrid};
+
+use crate::convert::{grid_from_msg, known_cells};
+use crate::RuntimeError;
+
+/// One restart check of the mapper.
+#[derive(Debug, Clone, Serialize)]
+pub struct MapperRestartCheck {
+    /// Known cells of the last map seen before the mapper died.
+    pub known_before: usize,
+    /// Known cells of the first map of the restarted mapper.
+    pub known_after: usize,
+    /// Cells known before and unknown after (must be 0).
+    pub lost: usize,
+}
+
+/// A restart done by the supervisor.
+#[derive(Debug, Clone, Serialize)]
+pub struct RestartRecord {
+    /// Service.
+    pub service: String,
+    /// How it ended.
+    pub exit: String,
+    /// Wall seconds since `vantage up` started.
+    pub at_wall_s: f64,
+}
+
+#[derive(Debug, Default)]
+struct State {
+    series: Vec<(f64, usize)>,
+    last_map: Option<OccupancyGrid>,
+    odom_last: Option<(f64, f64)>,
+    distance_m: f64,
+    local_plans: usize,
+    global_paths: usize,
+    plan_evaluators: Vec<(u64, String)>,
+    end_time_s: f64,
+    complete: bool,
+    mapper_before: Option<OccupancyGrid>,
+    mapper_respawned: bool,
+    checks: Vec<MapperRestartCheck>,
+    restarts: Vec<RestartRecord>,
+    swaps: Vec<String>,
+}
+
+/// The monitor: a background task on the bus and its shared state.
+pub struct Monitor {
+    state: Arc<Mutex<State>>,
+    complete: watch::Receiver<bool>,
+    started: Instant,
+    _task: tokio::task::JoinHandle<()>,
+}
+
+fn lock(s: &Mutex<State>) -> std::sync::MutexGuard<'_, State> {
+    s.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn mask_lost(before: &OccupancyGrid, after: &OccupancyGrid) -> usize {
+    if before.data.len() != after.data.len() {
+        return before.data.iter().filter(|v| **v >= 0).count();
+    }
+    before
+        .data
+        .iter()
+        .zip(&after.data)
+        .filter(|(b, a)| **b >= 0 && **a < 0)
+        .count()
+}
+
+impl Monitor {
+    /// Subscribes on `bus` and starts watching.
+    pub async fn start(bus: Bus) -> Result<Self, vantage_bus::BusError> {
+        let mut maps = bus.subscriber(topics::MAP).await?;
+        let mut odoms = bus.subscriber(topics::ODOM).await?;
+        let mut paths = bus.subscriber(topics::GLOBAL_PATH).await?;
+        let mut nbvs = bus.subscriber(topics::NEXT_BEST_VIEW).await?;
+        let mut acks = bus.subscriber(topics::GAIN_SWAP_ACK).await?;
+        let state = Arc::new(Mutex::new(State::default()));
+        let (tx, rx) = watch::channel(false);
+        let st = state.clone();
+        let task = tokio::spawn(async move {
+            let _bus = bus;
+            loop {
+                tokio::select! {
+                    m = maps.recv() => {
+                        let Some(m) = m else { break };
+                        let mut s = lock(&st);
+                        let t = m.header.stamp.time_s;
+                        let k = known_cells(&m);
+                        if s.series.last().is_none_or(|(_, last)| *last != k) {
+                            s.series.push((t, k));
+                        }
+                        s.end_time_s = s.end_time_s.max(t);
+                        if s.mapper_respawned {
+                            if let Some(before) = s.mapper_before.take() {
+                                let check = MapperRestartCheck { known_before: known_cells(&before), known_after: k, lost: mask_lost(&before, &m) };
+                                if check.lost == 0 {
+                                    tracing::info!(known_before = check.known_before, known_after = check.known_after, "restarted mapper kept every known cell");
+                                } else {
+                                    tracing::error!(lost = check.lost, "restarted mapper LOST known cells");
+                                }
+                                s.checks.push(check);
+                            }
+                            s.mapper_respawned = false;
+                        }
+                        s.last_map = Some(m);
+                    }
+                    o = odoms.recv() => {
+                        let Some(o) = o else { break };
+                        let mut s = lock(&st);
+                        let (x, y) = (o.map_from_robot.translation.x, o.map_from_robot.translation.y);
+                        if let Some((px, py)) = s.odom_last {
+                            s.distance_m += ((x - px).powi(2) + (y - py).powi(2)).sqrt();
+                        }
+                        s.odom_last = Some((x, y));
+                        s.end_time_s = s.end_time_s.max(o.header.stamp.time_s);
+                    }
+                    p = paths.recv() => {
+                        let Some(p) = p else { break };
+                        let mut s = lock(&st);
+                        if p.poses.is_empty() {
+                            s.complete = true;
+                            let _ = tx.send(true);
+                        } else {
+                            s.global_paths += 1;
+                        }
+                    }
+                    n = nbvs.recv() => {
+                        let Some(n) = n else { break };
+                        let mut s = lock(&st);
+                        s.local_plans += 1;
+                        s.plan_evaluators.push((n.plan_seq, format!("{:?}", n.evaluator)));
+                    }
+                    a = acks.recv() => {
+                        let Some(a) = a else { break };
+                        lock(&st).swaps.push(format!("request {}: {:?} (active {:?})", a.request_id, a.outcome, a.active));
+                    }
+                }
+            }
+        });
+        Ok(Self {
+            state,
+            complete: rx,
+            started: Instant::now(),
+            _task: task,
+        })
+    }
+
+    /// Resolves when the exploration is complete.
+    pub async fn wait_complete(&mut self) {
+        let _ = self.complete.wait_for(|c| *c).await;
+    }
+
+    /// Notes that `service` died and is being restarted.
+    pub fn died(&self, service: &str, exit: String) {
+        let mut s = lock(&self.state);
+        s.restarts.push(RestartRecord {
+            service: service.into(),
+            exit,
+            at_wall_s: self.started.elapsed().as_secs_f64(),
+        });
+        if service == "mapper" {
+            s.mapper_before = s.last_map.clone();
+            s.mapper_respawned = false;
+        }
+    }
+
+    /// Notes that `service` was started again.
+    pub fn respawned(&self, service: &str) {
+        if service == "mapper" {
+            lock(&self.state).mapper_respawned = true;
+        }
+    }
+
+    /// Writes `metrics.json` (and the final map) into `dir`. `explorable` = explorable cells of the
+    /// world from the start; `end_reason`: `complete`, `time_budget`, `stopped` or `failed`.
+    pub fn write_results(
+        &self,
+        dir: &Path,
+        world: &str,
+        explorable: usize,
+        end_reason: &str,
+        extra: serde_json::Value,
+    ) -> Result<serde_json::Value, RuntimeError> {
+        let s = lock(&self.state);
+        let total = explorable.max(1) as f64;
+        let progress: Vec<(f64, f64)> = s
+            .series
+            .iter()
+            .map(|(t, k)| (*t, *k as f64 / total))
+            .collect();
+        let frac = progress.last().map_or(0.0, |p| p.1);
+        let time_to = |f: f64| progress.iter().find(|p| p.1 >= f).map(|p| p.0);
+        let summary = serde_json::json!({
+            "world": world,
+            "end_reason": end_reason,
+            "explored_fraction": frac,
+            "explorable_cells": explorable,
+            "time_to_90_s": time_to(0.90),
+            "time_to_95_s": time_to(0.95),
+            "time_to_99_s": time_to(0.99),
+            "time_to_complete_s": if s.complete { Some(s.end_time_s) } else { None },
+            "end_time_s": s.end_time_s,
+            "distance_m": s.distance_m,
+            "local_steps": s.local_plans,
+            "global_paths": s.global_paths,
+            "wall_s": self.started.elapsed().as_secs_f64(),
+            "restarts": s.restarts.len(),
+        });
+        let metrics = serde_json::json!({
+            "summary": summary,
+            "progress": progress,
+            "restarts": s.restarts,
+            "mapper_restart_checks": s.checks,
+            "gain_swaps": s.swaps,
+            "plan_evaluators": s.plan_evaluators,
+            "runtime": extra,
+        });
+        std::fs::create_dir_all(dir).map_err(|source| RuntimeError::Io {
+            path: dir.display().to_string(),
+            source,
+        })?;
+        let path = dir.join("metrics.json");
+        let text = serde_json::to_string_pretty(&metrics).unwrap_or_default();
+        std::fs::write(&path, text).map_err(|source| RuntimeError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        if let Some(m) = &s.last_map {
+            if let Ok(g) = grid_from_msg(m) {
+                let _ = vantage_core::mapfile::save_map_yaml(&g, &dir.join("map.yaml"));
+            }
+        }
+        Ok(summary)
+    }
+}

@@ -1,0 +1,226 @@
+//! The sampler: turns each local map with reachable unknown space into `samples` feasible candidate
+//! views (`candidates`), drawn by the uniform sampler or the CVAE decoder (`kind`); feasibility is the
+//! core's check on the full map (known free straight segment). No feasible sample within `max_tries`
+//! hands the plan to the frontier planner (global `plan_request`, reason `GoalUnreachable`).
+//!
+//! Every plan draws from its own RNG seeded by `seed` and the plan seq, so a restarted sampler draws
+//! what the old one would have.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Deserialize;
+use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
+use vantage_core::motion::RobotProfile;
+use vantage_core::planner::{Candidate, Sampler, UniformSampler};
+use vantage_core::GridPose;
+use vantage_learn::planners::CvaeSampler;
+use vantage_learn::{LearnedModel, ModelKind};
+use vantage_msgs::{
+    frames, topics, Header, LocalMap, PlanReason, PlanRequest, PlanScope, PoseArray, Stamp,
+};
+
+use crate::convert::grid_from_msg;
+use crate::settings::{robot_profile, section};
+use crate::situation::Situation;
+use crate::RuntimeError;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Raw {
+    kind: String,
+    model_path: String,
+    samples: usize,
+    max_tries: usize,
+    seed: u64,
+}
+
+/// The sampler service.
+pub struct SamplerService {
+    sampler: Box<dyn Sampler>,
+    samples: usize,
+    max_tries: usize,
+    seed: u64,
+    profile: RobotProfile,
+}
+
+/// The per-plan RNG of `seed`.
+pub fn plan_rng(seed: u64, plan_seq: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed ^ plan_seq.wrapping_mul(0x9E37_79B9_7F4A_7C15))
+}
+
+/// Draws until `n` feasible candidates or `max_tries` draws (the core's rule).
+pub fn draw_feasible(
+    sampler: &mut dyn Sampler,
+    ctx: &vantage_core::planner::PlanContext<'_>,
+    n: usize,
+    max_tries: usize,
+    rng: &mut ChaCha8Rng,
+) -> Result<Vec<Candidate>, vantage_core::planner::PlannerError> {
+    let mut feasible = Vec::with_capacity(n);
+    let mut batch = Vec::new();
+    let mut tries = 0;
+    while feasible.len() < n && tries < max_tries {
+        batch.clear();
+        let want = (n - feasible.len()).min(max_tries - tries);
+        sampler.propose(ctx, want, rng, &mut batch)?;
+        if batch.is_empty() {
+            break;
+        }
+        for c in &batch {
+            tries += 1;
+            if ctx.is_feasible(c) {
+                feasible.push(*c);
+            }
+        }
+    }
+    Ok(feasible)
+}
+
+impl SamplerService {
+    /// From settings; loads the CVAE model if `kind = "cvae"` (a missing model is an error naming it).
+    pub fn from_settings(s: &Settings) -> Result<Self, RuntimeError> {
+        let r: Raw = section(s, "sampler")?;
+        if !(1..=1000).contains(&r.samples) {
+            return Err(RuntimeError::config(
+                "sampler.samples",
+                format!("{} not in 1..=1000", r.samples),
+            ));
+        }
+        let (sampler, default_tries): (Box<dyn Sampler>, usize) = match r.kind.as_str() {
+            "uniform" => (Box::new(UniformSampler), 10_000),
+            "cvae" => {
+                let path = PathBuf::from(&r.model_path);
+                let model = LearnedModel::load(&path, ModelKind::CvaeDecoder)
+                    .map_err(|e| RuntimeError::config("sampler.model_path", e.to_string()))?;
+                let s = CvaeSampler::new("cvae", Arc::new(model))
+                    .map_err(|e| RuntimeError::config("sampler.model_path", e.to_string()))?;
+                (Box::new(s), 1000)
+            }
+            other => {
+                return Err(RuntimeError::config(
+                    "sampler.kind",
+                    format!("{other:?} is neither \"uniform\" nor \"cvae\""),
+                ))
+            }
+        };
+        Ok(Self {
+            sampler,
+            samples: r.samples,
+            max_tries: if r.max_tries == 0 {
+                default_tries
+            } else {
+                r.max_tries
+            },
+            seed: r.seed,
+            profile: robot_profile(s)?,
+        })
+    }
+
+    /// Candidates (map frame) for one local map on the full map `map`; empty when none is feasible.
+    pub fn sample(
+        &mut self,
+        map: &vantage_msgs::OccupancyGrid,
+        local: &LocalMap,
+    ) -> Result<Vec<nalgebra::Isometry2<f64>>, RuntimeError> {
+        let full = grid_from_msg(map)?;
+        let sit = Situation::new(full, local, &self.profile)?;
+        let ctx = sit.ctx();
+        let mut rng = plan_rng(self.seed, local.header.seq);
+        let feasible = draw_feasible(
+            self.sampler.as_mut(),
+            &ctx,
+            self.samples,
+            self.max_tries,
+            &mut rng,
+        )
+        .map_err(|e| RuntimeError::BadMessage(e.to_string()))?;
+        Ok(feasible
+            .iter()
+            .map(|c| {
+                let p = GridPose::new(sit.pose.position + c.offset_vox, c.yaw_rad);
+                sit.full.map_pose_from_grid(&p)
+            })
+            .collect())
+    }
+}
+
+impl Service for SamplerService {
+    fn name(&self) -> &str {
+        "sampler"
+    }
+
+    fn ports(&self) -> ServicePorts {
+        ServicePorts {
+            subscribes: vec![topics::LOCAL_MAP.name(), topics::MAP.name()],
+            publishes: vec![topics::CANDIDATES.name(), topics::PLAN_REQUEST.name()],
+            waits_for: vec![format!(
+                "local maps ({} sampler, N = {})",
+                self.sampler.name(),
+                self.samples
+            )],
+        }
+    }
+
+    async fn run(mut self, ctx: ServiceContext) -> Result<(), ServiceError> {
+        let bus = &ctx.bus;
+        let robot = bus.robot_id().to_string();
+        let mut locals = bus.subscriber(topics::LOCAL_MAP).await?;
+        let mut maps = bus.subscriber(topics::MAP).await?;
+        let cand_pub = bus.publisher(topics::CANDIDATES).await?;
+        let req_pub = bus.publisher(topics::PLAN_REQUEST).await?;
+        let mut map: Option<vantage_msgs::OccupancyGrid> = None;
+        let mut pending: Option<LocalMap> = None;
+        loop {
+            tokio::select! {
+                l = locals.recv() => match l {
+                    Some(l) if l.has_reachable_unknown => pending = Some(l),
+                    Some(_) => continue,
+                    None => break,
+                },
+                m = maps.recv() => match m { Some(m) => map = Some(m), None => break },
+                _ = ctx.shutdown.wait() => break,
+            }
+            let (Some(l), Some(m)) = (&pending, &map) else {
+                continue;
+            };
+            if m.header.seq < l.source_map_seq {
+                continue;
+            }
+            let Some(l) = pending.take() else { continue };
+            let plan_seq = l.header.seq;
+            let header = Header::new(
+                &robot,
+                plan_seq,
+                Stamp::sim(l.header.stamp.time_s),
+                frames::MAP,
+            );
+            match self.sample(m, &l) {
+                Ok(poses) if poses.is_empty() => {
+                    tracing::info!(
+                        plan = plan_seq,
+                        "no feasible sample: handing over to the frontier planner"
+                    );
+                    req_pub.publish(&PlanRequest {
+                        header,
+                        plan_seq,
+                        reason: PlanReason::GoalUnreachable,
+                        scope: PlanScope::Global,
+                    })?;
+                }
+                Ok(poses) => {
+                    cand_pub.publish(&PoseArray {
+                        header,
+                        plan_seq,
+                        local_map_seq: l.header.seq,
+                        poses,
+                    })?;
+                }
+                Err(e) => tracing::warn!(plan = plan_seq, error = %e, "local map dropped"),
+            }
+        }
+        Ok(())
+    }
+}

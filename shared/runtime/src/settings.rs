@@ -1,0 +1,137 @@
+//! Settings of the runtime: the built-in defaults of every service section, loading them layered
+//! under a deploy file (defaults → file → `VANTAGE_…` environment), and small validators whose errors
+//! name the key.
+
+use std::path::Path;
+
+use serde::de::DeserializeOwned;
+use serde::Deserialize;
+use vantage_bus::Settings;
+use vantage_core::motion::RobotProfile;
+
+use crate::RuntimeError;
+
+/// Built-in defaults of every runtime section; a deploy file overrides any key.
+pub const RUNTIME_DEFAULTS_TOML: &str = r#"
+[up]
+host = "single"
+services = ["sim-bridge", "mapper", "cropper", "sampler", "gain", "frontier", "tracker"]
+listen_host = "127.0.0.1"
+dial_host = "127.0.0.1"
+base_port = 7450
+remote_peers = []
+time_budget_s = 600.0
+end_on_complete = true
+out = "out/up"
+restart_backoff_s = 0.5
+max_backoff_s = 8.0
+max_restarts = 5
+restart_window_s = 60.0
+
+[robot]
+profile = "paper"
+
+[sim_bridge]
+world = "maze"
+seed = 0
+size_m = 20.0
+start = []
+real_time_factor = 20.0
+step_s = 0.01
+odom_rate_hz = 50.0
+clock_rate_hz = 10.0
+cmd_timeout_s = 0.25
+startup_scan_m = 2.0
+paused_publish_period_s = 0.05
+
+[mapper]
+resolution_m = 0.2
+width_m = 20.0
+height_m = 20.0
+origin_x_m = 0.0
+origin_y_m = 0.0
+snapshot_path = "out/mapper-snapshot.bin"
+snapshot_period_s = 5.0
+
+[cropper]
+local_map_cells = 0
+min_frontier_cells = 3
+
+[sampler]
+kind = "uniform"
+model_path = ""
+samples = 10
+max_tries = 0
+seed = 0
+
+[gain]
+evaluator = "raycast"
+model_path = ""
+
+[frontier]
+min_frontier_cells = 3
+
+[tracker]
+goal_tolerance_m = 0.05
+yaw_tolerance_rad = 0.05
+stuck_threshold = 5
+plan_timeout_s = 3.0
+move_timeout_factor = 3.0
+wait_for = ["sim-bridge", "mapper", "cropper", "sampler", "gain", "frontier"]
+wait_for_timeout_s = 60.0
+startup_grace_s = 1.0
+status_period_s = 0.5
+"#;
+
+/// Loads defaults → `deploy_file` → environment.
+pub fn load(deploy_file: Option<&Path>) -> Result<Settings, RuntimeError> {
+    let mut b = Settings::builder().defaults_toml(RUNTIME_DEFAULTS_TOML);
+    if let Some(p) = deploy_file {
+        b = b.file(p);
+    }
+    Ok(b.build()?)
+}
+
+/// Settings from TOML text only (tests): defaults → `toml`, no environment.
+pub fn from_toml(toml: &str) -> Result<Settings, RuntimeError> {
+    Ok(Settings::builder()
+        .defaults_toml(RUNTIME_DEFAULTS_TOML)
+        .toml(toml)
+        .without_env()
+        .build()?)
+}
+
+/// Reads section `key` into `T` (errors name the key).
+pub fn section<T: DeserializeOwned>(settings: &Settings, key: &str) -> Result<T, RuntimeError> {
+    Ok(settings.section(key)?)
+}
+
+/// Checks that `v` is finite and > 0.
+pub fn positive(key: &str, v: f64) -> Result<f64, RuntimeError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(RuntimeError::config(
+            key,
+            format!("{v} is not a finite positive number"),
+        ))
+    }
+}
+
+/// `[robot]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RobotSection {
+    profile: String,
+}
+
+/// The robot profile named by `robot.profile`.
+pub fn robot_profile(settings: &Settings) -> Result<RobotProfile, RuntimeError> {
+    let r: RobotSection = section(settings, "robot")?;
+    RobotProfile::by_name(&r.profile).ok_or_else(|| {
+        RuntimeError::config(
+            "robot.profile",
+            format!("unknown profile {:?} (paper, turtlebot3)", r.profile),
+        )
+    })
+}

@@ -1,0 +1,374 @@
+//! `vantage up`: starts the services a deploy file assigns to this host as child processes (the
+//! `vantage-<service>` binaries next to this executable), prefixes and streams their output,
+//! restarts a crashed one with exponential backoff (and gives up, saying so, when one keeps
+//! failing), and stops them all on SIGINT/SIGTERM, when the exploration is complete (exit 0, result
+//! folder written) or when the time budget runs out (exit 3, saying so).
+//!
+//! Children run in their own process group, so a Ctrl-C reaches only the supervisor, which then
+//! sends each child SIGTERM and, after `bus.stop_grace_s` + 1 s, SIGKILL.
+
+use std::path::{Path, PathBuf};
+use std::process::{ExitCode, Stdio};
+use std::time::{Duration, Instant};
+
+use tokio::io::{AsyncBufReadExt, BufReader};
+use tokio::sync::{mpsc, watch};
+
+use crate::deploy::{client_settings, validate_service, UpSpec};
+use crate::monitor::Monitor;
+use crate::RuntimeError;
+
+/// Exit code: the time budget ran out.
+pub const EXIT_BUDGET: u8 = 3;
+/// Exit code: a service kept failing.
+pub const EXIT_FAILED: u8 = 4;
+/// Exit code: the deploy file was refused.
+pub const EXIT_CONFIG: u8 = 2;
+
+fn say(msg: &str) {
+    println!("[up] {msg}");
+}
+
+enum Event {
+    Died { service: String, exit: String },
+    Respawned { service: String },
+    GaveUp { service: String, why: String },
+}
+
+fn describe(status: &std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exit code {c}"),
+        (None, Some(9)) => "signal 9 (killed)".into(),
+        (None, Some(s)) => format!("signal {s}"),
+        _ => "unknown status".into(),
+    }
+}
+
+/// Resolves once `rx` holds `true` (the guard of `wait_for` is not `Send`; it is dropped here).
+async fn stopped(rx: &mut watch::Receiver<bool>) {
+    let _ = rx.wait_for(|s| *s).await;
+}
+
+fn signal_child(pid: u32, sig: nix::sys::signal::Signal) {
+    if let Ok(p) = i32::try_from(pid) {
+        let _ = nix::sys::signal::kill(nix::unistd::Pid::from_raw(p), sig);
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+async fn supervise(
+    service: String,
+    exe: PathBuf,
+    deploy: PathBuf,
+    env: Vec<(String, String)>,
+    spec: UpSpec,
+    grace: Duration,
+    mut stop: watch::Receiver<bool>,
+    events: mpsc::Sender<Event>,
+) {
+    let mut crashes: Vec<Instant> = Vec::new();
+    let mut backoff = spec.restart_backoff_s;
+    let mut first = true;
+    loop {
+        let mut cmd = tokio::process::Command::new(&exe);
+        cmd.arg("--config")
+            .arg(&deploy)
+            .envs(env.iter().cloned())
+            .env("VANTAGE_CONFIG", &deploy)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .process_group(0)
+            .kill_on_drop(true);
+        let mut child = match cmd.spawn() {
+            Ok(c) => c,
+            Err(e) => {
+                let _ = events
+                    .send(Event::GaveUp {
+                        service: service.clone(),
+                        why: format!("cannot start {}: {e}", exe.display()),
+                    })
+                    .await;
+                return;
+            }
+        };
+        let pid = child.id().unwrap_or(0);
+        say(&format!("started {service} (pid {pid})"));
+        if !first {
+            let _ = events
+                .send(Event::Respawned {
+                    service: service.clone(),
+                })
+                .await;
+        }
+        first = false;
+        for (stream, is_err) in [
+            (
+                child
+                    .stdout
+                    .take()
+                    .map(|s| Box::new(s) as Box<dyn tokio::io::AsyncRead + Unpin + Send>),
+                false,
+            ),
+            (
+                child
+                    .stderr
+                    .take()
+                    .map(|s| Box::new(s) as Box<dyn tokio::io::AsyncRead + Unpin + Send>),
+                true,
+            ),
+        ] {
+            if let Some(s) = stream {
+                let name = service.clone();
+                tokio::spawn(async move {
+                    let mut lines = BufReader::new(s).lines();
+                    while let Ok(Some(line)) = lines.next_line().await {
+                        if is_err {
+                            eprintln!("[{name}] {line}");
+                        } else {
+                            println!("[{name}] {line}");
+                        }
+                    }
+                });
+            }
+        }
+        let started = Instant::now();
+        let status = tokio::select! {
+            s = child.wait() => s,
+            _ = stopped(&mut stop) => {
+                signal_child(pid, nix::sys::signal::Signal::SIGTERM);
+                match tokio::time::timeout(grace, child.wait()).await {
+                    Ok(_) => {}
+                    Err(_) => {
+                        say(&format!("{service} did not stop within {:.1} s: killing it", grace.as_secs_f64()));
+                        let _ = child.kill().await;
+                    }
+                }
+                return;
+            }
+        };
+        if *stop.borrow() {
+            return;
+        }
+        let exit = match &status {
+            Ok(s) => describe(s),
+            Err(e) => format!("wait failed: {e}"),
+        };
+        if matches!(&status, Ok(s) if s.code() == Some(i32::from(EXIT_CONFIG))) {
+            let _ = events
+                .send(Event::GaveUp {
+                    service: service.clone(),
+                    why: format!("{service} refused its settings ({exit}); see its log above"),
+                })
+                .await;
+            return;
+        }
+        let window = Duration::from_secs_f64(spec.restart_window_s);
+        if started.elapsed() > window {
+            backoff = spec.restart_backoff_s;
+        }
+        crashes.retain(|t| t.elapsed() < window);
+        crashes.push(Instant::now());
+        if crashes.len() as u32 > spec.max_restarts {
+            let _ = events
+                .send(Event::GaveUp {
+                    service: service.clone(),
+                    why: format!(
+                        "{service} keeps failing: {} crashes within {:.0} s (last: {exit})",
+                        crashes.len(),
+                        spec.restart_window_s
+                    ),
+                })
+                .await;
+            return;
+        }
+        say(&format!("{service} ended unexpectedly ({exit}); restarting in {backoff:.1} s (crash {} of at most {} within {:.0} s)", crashes.len(), spec.max_restarts, spec.restart_window_s));
+        let _ = events
+            .send(Event::Died {
+                service: service.clone(),
+                exit,
+            })
+            .await;
+        tokio::select! {
+            _ = tokio::time::sleep(Duration::from_secs_f64(backoff)) => {}
+            _ = stopped(&mut stop) => return,
+        }
+        backoff = (backoff * 2.0).min(spec.max_backoff_s);
+    }
+}
+
+/// Why `vantage up` ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum End {
+    Complete,
+    Budget,
+    Signal,
+    Failed,
+}
+
+/// Runs `vantage up DEPLOY [--out DIR]`.
+pub async fn run(deploy: &Path, out: Option<PathBuf>) -> ExitCode {
+    match run_inner(deploy, out).await {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("vantage up: refusing to start: {}: {e}", deploy.display());
+            ExitCode::from(EXIT_CONFIG)
+        }
+    }
+}
+
+async fn run_inner(deploy: &Path, out: Option<PathBuf>) -> Result<ExitCode, RuntimeError> {
+    let t0 = Instant::now();
+    let settings = crate::settings::load(Some(deploy))?;
+    let spec = UpSpec::from_settings(&settings)?;
+    // The [bus] section as a child sees it (endpoints from [up]).
+    let (client, _) = client_settings(deploy)?;
+    let bus_cfg = client.bus()?;
+    for s in &spec.services {
+        validate_service(s, &settings).map_err(|e| {
+            RuntimeError::config(
+                format!("[{}] of service {s}", s.replace('-', "_")),
+                e.to_string(),
+            )
+        })?;
+    }
+    let bin_dir = std::env::current_exe()
+        .ok()
+        .and_then(|p| p.parent().map(Path::to_path_buf))
+        .unwrap_or_else(|| PathBuf::from("."));
+    let mut exes = Vec::new();
+    for s in &spec.services {
+        let exe = bin_dir.join(format!("vantage-{s}"));
+        if !exe.is_file() {
+            return Err(RuntimeError::config(
+                "up.services",
+                format!(
+                    "service binary {} not found (build the workspace: cargo build --workspace)",
+                    exe.display()
+                ),
+            ));
+        }
+        exes.push(exe);
+    }
+    let deploy_abs = std::fs::canonicalize(deploy).unwrap_or_else(|_| deploy.to_path_buf());
+    say(&format!(
+        "host {} ({}): starting {} from {}",
+        spec.host,
+        bus_cfg.robot_id,
+        spec.services.join(", "),
+        deploy.display()
+    ));
+    for s in &spec.services {
+        say(&format!("{s} listens on {}", spec.listen_endpoint(s)));
+    }
+
+    // The monitor (and the world it explores) on the host that ends the run.
+    let mut monitor = None;
+    let mut world_info = None;
+    if spec.end_on_complete {
+        let sim = crate::sim_bridge::SimBridgeConfig::from_settings(&settings)?;
+        let (world, start) = sim.world.load()?;
+        world_info = Some((world.name.clone(), world.explorable_area(&start)));
+        let bus = vantage_bus::Bus::open(bus_cfg.clone(), "up-monitor")
+            .await
+            .map_err(|e| RuntimeError::BadMessage(e.to_string()))?;
+        monitor = Some(
+            Monitor::start(bus)
+                .await
+                .map_err(|e| RuntimeError::BadMessage(e.to_string()))?,
+        );
+    }
+
+    let grace = Duration::from_secs_f64(bus_cfg.stop_grace_s + 1.0);
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let (ev_tx, mut ev_rx) = mpsc::channel(64);
+    let mut tasks = Vec::new();
+    for (s, exe) in spec.services.iter().zip(exes) {
+        tasks.push(tokio::spawn(supervise(
+            s.clone(),
+            exe,
+            deploy_abs.clone(),
+            spec.env_for(s),
+            spec.clone(),
+            grace,
+            stop_rx.clone(),
+            ev_tx.clone(),
+        )));
+    }
+    drop(ev_tx);
+
+    use tokio::signal::unix::{signal, SignalKind};
+    let mut sigint = signal(SignalKind::interrupt()).map_err(|source| RuntimeError::Io {
+        path: "SIGINT handler".into(),
+        source,
+    })?;
+    let mut sigterm = signal(SignalKind::terminate()).map_err(|source| RuntimeError::Io {
+        path: "SIGTERM handler".into(),
+        source,
+    })?;
+    let budget = if spec.time_budget_s > 0.0 {
+        Duration::from_secs_f64(spec.time_budget_s)
+    } else {
+        Duration::from_secs(u64::MAX / 4)
+    };
+    let deadline = tokio::time::sleep(budget);
+    tokio::pin!(deadline);
+    let end = loop {
+        let complete = async {
+            match monitor.as_mut() {
+                Some(m) => m.wait_complete().await,
+                None => std::future::pending().await,
+            }
+        };
+        tokio::select! {
+            _ = complete => {
+                say("exploration complete: stopping the services");
+                break End::Complete;
+            }
+            _ = &mut deadline => {
+                say(&format!("time budget of {:.0} s ran out before the exploration completed: stopping", spec.time_budget_s));
+                break End::Budget;
+            }
+            _ = sigint.recv() => { say("SIGINT: stopping the services"); break End::Signal; }
+            _ = sigterm.recv() => { say("SIGTERM: stopping the services"); break End::Signal; }
+            e = ev_rx.recv() => match e {
+                Some(Event::Died { service, exit }) => if let Some(m) = &monitor { m.died(&service, exit) },
+                Some(Event::Respawned { service }) => if let Some(m) = &monitor { m.respawned(&service) },
+                Some(Event::GaveUp { service, why }) => {
+                    say(&format!("giving up on {service}: {why}; stopping everything"));
+                    break End::Failed;
+                }
+                None => break End::Failed,
+            },
+        }
+    };
+    let _ = stop_tx.send(true);
+    for t in tasks {
+        let _ = t.await;
+    }
+    say("all services stopped");
+    if let (Some(m), Some((world, explorable))) = (&monitor, &world_info) {
+        let dir = out.unwrap_or_else(|| PathBuf::from(&spec.out));
+        let reason = match end {
+            End::Complete => "complete",
+            End::Budget => "time_budget",
+            End::Signal => "stopped",
+            End::Failed => "failed",
+        };
+        let extra = serde_json::json!({ "host": spec.host, "services": spec.services, "deploy": deploy.display().to_string(), "up_wall_s": t0.elapsed().as_secs_f64() });
+        match m.write_results(&dir, world, *explorable, reason, extra) {
+            Ok(summary) => say(&format!(
+                "wrote {}/metrics.json: {}",
+                dir.display(),
+                summary
+            )),
+            Err(e) => say(&format!("cannot write the result folder: {e}")),
+        }
+    }
+    Ok(match end {
+        End::Complete | End::Signal => ExitCode::SUCCESS,
+        End::Budget => ExitCode::from(EXIT_BUDGET),
+        End::Failed => ExitCode::from(EXIT_FAILED),
+    })
+}
