@@ -11,7 +11,11 @@ use vantage_learn::train::{train, ModelType, TrainConfig, TrainEvent};
 
 fn bar(len: u64, template: &str) -> ProgressBar {
     let b = ProgressBar::new(len);
-    b.set_style(ProgressStyle::with_template(template).expect("static template").progress_chars("=> "));
+    b.set_style(
+        ProgressStyle::with_template(template)
+            .expect("static template")
+            .progress_chars("=> "),
+    );
     b
 }
 
@@ -52,7 +56,10 @@ pub fn run_dataset(args: DatasetArgs) -> Result<()> {
     config.validate()?;
     let shard = args.shard.unwrap_or(Shard::WHOLE);
     let total = shard.world_indices(config.worlds).count();
-    let b = bar(total as u64, "dataset [{bar:30}] {pos}/{len} worlds, {elapsed} elapsed, eta {eta}");
+    let b = bar(
+        total as u64,
+        "dataset [{bar:30}] {pos}/{len} worlds, {elapsed} elapsed, eta {eta}",
+    );
     let t0 = Instant::now();
     let mut ds = generate(&config, shard, &|done| b.set_position(done as u64))?;
     b.finish_and_clear();
@@ -145,7 +152,12 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         .model
         .parse()
         .map_err(|e| anyhow::anyhow!("{e}"))
-        .with_context(|| format!("unknown model `{}` (cvae, cvae-joint, gain-mlp, gain-cnn, imitation)", args.model))?;
+        .with_context(|| {
+            format!(
+                "unknown model `{}` (cvae, cvae-joint, gain-mlp, gain-cnn, imitation)",
+                args.model
+            )
+        })?;
     let mut config = TrainConfig::for_model(model);
     if let Some(v) = args.epochs {
         config.max_epochs = v;
@@ -163,11 +175,16 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         config.seed = v;
     }
     config.validate()?;
-    let ds = Dataset::read(&args.data).with_context(|| format!("cannot read dataset {}", args.data.display()))?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    let ds = Dataset::read(&args.data)
+        .with_context(|| format!("cannot read dataset {}", args.data.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
     let stem = model_file_stem(model);
     let checkpoint = args.out.join(format!("{stem}.ckpt"));
-    let b = bar(config.max_epochs as u64, "{msg} [{bar:30}] epoch {pos}/{len}, {elapsed} elapsed");
+    let b = bar(
+        config.max_epochs as u64,
+        "{msg} [{bar:30}] epoch {pos}/{len}, {elapsed} elapsed",
+    );
     b.set_message(format!("train {}", model.as_str()));
     let t0 = Instant::now();
     let trained = train(&ds, &config, Some(&checkpoint), &mut |e| {
@@ -213,7 +230,10 @@ pub struct ImportArgs {
 /// Runs `vantage import-published`.
 pub fn run_import(args: ImportArgs) -> Result<()> {
     if !args.from.is_dir() {
-        bail!("{} is not a folder with the published *.npz weights", args.from.display());
+        bail!(
+            "{} is not a folder with the published *.npz weights",
+            args.from.display()
+        );
     }
     let models = vantage_learn::import_published(&args.from, &args.out)?;
     for m in models {

@@ -267,12 +267,14 @@ impl CvaeSampler {
         let with_gain = match model.output_lens().first() {
             Some(3) => false,
             Some(4) => true,
-            other => return Err(shape_error(
-                &model,
-                format!(
+            other => {
+                return Err(shape_error(
+                    &model,
+                    format!(
                     "a CVAE decoder outputs 3 (dx, dy, yaw) or 4 (+ gain) values, not {other:?}"
                 ),
-            )),
+                ))
+            }
         };
         let affines = vec![output_affine(&model, 0)];
         Ok(Self {
@@ -321,8 +323,12 @@ impl Sampler for CvaeSampler {
         }
         let y = match self.inputs {
             DecoderInputs::Concatenated => self.model.run(count, &[&self.rows]),
-            DecoderInputs::Separate { condition_first: false } => self.model.run(count, &[&self.rows, &self.conds]),
-            DecoderInputs::Separate { condition_first: true } => self.model.run(count, &[&self.conds, &self.rows]),
+            DecoderInputs::Separate {
+                condition_first: false,
+            } => self.model.run(count, &[&self.rows, &self.conds]),
+            DecoderInputs::Separate {
+                condition_first: true,
+            } => self.model.run(count, &[&self.conds, &self.rows]),
         }
         .map_err(|e| component_error(&self.name, e))?;
         let width = if self.with_gain { 4 } else { 3 };
