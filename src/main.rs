@@ -9,6 +9,7 @@ mod explore;
 mod learning;
 mod methods;
 mod plot;
+mod up;
 mod render;
 mod worlds;
 
@@ -38,6 +39,8 @@ enum Command {
     Train(learning::TrainArgs),
     /// Import the authors' published weights (*.npz) as ONNX + card.
     ImportPublished(learning::ImportArgs),
+    /// Start the runtime services that a deploy file assigns to this host, and supervise them.
+    Up(up::UpArgs),
 }
 
 fn main() -> ExitCode {
@@ -60,5 +63,6 @@ fn run(cli: Cli) -> Result<()> {
         Command::DatasetMerge(args) => learning::run_merge(args),
         Command::Train(args) => learning::run_train(args),
         Command::ImportPublished(args) => learning::run_import(args),
+        Command::Up(args) => up::run(args),
     }
 }
