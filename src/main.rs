@@ -9,8 +9,8 @@ mod explore;
 mod learning;
 mod methods;
 mod plot;
-mod up;
 mod render;
+mod up;
 mod worlds;
 
 use anyhow::Result;
