@@ -381,7 +381,6 @@ pub fn run_episode(
         last_plan: None,
     };
     let mut raycast = RaycastGain::default();
-    let half = (config.local_map_cells / 2) as i64;
     let mut iterations = 0;
     let end_reason = loop {
         iterations += 1;
@@ -412,15 +411,7 @@ pub fn run_episode(
             None
         };
         if reason.is_none() {
-            let ctx = PlanContext {
-                observed: &robot.observed,
-                local: &local,
-                pose: robot.pose,
-                sensor: &robot.sensor,
-                motion: &robot.motion,
-                segment_check: config.segment_check,
-                half_extent_vox: half,
-            };
+            let ctx = plan_context(&robot, &local, config);
             let t0 = Instant::now();
             let plan = planner.plan(&ctx, rng)?;
             state.plan_ms.push(t0.elapsed().as_secs_f64() * 1e3);
@@ -439,15 +430,7 @@ pub fn run_episode(
                     state.execute_local(&mut robot, world, &c, config);
                     let after_local =
                         LocalMap::crop(&robot.observed, &robot.pose, config.local_map_cells);
-                    let ctx_after = PlanContext {
-                        observed: &robot.observed,
-                        local: &after_local,
-                        pose: robot.pose,
-                        sensor: &robot.sensor,
-                        motion: &robot.motion,
-                        segment_check: config.segment_check,
-                        half_extent_vox: half,
-                    };
+                    let ctx_after = plan_context(&robot, &after_local, config);
                     planner.after_move(&ctx_after, &plan);
                     state.last_plan = Some((pose_before, plan));
                 }
@@ -487,6 +470,23 @@ pub fn run_episode(
         last_plan: state.last_plan,
         final_map: robot.observed,
     })
+}
+
+/// What a planner sees of `robot` with local map `local`.
+fn plan_context<'a>(
+    robot: &'a Robot,
+    local: &'a LocalMap,
+    config: &EpisodeConfig,
+) -> PlanContext<'a> {
+    PlanContext {
+        observed: &robot.observed,
+        local,
+        pose: robot.pose,
+        sensor: &robot.sensor,
+        motion: &robot.motion,
+        segment_check: config.segment_check,
+        half_extent_vox: (config.local_map_cells / 2) as i64,
+    }
 }
 
 /// The mutable bookkeeping of a running episode.
