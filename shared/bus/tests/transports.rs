@@ -119,6 +119,25 @@ async fn suite(tx: &Bus, rx: &Bus) {
         .await
         .expect("raw publisher");
     publish_until_received(&cmd_pub, &mut cmd_sub, &fx::twist("tb3", 0)).await;
+    // The raw publisher is a second port on the topic: wait until its messages arrive too (on
+    // iceoryx2 it connects to the subscriber on its first sends), so the garbage below is not lost.
+    let warm_up = vantage_msgs::encode(&fx::twist("tb3", 1));
+    let start = Instant::now();
+    loop {
+        raw.publish_bytes(&warm_up).expect("raw publish");
+        if cmd_sub
+            .recv_timeout(Duration::from_millis(20))
+            .await
+            .map(|t| t.header.seq)
+            == Some(1)
+        {
+            break;
+        }
+        assert!(
+            start.elapsed() < WAIT,
+            "raw publisher never reached the subscriber"
+        );
+    }
     while cmd_sub.try_recv().is_some() {}
     let good = fx::twist("tb3", 99);
     let mut wrong_version = vantage_msgs::encode(&good);
@@ -139,6 +158,12 @@ async fn suite(tx: &Bus, rx: &Bus) {
         Some(good),
         "subscriber survives garbage"
     );
+    // Two publishers on one topic have no common order (iceoryx2 drains them one after the other):
+    // the good message may overtake the garbage, so wait for the count instead of assuming it.
+    let start = Instant::now();
+    while cmd_sub.stats().decode_errors - before < 5 && start.elapsed() < WAIT {
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
     assert_eq!(
         cmd_sub.stats().decode_errors - before,
         5,
