@@ -33,9 +33,21 @@ pub struct DatasetArgs {
     /// Maze worlds in the whole dataset (over all shards).
     #[arg(long, default_value_t = 10_000)]
     pub worlds: u32,
-    /// Local maps recorded per world (each with N_X = 20 labelled views and 20 negatives).
+    /// Local maps recorded per world (each with `--label-runs` labelled views and
+    /// `--negatives-per-map` negatives).
     #[arg(long, default_value_t = 1)]
     pub maps_per_world: usize,
+    /// Labelling Uniform runs per recorded map, N_X (the paper's 20); each stores its chosen view.
+    #[arg(long, default_value_t = 20)]
+    pub label_runs: usize,
+    /// Random feasible views with their ray-cast gains stored per recorded map (for the gain models).
+    #[arg(long, default_value_t = 20)]
+    pub negatives_per_map: usize,
+    /// The recorded maps are local planning steps drawn from the first `explore_steps` steps of each
+    /// world's exploration (an episode that ends earlier records fewer). Larger values include
+    /// late-exploration maps (mostly known, few frontiers).
+    #[arg(long, default_value_t = 100)]
+    pub explore_steps: usize,
     /// World `i` is the maze generated with seed `base_seed + i` (keep test worlds outside this range).
     #[arg(long, default_value_t = 1_000_000)]
     pub base_seed: u32,
@@ -50,6 +62,9 @@ pub fn run_dataset(args: DatasetArgs) -> Result<()> {
     let config = DatasetConfig {
         worlds: args.worlds,
         maps_per_world: args.maps_per_world,
+        label_runs: args.label_runs,
+        negatives_per_map: args.negatives_per_map,
+        explore_steps: args.explore_steps,
         base_seed: args.base_seed,
         ..DatasetConfig::default()
     };
@@ -130,6 +145,15 @@ pub struct TrainArgs {
     /// Weight of the (textbook) KL term of the CVAE.
     #[arg(long)]
     pub kl_weight: Option<f64>,
+    /// Dropout probability after the first two hidden layers (CVAE, imitation: 0.5; G: 0.1).
+    #[arg(long)]
+    pub dropout: Option<f64>,
+    /// Adam learning rate (CVAE, imitation: 1e-4; G, CNN: 1e-3).
+    #[arg(long)]
+    pub learning_rate: Option<f64>,
+    /// Mini-batch size.
+    #[arg(long)]
+    pub batch_size: Option<usize>,
     /// Seed of initialisation, shuffling, dropout and the split.
     #[arg(long)]
     pub seed: Option<u64>,
@@ -170,6 +194,15 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     }
     if let Some(v) = args.kl_weight {
         config.kl_weight = v;
+    }
+    if let Some(v) = args.dropout {
+        config.dropout = v;
+    }
+    if let Some(v) = args.learning_rate {
+        config.learning_rate = v;
+    }
+    if let Some(v) = args.batch_size {
+        config.batch_size = v;
     }
     if let Some(v) = args.seed {
         config.seed = v;

@@ -200,7 +200,7 @@ impl Up {
         let line = log
             .lines()
             .filter(|l| l.starts_with(&needle))
-            .last()
+            .next_back()
             .expect("service started");
         line[needle.len()..]
             .trim_end_matches(')')
@@ -377,6 +377,56 @@ fn killed_services_are_restarted_and_the_map_survives() {
     );
     assert!(checks[0]["known_before"].as_u64() > Some(0));
     assert!(log.contains("replayed the scan journal") || log.contains("restored the map snapshot"));
+}
+
+/// Whether process `pid` is still running (a zombie waiting for a reaper counts as gone).
+fn running(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        // The state follows the parenthesised command name: `pid (comm) S ...`.
+        Ok(stat) => stat
+            .rsplit_once(')')
+            .is_some_and(|(_, rest)| !rest.trim_start().starts_with(['Z', 'X'])),
+        Err(_) => false,
+    }
+}
+
+#[test]
+fn services_stop_when_the_supervisor_is_killed() {
+    let _g = serial();
+    bin_dir();
+    let dir = scratch("orphans");
+    let (world, start) = write_world(&dir, 17);
+    let deploy = single_host(&dir, 17550, &world, start, "");
+    let out = dir.join("out");
+    let mut up = Up::start(&deploy, &out, dir.join("up.log"), None, &[]);
+    up.wait_log("the sim clock starts", 1, Duration::from_secs(60));
+    let services = [
+        "sim-bridge",
+        "mapper",
+        "cropper",
+        "sampler",
+        "gain",
+        "frontier",
+        "tracker",
+    ];
+    let pids: Vec<(&str, u32)> = services.iter().map(|s| (*s, up.pid_of(s))).collect();
+    assert!(pids.iter().all(|&(_, p)| running(p)), "{pids:?}");
+    // SIGKILL cannot be forwarded: the services must notice on their own.
+    up.child.kill().expect("kill -9 vantage up");
+    let _ = up.child.wait();
+    let t0 = Instant::now();
+    while pids.iter().any(|&(_, p)| running(p)) && t0.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let orphans: Vec<_> = pids.iter().filter(|&&(_, p)| running(p)).collect();
+    for &&(_, p) in &orphans {
+        let _ = Command::new("kill").arg("-9").arg(p.to_string()).status();
+    }
+    assert!(
+        orphans.is_empty(),
+        "still running 30 s after the supervisor was killed: {orphans:?}\n{}",
+        tail(&up.log())
+    );
 }
 
 #[test]

@@ -45,6 +45,6 @@ pub use error::{BusError, PublishError};
 pub use memory::MemoryHub;
 pub use service::{
     run_service, shutdown_channel, shutdown_on_signals, Service, ServiceContext, ServiceError,
-    ServicePorts, Shutdown, ShutdownTrigger,
+    ServicePorts, Shutdown, ShutdownTrigger, SUPERVISOR_PID_ENV,
 };
 pub use zenoh_transport::zenoh_config;

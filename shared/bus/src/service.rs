@@ -59,21 +59,65 @@ pub fn shutdown_channel() -> (ShutdownTrigger, Shutdown) {
     (ShutdownTrigger { tx }, Shutdown { rx })
 }
 
+/// The environment variable through which `vantage up` tells its children its pid.
+pub const SUPERVISOR_PID_ENV: &str = "VANTAGE_SUPERVISOR_PID";
+
+/// How often a supervised service checks that its supervisor is still its parent.
+const PARENT_CHECK: std::time::Duration = std::time::Duration::from_millis(250);
+
 /// A [`Shutdown`] that fires on SIGINT or SIGTERM (spawns a task; call inside the runtime).
+///
+/// A service started by `vantage up` ([`SUPERVISOR_PID_ENV`] set) also stops when its supervisor is
+/// gone (killed with `kill -9`, which it cannot forward): its parent pid then changes, and the service
+/// shuts down gracefully instead of running on as an orphan.
 pub fn shutdown_on_signals() -> std::io::Result<Shutdown> {
     use tokio::signal::unix::{signal, SignalKind};
     let mut int = signal(SignalKind::interrupt())?;
     let mut term = signal(SignalKind::terminate())?;
+    let supervisor = supervisor_pid();
     let (trigger, shutdown) = shutdown_channel();
     tokio::spawn(async move {
-        let name = tokio::select! {
+        let why = tokio::select! {
             _ = int.recv() => "SIGINT",
             _ = term.recv() => "SIGTERM",
+            _ = supervisor_gone(supervisor) => "the supervisor is gone",
         };
-        tracing::info!(signal = name, "shutdown requested");
+        tracing::info!(reason = why, "shutdown requested");
         trigger.trigger();
     });
     Ok(shutdown)
+}
+
+/// The supervisor's pid if this process was started by it (and it is still the parent).
+fn supervisor_pid() -> Option<u32> {
+    let pid: u32 = std::env::var(SUPERVISOR_PID_ENV).ok()?.parse().ok()?;
+    if std::os::unix::process::parent_id() != pid {
+        tracing::warn!(
+            supervisor = pid,
+            parent = std::os::unix::process::parent_id(),
+            "{SUPERVISOR_PID_ENV} names a process that is not this one's parent: not watching it"
+        );
+        return None;
+    }
+    Some(pid)
+}
+
+/// Resolves when the parent is no longer `supervisor`; never without one.
+async fn supervisor_gone(supervisor: Option<u32>) {
+    let Some(pid) = supervisor else {
+        return std::future::pending().await;
+    };
+    let mut tick = tokio::time::interval(PARENT_CHECK);
+    loop {
+        tick.tick().await;
+        if std::os::unix::process::parent_id() != pid {
+            tracing::error!(
+                supervisor = pid,
+                "the supervisor (vantage up) is gone: stopping"
+            );
+            return;
+        }
+    }
 }
 
 /// Topics a service uses and what it waits for, for the start-up log.

@@ -30,11 +30,11 @@ fn golden() -> serde_json::Value {
     serde_json::from_str(
         &std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())),
     )
-    .unwrap()
+    .expect("golden.json is JSON")
 }
 
 fn start_robot() -> Robot {
-    let (world, start) = demo_maze().unwrap();
+    let (world, start) = demo_maze().expect("demo maze");
     let p = RobotProfile::paper();
     Robot::start(
         &world,

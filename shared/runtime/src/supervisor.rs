@@ -76,6 +76,10 @@ async fn supervise(
             .arg(&deploy)
             .envs(env.iter().cloned())
             .env("VANTAGE_CONFIG", &deploy)
+            .env(
+                vantage_bus::SUPERVISOR_PID_ENV,
+                std::process::id().to_string(),
+            )
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())

@@ -60,7 +60,7 @@ pub struct EpochReport {
     pub train_loss: f64,
     /// Mean validation loss (eval mode).
     pub val_loss: f64,
-    /// Validation metrics by name (loss parts; gain models: `mse_cells2`).
+    /// Validation metrics by name (loss parts; gain models: `mse_cells2` and `gain_pearson_r`).
     pub val_metrics: BTreeMap<String, f64>,
     /// Training rows per second in this epoch.
     pub samples_per_s: f64,
@@ -275,16 +275,61 @@ fn recon(pred: &Tensor<2>, target: &Tensor<2>) -> Tensor<1> {
     xy + yaw
 }
 
-/// The loss of a batch and its named parts (each a batch mean).
+/// A batch's loss, its named parts (each a batch mean) and, for models that predict a gain, the
+/// predicted and true (standardised) gains for the validation correlation.
+struct BatchLoss {
+    total: Tensor<1>,
+    parts: Vec<(&'static str, Tensor<1>)>,
+    gains: Option<(Tensor<2>, Tensor<2>)>,
+}
+
+/// Running sums of a Pearson correlation between predicted and true gains.
+#[derive(Default)]
+struct Pearson {
+    n: f64,
+    sx: f64,
+    sy: f64,
+    sxx: f64,
+    syy: f64,
+    sxy: f64,
+}
+
+impl Pearson {
+    fn add(&mut self, pred: Tensor<2>, truth: Tensor<2>) {
+        let v = |t: Tensor<2>| t.into_data().try_to_vec::<f32>().unwrap_or_default();
+        self.add_values(&v(pred), &v(truth));
+    }
+
+    fn add_values(&mut self, pred: &[f32], truth: &[f32]) {
+        for (&x, &y) in pred.iter().zip(truth) {
+            let (x, y) = (f64::from(x), f64::from(y));
+            self.n += 1.0;
+            self.sx += x;
+            self.sy += y;
+            self.sxx += x * x;
+            self.syy += y * y;
+            self.sxy += x * y;
+        }
+    }
+
+    /// r, or `None` with fewer than two values or a constant side.
+    fn r(&self) -> Option<f64> {
+        let cov = self.n * self.sxy - self.sx * self.sy;
+        let vx = self.n * self.sxx - self.sx * self.sx;
+        let vy = self.n * self.syy - self.sy * self.sy;
+        (self.n >= 2.0 && vx > 0.0 && vy > 0.0).then(|| cov / (vx * vy).sqrt())
+    }
+}
+
 fn loss(
     net: &Net,
     config: &TrainConfig,
     table: &Table,
     idx: &[usize],
     device: &Device,
-) -> (Tensor<1>, Vec<(&'static str, Tensor<1>)>) {
+) -> BatchLoss {
     let col = |k: usize| table.columns[k].batch(idx, device);
-    match net {
+    let (total, parts, gains) = match net {
         Net::Cvae(cvae) => {
             let x = col(0);
             let (mu, logvar, x_hat) = cvae.forward(x.clone(), col(1));
@@ -292,30 +337,39 @@ fn loss(
             let kl = ((logvar.clone().exp() + mu.square() - logvar - 1.0).sum_dim(1) * 0.5).mean();
             let mut total = rec.clone() + kl.clone() * config.kl_weight;
             let mut parts = vec![("recon", rec), ("kl", kl)];
+            let mut gains = None;
             if config.model == ModelType::CvaeJoint {
-                let g = (x_hat.narrow(1, 3, 1) - x.narrow(1, 3, 1)).square().mean();
+                let (pred, truth) = (x_hat.narrow(1, 3, 1), x.narrow(1, 3, 1));
+                let g = (pred.clone() - truth.clone()).square().mean();
                 total = total + g.clone() * config.gain_weight;
                 parts.push(("gain_mse_std", g));
+                gains = Some((pred, truth));
             }
-            (total, parts)
+            (total, parts, gains)
         }
         Net::Mlp(stack) => {
             let out = stack.forward(col(0));
             let target = col(1);
             if config.model == ModelType::Imitation {
                 let rec = recon(&out, &target);
-                (rec.clone(), vec![("recon", rec)])
+                (rec.clone(), vec![("recon", rec)], None)
             } else {
-                let mse = (out - target).square().mean();
-                (mse.clone(), vec![("mse_norm", mse)])
+                let mse = (out.clone() - target.clone()).square().mean();
+                (mse.clone(), vec![("mse_norm", mse)], Some((out, target)))
             }
         }
         Net::Cnn(cnn) => {
             let map: Tensor<4> = col(0).reshape([idx.len(), 1, CNN_SIDE, CNN_SIDE]);
             let out = cnn.forward(map, col(1));
-            let mse = (out - col(2)).square().mean();
-            (mse.clone(), vec![("mse_norm", mse)])
+            let target = col(2);
+            let mse = (out.clone() - target.clone()).square().mean();
+            (mse.clone(), vec![("mse_norm", mse)], Some((out, target)))
         }
+    };
+    BatchLoss {
+        total,
+        parts,
+        gains,
     }
 }
 
@@ -438,7 +492,7 @@ pub fn train(
             if idx.len() < 2 {
                 continue; // batch norm needs two rows
             }
-            let (l, _) = loss(&net, config, &table, idx, &ad);
+            let l = loss(&net, config, &table, idx, &ad).total;
             let value = scalar(l.clone());
             if !value.is_finite() {
                 return Err(TrainError::Diverged { epoch, value });
@@ -459,16 +513,24 @@ pub fn train(
         let eval = net.valid();
         let (mut vsum, mut vn) = (0.0, 0usize);
         let mut parts: BTreeMap<String, f64> = BTreeMap::new();
+        let mut pearson = Pearson::default();
         for idx in table.val.chunks(config.batch_size.max(256)) {
-            let (l, ps) = loss(&eval, config, &table, idx, &base);
-            vsum += scalar(l) * idx.len() as f64;
+            let b = loss(&eval, config, &table, idx, &base);
+            vsum += scalar(b.total) * idx.len() as f64;
             vn += idx.len();
-            for (k, v) in ps {
+            for (k, v) in b.parts {
                 *parts.entry(k.to_string()).or_default() += scalar(v) * idx.len() as f64;
+            }
+            if let Some((pred, truth)) = b.gains {
+                pearson.add(pred, truth);
             }
         }
         for v in parts.values_mut() {
             *v /= vn.max(1) as f64;
+        }
+        // Pearson r of predicted vs true gain (invariant to the standardisation).
+        if let Some(r) = pearson.r() {
+            parts.insert("gain_pearson_r".into(), r);
         }
         if let Some(m) = parts.get("mse_norm").copied() {
             let s = f64::from(table.norm.gain_std);
@@ -564,4 +626,26 @@ fn save_checkpoint(
         std::fs::rename(tmp(name), dir.join(name)).map_err(|e| ckpt_err(&dir.join(name), e))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Pearson;
+
+    fn r(x: &[f32], y: &[f32]) -> Option<f64> {
+        let mut p = Pearson::default();
+        p.add_values(x, y);
+        p.r()
+    }
+
+    #[test]
+    fn pearson_of_known_series() {
+        let x = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert!((r(&x, &[3.0, 5.0, 7.0, 9.0, 11.0]).unwrap() - 1.0).abs() < 1e-12);
+        assert!((r(&x, &[5.0, 4.0, 3.0, 2.0, 1.0]).unwrap() + 1.0).abs() < 1e-12);
+        // numpy.corrcoef([1,2,3,4,5], [2,1,4,3,5])[0,1] = 0.8
+        assert!((r(&x, &[2.0, 1.0, 4.0, 3.0, 5.0]).unwrap() - 0.8).abs() < 1e-12);
+        assert_eq!(r(&x, &[2.0; 5]), None, "a constant side has no correlation");
+        assert_eq!(r(&[1.0], &[1.0]), None);
+    }
 }

@@ -145,6 +145,9 @@ impl TrainConfig {
         if !(0.0..1.0).contains(&self.dropout) {
             return bad("dropout", "must be in [0, 1)");
         }
+        if !(self.kl_weight >= 0.0 && self.kl_weight.is_finite()) {
+            return bad("kl_weight", "must be finite and ≥ 0");
+        }
         if !(self.learning_rate > 0.0 && self.learning_rate.is_finite()) {
             return bad("learning_rate", "must be finite and > 0");
         }
