@@ -6,7 +6,9 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::time::Instant;
-use vantage_learn::dataset::{generate, merge, Compression, Dataset, DatasetConfig, Shard};
+use vantage_learn::dataset::{
+    concat, generate, merge, Compression, Dataset, DatasetConfig, ModelExplorer, Shard,
+};
 use vantage_learn::train::{train, ModelType, TrainConfig, TrainEvent};
 
 fn bar(len: u64, template: &str) -> ProgressBar {
@@ -48,6 +50,16 @@ pub struct DatasetArgs {
     /// late-exploration maps (mostly known, few frontiers).
     #[arg(long, default_value_t = 100)]
     pub explore_steps: usize,
+    /// N of the exploring planner (the paper's Uniform N = 25).
+    #[arg(long, default_value_t = 25)]
+    pub explore_samples: usize,
+    /// Explore with this CVAE decoder (ONNX + card) instead of the Uniform planner; the labels still
+    /// come from the Uniform labeller (DAgger-style data: the states the learned planner reaches).
+    #[arg(long)]
+    pub explorer_model: Option<PathBuf>,
+    /// Scale of the explorer's latent draws (1 = the prior).
+    #[arg(long, default_value_t = 1.0, requires = "explorer_model")]
+    pub explorer_latent_scale: f32,
     /// World `i` is the maze generated with seed `base_seed + i` (keep test worlds outside this range).
     #[arg(long, default_value_t = 1_000_000)]
     pub base_seed: u32,
@@ -59,7 +71,22 @@ pub struct DatasetArgs {
 
 /// Runs `vantage dataset`.
 pub fn run_dataset(args: DatasetArgs) -> Result<()> {
+    let explorer = match &args.explorer_model {
+        Some(path) => {
+            let model =
+                vantage_learn::LearnedModel::load(path, vantage_learn::ModelKind::CvaeDecoder)
+                    .with_context(|| format!("explorer model {}", path.display()))?;
+            Some(ModelExplorer {
+                model: path.display().to_string(),
+                model_sha256: model.card().model_sha256.clone(),
+                latent_scale: args.explorer_latent_scale,
+            })
+        }
+        None => None,
+    };
     let config = DatasetConfig {
+        explorer,
+        explore_samples: args.explore_samples,
         worlds: args.worlds,
         maps_per_world: args.maps_per_world,
         label_runs: args.label_runs,
@@ -126,9 +153,10 @@ pub fn run_merge(args: MergeArgs) -> Result<()> {
 pub struct TrainArgs {
     /// Model: cvae, cvae-joint, gain-mlp, gain-cnn or imitation.
     pub model: String,
-    /// Dataset file from `vantage dataset`.
-    #[arg(long)]
-    pub data: PathBuf,
+    /// Dataset file from `vantage dataset`; repeat to train on several (rows joined in order, the
+    /// split by world over all of them).
+    #[arg(long, required = true)]
+    pub data: Vec<PathBuf>,
     /// Folder for the model (.onnx + .card.json) and its checkpoint; `vantage explore` looks in
     /// `models/` by default.
     #[arg(long, default_value = "models")]
@@ -208,8 +236,12 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         config.seed = v;
     }
     config.validate()?;
-    let ds = Dataset::read(&args.data)
-        .with_context(|| format!("cannot read dataset {}", args.data.display()))?;
+    let parts = args
+        .data
+        .iter()
+        .map(|p| Dataset::read(p).with_context(|| format!("cannot read dataset {}", p.display())))
+        .collect::<Result<Vec<_>>>()?;
+    let ds = concat(parts)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let stem = model_file_stem(model);

@@ -2,7 +2,9 @@
 //! N=10 episode on held-out mazes and, at every local step, compares what one feasible sample of each
 //! sampler is worth (ray-cast gain, time, utility = gain / time) and how often samples are feasible.
 //!
-//! `cargo run --release -p vantage-learn --example cvae_probe -- MODEL.onnx [SEEDS] [paper|default]`
+//! `cargo run --release -p vantage-learn --example cvae_probe -- MODEL.onnx [SEEDS] [paper|default] [LATENT_SCALE]`
+//!
+//! Then runs CVAE-driven episodes (N = 1 and 10, ray-cast gain) on the same mazes and prints their times.
 
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -140,9 +142,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some("default") => Preset::Default,
         Some(other) => return Err(format!("preset `{other}`: expected paper or default").into()),
     };
+    let scale: f32 = args.get(3).map_or(Ok(1.0), |s| s.parse())?;
     let mut probe = Probe {
         driver: SamplingPlanner::uniform(10),
-        cvae: CvaeSampler::new("cvae", model)?,
+        cvae: CvaeSampler::new("cvae", model.clone())?.with_latent_scale(scale)?,
         uniform: UniformSampler,
         labeller: SamplingPlanner::uniform(25).with_orientation_optimisation(4),
         uniform10: SamplingPlanner::uniform(10),
@@ -169,6 +172,34 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "uniform N=10",
     ]) {
         println!("{}", acc.line(name));
+    }
+    for n in [1usize, 10] {
+        let (mut done, mut t, mut steps, mut util) = (0, 0.0, 0, 0.0);
+        for seed in 1..=seeds {
+            let (world, start) = generated("maze", seed)?;
+            let config = EpisodeConfig::preset(preset, world.truth.resolution_m());
+            let mut planner = SamplingPlanner::new(
+                "cvae",
+                Box::new(CvaeSampler::new("cvae", model.clone())?.with_latent_scale(scale)?),
+                Box::new(RaycastGain::default()),
+                n,
+                1000,
+            );
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let r = run_episode(&world, start, &mut planner, &config, &mut rng, &mut |_| {})?;
+            if let Some(c) = r.time_to_complete_s() {
+                done += 1;
+                t += c;
+            }
+            steps += r.local_steps;
+            util += r.mean_true_utility();
+        }
+        println!(
+            "cvae-driven N={n:>2} (scale {scale}): complete {done}/{seeds}, mean time to complete {:.1} min, {:.0} local steps/run, true utility {:.1}",
+            t / 60.0 / done.max(1) as f64,
+            steps as f64 / seeds as f64,
+            util / seeds as f64
+        );
     }
     Ok(())
 }

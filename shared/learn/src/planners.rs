@@ -236,6 +236,7 @@ pub struct CvaeSampler {
     latent_dim: usize,
     inputs: DecoderInputs,
     with_gain: bool,
+    latent_scale: f32,
     affines: Vec<Option<Affine>>,
     rows: Vec<f32>,
     conds: Vec<f32>,
@@ -283,10 +284,25 @@ impl CvaeSampler {
             latent_dim,
             inputs,
             with_gain,
+            latent_scale: 1.0,
             affines,
             rows: Vec::new(),
             conds: Vec::new(),
         })
+    }
+
+    /// Draws the latent sample from `N(0, scale² I)` instead of the prior `N(0, I)` (a sampling
+    /// temperature: > 1 spreads the views, < 1 concentrates them on the decoder's mode). Non-finite or
+    /// negative scales are refused.
+    pub fn with_latent_scale(mut self, scale: f32) -> Result<Self, AdapterError> {
+        if !(scale.is_finite() && scale >= 0.0) {
+            return Err(shape_error(
+                &self.model,
+                format!("latent scale {scale} must be finite and ≥ 0"),
+            ));
+        }
+        self.latent_scale = scale;
+        Ok(self)
     }
 
     /// Whether the decoder predicts each sample's gain (CVAE+GJ).
@@ -313,7 +329,7 @@ impl Sampler for CvaeSampler {
         let concatenated = self.inputs == DecoderInputs::Concatenated;
         for _ in 0..count {
             for _ in 0..self.latent_dim {
-                self.rows.push(standard_normal(rng));
+                self.rows.push(self.latent_scale * standard_normal(rng));
             }
             if concatenated {
                 self.rows.extend_from_slice(&cond);

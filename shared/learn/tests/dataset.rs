@@ -3,7 +3,8 @@
 
 use std::io::Write;
 use vantage_learn::dataset::{
-    generate, merge, Compression, Dataset, DatasetConfig, DatasetError, Shard, COND_LEN, MAP25_LEN,
+    concat, generate, merge, Compression, Dataset, DatasetConfig, DatasetError, ModelExplorer,
+    Shard, COND_LEN, MAP25_LEN,
 };
 
 fn tiny() -> DatasetConfig {
@@ -208,4 +209,96 @@ fn config_and_shard_errors_name_the_field() {
     .expect_err("invalid")
     .to_string();
     assert!(e.contains("maps_per_world"), "{e}");
+}
+
+fn shipped_cvae() -> (String, String) {
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/cvae.onnx");
+    let model = vantage_learn::LearnedModel::load(&path, vantage_learn::ModelKind::CvaeDecoder)
+        .expect("the shipped CVAE loads");
+    (
+        path.display().to_string(),
+        model.card().model_sha256.clone(),
+    )
+}
+
+#[test]
+fn a_model_explorer_visits_other_states_and_is_recorded() {
+    let (model, sha) = shipped_cvae();
+    let uniform = make(&tiny(), Shard::WHOLE);
+    let config = DatasetConfig {
+        explore_samples: 3,
+        explorer: Some(ModelExplorer {
+            model: model.clone(),
+            model_sha256: sha.clone(),
+            latent_scale: 1.0,
+        }),
+        ..tiny()
+    };
+    let learned = make(&config, Shard::WHOLE);
+    assert!(learned.header.counts.chosen > 0);
+    assert_eq!(learned.header.config.explorer, config.explorer);
+    // Recorded steps past the start-up differ: the CVAE drove elsewhere.
+    assert_ne!(learned.cond, uniform.cond);
+    // Deterministic per seed like the Uniform explorer.
+    assert_eq!(make(&config, Shard::WHOLE), learned);
+
+    // The header (with the explorer) survives the file round trip.
+    let dir = tempfile::tempdir().expect("tmp");
+    let f = dir.path().join("learned.npz");
+    learned.write(&f, Compression::Stored).expect("write");
+    assert_eq!(Dataset::read(&f).expect("read").header, learned.header);
+
+    let wrong = DatasetConfig {
+        explorer: Some(ModelExplorer {
+            model_sha256: "0".repeat(64),
+            ..config.explorer.clone().expect("set")
+        }),
+        ..config.clone()
+    };
+    let e = generate(&wrong, Shard::WHOLE, &|_| {})
+        .expect_err("card mismatch")
+        .to_string();
+    assert!(e.contains("explorer.model") && e.contains("SHA-256"), "{e}");
+    let missing = DatasetConfig {
+        explorer: Some(ModelExplorer {
+            model: "/nonexistent/cvae.onnx".into(),
+            model_sha256: sha,
+            latent_scale: 1.0,
+        }),
+        ..config
+    };
+    let e = generate(&missing, Shard::WHOLE, &|_| {})
+        .expect_err("no file")
+        .to_string();
+    assert!(e.contains("/nonexistent/cvae.onnx"), "{e}");
+}
+
+#[test]
+fn concat_joins_whole_datasets_with_distinct_maps() {
+    let a = make(&tiny(), Shard::WHOLE);
+    let b = make(
+        &DatasetConfig {
+            base_seed: 9_000,
+            ..tiny()
+        },
+        Shard::WHOLE,
+    );
+    let joined = concat(vec![a.clone(), b.clone()]).expect("joins");
+    assert_eq!(joined.len(), a.len() + b.len());
+    assert_eq!(
+        joined.header.counts.maps,
+        a.header.counts.maps + b.header.counts.maps,
+        "map ids stay distinct"
+    );
+    assert_eq!(joined.header.appended, vec![b.header.clone()]);
+    assert_eq!(joined.cond[..a.cond.len()], a.cond[..]);
+    assert_eq!(joined.cond[a.cond.len()..], b.cond[..]);
+    // Nested joins flatten.
+    let three = concat(vec![a.clone(), joined.clone()]).expect("joins");
+    assert_eq!(three.header.appended.len(), 2);
+    let dir = tempfile::tempdir().expect("tmp");
+    let f = dir.path().join("joined.npz");
+    joined.write(&f, Compression::Stored).expect("write");
+    assert_eq!(Dataset::read(&f).expect("read"), joined);
+    assert!(concat(Vec::new()).is_err());
 }

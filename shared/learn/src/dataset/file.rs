@@ -358,3 +358,51 @@ pub fn merge(parts: Vec<Dataset>) -> Result<Dataset, DatasetError> {
     out.header.counts = out.count_rows();
     Ok(out)
 }
+
+/// Appends whole datasets (not shards of one) for training on all of them: rows in the given order,
+/// map ids re-based so that they stay distinct, the first header kept with the others listed in
+/// [`DatasetHeader::appended`]. All must have this build's format and encoding version.
+pub fn concat(parts: Vec<Dataset>) -> Result<Dataset, DatasetError> {
+    let mut parts = parts.into_iter();
+    let Some(mut out) = parts.next() else {
+        return Err(DatasetError::Merge("nothing to join".into()));
+    };
+    for p in parts {
+        if p.header.encoding_version != out.header.encoding_version
+            || p.header.format_version != out.header.format_version
+        {
+            return Err(DatasetError::Merge(format!(
+                "cannot join datasets of format {} / encoding {} and format {} / encoding {}",
+                out.header.format_version,
+                out.header.encoding_version,
+                p.header.format_version,
+                p.header.encoding_version
+            )));
+        }
+        let offset = out.map_id.iter().max().map_or(0, |&m| m + 1);
+        let ids: Vec<u32> = p
+            .map_id
+            .iter()
+            .map(|&m| {
+                m.checked_add(offset).ok_or_else(|| {
+                    DatasetError::Merge("joined map ids do not fit in 32 bits".into())
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        out.cond.extend_from_slice(&p.cond);
+        out.map25.extend_from_slice(&p.map25);
+        out.action.extend_from_slice(&p.action);
+        out.gain.extend_from_slice(&p.gain);
+        out.time_s.extend_from_slice(&p.time_s);
+        out.kind.extend_from_slice(&p.kind);
+        out.map_id.extend(ids);
+        out.world_seed.extend_from_slice(&p.world_seed);
+        out.robot_yaw.extend_from_slice(&p.robot_yaw);
+        let mut h = p.header;
+        let nested = std::mem::take(&mut h.appended);
+        out.header.appended.push(h);
+        out.header.appended.extend(nested);
+    }
+    out.header.counts = out.count_rows();
+    Ok(out)
+}

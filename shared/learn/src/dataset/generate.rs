@@ -5,17 +5,24 @@
 //! orientation optimisation), each storing its chosen view, then `negatives_per_map` random feasible
 //! views; all with the ray-cast gain and time-to-reach of the same [`PlanContext`] the planner saw.
 //! The exploring planner draws from the episode RNG, the labels from their own RNG, so the exploration
-//! itself is exactly a plain Uniform episode with the same seed.
+//! itself is exactly a plain Uniform episode with the same seed. With [`DatasetConfig::explorer`] a
+//! learned CVAE sampler drives instead (DAgger-style data: the states the learned planner reaches,
+//! labelled by the same Uniform labeller).
 
 use super::{
-    Counts, Dataset, DatasetConfig, DatasetError, DatasetHeader, SampleKind, Shard, SkippedWorld,
-    COND_LEN, DATASET_FORMAT, DATASET_FORMAT_VERSION, MAP25_LEN,
+    Counts, Dataset, DatasetConfig, DatasetError, DatasetHeader, ModelExplorer, SampleKind, Shard,
+    SkippedWorld, COND_LEN, DATASET_FORMAT, DATASET_FORMAT_VERSION, MAP25_LEN,
 };
+use crate::card::ModelKind;
+use crate::model::LearnedModel;
+use crate::planners::CvaeSampler;
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use std::f64::consts::TAU;
+use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
 use vantage_core::encoding::{cvae_condition, pool_priority, ENCODING_VERSION};
 use vantage_core::planner::{
     Candidate, LocalPlan, LocalPlanner, PlanContext, PlannerError, RaycastGain, SamplingPlanner,
@@ -205,7 +212,58 @@ impl LocalPlanner for Recorder<'_> {
     }
 }
 
-fn world_rows(config: &DatasetConfig, index: u32) -> Result<Rows, String> {
+/// Loads the explorer's model once for all worlds and checks it against the config.
+fn load_explorer(e: &ModelExplorer) -> Result<Arc<LearnedModel>, DatasetError> {
+    let bad = |problem: String| {
+        DatasetError::Config(format!(
+            "dataset config `explorer.model` ({}): {problem}",
+            e.model
+        ))
+    };
+    let model = LearnedModel::load(Path::new(&e.model), ModelKind::CvaeDecoder)
+        .map_err(|err| bad(err.to_string()))?;
+    if model.card().model_sha256 != e.model_sha256 {
+        return Err(bad(format!(
+            "its card records SHA-256 {}, the dataset config {}",
+            model.card().model_sha256,
+            e.model_sha256
+        )));
+    }
+    let model = Arc::new(model);
+    // Fails here, once, if the graph cannot back a sampler.
+    CvaeSampler::new("explorer", model.clone())
+        .and_then(|s| s.with_latent_scale(e.latent_scale))
+        .map_err(|err| bad(err.to_string()))?;
+    Ok(model)
+}
+
+/// The planner that explores a world: Uniform (the paper), or the configured learned sampler.
+fn explorer_planner(
+    config: &DatasetConfig,
+    model: Option<&Arc<LearnedModel>>,
+) -> Result<SamplingPlanner, String> {
+    match (model, &config.explorer) {
+        (Some(m), Some(e)) => {
+            let sampler = CvaeSampler::new("explorer", m.clone())
+                .and_then(|s| s.with_latent_scale(e.latent_scale))
+                .map_err(|err| err.to_string())?;
+            Ok(SamplingPlanner::new(
+                "cvae (dataset explorer)",
+                Box::new(sampler),
+                Box::new(RaycastGain::default()),
+                config.explore_samples,
+                1000,
+            ))
+        }
+        _ => Ok(SamplingPlanner::uniform(config.explore_samples)),
+    }
+}
+
+fn world_rows(
+    config: &DatasetConfig,
+    index: u32,
+    explorer: Option<&Arc<LearnedModel>>,
+) -> Result<Rows, String> {
     let world_seed = config.world_seed(index);
     let (world, start) = vantage_core::builtin::generated("maze", u64::from(world_seed))
         .map_err(|e| e.to_string())?;
@@ -216,7 +274,7 @@ fn world_rows(config: &DatasetConfig, index: u32) -> Result<Rows, String> {
     record_at.sort_unstable();
     let mut recorder = Recorder {
         config,
-        explorer: SamplingPlanner::uniform(config.explore_samples),
+        explorer: explorer_planner(config, explorer)?,
         labeller: SamplingPlanner::uniform(config.label_samples)
             .with_orientation_optimisation(config.yaws_per_position),
         raycast: RaycastGain::default(),
@@ -263,12 +321,13 @@ pub fn generate(
             shard.index, shard.count
         )));
     }
+    let explorer = config.explorer.as_ref().map(load_explorer).transpose()?;
     let indices: Vec<u32> = shard.world_indices(config.worlds).collect();
     let done = AtomicUsize::new(0);
     let results: Vec<(u32, Result<Rows, String>)> = indices
         .par_iter()
         .map(|&i| {
-            let r = world_rows(config, i);
+            let r = world_rows(config, i, explorer.as_ref());
             progress(done.fetch_add(1, Ordering::Relaxed) + 1);
             (i, r)
         })
@@ -298,6 +357,7 @@ pub fn generate(
             skipped,
             command: String::new(),
             tool: format!("vantage-learn {}", env!("CARGO_PKG_VERSION")),
+            appended: Vec::new(),
         },
         cond: rows.cond,
         map25: rows.map25,

@@ -28,7 +28,7 @@ mod file;
 mod generate;
 pub mod npy;
 
-pub use file::{merge, Compression, DatasetError};
+pub use file::{concat, merge, Compression, DatasetError};
 pub use generate::generate;
 
 use serde::{Deserialize, Serialize};
@@ -71,6 +71,24 @@ pub struct DatasetConfig {
     /// The recorded maps are the local planning steps drawn (distinct, uniformly) from `0..explore_steps`;
     /// the episode stops after the last one (an episode that ends earlier records fewer).
     pub explore_steps: usize,
+    /// A learned sampler that drives the exploring robot instead of the Uniform planner (N =
+    /// `explore_samples`, ray-cast gain). The labels still come from the Uniform labeller: the
+    /// DAgger idea — record the states the learned planner itself reaches. `None`: the paper's
+    /// Uniform explorer.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub explorer: Option<ModelExplorer>,
+}
+
+/// The learned planner that explores the dataset's worlds (see [`DatasetConfig::explorer`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelExplorer {
+    /// The CVAE decoder's ONNX file (its card next to it).
+    pub model: String,
+    /// SHA-256 of that file as its card records it; generation refuses a file whose card differs.
+    pub model_sha256: String,
+    /// Scale of the latent draws (1 = the prior `N(0, I)`; see `CvaeSampler::with_latent_scale`).
+    pub latent_scale: f32,
 }
 
 impl Default for DatasetConfig {
@@ -87,6 +105,7 @@ impl Default for DatasetConfig {
             negatives_per_map: 20,
             maps_per_world: 1,
             explore_steps: 100,
+            explorer: None,
         }
     }
 }
@@ -122,6 +141,11 @@ impl DatasetConfig {
         }
         if self.label_runs + self.negatives_per_map == 0 {
             return bad("label_runs", "label_runs + negatives_per_map must be ≥ 1");
+        }
+        if let Some(e) = &self.explorer {
+            if !(e.latent_scale.is_finite() && e.latent_scale >= 0.0) {
+                return bad("explorer.latent_scale", "must be finite and ≥ 0");
+            }
         }
         Ok(())
     }
@@ -215,6 +239,10 @@ pub struct DatasetHeader {
     pub command: String,
     /// Tool and version.
     pub tool: String,
+    /// Headers of further datasets whose rows follow this one's (joined by [`concat`] for training on
+    /// several datasets, e.g. the Uniform-explored one and a model-explored one).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub appended: Vec<DatasetHeader>,
 }
 
 /// Kind of a row.

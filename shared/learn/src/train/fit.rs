@@ -9,7 +9,7 @@
 use super::data::{self, Norm, Table};
 use super::nets::{CnnGain, Cvae, Stack, CNN_SIDE};
 use super::{ModelType, TrainConfig};
-use crate::dataset::Dataset;
+use crate::dataset::{Dataset, DatasetHeader};
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
@@ -385,9 +385,25 @@ fn ckpt_err(path: &Path, problem: impl std::fmt::Display) -> TrainError {
 }
 
 fn describe(ds: &Dataset) -> String {
-    let h = &ds.header;
+    std::iter::once(&ds.header)
+        .chain(&ds.header.appended)
+        .map(describe_header)
+        .collect::<Vec<_>>()
+        .join(" + ")
+}
+
+fn describe_header(h: &DatasetHeader) -> String {
+    let explorer = h.config.explorer.as_ref().map_or(String::new(), |e| {
+        format!(
+            ", explored by the CVAE {} (sha256 {}…, latent scale {}, N = {})",
+            e.model,
+            e.model_sha256.get(..12).unwrap_or(&e.model_sha256),
+            e.latent_scale,
+            h.config.explore_samples
+        )
+    });
     format!(
-        "{} v{}: {} rows ({} chosen, {} negatives) from {} maps of {} maze worlds (seeds {}..{}, shards {:?}/{}); {}",
+        "{} v{}: {} rows ({} chosen, {} negatives) from {} maps of {} maze worlds (seeds {}..{}, shards {:?}/{}{}); {}",
         h.format,
         h.format_version,
         h.counts.rows,
@@ -399,6 +415,7 @@ fn describe(ds: &Dataset) -> String {
         h.config.base_seed + h.config.worlds,
         h.shards,
         h.shard_count,
+        explorer,
         if h.command.is_empty() {
             "command not recorded".to_string()
         } else {
