@@ -63,6 +63,13 @@ pub struct Protocol {
     pub orientations: usize,
     /// Folder with the learned models (default: models/).
     pub models: Option<PathBuf>,
+    /// Scale of the CVAE samplers' latent draws (1 = the prior N(0, I)).
+    #[serde(default = "unit_scale")]
+    pub latent_scale: f32,
+}
+
+fn unit_scale() -> f32 {
+    1.0
 }
 
 fn default_name() -> String {
@@ -115,6 +122,7 @@ impl Protocol {
                 .models
                 .clone()
                 .unwrap_or_else(methods::default_models_dir),
+            latent_scale: self.latent_scale,
         }
     }
 }

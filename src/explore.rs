@@ -48,6 +48,10 @@ pub struct ExploreArgs {
     /// Folder with the learned models (default: models/).
     #[arg(long)]
     pub models: Option<PathBuf>,
+    /// Scale of the CVAE samplers' latent draws, z ~ N(0, scale² I) (1 = the prior; > 1 spreads the
+    /// samples).
+    #[arg(long, default_value_t = 1.0)]
+    pub latent_scale: f32,
     /// Folder for metrics.json and map.png.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -164,6 +168,7 @@ pub fn run(args: ExploreArgs) -> Result<()> {
             .models
             .clone()
             .unwrap_or_else(methods::default_models_dir),
+        latent_scale: args.latent_scale,
     };
     let samples = methods::effective_n(&args.planner, args.samples);
     let mut planner = methods::build(

@@ -39,6 +39,8 @@ pub struct MethodOptions {
     pub orientations: usize,
     /// Folder with the models.
     pub models_dir: PathBuf,
+    /// Scale of the CVAE samplers' latent draws, `z ~ N(0, scale² I)` (1 = the prior).
+    pub latent_scale: f32,
 }
 
 impl Default for MethodOptions {
@@ -46,6 +48,7 @@ impl Default for MethodOptions {
         Self {
             orientations: 1,
             models_dir: default_models_dir(),
+            latent_scale: 1.0,
         }
     }
 }
@@ -167,10 +170,10 @@ pub fn build(
         Ok(Box::new(ModelGain::new(label, store.get(dir, need)?)?))
     };
     let cvae = |need: Need| -> Result<Box<dyn Sampler>> {
-        Ok(Box::new(CvaeSampler::new(
-            need.trainer(),
-            store.get(dir, need)?,
-        )?))
+        Ok(Box::new(
+            CvaeSampler::new(need.trainer(), store.get(dir, need)?)?
+                .with_latent_scale(options.latent_scale)?,
+        ))
     };
     let sampling = |sampler: Box<dyn Sampler>,
                     gain: Box<dyn GainEvaluator>,
@@ -214,7 +217,8 @@ pub fn build(
             LEARNED_TRIES,
         ),
         "cvae-gj" => {
-            let sampler = CvaeSampler::new("cvae-joint", store.get(dir, Need::CvaeJoint)?)?;
+            let sampler = CvaeSampler::new("cvae-joint", store.get(dir, Need::CvaeJoint)?)?
+                .with_latent_scale(options.latent_scale)?;
             if !sampler.predicts_gain() {
                 bail!("cvae-gj needs a CVAE decoder with a gain output (4 values); cvae_joint.onnx has 3");
             }
@@ -278,5 +282,14 @@ mod tests {
             "{e}"
         );
         assert_eq!(effective_n("imitation", 10), 1);
+        let nan = MethodOptions {
+            latent_scale: f32::NAN,
+            ..MethodOptions::default()
+        };
+        let e = build("cvae", 5, &nan, &store)
+            .err()
+            .expect("a NaN latent scale is refused")
+            .to_string();
+        assert!(e.contains("latent scale NaN"), "{e}");
     }
 }

@@ -199,8 +199,7 @@ impl Up {
         let log = self.log();
         let line = log
             .lines()
-            .filter(|l| l.starts_with(&needle))
-            .next_back()
+            .rfind(|l| l.starts_with(&needle))
             .expect("service started");
         line[needle.len()..]
             .trim_end_matches(')')
