@@ -378,6 +378,39 @@ fn killed_services_are_restarted_and_the_map_survives() {
     assert!(log.contains("replayed the scan journal") || log.contains("restored the map snapshot"));
 }
 
+#[test]
+fn the_cvae_sampler_service_explores_a_maze() {
+    let _g = serial();
+    bin_dir();
+    let dir = scratch("cvae");
+    let (world, start) = write_world(&dir, 19);
+    let deploy = single_host(&dir, 17570, &world, start, "");
+    let out = dir.join("out");
+    let model = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/cvae.onnx");
+    let mut up = Up::start(
+        &deploy,
+        &out,
+        dir.join("up.log"),
+        None,
+        &[
+            ("VANTAGE_SAMPLER__KIND", "cvae".into()),
+            ("VANTAGE_SAMPLER__MODEL_PATH", model.display().to_string()),
+        ],
+    );
+    let code = up.wait(EXPLORE_TIMEOUT);
+    let log = up.log();
+    assert_eq!(code, 0, "{}", tail(&log));
+    assert!(
+        log.contains("cvae sampler, N = 10"),
+        "the sampler did not load the CVAE:\n{}",
+        tail(&log)
+    );
+    let m = metrics(&out);
+    assert_eq!(m["summary"]["end_reason"], "complete");
+    assert!(explored(&m) >= 0.95, "explored {}", explored(&m));
+    assert_eq!(m["summary"]["restarts"], 0, "{}", tail(&log));
+}
+
 /// Whether process `pid` is still running (a zombie waiting for a reaper counts as gone).
 fn running(pid: u32) -> bool {
     match std::fs::read_to_string(format!("/proc/{pid}/stat")) {

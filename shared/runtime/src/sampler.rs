@@ -35,6 +35,7 @@ struct Raw {
     samples: usize,
     max_tries: usize,
     seed: u64,
+    latent_scale: f32,
 }
 
 /// The sampler service.
@@ -96,7 +97,9 @@ impl SamplerService {
                 let model = LearnedModel::load(&path, ModelKind::CvaeDecoder)
                     .map_err(|e| RuntimeError::config("sampler.model_path", e.to_string()))?;
                 let s = CvaeSampler::new("cvae", Arc::new(model))
-                    .map_err(|e| RuntimeError::config("sampler.model_path", e.to_string()))?;
+                    .map_err(|e| RuntimeError::config("sampler.model_path", e.to_string()))?
+                    .with_latent_scale(r.latent_scale)
+                    .map_err(|e| RuntimeError::config("sampler.latent_scale", e.to_string()))?;
                 (Box::new(s), 1000)
             }
             other => {

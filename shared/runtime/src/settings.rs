@@ -63,6 +63,7 @@ model_path = ""
 samples = 10
 max_tries = 0
 seed = 0
+latent_scale = 1.0
 
 [gain]
 evaluator = "raycast"
