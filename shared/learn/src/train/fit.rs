@@ -9,7 +9,7 @@
 use super::data::{self, Norm, Table};
 use super::nets::{CnnGain, Cvae, Stack, CNN_SIDE};
 use super::{ModelType, TrainConfig};
-use crate::dataset::{Dataset, DatasetHeader};
+use crate::dataset::{Counts, Dataset, DatasetHeader};
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
@@ -384,15 +384,34 @@ fn ckpt_err(path: &Path, problem: impl std::fmt::Display) -> TrainError {
     }
 }
 
+/// The dataset as the model card names it: one part, or the joined parts (`vantage train --data A
+/// --data B`) each with its own row counts, after the total.
 fn describe(ds: &Dataset) -> String {
-    std::iter::once(&ds.header)
-        .chain(&ds.header.appended)
-        .map(describe_header)
+    if ds.header.appended.is_empty() {
+        return describe_header(&ds.header, ds.header.counts);
+    }
+    // The joined header's counts are the total; the first part's own are what the others leave.
+    let mut first = ds.header.counts;
+    for h in &ds.header.appended {
+        first.rows = first.rows.saturating_sub(h.counts.rows);
+        first.chosen = first.chosen.saturating_sub(h.counts.chosen);
+        first.negatives = first.negatives.saturating_sub(h.counts.negatives);
+        first.maps = first.maps.saturating_sub(h.counts.maps);
+        first.worlds = first.worlds.saturating_sub(h.counts.worlds);
+    }
+    let parts = std::iter::once(describe_header(&ds.header, first))
+        .chain(
+            ds.header
+                .appended
+                .iter()
+                .map(|h| describe_header(h, h.counts)),
+        )
         .collect::<Vec<_>>()
-        .join(" + ")
+        .join(" + ");
+    format!("{} rows in all, joined: {parts}", ds.header.counts.rows)
 }
 
-fn describe_header(h: &DatasetHeader) -> String {
+fn describe_header(h: &DatasetHeader, counts: Counts) -> String {
     let explorer = h.config.explorer.as_ref().map_or(String::new(), |e| {
         format!(
             ", explored by the CVAE {} (sha256 {}…, latent scale {}, N = {})",
@@ -406,11 +425,11 @@ fn describe_header(h: &DatasetHeader) -> String {
         "{} v{}: {} rows ({} chosen, {} negatives) from {} maps of {} maze worlds (seeds {}..{}, shards {:?}/{}{}); {}",
         h.format,
         h.format_version,
-        h.counts.rows,
-        h.counts.chosen,
-        h.counts.negatives,
-        h.counts.maps,
-        h.counts.worlds,
+        counts.rows,
+        counts.chosen,
+        counts.negatives,
+        counts.maps,
+        counts.worlds,
         h.config.base_seed,
         h.config.base_seed + h.config.worlds,
         h.shards,
@@ -647,7 +666,45 @@ fn save_checkpoint(
 
 #[cfg(test)]
 mod tests {
-    use super::Pearson;
+    use super::{describe, Pearson};
+    use crate::dataset::{concat, generate, DatasetConfig, Shard};
+
+    #[test]
+    fn a_joined_dataset_is_described_part_by_part_with_its_own_counts() {
+        let tiny = |base_seed| DatasetConfig {
+            worlds: 2,
+            base_seed,
+            label_samples: 4,
+            label_runs: 2,
+            yaws_per_position: 1,
+            negatives_per_map: 1,
+            maps_per_world: 1,
+            explore_steps: 4,
+            ..DatasetConfig::default()
+        };
+        let a = generate(&tiny(7_000), Shard::WHOLE, &|_| {}).expect("generates");
+        let b = generate(&tiny(9_000), Shard::WHOLE, &|_| {}).expect("generates");
+        let one = describe(&a);
+        assert!(one.contains(&format!("{} rows (", a.len())), "{one}");
+        let joined = describe(&concat(vec![a.clone(), b.clone()]).expect("joins"));
+        let total = a.len() + b.len();
+        assert!(
+            joined.starts_with(&format!("{total} rows in all, joined: ")),
+            "{joined}"
+        );
+        let rows = |ds: &crate::dataset::Dataset| {
+            format!("{} rows ({} chosen", ds.len(), ds.header.counts.chosen)
+        };
+        let (at_a, at_b) = (joined.find(&rows(&a)), joined.rfind(&rows(&b)));
+        assert!(
+            at_a.is_some() && at_b.is_some() && at_a < at_b,
+            "each part with its own counts: {joined}"
+        );
+        assert!(
+            joined.contains("seeds 7000..7002") && joined.contains("seeds 9000..9002"),
+            "{joined}"
+        );
+    }
 
     fn r(x: &[f32], y: &[f32]) -> Option<f64> {
         let mut p = Pearson::default();
