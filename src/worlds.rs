@@ -7,7 +7,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
 use vantage_core::builtin::{demo_maze, generated};
-use vantage_core::{Cell, GridPose, World};
+use vantage_core::{GridPose, World};
 
 /// Resolves a world spec. Generators without `:SEED` use `default_seed`. The start is `start_m`
 /// (map frame, metres and radians) if given, else the world's own (demo_maze, generators), else drawn
@@ -66,34 +66,13 @@ fn load(spec: &str, default_seed: u64) -> Result<(World, Option<GridPose>)> {
     {
         bail!("unknown world `{spec}`: use demo_maze, maze[:SEED], cluttered[:SEED] or a map_server FILE.yaml");
     }
-    let mut truth = vantage_core::mapfile::load_map_yaml(path)?;
-    // Unknown cells of a ground-truth map are never traversable.
-    for i in 0..truth.cells().len() {
-        if truth.at(i) == Cell::Unknown {
-            truth.set_at(i, Cell::Occupied);
-        }
-    }
-    if truth.counts().free == 0 {
-        bail!("map {}: no free cell, nothing to explore", path.display());
-    }
-    let name = path
-        .file_stem()
-        .map_or_else(|| spec.to_string(), |s| s.to_string_lossy().into_owned());
-    Ok((World { name, truth }, None))
+    Ok((World::from_map_file(path)?, None))
 }
 
 fn sample_start(world: &World, seed: u64) -> Result<GridPose> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    // The experiments' 2 m margin first; small maps may only allow less.
-    for margin in [2.0, 1.0, 0.5, 0.0] {
-        if let Ok(s) = world.sample_start(margin, &mut rng, 200_000) {
-            return Ok(s);
-        }
-    }
-    bail!(
-        "world `{}` has no free cell to start from; give one with --start X,Y,YAW",
-        world.name
-    )
+    world
+        .draw_start(&mut ChaCha8Rng::seed_from_u64(seed))
+        .with_context(|| format!("world `{}`: give a start with --start X,Y,YAW", world.name))
 }
 
 /// Parses `X,Y,YAW`.

@@ -2,12 +2,13 @@
 //!
 //! Reads the deploy file given by `--config FILE` (or `VANTAGE_CONFIG`), layered over the
 //! built-in defaults and under `VANTAGE_…` environment overrides; validates its section and the
-//! `[bus]` section (exit 2 with the key at fault); opens the bus; runs until SIGINT/SIGTERM. The
-//! behaviour lives in `vantage_runtime::gain::GainService`.
+//! `[bus]` section (exit 2 with the key at fault; `--check` stops there); opens the bus; runs until
+//! SIGINT/SIGTERM. The
+//! behaviour lives in this crate's library (`vantage_gain::GainService`, `src/lib.rs`).
 
 use std::process::ExitCode;
 
-use vantage_runtime::gain::GainService;
+use vantage_gain::GainService;
 
 fn main() -> ExitCode {
     vantage_runtime::cli::service_main("gain", GainService::from_settings)

@@ -28,20 +28,62 @@ pub fn demo_maze() -> Result<(World, GridPose), CoreError> {
     Ok((world, GridPose::new(Point2::new(x, y), yaw)))
 }
 
-/// A generated world by kind (`maze` or `cluttered`) and seed, with a start pose drawn with the
-/// experiments' 2 m margin from the same seed.
+/// A generated world by kind (`maze` or `cluttered`) and seed at the generators' size (50 m), with a
+/// start pose drawn from the same seed ([`World::draw_start`]: the experiments' 2 m margin).
 pub fn generated(kind: &str, seed: u64) -> Result<(World, GridPose), CoreError> {
+    generated_sized(kind, seed, MazeParams::default().world_size_m)
+}
+
+/// A generated world of `size_m` metres a side. Worlds smaller (or larger) than the generators' 50 m
+/// keep the same density: the number of walls (or obstacles) scales with the area, wall lengths with
+/// the edge. Named `KIND-SEED` at 50 m, `KIND-SIZEm-SEED` otherwise.
+pub fn generated_sized(kind: &str, seed: u64, size_m: f64) -> Result<(World, GridPose), CoreError> {
+    if !(size_m.is_finite() && size_m > 0.0) {
+        return Err(CoreError::InvalidParameter(format!(
+            "world size {size_m} m must be finite and positive"
+        )));
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let default_size = MazeParams::default().world_size_m;
+    let f = size_m / default_size;
     let mut world = match kind {
-        "maze" => World::maze(&MazeParams::default(), &mut rng)?,
-        "cluttered" => World::cluttered(&ClutteredParams::default(), &mut rng)?,
+        "maze" => {
+            let d = MazeParams::default();
+            let p = MazeParams {
+                world_size_m: size_m,
+                n_walls: scale_range(d.n_walls, f * f),
+                wall_length_m: scale_range(d.wall_length_m, f),
+                ..d
+            };
+            World::maze(&p, &mut rng)?
+        }
+        "cluttered" => {
+            let d = ClutteredParams::default();
+            let p = ClutteredParams {
+                world_size_m: size_m,
+                n_cubes: scale_range(d.n_cubes, f * f),
+                n_spheres: scale_range(d.n_spheres, f * f),
+                ..d
+            };
+            World::cluttered(&p, &mut rng)?
+        }
         other => {
             return Err(CoreError::InvalidParameter(format!(
                 "unknown world generator `{other}` (maze, cluttered)"
             )))
         }
     };
-    world.name = format!("{kind}-{seed}");
-    let start = world.sample_start(2.0, &mut rng, 1_000_000)?;
+    world.name = if size_m == default_size {
+        format!("{kind}-{seed}")
+    } else {
+        format!("{kind}-{size_m}m-{seed}")
+    };
+    let start = world.draw_start(&mut rng)?;
     Ok((world, start))
+}
+
+/// An inclusive count range scaled by `f` (at least 1, upper ≥ lower).
+fn scale_range(r: (u32, u32), f: f64) -> (u32, u32) {
+    let lo = ((r.0 as f64 * f).round() as u32).max(1);
+    (lo, ((r.1 as f64 * f).round() as u32).max(lo))
 }

@@ -368,7 +368,7 @@ pub fn run_episode(
         time_s: 0.0,
         max_time_s: config.time_limit_s,
         distance_vox: 0.0,
-        stuck: 0,
+        stuck: StuckCounter::default(),
         local_steps: 0,
         global_calls: GlobalCalls::default(),
         plan_ms: Vec::new(),
@@ -399,7 +399,7 @@ pub fn run_episode(
             break EndReason::IterationLimit;
         }
         let local = LocalMap::crop(&robot.observed, &robot.pose, config.local_map_cells);
-        let mut reason = if state.stuck >= config.stuck_threshold {
+        let mut reason = if state.stuck.is_stuck(config.stuck_threshold) {
             Some(GlobalReason::Stuck)
         } else if is_local_minimum(
             &local.grid,
@@ -443,7 +443,7 @@ pub fn run_episode(
             GlobalReason::Failed => state.global_calls.failed += 1,
         }
         planner.reset();
-        state.stuck = 0;
+        state.stuck.reset();
         if !state.execute_global(&mut robot, world, config, rng) {
             break EndReason::Complete;
         }
@@ -489,13 +489,56 @@ fn plan_context<'a>(
     }
 }
 
+/// The "stuck" trigger: local moves in a row that revealed no cell. The lab's runner and the
+/// runtime's tracker both count with it; after `threshold` such moves the next plan is global.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StuckCounter {
+    in_a_row: u32,
+    total: u32,
+}
+
+impl StuckCounter {
+    /// Records a finished local move that revealed `newly_observed` cells; `true` when it revealed
+    /// none (a stuck move).
+    pub fn record_move(&mut self, newly_observed: usize) -> bool {
+        if newly_observed == 0 {
+            self.in_a_row += 1;
+            self.total += 1;
+            true
+        } else {
+            self.in_a_row = 0;
+            false
+        }
+    }
+
+    /// Whether `threshold` stuck moves came in a row.
+    pub fn is_stuck(&self, threshold: u32) -> bool {
+        self.in_a_row >= threshold
+    }
+
+    /// Starts counting afresh (after a global move).
+    pub fn reset(&mut self) {
+        self.in_a_row = 0;
+    }
+
+    /// Stuck moves in a row so far.
+    pub fn in_a_row(&self) -> u32 {
+        self.in_a_row
+    }
+
+    /// Stuck moves over the whole run.
+    pub fn total(&self) -> u32 {
+        self.total
+    }
+}
+
 /// The mutable bookkeeping of a running episode.
 struct Runner {
     series: Vec<ProgressPoint>,
     time_s: f64,
     max_time_s: f64,
     distance_vox: f64,
-    stuck: u32,
+    stuck: StuckCounter,
     local_steps: usize,
     global_calls: GlobalCalls,
     plan_ms: Vec<f64>,
@@ -520,13 +563,8 @@ impl Runner {
         }
         self.time_s += out.duration_s;
         self.distance_vox += out.distance_vox;
-        if out.newly_observed == 0 {
-            self.stuck += 1;
-            if config.extend_limit_on_zero_gain {
-                self.max_time_s += out.duration_s;
-            }
-        } else {
-            self.stuck = 0;
+        if self.stuck.record_move(out.newly_observed) && config.extend_limit_on_zero_gain {
+            self.max_time_s += out.duration_s;
         }
         self.trajectory.push(TrajectoryPoint {
             pose: robot.pose,
@@ -563,23 +601,9 @@ impl Runner {
                 ) else {
                     return false;
                 };
-                let n = path.waypoints.len();
-                if n == 1 {
-                    // Already next to the frontier: turn to face it.
-                    robot.execute_move(
-                        &world.truth,
-                        nalgebra::Vector2::zeros(),
-                        path.final_yaw_rad,
-                    );
-                }
-                for (k, w) in path.waypoints.windows(2).enumerate() {
-                    let delta = w[1] - robot.pose.position;
-                    let yaw = if k + 2 == n || delta.norm() < 1e-9 {
-                        path.final_yaw_rad
-                    } else {
-                        delta.y.atan2(delta.x)
-                    };
-                    let out = robot.execute_move(&world.truth, delta, yaw);
+                for leg in path.legs() {
+                    let delta = leg.position - robot.pose.position;
+                    let out = robot.execute_move(&world.truth, delta, leg.yaw_rad);
                     if out.collided {
                         self.collisions += 1;
                         break;
@@ -594,5 +618,24 @@ impl Runner {
             }
         }
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stuck_counts_zero_gain_moves_in_a_row_and_resets() {
+        let mut s = StuckCounter::default();
+        assert!(s.record_move(0));
+        assert!(s.record_move(0));
+        assert!(s.is_stuck(2) && !s.is_stuck(3));
+        assert!(!s.record_move(7));
+        assert_eq!((s.in_a_row(), s.total()), (0, 2));
+        s.record_move(0);
+        s.reset();
+        assert_eq!((s.in_a_row(), s.total()), (0, 3));
+        assert!(!s.is_stuck(1));
     }
 }

@@ -94,6 +94,32 @@ pub struct GlobalPath {
 }
 
 impl GlobalPath {
+    /// The poses to drive through (grid coordinates), one per straight segment: its end, heading
+    /// along the segment, the last one facing the frontier. A path of one waypoint (already next to
+    /// the frontier) is a single turn in place at that waypoint.
+    pub fn legs(&self) -> Vec<GridPose> {
+        let w = &self.waypoints;
+        let n = w.len();
+        if n <= 1 {
+            return w
+                .first()
+                .map(|p| GridPose::new(*p, self.final_yaw_rad))
+                .into_iter()
+                .collect();
+        }
+        (1..n)
+            .map(|k| {
+                let delta = w[k] - w[k - 1];
+                let yaw = if k + 1 == n || delta.norm() < 1e-9 {
+                    self.final_yaw_rad
+                } else {
+                    delta.y.atan2(delta.x)
+                };
+                GridPose::new(w[k], yaw)
+            })
+            .collect()
+    }
+
     /// Path length (voxels).
     pub fn length_vox(&self) -> f64 {
         self.waypoints

@@ -19,6 +19,7 @@ pub mod grid;
 pub mod mapfile;
 pub mod motion;
 pub mod planner;
+pub mod scan;
 pub mod sensor;
 pub mod sim;
 pub mod world;

@@ -197,36 +197,6 @@ impl Sensor {
         });
         count
     }
-
-    /// Range (voxels) of each ray from `pose` to the first occupied cell of `truth`, or `None` for a ray
-    /// that sees nothing within range (a laser scan of the camera's rays, ray 0 first).
-    pub fn ranges(&self, truth: &OccupancyGrid, pose: &GridPose) -> Vec<Option<f64>> {
-        (0..self.n_rays)
-            .map(|i| {
-                let phi = self.ray_angle(pose.yaw_rad, i);
-                let mut hit = None;
-                let mut one = |idx: usize| {
-                    if truth.at(idx) == Cell::Occupied {
-                        hit = Some(idx);
-                        RayStep::Stop
-                    } else {
-                        RayStep::Continue
-                    }
-                };
-                match self.model {
-                    SensorModel::PaperSampled => {
-                        self.cast_sampled(truth, pose, phi, self.samples_per_ray(), &mut one)
-                    }
-                    SensorModel::ExactTraversal => self.cast_exact(truth, pose, phi, &mut one),
-                }
-                hit.map(|idx| {
-                    let (x, y) = (idx / truth.size_y(), idx % truth.size_y());
-                    ((x as f64 - pose.position.x).powi(2) + (y as f64 - pose.position.y).powi(2))
-                        .sqrt()
-                })
-            })
-            .collect()
-    }
 }
 
 /// Reusable per-cell marks for deduplicating cells across rays without clearing the whole map.

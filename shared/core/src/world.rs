@@ -257,6 +257,46 @@ impl World {
         })
     }
 
+    /// Start margins (m) tried in turn by [`World::draw_start`]: the experiments' 2 m first, then
+    /// less for small maps.
+    pub const START_MARGINS_M: [f64; 4] = [2.0, 1.0, 0.5, 0.0];
+
+    /// Draws a start pose with the largest free margin of [`World::START_MARGINS_M`] that the world
+    /// allows (200 000 draws each); an error when not even one free cell is found.
+    pub fn draw_start<R: Rng + ?Sized>(&self, rng: &mut R) -> Result<GridPose, CoreError> {
+        let mut last = None;
+        for margin in Self::START_MARGINS_M {
+            match self.sample_start(margin, rng, 200_000) {
+                Ok(s) => return Ok(s),
+                Err(e) => last = Some(e),
+            }
+        }
+        Err(last.unwrap_or_else(|| CoreError::InvalidStart(format!("world `{}`", self.name))))
+    }
+
+    /// A ground truth from a ROS map_server map (`FILE.yaml` + image): unknown cells become walls
+    /// (never traversable); named after the file stem. An error names the file when it is unreadable
+    /// or has no free cell.
+    pub fn from_map_file(path: &std::path::Path) -> Result<Self, CoreError> {
+        let mut truth = crate::mapfile::load_map_yaml(path)?;
+        for i in 0..truth.cells().len() {
+            if truth.at(i) == Cell::Unknown {
+                truth.set_at(i, Cell::Occupied);
+            }
+        }
+        if truth.counts().free == 0 {
+            return Err(CoreError::InvalidParameter(format!(
+                "map {}: no free cell, nothing to explore",
+                path.display()
+            )));
+        }
+        let name = path.file_stem().map_or_else(
+            || path.display().to_string(),
+            |s| s.to_string_lossy().into_owned(),
+        );
+        Ok(Self { name, truth })
+    }
+
     /// Checks that a start pose is on a free cell of the ground truth.
     pub fn check_start(&self, pose: &GridPose) -> Result<(), CoreError> {
         let (x, y) = (

@@ -1,6 +1,6 @@
-//! The shared `main` of every service binary: `--config FILE` (or `VANTAGE_CONFIG`), layered settings,
-//! logging, the bus, signals, [`vantage_bus::run_service`]. A bad deploy file ends the process with
-//! exit code 2 and a message naming the key.
+//! The shared `main` of every service binary: `--config FILE` (or `VANTAGE_CONFIG`) and `--check`
+//! (clap), layered settings, logging, the bus, signals, [`vantage_bus::run_service`]. A bad deploy
+//! file ends the process with exit code 2 and a message naming the key.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -21,16 +21,17 @@ pub fn init_logging() {
         .try_init();
 }
 
-/// The deploy file from `--config FILE` / `--config=FILE` or `VANTAGE_CONFIG`.
-pub fn config_path(args: &[String]) -> Result<Option<PathBuf>, String> {
-    match args {
-        [] => Ok(std::env::var_os("VANTAGE_CONFIG").map(PathBuf::from)),
-        [flag, path] if flag == "--config" => Ok(Some(PathBuf::from(path))),
-        [a] if a.starts_with("--config=") => Ok(Some(PathBuf::from(&a["--config=".len()..]))),
-        [a, ..] if a == "--help" || a == "-h" => Err(String::new()),
-        [flag] if flag == "--config" => Err("--config needs a FILE".into()),
-        other => Err(format!("unexpected arguments {other:?}")),
-    }
+/// The command line of every service binary.
+#[derive(Debug, clap::Parser)]
+struct ServiceArgs {
+    /// Deploy file (TOML), layered over the built-in defaults and under `VANTAGE_…` environment
+    /// overrides of single keys (`VANTAGE_MAPPER__RESOLUTION_M=0.1`).
+    #[arg(long, env = "VANTAGE_CONFIG", value_name = "DEPLOY.toml")]
+    config: Option<PathBuf>,
+    /// Only check the settings: build the service as it would start, then exit (0: fine, 2: refused,
+    /// naming the key). `vantage up` runs this for every service before it starts any.
+    #[arg(long)]
+    check: bool,
 }
 
 /// Runs service `name`, built from the settings by `build`, until it ends or a signal stops it.
@@ -39,18 +40,19 @@ where
     S: Service,
     F: FnOnce(&Settings) -> Result<S, RuntimeError>,
 {
+    use clap::{CommandFactory, FromArgMatches};
     let bin = format!("vantage-{name}");
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let path = match config_path(&args) {
-        Ok(p) => p,
-        Err(e) => {
-            if !e.is_empty() {
-                eprintln!("{bin}: {e}");
-            }
-            eprintln!("usage: {bin} [--config DEPLOY.toml]   (or VANTAGE_CONFIG=DEPLOY.toml; VANTAGE_… env overrides keys)");
-            return ExitCode::from(2);
-        }
+    let command = ServiceArgs::command()
+        .name(bin.clone())
+        .bin_name(bin.clone())
+        .about(format!(
+            "The Vantage {name} service (see services/{name}/README.md)"
+        ));
+    let args = match ServiceArgs::from_arg_matches(&command.get_matches()) {
+        Ok(a) => a,
+        Err(e) => e.exit(),
     };
+    let path = args.config;
     init_logging();
     let prepared = crate::settings::load(path.as_deref()).and_then(|s| {
         let bus = s.bus()?;
@@ -58,7 +60,8 @@ where
         Ok((bus, svc))
     });
     let (bus_cfg, service) = match prepared {
-        Ok(v) => v,
+        Ok(v) if !args.check => v,
+        Ok(_) => return ExitCode::SUCCESS,
         Err(e) => {
             let file = path
                 .as_ref()

@@ -14,7 +14,7 @@ use vantage_msgs::{
 };
 
 use crate::deploy::client_settings;
-use crate::gain::parse_evaluator;
+use crate::settings::parse_evaluator;
 
 /// Opens a client bus for `deploy`.
 pub async fn client_bus(deploy: &Path, node: &str) -> anyhow::Result<Bus> {

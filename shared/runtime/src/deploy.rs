@@ -203,24 +203,6 @@ pub fn client_settings(deploy: &std::path::Path) -> Result<(Settings, UpSpec), R
     Ok((s, spec))
 }
 
-/// Builds the service `name` from `settings` and drops it: the start-up validation `vantage up`
-/// runs before starting anything.
-pub fn validate_service(name: &str, s: &Settings) -> Result<(), RuntimeError> {
-    match name {
-        "sim-bridge" => crate::sim_bridge::SimBridge::from_settings(s).map(drop),
-        "mapper" => crate::mapper::Mapper::from_settings(s).map(drop),
-        "cropper" => crate::cropper::Cropper::from_settings(s).map(drop),
-        "sampler" => crate::sampler::SamplerService::from_settings(s).map(drop),
-        "gain" => crate::gain::GainService::from_settings(s).map(drop),
-        "frontier" => crate::frontier::Frontier::from_settings(s).map(drop),
-        "tracker" => crate::tracker::Tracker::from_settings(s).map(drop),
-        other => Err(RuntimeError::config(
-            "up.services",
-            format!("unknown service {other:?}"),
-        )),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,17 +1,21 @@
-//! vantage-runtime: what the seven Vantage services do, as [`vantage_bus::Service`]s tested over the
-//! in-memory bus, plus the supervisor behind `vantage up` and the `vantage-ctl` tool.
+//! vantage-runtime: what the seven Vantage services share, and the tools around them.
 //!
-//! * Services (one module each, one binary each under `services/<name>`): [`sim_bridge`],
-//!   [`mapper`], [`cropper`], [`sampler`], [`gain`], [`frontier`], [`tracker`]. Each reads its own
-//!   settings section (`[sim_bridge]`, `[mapper]`, ...) with [`settings`], validated at start-up.
+//! Each service's behaviour lives in its own room, `services/<name>` (a library with its decisions
+//! and their unit tests, a README, a small `main`): `vantage-sim-bridge`, `vantage-mapper`,
+//! `vantage-cropper`, `vantage-sampler`, `vantage-gain`, `vantage-frontier`, `vantage-tracker`.
+//! This crate holds only what more than one of them (or the supervisor) needs:
+//!
+//! * [`cli`] — the shared `main` of every service binary (`--config`, `--check`, logging, the bus,
+//!   signals).
+//! * [`settings`] — the built-in defaults of every section, layered loading, validators whose
+//!   errors name the key.
 //! * [`convert`] — the only place where wire messages (metres, row-major grids) become core types
-//!   (voxels, x-major grids) and back.
-//! * [`scan`] — the camera as ray casting on the ground truth (sim bridge) and the inverse, fusing a
-//!   scan into an occupancy grid (mapper); both walk the same cells.
-//! * [`deploy`] — the `[up]` section of a deploy file: which services run on this host and the Zenoh
-//!   endpoints each gets. [`supervisor`] starts, restarts and stops them; [`monitor`] watches the bus
-//!   and writes the result folder; [`ctl`] is `vantage-ctl` (gain swap, fault injection).
-//! * [`cli`] — the shared `main` of every service binary.
+//!   (voxels, x-major grids) and back; [`situation`] rebuilds a planning situation from them.
+//! * [`world`] — the `[sim_bridge]` world keys (the sim bridge explores it, the supervisor reports
+//!   against it).
+//! * [`deploy`] — the `[up]` section: which services run on this host and the Zenoh endpoints each
+//!   gets. [`supervisor`] starts, checks, restarts and stops them; [`monitor`] watches the bus and
+//!   writes the result folder; [`ctl`] is `vantage-ctl` (gain swap, fault injection).
 //!
 //! Plan cycle (one `plan_seq` per plan, chosen by the tracker): tracker → `plan_request` (local) →
 //! cropper (waits for a map at least as new as the request) → `local_map` (header.seq = plan_seq) →
@@ -21,24 +25,17 @@
 //! exploration is complete.
 //!
 //! Invariants: services never touch bytes or name a transport; bad messages are dropped with a
-//! warning, never a panic; every random draw comes from a seeded RNG.
+//! warning, never a panic; every random draw comes from a seeded RNG; every rule of exploration is
+//! the core's (this crate and the services call it, they do not re-implement it).
 
 pub mod cli;
 pub mod convert;
-pub mod cropper;
 pub mod ctl;
 pub mod deploy;
-pub mod frontier;
-pub mod gain;
-pub mod mapper;
 pub mod monitor;
-pub mod sampler;
-pub mod scan;
 pub mod settings;
-pub mod sim_bridge;
 pub mod situation;
 pub mod supervisor;
-pub mod tracker;
 pub mod world;
 
 /// Errors of the runtime services.
@@ -72,7 +69,8 @@ pub enum RuntimeError {
 }
 
 impl RuntimeError {
-    pub(crate) fn config(key: impl Into<String>, reason: impl Into<String>) -> Self {
+    /// A [`RuntimeError::Config`] for `key`.
+    pub fn config(key: impl Into<String>, reason: impl Into<String>) -> Self {
         Self::Config {
             key: key.into(),
             reason: reason.into(),

@@ -9,6 +9,8 @@ use serde::Deserialize;
 use vantage_bus::Settings;
 use vantage_core::motion::RobotProfile;
 
+use vantage_msgs::GainEvaluator;
+
 use crate::RuntimeError;
 
 /// Built-in defaults of every runtime section; a deploy file overrides any key.
@@ -135,4 +137,22 @@ pub fn robot_profile(settings: &Settings) -> Result<RobotProfile, RuntimeError> 
             format!("unknown profile {:?} (paper, turtlebot3)", r.profile),
         )
     })
+}
+
+/// The gain evaluator a user names (`gain.evaluator`, `vantage-ctl swap-gain`): `raycast`,
+/// `gain_mlp:PATH` / `gain_cnn:PATH`, or a kind with a separate `model_path`.
+pub fn parse_evaluator(kind: &str, model_path: &str) -> Result<GainEvaluator, String> {
+    let (kind, inline) = kind
+        .split_once(':')
+        .map_or((kind, None), |(k, p)| (k, Some(p)));
+    let path = inline.unwrap_or(model_path).to_string();
+    match kind {
+        "raycast" => Ok(GainEvaluator::RayCast),
+        "gain_mlp" | "gain_cnn" if path.is_empty() => Err(format!("{kind} needs a model path")),
+        "gain_mlp" => Ok(GainEvaluator::LearnedMlp { model_path: path }),
+        "gain_cnn" => Ok(GainEvaluator::LearnedCnn { model_path: path }),
+        other => Err(format!(
+            "unknown evaluator {other:?} (raycast, gain_mlp, gain_cnn)"
+        )),
+    }
 }

@@ -14,8 +14,9 @@ use std::time::{Duration, Instant};
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::sync::{mpsc, watch};
 
-use crate::deploy::{client_settings, validate_service, UpSpec};
+use crate::deploy::{client_settings, UpSpec};
 use crate::monitor::Monitor;
+use crate::world::WorldSpec;
 use crate::RuntimeError;
 
 /// Exit code: the time budget ran out.
@@ -202,6 +203,41 @@ async fn supervise(
     }
 }
 
+/// Asks service `name`'s own binary to check its settings (`--check`: it loads them as it would
+/// start, builds itself and exits) before anything starts; a refusal carries the service's message,
+/// which names the key at fault.
+async fn check_service(
+    name: &str,
+    exe: &Path,
+    deploy: &Path,
+    env: &[(String, String)],
+) -> Result<(), RuntimeError> {
+    let out = tokio::process::Command::new(exe)
+        .arg("--config")
+        .arg(deploy)
+        .arg("--check")
+        .envs(env.iter().map(|(k, v)| (k.as_str(), v.as_str())))
+        .stdin(Stdio::null())
+        .output()
+        .await
+        .map_err(|e| RuntimeError::Io {
+            path: exe.display().to_string(),
+            source: e,
+        })?;
+    if out.status.success() {
+        return Ok(());
+    }
+    let why = String::from_utf8_lossy(&out.stderr).trim().to_string();
+    Err(RuntimeError::config(
+        format!("[{}] of service {name}", name.replace('-', "_")),
+        if why.is_empty() {
+            format!("its settings check failed ({})", describe(&out.status))
+        } else {
+            why
+        },
+    ))
+}
+
 /// Why `vantage up` ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum End {
@@ -229,14 +265,6 @@ async fn run_inner(deploy: &Path, out: Option<PathBuf>) -> Result<ExitCode, Runt
     // The [bus] section as a child sees it (endpoints from [up]).
     let (client, _) = client_settings(deploy)?;
     let bus_cfg = client.bus()?;
-    for s in &spec.services {
-        validate_service(s, &settings).map_err(|e| {
-            RuntimeError::config(
-                format!("[{}] of service {s}", s.replace('-', "_")),
-                e.to_string(),
-            )
-        })?;
-    }
     let bin_dir = std::env::current_exe()
         .ok()
         .and_then(|p| p.parent().map(Path::to_path_buf))
@@ -253,6 +281,7 @@ async fn run_inner(deploy: &Path, out: Option<PathBuf>) -> Result<ExitCode, Runt
                 ),
             ));
         }
+        check_service(s, &exe, deploy, &spec.env_for(s)).await?;
         exes.push(exe);
     }
     let deploy_abs = std::fs::canonicalize(deploy).unwrap_or_else(|_| deploy.to_path_buf());
@@ -271,8 +300,7 @@ async fn run_inner(deploy: &Path, out: Option<PathBuf>) -> Result<ExitCode, Runt
     let mut monitor = None;
     let mut world_info = None;
     if spec.end_on_complete {
-        let sim = crate::sim_bridge::SimBridgeConfig::from_settings(&settings)?;
-        let (world, start) = sim.world.load()?;
+        let (world, start) = WorldSpec::from_settings(&settings)?.load()?;
         world_info = Some((world.name.clone(), world.explorable_area(&start)));
         let bus = vantage_bus::Bus::open(bus_cfg.clone(), "up-monitor")
             .await

@@ -1,18 +1,19 @@
-//! The ground-truth world of the sim bridge, from the `[sim_bridge]` keys `world`, `seed`, `size_m`
+//! The ground-truth world of a simulated run, from the `[sim_bridge]` keys `world`, `seed`, `size_m`
 //! and `start`: `demo_maze`, a generated `maze` / `cluttered` world of `size_m` metres, or a
-//! map_server `.yaml` file.
-//!
-//! Generated worlds smaller than the generators' 50 m keep the same wall density: the number of walls
-//! (or obstacles) scales with the area and wall lengths with the edge.
+//! map_server `.yaml` file. The sim bridge explores it; the supervisor reads it too, to know the
+//! explorable area it reports against. Loading is the core's ([`vantage_core::builtin`],
+//! [`World::from_map_file`], [`World::draw_start`]); this module only reads the keys.
 
 use std::path::Path;
 
 use nalgebra::{Isometry2, Vector2};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use vantage_core::world::{ClutteredParams, MazeParams};
-use vantage_core::{Cell, GridPose, World};
+use serde::Deserialize;
+use vantage_bus::Settings;
+use vantage_core::{GridPose, World};
 
+use crate::settings::{positive, section};
 use crate::RuntimeError;
 
 /// Where the world comes from.
@@ -28,63 +29,61 @@ pub struct WorldSpec {
     pub start: Option<[f64; 3]>,
 }
 
-fn scale(r: (u32, u32), f: f64) -> (u32, u32) {
-    let lo = ((r.0 as f64 * f).round() as u32).max(1);
-    (lo, ((r.1 as f64 * f).round() as u32).max(lo))
+/// The world keys of `[sim_bridge]` (the others belong to the sim bridge).
+#[derive(Debug, Clone, Deserialize)]
+struct WorldKeys {
+    world: String,
+    seed: u64,
+    size_m: f64,
+    start: Vec<f64>,
 }
 
 impl WorldSpec {
+    /// Checks the world keys (`start` must be `[]` or three finite numbers; `size_m` > 0).
+    pub fn new(world: String, seed: u64, size_m: f64, start: &[f64]) -> Result<Self, RuntimeError> {
+        let start = match start {
+            [] => None,
+            [x, y, yaw] if x.is_finite() && y.is_finite() && yaw.is_finite() => {
+                Some([*x, *y, *yaw])
+            }
+            other => {
+                return Err(RuntimeError::config(
+                    "sim_bridge.start",
+                    format!("{other:?} is not [] or [x_m, y_m, yaw_rad]"),
+                ))
+            }
+        };
+        Ok(Self {
+            world,
+            seed,
+            size_m: positive("sim_bridge.size_m", size_m)?,
+            start,
+        })
+    }
+
+    /// Reads the world keys of `[sim_bridge]`.
+    pub fn from_settings(s: &Settings) -> Result<Self, RuntimeError> {
+        let k: WorldKeys = section(s, "sim_bridge")?;
+        Self::new(k.world, k.seed, k.size_m, &k.start)
+    }
+
     /// Builds the world and the start pose (grid coordinates).
     pub fn load(&self) -> Result<(World, GridPose), RuntimeError> {
-        let key = "sim_bridge.world";
         let (world, own_start) = match self.world.as_str() {
             "demo_maze" => {
                 let (w, s) = vantage_core::builtin::demo_maze()?;
                 (w, Some(s))
             }
-            "maze" | "cluttered" => {
-                let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-                let f = self.size_m / 50.0;
-                let mut w = if self.world == "maze" {
-                    let d = MazeParams::default();
-                    let p = MazeParams {
-                        world_size_m: self.size_m,
-                        n_walls: scale(d.n_walls, f * f),
-                        wall_length_m: scale(d.wall_length_m, f),
-                        ..d
-                    };
-                    World::maze(&p, &mut rng)?
-                } else {
-                    let d = ClutteredParams::default();
-                    let p = ClutteredParams {
-                        world_size_m: self.size_m,
-                        n_cubes: scale(d.n_cubes, f * f),
-                        n_spheres: scale(d.n_spheres, f * f),
-                        ..d
-                    };
-                    World::cluttered(&p, &mut rng)?
-                };
-                w.name = format!("{}-{}m-{}", self.world, self.size_m, self.seed);
-                let s = draw_start(&w, &mut rng)?;
+            kind @ ("maze" | "cluttered") => {
+                let (w, s) = vantage_core::builtin::generated_sized(kind, self.seed, self.size_m)?;
                 (w, Some(s))
             }
             file if file.ends_with(".yaml") || file.ends_with(".yml") => {
-                let path = Path::new(file);
-                let mut truth = vantage_core::mapfile::load_map_yaml(path)
-                    .map_err(vantage_core::CoreError::from)?;
-                for i in 0..truth.cells().len() {
-                    if truth.at(i) == Cell::Unknown {
-                        truth.set_at(i, Cell::Occupied);
-                    }
-                }
-                let name = path
-                    .file_stem()
-                    .map_or_else(|| file.to_string(), |s| s.to_string_lossy().into_owned());
-                (World { name, truth }, None)
+                (World::from_map_file(Path::new(file))?, None)
             }
             other => {
                 return Err(RuntimeError::config(
-                    key,
+                    "sim_bridge.world",
                     format!("unknown world {other:?}: use demo_maze, maze, cluttered or a map_server FILE.yaml"),
                 ))
             }
@@ -100,22 +99,12 @@ impl WorldSpec {
                 p
             }
             (None, Some(s)) => s,
-            (None, None) => draw_start(&world, &mut ChaCha8Rng::seed_from_u64(self.seed))?,
+            (None, None) => world
+                .draw_start(&mut ChaCha8Rng::seed_from_u64(self.seed))
+                .map_err(|e| RuntimeError::config("sim_bridge.start", e.to_string()))?,
         };
         Ok((world, start))
     }
-}
-
-fn draw_start(world: &World, rng: &mut ChaCha8Rng) -> Result<GridPose, RuntimeError> {
-    for margin in [2.0, 1.0, 0.5, 0.0] {
-        if let Ok(s) = world.sample_start(margin, rng, 200_000) {
-            return Ok(s);
-        }
-    }
-    Err(RuntimeError::config(
-        "sim_bridge.start",
-        format!("world `{}` has no free cell to start from", world.name),
-    ))
 }
 
 #[cfg(test)]
@@ -124,14 +113,10 @@ mod tests {
 
     #[test]
     fn small_generated_mazes_have_room_to_explore() {
-        let spec = WorldSpec {
-            world: "maze".into(),
-            seed: 3,
-            size_m: 20.0,
-            start: None,
-        };
+        let spec = WorldSpec::new("maze".into(), 3, 20.0, &[]).expect("spec");
         let (w, s) = spec.load().expect("world");
         assert_eq!(w.truth.size_x(), 100);
+        assert_eq!(w.name, "maze-20m-3");
         assert!(w.explorable_area(&s) > 2000, "{}", w.explorable_area(&s));
         let bad = WorldSpec {
             world: "moon".into(),
@@ -142,5 +127,25 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("sim_bridge.world"));
+    }
+
+    #[test]
+    fn world_keys_are_checked_naming_the_key() {
+        let e = WorldSpec::new("maze".into(), 0, 20.0, &[1.0, 2.0])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("sim_bridge.start"), "{e}");
+        let e = WorldSpec::new("maze".into(), 0, -1.0, &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("sim_bridge.size_m"), "{e}");
+        let s = crate::settings::from_toml(
+            "[sim_bridge]\nworld = \"demo_maze\"\nstart = [17.5, 6.3, 1.0]\n",
+        )
+        .expect("settings");
+        let spec = WorldSpec::from_settings(&s).expect("spec");
+        assert_eq!(spec.start, Some([17.5, 6.3, 1.0]));
+        let (_, start) = spec.load().expect("load");
+        assert!((start.position.x - 87.0).abs() < 1e-9);
     }
 }

@@ -11,7 +11,10 @@
 pub mod nbvp;
 mod sampling;
 
-pub use sampling::{time_normalised_utility, RaycastGain, SamplingPlanner, UniformSampler};
+pub use sampling::{
+    best_candidate, draw_feasible, score_candidates, time_normalised_utility, RaycastGain,
+    SamplingPlanner, UniformSampler,
+};
 
 use crate::encoding::LocalMap;
 use crate::grid::{GridPose, OccupancyGrid};

@@ -130,31 +130,6 @@ impl SamplingPlanner {
         self
     }
 
-    /// Draws until `n_samples` feasible candidates (or the try cap); returns them and the tries.
-    fn draw_feasible(
-        &mut self,
-        ctx: &PlanContext<'_>,
-        rng: &mut dyn RngCore,
-    ) -> Result<(Vec<Candidate>, usize), PlannerError> {
-        let mut feasible = Vec::with_capacity(self.n_samples * self.yaws_per_position);
-        let mut tries = 0;
-        while feasible.len() < self.n_samples && tries < self.max_tries {
-            self.batch.clear();
-            let want = (self.n_samples - feasible.len()).min(self.max_tries - tries);
-            self.sampler.propose(ctx, want, rng, &mut self.batch)?;
-            if self.batch.is_empty() {
-                break;
-            }
-            for c in &self.batch {
-                tries += 1;
-                if ctx.is_feasible(c) {
-                    feasible.push(*c);
-                }
-            }
-        }
-        Ok((feasible, tries))
-    }
-
     fn expand_orientations(
         &self,
         feasible: Vec<Candidate>,
@@ -178,6 +153,79 @@ impl SamplingPlanner {
     }
 }
 
+/// Draws from `sampler` until `n` candidates are feasible on `ctx` or `max_tries` draws are made (the
+/// paper's bounded sampling; a sampler that proposes nothing ends it early). Returns the feasible
+/// candidates in the order drawn and the number of draws. `batch` is scratch space kept between
+/// steps.
+pub fn draw_feasible(
+    sampler: &mut dyn Sampler,
+    ctx: &PlanContext<'_>,
+    n: usize,
+    max_tries: usize,
+    rng: &mut dyn RngCore,
+    batch: &mut Vec<Candidate>,
+) -> Result<(Vec<Candidate>, usize), PlannerError> {
+    let mut feasible = Vec::with_capacity(n);
+    let mut tries = 0;
+    while feasible.len() < n && tries < max_tries {
+        batch.clear();
+        let want = (n - feasible.len()).min(max_tries - tries);
+        sampler.propose(ctx, want, rng, batch)?;
+        if batch.is_empty() {
+            break;
+        }
+        for c in batch.iter() {
+            tries += 1;
+            if ctx.is_feasible(c) {
+                feasible.push(*c);
+            }
+        }
+    }
+    Ok((feasible, tries))
+}
+
+/// Scores `candidates` with their `gains` (one per candidate, same order; a sampler-predicted gain
+/// takes precedence): utility = gain / time to reach when `normalize_by_time`, else the gain.
+pub fn score_candidates(
+    ctx: &PlanContext<'_>,
+    candidates: &[Candidate],
+    gains: &[f64],
+    normalize_by_time: bool,
+) -> Vec<ScoredCandidate> {
+    candidates
+        .iter()
+        .zip(gains)
+        .map(|(c, &g)| {
+            let gain = c.predicted_gain.unwrap_or(g);
+            let utility = if normalize_by_time {
+                time_normalised_utility(gain, ctx.time_to(c))
+            } else {
+                gain
+            };
+            ScoredCandidate {
+                candidate: *c,
+                gain,
+                utility,
+            }
+        })
+        .collect()
+}
+
+/// The index of the best utility: the first strictly better one wins (the original's
+/// `gain > best_gain`), NaN never wins over a number. `None` for no candidates.
+pub fn best_candidate(scored: &[ScoredCandidate]) -> Option<usize> {
+    if scored.is_empty() {
+        return None;
+    }
+    let mut best = 0;
+    for (i, s) in scored.iter().enumerate() {
+        if s.utility > scored[best].utility || scored[best].utility.is_nan() {
+            best = i;
+        }
+    }
+    Some(best)
+}
+
 /// Utility of a gain for a move of duration `t_s`: gain / t, and 0 for a zero-duration non-move.
 pub fn time_normalised_utility(gain: f64, t_s: f64) -> f64 {
     if t_s > 0.0 {
@@ -197,36 +245,23 @@ impl LocalPlanner for SamplingPlanner {
         ctx: &PlanContext<'_>,
         rng: &mut dyn RngCore,
     ) -> Result<Option<LocalPlan>, PlannerError> {
-        let (feasible, tries) = self.draw_feasible(ctx, rng)?;
+        let (feasible, tries) = draw_feasible(
+            self.sampler.as_mut(),
+            ctx,
+            self.n_samples,
+            self.max_tries,
+            rng,
+            &mut self.batch,
+        )?;
         if feasible.is_empty() {
             return Ok(None);
         }
         let candidates = self.expand_orientations(feasible, rng);
         self.gain.evaluate(ctx, &candidates, &mut self.gains)?;
-        let scored: Vec<ScoredCandidate> = candidates
-            .iter()
-            .zip(&self.gains)
-            .map(|(c, &g)| {
-                let gain = c.predicted_gain.unwrap_or(g);
-                let utility = if self.normalize_by_time {
-                    time_normalised_utility(gain, ctx.time_to(c))
-                } else {
-                    gain
-                };
-                ScoredCandidate {
-                    candidate: *c,
-                    gain,
-                    utility,
-                }
-            })
-            .collect();
-        // First strictly-better wins (the original's `gain > best_gain`); NaN never wins.
-        let mut best = 0;
-        for (i, s) in scored.iter().enumerate() {
-            if s.utility > scored[best].utility || scored[best].utility.is_nan() {
-                best = i;
-            }
-        }
+        let scored = score_candidates(ctx, &candidates, &self.gains, self.normalize_by_time);
+        let Some(best) = best_candidate(&scored) else {
+            return Ok(None);
+        };
         Ok(Some(LocalPlan {
             chosen: scored[best],
             candidates: scored,
@@ -318,5 +353,18 @@ mod tests {
             .plan(&ctx, &mut ChaCha8Rng::seed_from_u64(2))
             .unwrap()
             .is_none());
+    }
+
+    #[test]
+    fn the_first_strictly_better_utility_wins_and_nan_never_does() {
+        let s = |u: f64| ScoredCandidate {
+            candidate: Candidate::new(0.0, 0.0, 0.0),
+            gain: u,
+            utility: u,
+        };
+        assert_eq!(best_candidate(&[]), None);
+        assert_eq!(best_candidate(&[s(1.0), s(3.0), s(3.0), s(2.0)]), Some(1));
+        assert_eq!(best_candidate(&[s(f64::NAN), s(0.5), s(f64::NAN)]), Some(1));
+        assert_eq!(best_candidate(&[s(f64::NAN)]), Some(0));
     }
 }

@@ -8,8 +8,38 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
+use clap::{Parser, Subcommand};
+
+/// Control a running Vantage deployment as one more bus peer (it dials every service the deploy
+/// file lists).
+#[derive(Debug, Parser)]
+#[command(name = "vantage-ctl")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Ask the gain service to switch evaluators; exit 0 accepted, 3 refused, 1 no answer in 30 s.
+    SwapGain {
+        /// The deployment's deploy file.
+        deploy: PathBuf,
+        /// `raycast`, `gain_mlp:PATH` or `gain_cnn:PATH`.
+        evaluator: String,
+    },
+    /// Publish malformed bytes on every topic (fault injection); prints what was sent.
+    Inject {
+        /// The deployment's deploy file.
+        deploy: PathBuf,
+        /// Rounds of malformed payloads per topic.
+        #[arg(default_value_t = 3)]
+        rounds: usize,
+    },
+}
+
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let cli = Cli::parse();
     vantage_runtime::cli::init_logging();
     let rt = match tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -22,18 +52,13 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let usage = "usage: vantage-ctl swap-gain DEPLOY.toml EVALUATOR | vantage-ctl inject DEPLOY.toml [ROUNDS]";
     let result: anyhow::Result<ExitCode> = rt.block_on(async {
-        match args
-            .iter()
-            .map(String::as_str)
-            .collect::<Vec<_>>()
-            .as_slice()
-        {
-            ["swap-gain", deploy, evaluator] => {
-                let bus = vantage_runtime::ctl::client_bus(&PathBuf::from(deploy), "ctl").await?;
-                let ack = vantage_runtime::ctl::swap_gain(&bus, evaluator, Duration::from_secs(30))
-                    .await?;
+        match cli.command {
+            Command::SwapGain { deploy, evaluator } => {
+                let bus = vantage_runtime::ctl::client_bus(&deploy, "ctl").await?;
+                let ack =
+                    vantage_runtime::ctl::swap_gain(&bus, &evaluator, Duration::from_secs(30))
+                        .await?;
                 println!("{:?} (active {:?})", ack.outcome, ack.active);
                 Ok(if vantage_runtime::ctl::accepted(&ack) {
                     ExitCode::SUCCESS
@@ -41,18 +66,13 @@ fn main() -> ExitCode {
                     ExitCode::from(3)
                 })
             }
-            ["inject", deploy, rest @ ..] => {
-                let rounds = rest.first().and_then(|r| r.parse().ok()).unwrap_or(3);
-                let bus = vantage_runtime::ctl::client_bus(&PathBuf::from(deploy), "ctl").await?;
+            Command::Inject { deploy, rounds } => {
+                let bus = vantage_runtime::ctl::client_bus(&deploy, "ctl").await?;
                 tokio::time::sleep(Duration::from_secs(1)).await;
                 for line in vantage_runtime::ctl::inject(&bus, rounds, 7).await? {
                     println!("{line}");
                 }
                 Ok(ExitCode::SUCCESS)
-            }
-            _ => {
-                eprintln!("{usage}");
-                Ok(ExitCode::from(2))
             }
         }
     });

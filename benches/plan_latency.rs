@@ -9,15 +9,17 @@
 //!   single-host deploy file's layout.
 //!
 //! Each service has its own bus (its own Zenoh session / iceoryx2 node) as in separate processes;
-//! they share this process's tokio runtime. Run: `cargo bench -p vantage-runtime --bench plan_latency`.
+//! they share this process's tokio runtime. Run: `cargo bench -p vantage --bench plan_latency`.
 
 use std::time::{Duration, Instant};
 
 use vantage_bus::{run_service, shutdown_channel, Bus, BusConfig, MemoryHub};
 use vantage_core::encoding::LocalMap as CoreLocal;
 use vantage_core::{Cell, GridPose};
+use vantage_gain as gain;
 use vantage_msgs::{frames, topics, Header, Stamp};
-use vantage_runtime::{convert, gain, sampler, settings};
+use vantage_runtime::{convert, settings};
+use vantage_sampler as sampler;
 
 const PLANS: usize = 400;
 

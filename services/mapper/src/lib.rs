@@ -14,12 +14,13 @@ use std::time::{Duration, Instant};
 use nalgebra::Point2;
 use serde::Deserialize;
 use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
+use vantage_core::scan::{fuse_scan, ScanAngles};
 use vantage_core::{Cell, OccupancyGrid};
 use vantage_msgs::{decode, encode, topics, LaserScan};
 
-use crate::convert::{grid_from_msg, grid_to_msg};
-use crate::settings::{positive, section};
-use crate::{scan, RuntimeError};
+use vantage_runtime::convert::{grid_from_msg, grid_to_msg};
+use vantage_runtime::settings::{positive, section};
+use vantage_runtime::RuntimeError;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -195,7 +196,17 @@ impl MapStore {
     }
 
     fn apply(&mut self, s: &LaserScan) -> usize {
-        let n = scan::fuse(&mut self.grid, s);
+        let angles = ScanAngles {
+            angle_min_rad: s.angle_min_rad,
+            angle_increment_rad: s.angle_increment_rad,
+        };
+        let n = fuse_scan(
+            &mut self.grid,
+            &s.map_from_sensor,
+            angles,
+            f64::from(s.range_max_m),
+            &s.ranges_m,
+        );
         self.seq += 1;
         self.stamp_s = self.stamp_s.max(s.header.stamp.time_s);
         n
@@ -311,5 +322,109 @@ impl Service for Mapper {
             "map snapshot written on stop"
         );
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Isometry2;
+    use vantage_core::scan::laser_ranges;
+    use vantage_msgs::{frames, Header, Stamp};
+
+    /// A 12 m box with one wall across it, and a scan of it from the middle looking along +x.
+    fn world() -> OccupancyGrid {
+        let mut g = OccupancyGrid::new(60, 60, 0.2, Point2::origin(), Cell::Free);
+        for i in 0..60 {
+            for (x, y) in [(i, 0), (i, 59), (0, i), (59, i), (45, i)] {
+                g.set(x, y, Cell::Occupied);
+            }
+        }
+        g
+    }
+
+    fn scan(truth: &OccupancyGrid, yaw: f64, seq: u64) -> LaserScan {
+        let pose = Isometry2::new(nalgebra::Vector2::new(6.0, 6.0), yaw);
+        let angles = ScanAngles::spread(std::f64::consts::FRAC_PI_2, 59);
+        LaserScan {
+            header: Header::new("tb3", seq, Stamp::sim(seq as f64), frames::SENSOR),
+            map_from_sensor: pose,
+            angle_min_rad: angles.angle_min_rad,
+            angle_max_rad: angles.angle_min_rad + angles.angle_increment_rad * 58.0,
+            angle_increment_rad: angles.angle_increment_rad,
+            time_increment_s: 0.0,
+            scan_time_s: 0.2,
+            range_min_m: 0.0,
+            range_max_m: 5.0,
+            ranges_m: laser_ranges(truth, &pose, angles, 59, 5.0),
+        }
+    }
+
+    fn config(snapshot: Option<PathBuf>) -> MapperConfig {
+        MapperConfig {
+            resolution_m: 0.2,
+            width: 60,
+            height: 60,
+            origin_m: Point2::origin(),
+            snapshot_path: snapshot,
+            snapshot_period_s: 5.0,
+        }
+    }
+
+    #[test]
+    fn a_fused_scan_marks_the_wall_it_hit_and_frees_the_way_there() {
+        let truth = world();
+        let mut store = MapStore::open(&config(None), "tb3").expect("open");
+        let newly = store.fuse(&scan(&truth, 0.0, 1)).expect("fuse");
+        assert_eq!(newly, store.known());
+        assert_eq!((store.seq, store.stamp_s), (1, 1.0));
+        // Straight ahead: free from the robot's cell (30) to the wall at x = 45, which is occupied.
+        for x in 30..45 {
+            assert_eq!(store.grid.get(x, 30), Cell::Free, "x = {x}");
+        }
+        assert_eq!(store.grid.get(45, 30), Cell::Occupied);
+        assert_eq!(
+            store.grid.get(46, 30),
+            Cell::Unknown,
+            "nothing behind the wall"
+        );
+        // Every known cell agrees with the truth.
+        for i in 0..truth.cells().len() {
+            let c = store.grid.at(i);
+            assert!(c == Cell::Unknown || c == truth.at(i), "cell {i}");
+        }
+        // The same scan again reveals nothing new.
+        assert_eq!(store.fuse(&scan(&truth, 0.0, 2)).expect("fuse"), 0);
+    }
+
+    #[test]
+    fn the_store_survives_a_restart_through_snapshot_and_journal() {
+        let dir = std::env::temp_dir().join(format!("vantage-mapstore-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let cfg = config(Some(dir.join("snap.bin")));
+        let truth = world();
+        let mut a = MapStore::open(&cfg, "tb3").expect("open");
+        a.fuse(&scan(&truth, 0.0, 1)).expect("fuse");
+        a.snapshot("tb3").expect("snapshot");
+        a.fuse(&scan(&truth, 2.0, 2)).expect("fuse");
+        a.fuse(&scan(&truth, 4.0, 3)).expect("fuse");
+        let before = a.grid.clone();
+        let known = a.known();
+        drop(a); // as if killed: the last two scans are only in the journal
+        let b = MapStore::open(&cfg, "tb3").expect("reopen");
+        assert_eq!(b.seq, 3);
+        assert_eq!(b.known(), known);
+        assert_eq!(
+            b.grid, before,
+            "every cell known before the restart is known after it"
+        );
+        // A journal whose last record was cut short (killed mid-write) loses only that record.
+        let journal = journal_path(&dir.join("snap.bin"));
+        let mut bytes = std::fs::read(&journal).expect("journal");
+        bytes.truncate(bytes.len() - 3);
+        std::fs::write(&journal, bytes).expect("write");
+        let c = MapStore::open(&cfg, "tb3").expect("reopen truncated");
+        assert_eq!(c.seq, 2);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -6,7 +6,6 @@
 //! Path poses: one per straight segment end, heading along the segment, the last facing the
 //! frontier (as the lab drives it); a single pose at the robot's position when it only has to turn.
 
-use nalgebra::Point2;
 use serde::Deserialize;
 use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
 use vantage_core::global::{plan_drive, GlobalParams};
@@ -16,9 +15,9 @@ use vantage_msgs::{
     frames, topics, Header, Odometry, Path, PathKind, PlanRequest, PlanScope, Stamp,
 };
 
-use crate::convert::grid_from_msg;
-use crate::settings::section;
-use crate::RuntimeError;
+use vantage_runtime::convert::grid_from_msg;
+use vantage_runtime::settings::section;
+use vantage_runtime::RuntimeError;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -31,30 +30,18 @@ pub struct Frontier {
     params: GlobalParams,
 }
 
-/// Path poses (map frame) to a frontier for a robot at `pose` on `map`, or `None` when none is left.
+/// Path poses (map frame) to a frontier for a robot at `pose` on `map` (the core's
+/// [`plan_drive`] and [`vantage_core::global::GlobalPath::legs`]), or `None` when none is left.
 pub fn frontier_path(
     map: &OccupancyGrid,
     pose: &GridPose,
     params: &GlobalParams,
 ) -> Option<Vec<nalgebra::Isometry2<f64>>> {
     let path = plan_drive(map, pose, params, SegmentCheck::ExactTraversal)?;
-    let w = &path.waypoints;
-    let n = w.len();
-    let to_map = |p: Point2<f64>, yaw: f64| map.map_pose_from_grid(&GridPose::new(p, yaw));
-    if n <= 1 {
-        return Some(vec![to_map(pose.position, path.final_yaw_rad)]);
-    }
     Some(
-        (1..n)
-            .map(|k| {
-                let delta = w[k] - w[k - 1];
-                let yaw = if k + 1 == n || delta.norm() < 1e-9 {
-                    path.final_yaw_rad
-                } else {
-                    delta.y.atan2(delta.x)
-                };
-                to_map(w[k], yaw)
-            })
+        path.legs()
+            .iter()
+            .map(|leg| map.map_pose_from_grid(leg))
             .collect(),
     )
 }

@@ -12,9 +12,9 @@ use vantage_core::frontier::{is_local_minimum, ReachableFrom};
 use vantage_core::motion::RobotProfile;
 use vantage_msgs::{frames, topics, Header, Odometry, PlanRequest, PlanScope, Stamp};
 
-use crate::convert::{grid_from_msg, local_to_msg};
-use crate::settings::{robot_profile, section};
-use crate::RuntimeError;
+use vantage_runtime::convert::{grid_from_msg, local_to_msg};
+use vantage_runtime::settings::{robot_profile, section};
+use vantage_runtime::RuntimeError;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]

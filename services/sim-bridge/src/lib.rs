@@ -16,13 +16,14 @@ use nalgebra::{Isometry2, Rotation2, Vector2};
 use serde::Deserialize;
 use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
 use vantage_core::motion::RobotProfile;
+use vantage_core::scan::{laser_ranges, ScanAngles};
 use vantage_core::sensor::{Sensor, SensorModel};
 use vantage_core::{Cell, World};
 use vantage_msgs::{frames, topics, Clock, Header, LaserScan, Odometry, Stamp};
 
-use crate::settings::{positive, robot_profile, section};
-use crate::world::WorldSpec;
-use crate::{scan, RuntimeError};
+use vantage_runtime::settings::{positive, robot_profile, section};
+use vantage_runtime::world::WorldSpec;
+use vantage_runtime::RuntimeError;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -67,25 +68,8 @@ impl SimBridgeConfig {
     /// Reads and checks `[sim_bridge]` and `[robot]`.
     pub fn from_settings(s: &Settings) -> Result<Self, RuntimeError> {
         let r: Raw = section(s, "sim_bridge")?;
-        let start = match r.start.as_slice() {
-            [] => None,
-            [x, y, yaw] if x.is_finite() && y.is_finite() && yaw.is_finite() => {
-                Some([*x, *y, *yaw])
-            }
-            other => {
-                return Err(RuntimeError::config(
-                    "sim_bridge.start",
-                    format!("{other:?} is not [] or [x_m, y_m, yaw_rad]"),
-                ))
-            }
-        };
         let cfg = Self {
-            world: WorldSpec {
-                world: r.world,
-                seed: r.seed,
-                size_m: positive("sim_bridge.size_m", r.size_m)?,
-                start,
-            },
+            world: WorldSpec::new(r.world, r.seed, r.size_m, &r.start)?,
             real_time_factor: positive("sim_bridge.real_time_factor", r.real_time_factor)?,
             step_s: positive("sim_bridge.step_s", r.step_s)?,
             odom_rate_hz: positive("sim_bridge.odom_rate_hz", r.odom_rate_hz)?,
@@ -242,18 +226,20 @@ impl Pubs {
         period_s: f64,
         t: f64,
     ) {
-        let (amin, inc) = scan::angles(fov_rad, n.max(2));
+        let n = n.max(2);
+        let angles = ScanAngles::spread(fov_rad, n);
+        let (amin, inc) = (angles.angle_min_rad, angles.angle_increment_rad);
         let msg = LaserScan {
             header: Header::new(&self.robot, self.scan_seq, Stamp::sim(t), frames::SENSOR),
             map_from_sensor: *pose,
             angle_min_rad: amin,
-            angle_max_rad: amin + inc * (n.max(2) - 1) as f64,
+            angle_max_rad: amin + inc * (n - 1) as f64,
             angle_increment_rad: inc,
             time_increment_s: 0.0,
             scan_time_s: period_s,
             range_min_m: 0.0,
             range_max_m: range_m as f32,
-            ranges_m: scan::cast(truth, pose, fov_rad, n, range_m),
+            ranges_m: laser_ranges(truth, pose, angles, n, range_m),
         };
         self.scan_seq += 1;
         if let Err(e) = self.scan.publish(&msg) {
@@ -337,7 +323,7 @@ impl Service for SimBridge {
         let mut cmd_vel = bus.subscriber(topics::CMD_VEL).await?;
         let mut cmd_pose = bus.subscriber(topics::CMD_POSE).await?;
         tracing::info!(world = %self.world.name, cells = %format!("{}×{}", truth.size_x(), truth.size_y()),
-            start = ?crate::convert::xy_yaw(&self.start), rtf = cfg.real_time_factor, "sim bridge ready");
+            start = ?vantage_runtime::convert::xy_yaw(&self.start), rtf = cfg.real_time_factor, "sim bridge ready");
 
         let camera_period = 1.0 / p.camera_rate_hz;
         let odom_period = 1.0 / cfg.odom_rate_hz;
@@ -375,7 +361,7 @@ impl Service for SimBridge {
                     k = Kinematics::at_rest(ps.pose);
                     started = true;
                 } else {
-                    tracing::warn!(pose = ?crate::convert::xy_yaw(&ps.pose), "cmd_pose into an obstacle refused");
+                    tracing::warn!(pose = ?vantage_runtime::convert::xy_yaw(&ps.pose), "cmd_pose into an obstacle refused");
                 }
             }
             if !started {
@@ -418,7 +404,7 @@ impl Service for SimBridge {
                 if k.step(v, w, cfg.step_s, p, truth) {
                     collisions += 1;
                     if collisions.is_power_of_two() {
-                        tracing::warn!(collisions, pose = ?crate::convert::xy_yaw(&k.map_from_robot), "step into an obstacle refused: robot stopped");
+                        tracing::warn!(collisions, pose = ?vantage_runtime::convert::xy_yaw(&k.map_from_robot), "step into an obstacle refused: robot stopped");
                     }
                 }
                 sim_t += cfg.step_s;

@@ -15,7 +15,8 @@ use serde::Deserialize;
 use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
 use vantage_core::motion::RobotProfile;
 use vantage_core::planner::{
-    time_normalised_utility, Candidate, GainEvaluator as CoreGain, RaycastGain,
+    best_candidate, score_candidates, time_normalised_utility, Candidate,
+    GainEvaluator as CoreGain, RaycastGain,
 };
 use vantage_learn::planners::ModelGain;
 use vantage_learn::{LearnedModel, ModelKind};
@@ -24,10 +25,10 @@ use vantage_msgs::{
     PoseArray, Stamp, SwapOutcome,
 };
 
-use crate::convert::grid_from_msg;
-use crate::settings::{robot_profile, section};
-use crate::situation::Situation;
-use crate::RuntimeError;
+use vantage_runtime::convert::grid_from_msg;
+use vantage_runtime::settings::{parse_evaluator, robot_profile, section};
+use vantage_runtime::situation::Situation;
+use vantage_runtime::RuntimeError;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -55,23 +56,6 @@ pub fn load_evaluator(e: &GainEvaluator) -> Result<Box<dyn CoreGain>, String> {
         GainEvaluator::LearnedCnn { model_path } => {
             learned(model_path, ModelKind::GainCnn, "gain-cnn")
         }
-    }
-}
-
-/// Parses `raycast`, `gain_mlp:PATH` / `gain_cnn:PATH` (or a kind with a separate path).
-pub fn parse_evaluator(kind: &str, model_path: &str) -> Result<GainEvaluator, String> {
-    let (kind, inline) = kind
-        .split_once(':')
-        .map_or((kind, None), |(k, p)| (k, Some(p)));
-    let path = inline.unwrap_or(model_path).to_string();
-    match kind {
-        "raycast" => Ok(GainEvaluator::RayCast),
-        "gain_mlp" | "gain_cnn" if path.is_empty() => Err(format!("{kind} needs a model path")),
-        "gain_mlp" => Ok(GainEvaluator::LearnedMlp { model_path: path }),
-        "gain_cnn" => Ok(GainEvaluator::LearnedCnn { model_path: path }),
-        other => Err(format!(
-            "unknown evaluator {other:?} (raycast, gain_mlp, gain_cnn)"
-        )),
     }
 }
 
@@ -172,23 +156,13 @@ impl GainService {
         self.active
             .evaluate(&ctx, &candidates, &mut gains)
             .map_err(|e| RuntimeError::BadMessage(e.to_string()))?;
-        let scored: Vec<(f64, f64, f64)> = candidates
-            .iter()
-            .zip(&gains)
-            .map(|(c, &g)| {
-                let t = ctx.time_to(c);
-                (g, t, time_normalised_utility(g, t))
-            })
-            .collect();
-        // First strictly-better wins, as in the core; NaN never wins.
-        let mut best = 0;
-        for (i, s) in scored.iter().enumerate() {
-            if s.2 > scored[best].2 || scored[best].2.is_nan() {
-                best = i;
-            }
-        }
+        let scored = score_candidates(&ctx, &candidates, &gains, true);
+        let Some(best) = best_candidate(&scored) else {
+            return Ok(None);
+        };
         self.last_plan = self.last_plan.max(cands.plan_seq);
-        let (g, t, _) = scored[best];
+        let g = scored[best].gain;
+        let t = ctx.time_to(&scored[best].candidate);
         let area = sit.full.resolution_m().powi(2);
         let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
         Ok(Some(NextBestView {
@@ -277,5 +251,101 @@ impl Service for GainService {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn service() -> GainService {
+        let s = vantage_runtime::settings::from_toml("").expect("settings");
+        GainService::from_settings(&s).expect("gain")
+    }
+
+    fn request(id: u64, evaluator: GainEvaluator) -> GainSwapRequest {
+        GainSwapRequest {
+            header: Header::new("tb3", id, Stamp::wall(0.0), frames::MAP),
+            request_id: id,
+            evaluator,
+        }
+    }
+
+    const MODEL: &str = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../models/published/gain_estimator.onnx"
+    );
+
+    #[test]
+    fn a_swap_to_a_loadable_model_is_accepted_from_the_next_plan() {
+        let mut g = service();
+        assert_eq!(g.active(), &GainEvaluator::RayCast);
+        g.last_plan = 41;
+        let mlp = GainEvaluator::LearnedMlp {
+            model_path: MODEL.into(),
+        };
+        let ack = g.swap(&request(1, mlp.clone()), "tb3");
+        assert_eq!(
+            ack.outcome,
+            SwapOutcome::Accepted {
+                effective_from_plan_seq: 42
+            }
+        );
+        assert_eq!((&ack.active, g.active()), (&mlp, &mlp));
+    }
+
+    #[test]
+    fn a_swap_to_a_missing_model_is_refused_and_the_evaluator_stays() {
+        let mut g = service();
+        let ack = g.swap(
+            &request(
+                2,
+                GainEvaluator::LearnedCnn {
+                    model_path: "/nonexistent/cnn.onnx".into(),
+                },
+            ),
+            "tb3",
+        );
+        match &ack.outcome {
+            SwapOutcome::Refused { reason } => {
+                assert!(reason.contains("/nonexistent/cnn.onnx"), "{reason}")
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(g.active(), &GainEvaluator::RayCast);
+        assert_eq!(ack.active, GainEvaluator::RayCast);
+        // A model of the wrong kind is refused too (an MLP file named as the CNN).
+        let ack = g.swap(
+            &request(
+                3,
+                GainEvaluator::LearnedCnn {
+                    model_path: MODEL.into(),
+                },
+            ),
+            "tb3",
+        );
+        assert!(
+            matches!(ack.outcome, SwapOutcome::Refused { .. }),
+            "{ack:?}"
+        );
+        assert_eq!(g.active(), &GainEvaluator::RayCast);
+    }
+
+    #[test]
+    fn a_repeated_request_id_gets_the_same_answer_without_loading_again() {
+        let mut g = service();
+        let first = g.swap(&request(5, GainEvaluator::RayCast), "tb3");
+        // Same id, another evaluator: the first answer again, nothing changes.
+        let again = g.swap(
+            &request(
+                5,
+                GainEvaluator::LearnedMlp {
+                    model_path: MODEL.into(),
+                },
+            ),
+            "tb3",
+        );
+        assert_eq!(first, again);
+        assert_eq!(g.active(), &GainEvaluator::RayCast);
     }
 }

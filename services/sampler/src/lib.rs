@@ -14,7 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
 use vantage_core::motion::RobotProfile;
-use vantage_core::planner::{Candidate, Sampler, UniformSampler};
+use vantage_core::planner::{draw_feasible, Candidate, Sampler, UniformSampler};
 use vantage_core::GridPose;
 use vantage_learn::planners::CvaeSampler;
 use vantage_learn::{LearnedModel, ModelKind};
@@ -22,10 +22,10 @@ use vantage_msgs::{
     frames, topics, Header, LocalMap, PlanReason, PlanRequest, PlanScope, PoseArray, Stamp,
 };
 
-use crate::convert::grid_from_msg;
-use crate::settings::{robot_profile, section};
-use crate::situation::Situation;
-use crate::RuntimeError;
+use vantage_runtime::convert::grid_from_msg;
+use vantage_runtime::settings::{robot_profile, section};
+use vantage_runtime::situation::Situation;
+use vantage_runtime::RuntimeError;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -45,39 +45,12 @@ pub struct SamplerService {
     max_tries: usize,
     seed: u64,
     profile: RobotProfile,
+    batch: Vec<Candidate>,
 }
 
 /// The per-plan RNG of `seed`.
 pub fn plan_rng(seed: u64, plan_seq: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed ^ plan_seq.wrapping_mul(0x9E37_79B9_7F4A_7C15))
-}
-
-/// Draws until `n` feasible candidates or `max_tries` draws (the core's rule).
-pub fn draw_feasible(
-    sampler: &mut dyn Sampler,
-    ctx: &vantage_core::planner::PlanContext<'_>,
-    n: usize,
-    max_tries: usize,
-    rng: &mut ChaCha8Rng,
-) -> Result<Vec<Candidate>, vantage_core::planner::PlannerError> {
-    let mut feasible = Vec::with_capacity(n);
-    let mut batch = Vec::new();
-    let mut tries = 0;
-    while feasible.len() < n && tries < max_tries {
-        batch.clear();
-        let want = (n - feasible.len()).min(max_tries - tries);
-        sampler.propose(ctx, want, rng, &mut batch)?;
-        if batch.is_empty() {
-            break;
-        }
-        for c in &batch {
-            tries += 1;
-            if ctx.is_feasible(c) {
-                feasible.push(*c);
-            }
-        }
-    }
-    Ok(feasible)
 }
 
 impl SamplerService {
@@ -119,6 +92,7 @@ impl SamplerService {
             },
             seed: r.seed,
             profile: robot_profile(s)?,
+            batch: Vec::new(),
         })
     }
 
@@ -132,12 +106,13 @@ impl SamplerService {
         let sit = Situation::new(full, local, &self.profile)?;
         let ctx = sit.ctx();
         let mut rng = plan_rng(self.seed, local.header.seq);
-        let feasible = draw_feasible(
+        let (feasible, _tries) = draw_feasible(
             self.sampler.as_mut(),
             &ctx,
             self.samples,
             self.max_tries,
             &mut rng,
+            &mut self.batch,
         )
         .map_err(|e| RuntimeError::BadMessage(e.to_string()))?;
         Ok(feasible

@@ -1,0 +1,257 @@
+//! The tracker service: asks for plans, follows the chosen view or the global path with a velocity
+//! controller within the robot's limits, counts stuck moves and reports its state.
+//!
+//! * [`machine`] — every decision, as a pure state machine (`step(event) -> commands`), with its
+//!   unit tests; the cycle is described there.
+//! * [`control`] — the control law and the ramp time of a move.
+//! * [`Tracker`] — the async loop: bus messages in as [`machine::Event`]s, [`machine::Command`]s
+//!   out as `plan_request` / `cmd_vel`, a status report every `status_period_s`.
+//!
+//! Before the first request it waits until the services in `wait_for` are alive (liveliness tokens),
+//! then `startup_grace_s`, so no request is lost to a subscriber that is not there yet.
+
+pub mod control;
+pub mod machine;
+
+use std::time::{Duration, Instant};
+
+use serde::Deserialize;
+use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
+use vantage_core::motion::RobotProfile;
+use vantage_msgs::{frames, topics, Header, PlanRequest, Stamp, TrackerStatus, Twist};
+use vantage_runtime::convert::{known_cells, xy_yaw};
+use vantage_runtime::settings::{positive, robot_profile, section};
+use vantage_runtime::RuntimeError;
+
+use machine::{Command, Event, TrackerMachine};
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Raw {
+    goal_tolerance_m: f64,
+    yaw_tolerance_rad: f64,
+    stuck_threshold: u32,
+    plan_timeout_s: f64,
+    move_timeout_factor: f64,
+    wait_for: Vec<String>,
+    wait_for_timeout_s: f64,
+    startup_grace_s: f64,
+    status_period_s: f64,
+}
+
+/// `[tracker]`, validated.
+#[derive(Debug, Clone)]
+pub struct TrackerConfig {
+    /// Position tolerance at a goal, metres.
+    pub goal_tolerance_m: f64,
+    /// Heading tolerance at a goal, radians.
+    pub yaw_tolerance_rad: f64,
+    /// Stuck moves in a row before a global plan.
+    pub stuck_threshold: u32,
+    /// Wall seconds before an unanswered request is repeated.
+    pub plan_timeout_s: f64,
+    /// A move may take this many times its ramp time (+ 2 s) before it counts as unreachable.
+    pub move_timeout_factor: f64,
+    /// Services that must be alive before the first request.
+    pub wait_for: Vec<String>,
+    /// Wall seconds to wait for them before starting anyway.
+    pub wait_for_timeout_s: f64,
+    /// Wall seconds after they are alive before the first request.
+    pub startup_grace_s: f64,
+    /// Wall seconds between status reports.
+    pub status_period_s: f64,
+    /// Limits.
+    pub profile: RobotProfile,
+}
+
+impl TrackerConfig {
+    /// Reads and checks `[tracker]`.
+    pub fn from_settings(s: &Settings) -> Result<Self, RuntimeError> {
+        let r: Raw = section(s, "tracker")?;
+        for (i, w) in r.wait_for.iter().enumerate() {
+            if !vantage_runtime::ALL_SERVICES.contains(&w.as_str()) {
+                return Err(RuntimeError::config(
+                    format!("tracker.wait_for[{i}]"),
+                    format!(
+                        "unknown service {w:?} (known: {})",
+                        vantage_runtime::ALL_SERVICES.join(", ")
+                    ),
+                ));
+            }
+        }
+        if r.stuck_threshold == 0 {
+            return Err(RuntimeError::config(
+                "tracker.stuck_threshold",
+                "must be ≥ 1",
+            ));
+        }
+        if !(r.startup_grace_s >= 0.0 && r.startup_grace_s.is_finite()) {
+            return Err(RuntimeError::config(
+                "tracker.startup_grace_s",
+                "must be ≥ 0",
+            ));
+        }
+        Ok(Self {
+            goal_tolerance_m: positive("tracker.goal_tolerance_m", r.goal_tolerance_m)?,
+            yaw_tolerance_rad: positive("tracker.yaw_tolerance_rad", r.yaw_tolerance_rad)?,
+            stuck_threshold: r.stuck_threshold,
+            plan_timeout_s: positive("tracker.plan_timeout_s", r.plan_timeout_s)?,
+            move_timeout_factor: positive("tracker.move_timeout_factor", r.move_timeout_factor)?,
+            wait_for: r.wait_for,
+            wait_for_timeout_s: positive("tracker.wait_for_timeout_s", r.wait_for_timeout_s)?,
+            startup_grace_s: r.startup_grace_s,
+            status_period_s: positive("tracker.status_period_s", r.status_period_s)?,
+            profile: robot_profile(s)?,
+        })
+    }
+}
+
+/// The tracker service.
+pub struct Tracker {
+    cfg: TrackerConfig,
+}
+
+impl Tracker {
+    /// A tracker with `cfg`.
+    pub fn new(cfg: TrackerConfig) -> Self {
+        Self { cfg }
+    }
+
+    /// From settings.
+    pub fn from_settings(s: &Settings) -> Result<Self, RuntimeError> {
+        Ok(Self::new(TrackerConfig::from_settings(s)?))
+    }
+}
+
+/// Sequence numbers of what the tracker publishes.
+#[derive(Default)]
+struct Seqs {
+    request: u64,
+    cmd: u64,
+    status: u64,
+}
+
+impl Service for Tracker {
+    fn name(&self) -> &str {
+        "tracker"
+    }
+
+    fn ports(&self) -> ServicePorts {
+        ServicePorts {
+            subscribes: vec![
+                topics::ODOM.name(),
+                topics::MAP.name(),
+                topics::NEXT_BEST_VIEW.name(),
+                topics::GLOBAL_PATH.name(),
+            ],
+            publishes: vec![
+                topics::PLAN_REQUEST.name(),
+                topics::CMD_VEL.name(),
+                topics::TRACKER_STATUS.name(),
+            ],
+            waits_for: vec![format!("services alive: {}", self.cfg.wait_for.join(", "))],
+        }
+    }
+
+    async fn run(self, ctx: ServiceContext) -> Result<(), ServiceError> {
+        let status_period = Duration::from_secs_f64(self.cfg.status_period_s);
+        let bus = &ctx.bus;
+        let robot = bus.robot_id().to_string();
+        let mut odoms = bus.subscriber(topics::ODOM).await?;
+        let mut maps = bus.subscriber(topics::MAP).await?;
+        let mut nbvs = bus.subscriber(topics::NEXT_BEST_VIEW).await?;
+        let mut paths = bus.subscriber(topics::GLOBAL_PATH).await?;
+        let req_pub = bus.publisher(topics::PLAN_REQUEST).await?;
+        let cmd_pub = bus.publisher(topics::CMD_VEL).await?;
+        let status_pub = bus.publisher(topics::TRACKER_STATUS).await?;
+        let t0 = Instant::now();
+        let wall_s = || t0.elapsed().as_secs_f64();
+        let mut machine = TrackerMachine::new(self.cfg, wall_s());
+        let mut seqs = Seqs::default();
+        let mut tick = tokio::time::interval(Duration::from_millis(20));
+        let mut last_status = Instant::now();
+        let mut pending = vec![Event::Tick];
+        loop {
+            while let Some(event) = pending.pop() {
+                for command in machine.step(event, wall_s()) {
+                    let now = Stamp::sim(machine.sim_time_s());
+                    match command {
+                        Command::Request {
+                            plan_seq,
+                            scope,
+                            reason,
+                        } => {
+                            req_pub.publish(&PlanRequest {
+                                header: Header::new(&robot, seqs.request, now, frames::MAP),
+                                plan_seq,
+                                reason,
+                                scope,
+                            })?;
+                            seqs.request += 1;
+                        }
+                        Command::Velocity {
+                            linear_mps,
+                            angular_radps,
+                        } => {
+                            cmd_pub.publish(&Twist {
+                                header: Header::new(&robot, seqs.cmd, now, frames::BASE_LINK),
+                                linear_mps,
+                                angular_radps,
+                            })?;
+                            seqs.cmd += 1;
+                        }
+                        Command::CheckServices => {
+                            let alive = bus
+                                .alive_services(Duration::from_millis(200))
+                                .await
+                                .unwrap_or_default();
+                            pending.push(Event::ServicesAlive(alive));
+                        }
+                    }
+                }
+            }
+            if last_status.elapsed() >= status_period {
+                last_status = Instant::now();
+                let (plan_seq, state, distance_to_goal_m, stuck_moves) = machine.status();
+                let msg = TrackerStatus {
+                    header: Header::new(
+                        &robot,
+                        seqs.status,
+                        Stamp::sim(machine.sim_time_s()),
+                        frames::MAP,
+                    ),
+                    plan_seq,
+                    state,
+                    distance_to_goal_m,
+                    stuck_moves,
+                };
+                seqs.status += 1;
+                if let Err(e) = status_pub.publish(&msg) {
+                    tracing::warn!(error = %e, "status not sent");
+                }
+            }
+            let event = tokio::select! {
+                o = odoms.recv() => match o { Some(o) => Event::Odometry(o), None => break },
+                m = maps.recv() => match m {
+                    Some(m) => Event::Map { known_cells: known_cells(&m), stamp_s: m.header.stamp.time_s },
+                    None => break,
+                },
+                n = nbvs.recv() => match n {
+                    Some(n) => {
+                        tracing::debug!(plan = n.plan_seq, goal = ?xy_yaw(&n.map_from_goal), utility = n.utility_m2_per_s, "next-best view");
+                        Event::NextBestView { plan_seq: n.plan_seq, map_from_goal: n.map_from_goal }
+                    }
+                    None => break,
+                },
+                g = paths.recv() => match g {
+                    Some(g) => Event::GlobalPath { plan_seq: g.plan_seq, kind: g.kind, poses: g.poses },
+                    None => break,
+                },
+                _ = tick.tick() => Event::Tick,
+                _ = ctx.shutdown.wait() => break,
+            };
+            pending.push(event);
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,772 @@
+//! The tracker's decisions as a pure state machine: [`TrackerMachine::step`] takes one [`Event`]
+//! (a message, a liveliness answer, a timer tick) and the wall time, and returns the [`Command`]s
+//! for the async loop to carry out (publish a plan request, a velocity, ask who is alive). No bus,
+//! no clock, no I/O: every rule is unit-tested here with made-up events.
+//!
+//! Cycle: wait for the services → grace → request (a new `plan_seq` each time) → answer
+//! (`next_best_view` or `global_path` with that seq; others are ignored) → follow each pose in turn,
+//! rest to rest → settle: wait for a map at least as new as the arrival, count the move as stuck
+//! when it revealed no cell (the core's [`StuckCounter`]) → next request. `stuck_threshold` stuck
+//! moves in a row make the next request global (reason `Stuck`); a leg that overruns
+//! `move_timeout_factor` × its ramp time (+ 2 s, simulated) counts as unreachable; an unanswered
+//! request is repeated after `plan_timeout_s` (wall) with a new seq. An empty global path ends the
+//! exploration.
+
+use nalgebra::{Isometry2, Vector2};
+use vantage_core::episode::StuckCounter;
+use vantage_core::motion::shortest_yaw_diff;
+use vantage_msgs::{Odometry, PathKind, PlanReason, PlanScope, TrackState};
+
+use crate::control::{control, ramp_time_s};
+use crate::TrackerConfig;
+
+/// Wall seconds between two liveliness checks while waiting for the services.
+const ALIVE_CHECK_PERIOD_S: f64 = 0.25;
+
+/// Below these speeds the robot counts as at rest (m/s, rad/s).
+const AT_REST_MPS: f64 = 0.05;
+const AT_REST_RADPS: f64 = 0.1;
+
+/// What the tracker reacts to.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    /// A new odometry (its stamp is the sim time).
+    Odometry(Odometry),
+    /// A new map: its known cells and stamp (sim seconds).
+    Map {
+        /// Cells not unknown.
+        known_cells: usize,
+        /// The map's stamp, sim seconds.
+        stamp_s: f64,
+    },
+    /// A next-best view answering `plan_seq`.
+    NextBestView {
+        /// The plan it answers.
+        plan_seq: u64,
+        /// The goal, map frame.
+        map_from_goal: Isometry2<f64>,
+    },
+    /// A global path answering `plan_seq` (empty: no frontier left).
+    GlobalPath {
+        /// The plan it answers.
+        plan_seq: u64,
+        /// Who made it.
+        kind: PathKind,
+        /// Poses to follow in turn, map frame.
+        poses: Vec<Isometry2<f64>>,
+    },
+    /// The answer to [`Command::CheckServices`]: the services alive now.
+    ServicesAlive(Vec<String>),
+    /// A timer tick (the control period).
+    Tick,
+}
+
+/// What the loop must do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Command {
+    /// Publish a `plan_request`.
+    Request {
+        /// The new plan's seq.
+        plan_seq: u64,
+        /// Local or global.
+        scope: PlanScope,
+        /// Why.
+        reason: PlanReason,
+    },
+    /// Publish a `cmd_vel` (base frame; zero = stop).
+    Velocity {
+        /// Linear velocity, base frame, m/s.
+        linear_mps: Vector2<f64>,
+        /// Yaw rate, rad/s.
+        angular_radps: f64,
+    },
+    /// Find out which services are alive and answer with [`Event::ServicesAlive`].
+    CheckServices,
+}
+
+impl Command {
+    /// The zero velocity.
+    pub fn stop() -> Self {
+        Self::Velocity {
+            linear_mps: Vector2::zeros(),
+            angular_radps: 0.0,
+        }
+    }
+}
+
+/// Where the tracker is in its cycle.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Phase {
+    /// Waiting for the services in `wait_for` (since wall second `since_s`).
+    WaitServices {
+        /// Wall seconds.
+        since_s: f64,
+    },
+    /// They are alive; the first request goes out at wall second `until_s` (once odometry and a
+    /// map have arrived).
+    Grace {
+        /// Wall seconds.
+        until_s: f64,
+    },
+    /// Waiting for the answer to plan `seq`, asked at wall second `at_s`.
+    Requested {
+        /// The plan.
+        seq: u64,
+        /// Its scope.
+        scope: PlanScope,
+        /// Its reason.
+        reason: PlanReason,
+        /// Wall seconds.
+        at_s: f64,
+    },
+    /// Following the poses of plan `seq`, pose `idx` now.
+    Following {
+        /// The plan.
+        seq: u64,
+        /// Local view or global path.
+        kind: PathKind,
+        /// The poses, map frame.
+        goals: Vec<Isometry2<f64>>,
+        /// The pose being driven to.
+        idx: usize,
+        /// Sim second the leg started.
+        leg_start_s: f64,
+        /// Sim seconds the leg may take.
+        leg_budget_s: f64,
+        /// Where the leg started (map frame, metres): the line to stay on.
+        from: Vector2<f64>,
+    },
+    /// Stopped after plan `seq`; waiting for a map at least as new as sim second `since_s`.
+    Settling {
+        /// The plan.
+        seq: u64,
+        /// Local view or global path.
+        kind: PathKind,
+        /// Sim seconds.
+        since_s: f64,
+        /// Whether the goal was reached (else it was unreachable in time).
+        reached: bool,
+    },
+    /// No frontier left: exploration complete.
+    Complete,
+}
+
+/// The tracker's state and rules.
+#[derive(Debug, Clone)]
+pub struct TrackerMachine {
+    cfg: TrackerConfig,
+    phase: Phase,
+    next_seq: u64,
+    stuck: StuckCounter,
+    known_at_decision: usize,
+    odom: Option<Odometry>,
+    period_s: f64,
+    map_known: usize,
+    map_stamp_s: f64,
+    have_map: bool,
+    last_alive_check_s: f64,
+}
+
+impl TrackerMachine {
+    /// A tracker starting at wall second `now_s`, waiting for its services.
+    pub fn new(cfg: TrackerConfig, now_s: f64) -> Self {
+        Self {
+            cfg,
+            phase: Phase::WaitServices { since_s: now_s },
+            next_seq: 1,
+            stuck: StuckCounter::default(),
+            known_at_decision: 0,
+            odom: None,
+            period_s: 0.02,
+            map_known: 0,
+            map_stamp_s: f64::NEG_INFINITY,
+            have_map: false,
+            last_alive_check_s: f64::NEG_INFINITY,
+        }
+    }
+
+    /// The phase.
+    pub fn phase(&self) -> &Phase {
+        &self.phase
+    }
+
+    /// Sim time of the last odometry (0 before any).
+    pub fn sim_time_s(&self) -> f64 {
+        self.odom.as_ref().map_or(0.0, |o| o.header.stamp.time_s)
+    }
+
+    /// Whether exploration is complete.
+    pub fn is_complete(&self) -> bool {
+        self.phase == Phase::Complete
+    }
+
+    /// What the status report says now: plan seq, state, distance to the goal (m), stuck moves
+    /// over the run.
+    pub fn status(&self) -> (u64, TrackState, f64, u32) {
+        let (seq, state, dist) = match &self.phase {
+            Phase::Following {
+                seq, goals, idx, ..
+            } => {
+                let d = self.odom.as_ref().map_or(0.0, |o| {
+                    (goals[*idx].translation.vector - o.map_from_robot.translation.vector).norm()
+                });
+                (*seq, TrackState::Following, d)
+            }
+            Phase::Settling { seq, .. } => (*seq, TrackState::Reached, 0.0),
+            Phase::Requested { seq, .. } => (
+                *seq,
+                if self.stuck.in_a_row() > 0 {
+                    TrackState::Stuck
+                } else {
+                    TrackState::Idle
+                },
+                0.0,
+            ),
+            _ => (0, TrackState::Idle, 0.0),
+        };
+        (seq, state, dist, self.stuck.total())
+    }
+
+    /// Takes `event` at wall second `now_s`; the commands to carry out, in order.
+    pub fn step(&mut self, event: Event, now_s: f64) -> Vec<Command> {
+        let mut out = Vec::new();
+        self.absorb(event, now_s, &mut out);
+        self.progress(now_s, &mut out);
+        out
+    }
+
+    /// Updates the state from the event itself.
+    fn absorb(&mut self, event: Event, now_s: f64, out: &mut Vec<Command>) {
+        match event {
+            Event::Odometry(o) => {
+                if let Some(prev) = &self.odom {
+                    let dt = o.header.stamp.time_s - prev.header.stamp.time_s;
+                    if dt > 1e-6 && dt < 1.0 {
+                        self.period_s = 0.8 * self.period_s + 0.2 * dt;
+                    }
+                }
+                self.odom = Some(o);
+            }
+            Event::Map {
+                known_cells,
+                stamp_s,
+            } => {
+                self.map_known = known_cells;
+                self.map_stamp_s = stamp_s;
+                self.have_map = true;
+            }
+            Event::NextBestView {
+                plan_seq,
+                map_from_goal,
+            } => {
+                if self.awaits(plan_seq) {
+                    self.follow(plan_seq, PathKind::Local, vec![map_from_goal]);
+                }
+            }
+            Event::GlobalPath {
+                plan_seq,
+                kind,
+                poses,
+            } => {
+                if !self.awaits(plan_seq) {
+                } else if poses.is_empty() {
+                    tracing::info!(
+                        plan = plan_seq,
+                        sim_time_s = self.sim_time_s(),
+                        "exploration complete: no frontier left"
+                    );
+                    out.push(Command::stop());
+                    self.phase = Phase::Complete;
+                } else {
+                    self.stuck.reset();
+                    self.follow(plan_seq, kind, poses);
+                }
+            }
+            Event::ServicesAlive(alive) => {
+                if let Phase::WaitServices { since_s } = self.phase {
+                    let missing: Vec<&String> = self
+                        .cfg
+                        .wait_for
+                        .iter()
+                        .filter(|w| !alive.contains(w))
+                        .collect();
+                    let timed_out = now_s - since_s > self.cfg.wait_for_timeout_s;
+                    if missing.is_empty() || timed_out {
+                        if !missing.is_empty() {
+                            tracing::warn!(?missing, "services still missing: starting anyway");
+                        }
+                        self.phase = Phase::Grace {
+                            until_s: now_s + self.cfg.startup_grace_s,
+                        };
+                    }
+                }
+            }
+            Event::Tick => {}
+        }
+    }
+
+    /// Whether the tracker waits for the answer to plan `seq`.
+    fn awaits(&self, seq: u64) -> bool {
+        matches!(self.phase, Phase::Requested { seq: s, .. } if s == seq)
+    }
+
+    /// Moves the state machine on after an event.
+    fn progress(&mut self, now_s: f64, out: &mut Vec<Command>) {
+        match self.phase.clone() {
+            Phase::WaitServices { .. } => {
+                if now_s - self.last_alive_check_s >= ALIVE_CHECK_PERIOD_S {
+                    self.last_alive_check_s = now_s;
+                    out.push(Command::CheckServices);
+                }
+            }
+            Phase::Grace { until_s } => {
+                if now_s >= until_s && self.odom.is_some() && self.have_map {
+                    self.known_at_decision = self.map_known;
+                    self.request(PlanScope::Local, PlanReason::Start, now_s, out);
+                }
+            }
+            Phase::Requested {
+                seq,
+                scope,
+                reason,
+                at_s,
+            } => {
+                if now_s - at_s > self.cfg.plan_timeout_s {
+                    tracing::warn!(plan = seq, ?scope, ?reason, "no answer: asking again");
+                    self.request(scope, PlanReason::Timeout, now_s, out);
+                }
+            }
+            Phase::Following {
+                seq,
+                kind,
+                goals,
+                idx,
+                leg_start_s,
+                leg_budget_s,
+                from,
+            } => self.drive(seq, kind, &goals, idx, leg_start_s, leg_budget_s, from, out),
+            Phase::Settling {
+                seq,
+                kind,
+                since_s,
+                reached,
+            } => {
+                if self.map_stamp_s >= since_s {
+                    self.after_move(seq, kind, reached, now_s, out);
+                }
+            }
+            Phase::Complete => {}
+        }
+    }
+
+    /// One control period of following: arrive, give up on the leg, or command a velocity.
+    #[allow(clippy::too_many_arguments)]
+    fn drive(
+        &mut self,
+        seq: u64,
+        kind: PathKind,
+        goals: &[Isometry2<f64>],
+        idx: usize,
+        leg_start_s: f64,
+        leg_budget_s: f64,
+        from: Vector2<f64>,
+        out: &mut Vec<Command>,
+    ) {
+        let Some(o) = self.odom.clone() else { return };
+        let Some(goal) = goals.get(idx).copied() else {
+            return;
+        };
+        let cfg = &self.cfg;
+        let pose = o.map_from_robot;
+        let d = (goal.translation.vector - pose.translation.vector).norm();
+        let dpsi = shortest_yaw_diff(pose.rotation.angle(), goal.rotation.angle()).abs();
+        let at_rest = o.linear_mps.norm() < AT_REST_MPS && o.angular_radps.abs() < AT_REST_RADPS;
+        let now = self.sim_time_s();
+        if d < cfg.goal_tolerance_m && dpsi < cfg.yaw_tolerance_rad && at_rest {
+            if let Some(next) = goals.get(idx + 1) {
+                self.phase = Phase::Following {
+                    seq,
+                    kind,
+                    goals: goals.to_vec(),
+                    idx: idx + 1,
+                    leg_start_s: now,
+                    leg_budget_s: self.leg_budget_s(&pose, next),
+                    from: goal.translation.vector,
+                };
+            } else {
+                out.push(Command::stop());
+                self.settle(seq, kind, true);
+            }
+        } else if now - leg_start_s > leg_budget_s {
+            tracing::warn!(
+                plan = seq,
+                distance_m = d,
+                "goal not reached in time: unreachable"
+            );
+            out.push(Command::stop());
+            self.settle(seq, kind, false);
+        } else {
+            let (v, w) = control(
+                &cfg.profile,
+                &pose,
+                o.angular_radps,
+                &from,
+                &goal,
+                self.period_s,
+                cfg.goal_tolerance_m,
+                cfg.yaw_tolerance_rad,
+            );
+            out.push(Command::Velocity {
+                linear_mps: v,
+                angular_radps: w,
+            });
+        }
+    }
+
+    /// The move of plan `seq` is over and the map has caught up: count it, ask for the next plan.
+    fn after_move(
+        &mut self,
+        seq: u64,
+        kind: PathKind,
+        reached: bool,
+        now_s: f64,
+        out: &mut Vec<Command>,
+    ) {
+        let newly = self.map_known.saturating_sub(self.known_at_decision);
+        self.known_at_decision = self.map_known;
+        if kind == PathKind::Local {
+            self.stuck.record_move(newly);
+        }
+        tracing::debug!(
+            plan = seq,
+            newly,
+            stuck = self.stuck.in_a_row(),
+            "move done"
+        );
+        if self.stuck.is_stuck(self.cfg.stuck_threshold) {
+            self.stuck.reset();
+            self.request(PlanScope::Global, PlanReason::Stuck, now_s, out);
+        } else {
+            let reason = if reached {
+                PlanReason::GoalReached
+            } else {
+                PlanReason::GoalUnreachable
+            };
+            self.request(PlanScope::Local, reason, now_s, out);
+        }
+    }
+
+    fn settle(&mut self, seq: u64, kind: PathKind, reached: bool) {
+        self.phase = Phase::Settling {
+            seq,
+            kind,
+            since_s: self.sim_time_s(),
+            reached,
+        };
+    }
+
+    fn request(
+        &mut self,
+        scope: PlanScope,
+        reason: PlanReason,
+        now_s: f64,
+        out: &mut Vec<Command>,
+    ) {
+        let seq = self.next_seq;
+        self.next_seq += 1;
+        tracing::debug!(plan = seq, ?scope, ?reason, "plan requested");
+        out.push(Command::Request {
+            plan_seq: seq,
+            scope,
+            reason,
+        });
+        self.phase = Phase::Requested {
+            seq,
+            scope,
+            reason,
+            at_s: now_s,
+        };
+    }
+
+    /// Sim seconds a leg from `a` to `b` may take before it counts as unreachable.
+    fn leg_budget_s(&self, a: &Isometry2<f64>, b: &Isometry2<f64>) -> f64 {
+        self.cfg.move_timeout_factor * ramp_time_s(&self.cfg.profile, a, b) + 2.0
+    }
+
+    fn follow(&mut self, seq: u64, kind: PathKind, goals: Vec<Isometry2<f64>>) {
+        let start = self
+            .odom
+            .as_ref()
+            .map_or(Isometry2::identity(), |o| o.map_from_robot);
+        let budget = goals.first().map_or(0.0, |g| self.leg_budget_s(&start, g));
+        self.phase = Phase::Following {
+            seq,
+            kind,
+            goals,
+            idx: 0,
+            leg_start_s: self.sim_time_s(),
+            leg_budget_s: budget,
+            from: start.translation.vector,
+        };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vantage_core::motion::RobotProfile;
+    use vantage_msgs::{frames, Header, Stamp};
+
+    fn cfg() -> TrackerConfig {
+        TrackerConfig {
+            goal_tolerance_m: 0.05,
+            yaw_tolerance_rad: 0.05,
+            stuck_threshold: 2,
+            plan_timeout_s: 3.0,
+            move_timeout_factor: 3.0,
+            wait_for: vec!["mapper".into(), "gain".into()],
+            wait_for_timeout_s: 60.0,
+            startup_grace_s: 1.0,
+            status_period_s: 0.5,
+            profile: RobotProfile::paper(),
+        }
+    }
+
+    fn odom(x: f64, y: f64, yaw: f64, t: f64, moving: bool) -> Event {
+        Event::Odometry(Odometry {
+            header: Header::new("r", 0, Stamp::sim(t), frames::MAP),
+            child_frame_id: frames::BASE_LINK.into(),
+            map_from_robot: Isometry2::new(Vector2::new(x, y), yaw),
+            linear_mps: if moving {
+                Vector2::new(0.5, 0.0)
+            } else {
+                Vector2::zeros()
+            },
+            angular_radps: 0.0,
+        })
+    }
+
+    fn map(known: usize, t: f64) -> Event {
+        Event::Map {
+            known_cells: known,
+            stamp_s: t,
+        }
+    }
+
+    fn requests(cmds: &[Command]) -> Vec<(u64, PlanScope, PlanReason)> {
+        cmds.iter()
+            .filter_map(|c| match c {
+                Command::Request {
+                    plan_seq,
+                    scope,
+                    reason,
+                } => Some((*plan_seq, *scope, *reason)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// A tracker that has asked for plan 1 (local, start) at wall second 2.
+    fn started() -> TrackerMachine {
+        let mut m = TrackerMachine::new(cfg(), 0.0);
+        assert_eq!(m.step(Event::Tick, 0.0), vec![Command::CheckServices]);
+        // Only one of two services alive: still waiting; no second check within the period.
+        assert!(m
+            .step(Event::ServicesAlive(vec!["mapper".into()]), 0.1)
+            .is_empty());
+        assert!(matches!(m.phase(), Phase::WaitServices { .. }));
+        m.step(
+            Event::ServicesAlive(vec!["mapper".into(), "gain".into()]),
+            0.5,
+        );
+        assert_eq!(m.phase(), &Phase::Grace { until_s: 1.5 });
+        // Grace over, but no odometry or map yet: nothing.
+        assert!(m.step(Event::Tick, 1.6).is_empty());
+        m.step(odom(1.0, 1.0, 0.0, 0.0, false), 1.7);
+        let cmds = m.step(map(100, 0.0), 2.0);
+        assert_eq!(
+            requests(&cmds),
+            vec![(1, PlanScope::Local, PlanReason::Start)]
+        );
+        m
+    }
+
+    /// Drives `m` to the goal of its current leg and lets it settle with `known` cells mapped.
+    fn arrive(
+        m: &mut TrackerMachine,
+        x: f64,
+        y: f64,
+        yaw: f64,
+        t: f64,
+        known: usize,
+    ) -> Vec<Command> {
+        let cmds = m.step(odom(x, y, yaw, t, false), 10.0);
+        assert!(cmds.contains(&Command::stop()), "{cmds:?}");
+        assert!(matches!(m.phase(), Phase::Settling { reached: true, .. }));
+        // A map older than the arrival does not end the settling.
+        assert!(m.step(map(known, t - 0.5), 10.1).is_empty());
+        m.step(map(known, t), 10.2)
+    }
+
+    #[test]
+    fn it_waits_for_its_services_and_then_asks_for_a_first_plan() {
+        let m = started();
+        assert!(matches!(m.phase(), Phase::Requested { seq: 1, .. }));
+    }
+
+    #[test]
+    fn missing_services_are_waited_for_only_until_the_timeout() {
+        let mut m = TrackerMachine::new(cfg(), 0.0);
+        m.step(Event::ServicesAlive(vec![]), 30.0);
+        assert!(matches!(m.phase(), Phase::WaitServices { .. }));
+        m.step(Event::ServicesAlive(vec![]), 61.0);
+        assert_eq!(m.phase(), &Phase::Grace { until_s: 62.0 });
+    }
+
+    #[test]
+    fn a_view_is_driven_to_and_arrival_asks_for_the_next_local_plan() {
+        let mut m = started();
+        // An answer to another plan is ignored.
+        let goal = Isometry2::new(Vector2::new(3.0, 1.0), 0.0);
+        m.step(
+            Event::NextBestView {
+                plan_seq: 7,
+                map_from_goal: goal,
+            },
+            2.1,
+        );
+        assert!(matches!(m.phase(), Phase::Requested { seq: 1, .. }));
+        m.step(
+            Event::NextBestView {
+                plan_seq: 1,
+                map_from_goal: goal,
+            },
+            2.1,
+        );
+        // Driving: a velocity towards the goal (+x), within the limits.
+        let cmds = m.step(odom(1.5, 1.0, 0.0, 1.0, true), 2.2);
+        match cmds.as_slice() {
+            [Command::Velocity { linear_mps, .. }] => {
+                assert!(linear_mps.x > 0.0 && linear_mps.norm() <= 1.0 + 1e-9)
+            }
+            other => panic!("expected one velocity, got {other:?}"),
+        }
+        assert_eq!(m.status().1, TrackState::Following);
+        let cmds = arrive(&mut m, 3.0, 1.0, 0.0, 3.0, 150);
+        assert_eq!(
+            requests(&cmds),
+            vec![(2, PlanScope::Local, PlanReason::GoalReached)]
+        );
+        assert_eq!(m.status().3, 0, "the move revealed cells: not stuck");
+    }
+
+    #[test]
+    fn moves_that_reveal_nothing_make_the_next_plan_global() {
+        let mut m = started();
+        let goal = Isometry2::new(Vector2::new(1.0, 1.0), 0.0);
+        for (plan, t) in [(1u64, 1.0), (2, 2.0)] {
+            m.step(
+                Event::NextBestView {
+                    plan_seq: plan,
+                    map_from_goal: goal,
+                },
+                3.0,
+            );
+            let cmds = arrive(&mut m, 1.0, 1.0, 0.0, t, 100);
+            let want = if plan == 1 {
+                (2, PlanScope::Local, PlanReason::GoalReached)
+            } else {
+                (3, PlanScope::Global, PlanReason::Stuck)
+            };
+            assert_eq!(requests(&cmds), vec![want]);
+        }
+        assert_eq!(m.status().3, 2);
+    }
+
+    #[test]
+    fn an_unanswered_request_is_repeated_with_a_new_seq() {
+        let mut m = started();
+        assert!(requests(&m.step(Event::Tick, 4.9)).is_empty());
+        assert_eq!(
+            requests(&m.step(Event::Tick, 5.1)),
+            vec![(2, PlanScope::Local, PlanReason::Timeout)]
+        );
+        // The late answer to plan 1 is ignored.
+        m.step(
+            Event::NextBestView {
+                plan_seq: 1,
+                map_from_goal: Isometry2::identity(),
+            },
+            5.2,
+        );
+        assert!(matches!(m.phase(), Phase::Requested { seq: 2, .. }));
+    }
+
+    #[test]
+    fn a_leg_that_overruns_its_budget_is_unreachable() {
+        let mut m = started();
+        let goal = Isometry2::new(Vector2::new(2.0, 1.0), 0.0);
+        m.step(
+            Event::NextBestView {
+                plan_seq: 1,
+                map_from_goal: goal,
+            },
+            2.1,
+        );
+        let budget = match m.phase() {
+            Phase::Following { leg_budget_s, .. } => *leg_budget_s,
+            other => panic!("{other:?}"),
+        };
+        let cmds = m.step(odom(1.2, 1.0, 0.0, budget + 0.1, false), 3.0);
+        assert_eq!(cmds, vec![Command::stop()]);
+        assert!(matches!(m.phase(), Phase::Settling { reached: false, .. }));
+        let cmds = m.step(map(120, budget + 0.1), 3.1);
+        assert_eq!(
+            requests(&cmds),
+            vec![(2, PlanScope::Local, PlanReason::GoalUnreachable)]
+        );
+    }
+
+    #[test]
+    fn a_global_path_is_followed_pose_by_pose_and_an_empty_one_completes() {
+        let mut m = started();
+        // Time out into a global request is not needed: answer plan 1 with a global path.
+        let a = Isometry2::new(Vector2::new(2.0, 1.0), 0.0);
+        let b = Isometry2::new(Vector2::new(2.0, 3.0), 1.5);
+        m.step(
+            Event::GlobalPath {
+                plan_seq: 1,
+                kind: PathKind::GlobalFrontier,
+                poses: vec![a, b],
+            },
+            2.1,
+        );
+        let cmds = m.step(odom(2.0, 1.0, 0.0, 1.0, false), 2.2);
+        assert!(requests(&cmds).is_empty());
+        match m.phase() {
+            Phase::Following { idx, from, .. } => {
+                assert_eq!(*idx, 1);
+                assert_eq!(*from, a.translation.vector);
+            }
+            other => panic!("{other:?}"),
+        }
+        let cmds = arrive(&mut m, 2.0, 3.0, 1.5, 2.0, 100);
+        // Global moves never count as stuck.
+        assert_eq!(
+            requests(&cmds),
+            vec![(2, PlanScope::Local, PlanReason::GoalReached)]
+        );
+        assert_eq!(m.status().3, 0);
+        let cmds = m.step(
+            Event::GlobalPath {
+                plan_seq: 2,
+                kind: PathKind::GlobalFrontier,
+                poses: vec![],
+            },
+            11.0,
+        );
+        assert_eq!(cmds, vec![Command::stop()]);
+        assert!(m.is_complete());
+        assert!(m.step(Event::Tick, 100.0).is_empty());
+    }
+}

@@ -1,0 +1,115 @@
+//! The seven services in one process over the in-memory bus explore a small maze to the end. Each
+//! service's own decisions are unit-tested in its crate; `tests/runtime.rs` runs them as processes.
+
+use std::time::Duration;
+
+use vantage_bus::{run_service, shutdown_channel, Bus, MemoryHub, Settings};
+use vantage_msgs::topics;
+use vantage_runtime::settings;
+use {
+    vantage_cropper as cropper, vantage_frontier as frontier, vantage_gain as gain,
+    vantage_mapper as mapper, vantage_sampler as sampler, vantage_sim_bridge as sim_bridge,
+    vantage_tracker as tracker,
+};
+
+fn test_settings(extra: &str) -> Settings {
+    settings::from_toml(&format!(
+        r#"
+[sim_bridge]
+world = "maze"
+seed = 5
+size_m = 12.0
+real_time_factor = 40.0
+[mapper]
+width_m = 12.0
+height_m = 12.0
+snapshot_path = ""
+[tracker]
+startup_grace_s = 0.2
+{extra}
+"#
+    ))
+    .expect("settings")
+}
+
+async fn start_all(
+    hub: &MemoryHub,
+    s: &Settings,
+) -> Vec<tokio::task::JoinHandle<Result<(), vantage_bus::ServiceError>>> {
+    let (trigger, shutdown) = shutdown_channel();
+    std::mem::forget(trigger);
+    let bus = |n: &str| Bus::in_memory("tb3", n, hub).expect("bus");
+    vec![
+        tokio::spawn(run_service(
+            sim_bridge::SimBridge::from_settings(s).expect("sim"),
+            bus("sim-bridge"),
+            shutdown.clone(),
+        )),
+        tokio::spawn(run_service(
+            mapper::Mapper::from_settings(s).expect("mapper"),
+            bus("mapper"),
+            shutdown.clone(),
+        )),
+        tokio::spawn(run_service(
+            cropper::Cropper::from_settings(s).expect("cropper"),
+            bus("cropper"),
+            shutdown.clone(),
+        )),
+        tokio::spawn(run_service(
+            sampler::SamplerService::from_settings(s).expect("sampler"),
+            bus("sampler"),
+            shutdown.clone(),
+        )),
+        tokio::spawn(run_service(
+            gain::GainService::from_settings(s).expect("gain"),
+            bus("gain"),
+            shutdown.clone(),
+        )),
+        tokio::spawn(run_service(
+            frontier::Frontier::from_settings(s).expect("frontier"),
+            bus("frontier"),
+            shutdown.clone(),
+        )),
+        tokio::spawn(run_service(
+            tracker::Tracker::from_settings(s).expect("tracker"),
+            bus("tracker"),
+            shutdown,
+        )),
+    ]
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn seven_services_explore_a_small_maze_in_memory() {
+    let hub = MemoryHub::new();
+    let s = test_settings("");
+    let sim = sim_bridge::SimBridgeConfig::from_settings(&s).expect("cfg");
+    let (world, start) = sim.world.load().expect("world");
+    let explorable = world.explorable_area(&start);
+    let watcher = Bus::in_memory("tb3", "test", &hub).expect("bus");
+    let mut paths = watcher.subscriber(topics::GLOBAL_PATH).await.expect("sub");
+    let mut maps = watcher.subscriber(topics::MAP).await.expect("sub");
+    let tasks = start_all(&hub, &s).await;
+    let mut last_known = 0;
+    let done = tokio::time::timeout(Duration::from_secs(240), async {
+        loop {
+            tokio::select! {
+                p = paths.recv() => if p.expect("path").poses.is_empty() { break },
+                m = maps.recv() => last_known = vantage_runtime::convert::known_cells(&m.expect("map")),
+            }
+        }
+    })
+    .await;
+    while let Some(m) = maps.try_recv() {
+        last_known = vantage_runtime::convert::known_cells(&m);
+    }
+    let frac = last_known as f64 / explorable as f64;
+    assert!(
+        done.is_ok(),
+        "exploration did not complete in time ({:.1} % explored)",
+        100.0 * frac
+    );
+    assert!(frac >= 0.95, "explored only {:.1} %", 100.0 * frac);
+    for t in &tasks {
+        assert!(!t.is_finished(), "a service stopped");
+    }
+}
