@@ -6,10 +6,10 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::time::Instant;
-use vantage_learn::dataset::{
+use vantage_train::dataset::{
     concat, generate, merge, Compression, Dataset, DatasetConfig, ModelExplorer, Shard,
 };
-use vantage_learn::train::{train, ModelType, TrainConfig, TrainEvent};
+use vantage_train::train::{train, ModelType, TrainConfig, TrainEvent};
 
 fn bar(len: u64, template: &str) -> ProgressBar {
     let b = ProgressBar::new(len);

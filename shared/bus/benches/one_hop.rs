@@ -14,8 +14,9 @@
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, Criterion};
+use vantage_bus::FixedShape;
 use vantage_bus::{Bus, BusConfig, Publisher, Settings, Subscriber};
-use vantage_msgs::{fixtures, topics, FixedShape, LocalMap};
+use vantage_msgs::{fixtures, topics, LocalMap};
 
 struct Hop {
     name: &'static str,

@@ -10,11 +10,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use crate::fixed::FixedShape;
 use tokio::sync::mpsc;
 use vantage_msgs::topics::{liveliness_key, topic_key};
-use vantage_msgs::{
-    decode, encode, DecodeError, Encoded, FixedShape, Topic, WireMessage, ZeroCopy,
-};
+use vantage_msgs::{decode, encode, DecodeError, Encoded, Topic, WireMessage, ZeroCopy};
 
 use crate::config::{BusConfig, TransportKind};
 use crate::error::{BusError, PublishError};
@@ -182,17 +181,18 @@ struct FixedSink<T: FixedShape> {
 
 impl<T: FixedShape> Sink<T> for FixedSink<T> {
     fn send(&self, msg: &T) -> Result<(), PublishError> {
-        let fixed = msg.to_fixed().map_err(|source| PublishError::TooLarge {
-            key: self.key.clone(),
-            source,
-        })?;
-        self.publisher
-            .send(fixed)
-            .map_err(|reason| PublishError::Transport {
+        use crate::iox::FixedSendError;
+        self.publisher.send(msg).map_err(|e| match e {
+            FixedSendError::TooLarge(source) => PublishError::TooLarge {
+                key: self.key.clone(),
+                source,
+            },
+            FixedSendError::Transport(reason) => PublishError::Transport {
                 key: self.key.clone(),
                 transport: TransportKind::Iceoryx2,
                 reason,
-            })
+            },
+        })
     }
 }
 

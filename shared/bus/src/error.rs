@@ -48,7 +48,7 @@ pub enum PublishError {
         /// The topic key.
         key: String,
         /// The field that does not fit.
-        source: vantage_msgs::ToFixedError,
+        source: crate::fixed::ToFixedError,
     },
     /// The transport failed to send.
     #[error("publishing on `{key}` over {transport} failed: {reason}")]

@@ -14,7 +14,9 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher as IoxPublisher;
 use iceoryx2::prelude::*;
 use iceoryx2::service::ipc_threadsafe;
-use vantage_msgs::{DecodeError, FixedShape};
+use vantage_msgs::DecodeError;
+
+use crate::fixed::FixedShape;
 
 use crate::config::{IoxSettings, IoxWake};
 use crate::error::BusError;
@@ -268,20 +270,38 @@ pub(crate) struct FixedPub<T: FixedShape> {
 }
 
 impl<T: FixedShape> FixedPub<T> {
-    pub(crate) fn send(&self, fixed: T::Fixed) -> Result<(), String> {
-        let sample = self
+    /// Loans a sample, writes `msg` into it in place and sends it: no twin is built and copied.
+    pub(crate) fn send(&self, msg: &T) -> Result<(), FixedSendError> {
+        let mut sample = self
             .publisher
             .loan_uninit()
-            .map_err(|e| format!("loan: {e:?}"))?;
+            .map_err(|e| FixedSendError::Transport(format!("loan: {e:?}")))?;
+        // SAFETY: `T::Fixed` is `#[repr(C)]` plain numbers and arrays of them (the contract of
+        // `FixedShape`), so the all-zero bit pattern written here is a valid value of it.
+        #[allow(unsafe_code)]
+        let mut sample = unsafe {
+            sample.payload_mut().as_mut_ptr().write_bytes(0, 1);
+            sample.assume_init()
+        };
+        msg.write_fixed(sample.payload_mut())
+            .map_err(FixedSendError::TooLarge)?;
         sample
-            .write_payload(fixed)
             .send()
-            .map_err(|e| format!("send: {e:?}"))?;
+            .map_err(|e| FixedSendError::Transport(format!("send: {e:?}")))?;
         self.notifier
             .notify()
-            .map_err(|e| format!("notify: {e:?}"))?;
+            .map_err(|e| FixedSendError::Transport(format!("notify: {e:?}")))?;
         Ok(())
     }
+}
+
+/// Why a fixed-shape payload was not sent.
+#[derive(Debug)]
+pub(crate) enum FixedSendError {
+    /// The message does not fit its twin.
+    TooLarge(crate::fixed::ToFixedError),
+    /// iceoryx2 refused (loan, send or notify).
+    Transport(String),
 }
 
 /// Stops the subscriber thread when dropped and waits for it (at most one wait period, 50 ms),

@@ -4,6 +4,8 @@
 //! * [`config`] — `Settings` (defaults → deploy TOML → `VANTAGE_…` env) and the validated
 //!   [`BusConfig`]; every error names its key.
 //! * [`bus`] — [`Bus`], [`Publisher`], [`Subscriber`]: typed by the topic table of `vantage-msgs`.
+//! * [`fixed`] — the `#[repr(C)]` twins of the scan and the local map that iceoryx2 carries
+//!   zero-copy (written and read in place in shared memory).
 //! * [`service`] — the [`Service`] trait, [`Shutdown`] signal, and [`run_service`], which logs what
 //!   a service listens to and publishes, keeps its liveliness token and heartbeat, and stops it
 //!   gracefully.
@@ -29,6 +31,7 @@
 pub mod bus;
 pub mod config;
 pub mod error;
+pub mod fixed;
 mod iox;
 mod memory;
 pub mod service;
@@ -42,6 +45,7 @@ pub use config::{
     ZenohSettings,
 };
 pub use error::{BusError, PublishError};
+pub use fixed::{FixedLaserScan, FixedLocalMap, FixedShape, ToFixedError};
 pub use memory::MemoryHub;
 pub use service::{
     run_service, shutdown_channel, shutdown_on_signals, Service, ServiceContext, ServiceError,

@@ -1,15 +1,15 @@
-//! vantage-learn: the learned models of Vantage — ONNX export, tract-onnx inference, model cards and
-//! the import of the authors' published weights.
+//! vantage-learn: the learned models of Vantage at run time — tract-onnx inference, model cards,
+//! ONNX export and the import of the authors' published weights. What services link: no training
+//! framework, no dataset generation (both live in `vantage-train`).
 //!
 //! * [`export`] builds ONNX graphs (MLPs, the CNN gain model) from weights held in memory and writes
-//!   `.onnx` files; the import and (later) the Rust training code both export through it.
+//!   `.onnx` files; the import and the training code (`vantage-train`) both export through it.
 //! * [`card`] is the JSON model card written next to every model (`foo.onnx` + `foo.card.json`).
 //! * [`model`] loads a model with its card, checks one against the other, and runs batches with tract.
 //! * [`layout`] holds the input conventions (the original one: [`layout::LAYOUT_ORIGINAL_V1`]).
-//! * [`published`] imports `published_weights/*.npz` ([`import_published`]); [`npz`] reads them.
-//! * [`dataset`] generates the training data (Maze worlds explored by Uniform, NBVs + negatives) as `.npz`.
-//! * `train` (feature `train`, on by default) trains the networks with burn and exports them through
-//!   [`export`].
+//! * [`published`] imports `published_weights/*.npz` ([`import_published`]); [`npz`] reads them,
+//!   [`npy`] is the one `.npy` reader and writer (weights here, datasets in `vantage-train`).
+//! * [`planners`] — the learned samplers and gains behind the core's `Sampler` / `GainEvaluator`.
 //!
 //! Loading and running a model:
 //!
@@ -35,15 +35,13 @@
 //! deterministic.
 
 pub mod card;
-pub mod dataset;
 pub mod export;
 pub mod layout;
 pub mod model;
+pub mod npy;
 pub mod npz;
 pub mod planners;
 pub mod published;
-#[cfg(feature = "train")]
-pub mod train;
 
 pub use card::{card_path_for, ModelCard, ModelKind};
 pub use model::{LearnedModel, ModelLoadError, RunError};

@@ -1,13 +1,27 @@
 //! Reading NumPy `.npz` archives (a zip of `.npy` files), as written by `numpy.savez`.
 //!
-//! Only what weight files need: little-endian `f4`, `f8`, `i4` and `i8` arrays in C order. Anything else
+//! The arrays are parsed by [`crate::npy`] (little-endian numeric arrays in C order). Anything else
 //! (Fortran order, big-endian, object arrays) is refused with an error that names the file and the entry,
-//! never guessed at.
+//! never guessed at. [`read_entry`] is the one way an archive entry is read (the datasets of
+//! `vantage-train` use it too): the size the archive declares is never trusted for an allocation.
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::Read;
 use std::path::{Path, PathBuf};
+
+pub use crate::npy::{parse_npy, NpyArray, NpyData};
+
+/// Most bytes reserved up front for an archive entry, whatever size the archive declares (a forged
+/// size must not allocate gigabytes); larger entries grow as they are read.
+const MAX_RESERVE: u64 = 64 << 20;
+
+/// Reads a whole archive entry that declares `declared_size` bytes.
+pub fn read_entry(entry: &mut impl Read, declared_size: u64) -> std::io::Result<Vec<u8>> {
+    let mut bytes = Vec::with_capacity(declared_size.min(MAX_RESERVE) as usize);
+    entry.read_to_end(&mut bytes)?;
+    Ok(bytes)
+}
 
 /// Why an `.npz` archive (or one of its `.npy` entries) could not be read.
 #[derive(Debug, thiserror::Error)]
@@ -62,37 +76,6 @@ pub enum NpzError {
     },
 }
 
-/// The element values of one array, in the file's own type.
-#[derive(Clone, Debug, PartialEq)]
-pub enum NpyData {
-    /// `<f4`
-    F32(Vec<f32>),
-    /// `<f8`
-    F64(Vec<f64>),
-    /// `<i4` or `<i8` (widened)
-    I64(Vec<i64>),
-}
-
-/// One array of an archive: shape (C order) and values.
-#[derive(Clone, Debug, PartialEq)]
-pub struct NpyArray {
-    /// Dimensions, outermost first (C order).
-    pub shape: Vec<usize>,
-    /// Values, row-major.
-    pub data: NpyData,
-}
-
-impl NpyArray {
-    /// The values converted to `f32` (f64 is rounded, integers cast).
-    pub fn to_f32(&self) -> Vec<f32> {
-        match &self.data {
-            NpyData::F32(v) => v.clone(),
-            NpyData::F64(v) => v.iter().map(|&x| x as f32).collect(),
-            NpyData::I64(v) => v.iter().map(|&x| x as f32).collect(),
-        }
-    }
-}
-
 /// All arrays of one `.npz` file, by key (the entry name without `.npy`), in sorted order.
 #[derive(Clone, Debug)]
 pub struct Npz {
@@ -118,8 +101,8 @@ impl Npz {
                 source,
             })?;
             let name = entry.name().to_string();
-            let mut bytes = Vec::with_capacity(usize::try_from(entry.size()).unwrap_or(0));
-            entry.read_to_end(&mut bytes).map_err(|e| NpzError::Entry {
+            let size = entry.size();
+            let bytes = read_entry(&mut entry, size).map_err(|e| NpzError::Entry {
                 path: path.to_path_buf(),
                 entry: name.clone(),
                 problem: format!("cannot decompress: {e}"),
@@ -170,108 +153,6 @@ impl Npz {
         }
         Ok(array.to_f32())
     }
-}
-
-/// Parses one `.npy` file (format versions 1, 2 and 3).
-pub fn parse_npy(bytes: &[u8]) -> Result<NpyArray, String> {
-    const MAGIC: &[u8] = b"\x93NUMPY";
-    if bytes.len() < 10 || &bytes[..6] != MAGIC {
-        return Err("not an .npy file (bad magic)".into());
-    }
-    let major = bytes[6];
-    let (header_len, header_start) = match major {
-        1 => (usize::from(u16::from_le_bytes([bytes[8], bytes[9]])), 10),
-        2 | 3 => {
-            if bytes.len() < 12 {
-                return Err("truncated header".into());
-            }
-            let len = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
-            (usize::try_from(len).map_err(|_| "header too long")?, 12)
-        }
-        v => return Err(format!("unsupported .npy format version {v}")),
-    };
-    let data_start = header_start + header_len;
-    let header = bytes
-        .get(header_start..data_start)
-        .ok_or("truncated header")
-        .and_then(|h| std::str::from_utf8(h).map_err(|_| "header is not text"))?;
-    let descr = dict_value(header, "descr").ok_or("header has no 'descr'")?;
-    let descr = descr.trim_matches(|c| c == '\'' || c == '"');
-    let fortran = dict_value(header, "fortran_order").ok_or("header has no 'fortran_order'")?;
-    if fortran != "False" {
-        return Err("Fortran-ordered arrays are not supported".into());
-    }
-    let shape_text = dict_value(header, "shape").ok_or("header has no 'shape'")?;
-    let shape = parse_shape(shape_text)?;
-    let count: usize = shape.iter().product();
-    let payload = &bytes[data_start..];
-    let elem = match descr {
-        "<f4" | "<i4" => 4,
-        "<f8" | "<i8" => 8,
-        other => {
-            return Err(format!(
-                "unsupported dtype {other:?} (need little-endian f4, f8, i4 or i8)"
-            ))
-        }
-    };
-    if payload.len() != count * elem {
-        return Err(format!(
-            "data has {} bytes, shape {:?} of {descr} needs {}",
-            payload.len(),
-            shape,
-            count * elem
-        ));
-    }
-    let data = match descr {
-        "<f4" => NpyData::F32(
-            payload
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect(),
-        ),
-        "<f8" => NpyData::F64(
-            payload
-                .chunks_exact(8)
-                .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
-                .collect(),
-        ),
-        "<i4" => NpyData::I64(
-            payload
-                .chunks_exact(4)
-                .map(|c| i64::from(i32::from_le_bytes([c[0], c[1], c[2], c[3]])))
-                .collect(),
-        ),
-        _ => NpyData::I64(
-            payload
-                .chunks_exact(8)
-                .map(|c| i64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
-                .collect(),
-        ),
-    };
-    Ok(NpyArray { shape, data })
-}
-
-/// The raw text of `'key': value` in a Python dict literal (value up to the next top-level comma).
-fn dict_value<'a>(header: &'a str, key: &str) -> Option<&'a str> {
-    let pattern = format!("'{key}':");
-    let start = header.find(&pattern)? + pattern.len();
-    let rest = header[start..].trim_start();
-    if rest.starts_with('(') {
-        let end = rest.find(')')?;
-        return Some(&rest[..=end]);
-    }
-    let end = rest.find([',', '}']).unwrap_or(rest.len());
-    Some(rest[..end].trim())
-}
-
-fn parse_shape(text: &str) -> Result<Vec<usize>, String> {
-    let inner = text.trim().trim_start_matches('(').trim_end_matches(')');
-    inner
-        .split(',')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .map(|s| s.parse::<usize>().map_err(|_| format!("bad shape {text}")))
-        .collect()
 }
 
 #[cfg(test)]

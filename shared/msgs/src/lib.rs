@@ -19,7 +19,6 @@
 
 pub mod codec;
 pub mod control;
-pub mod fixed;
 pub mod fixtures;
 pub mod header;
 pub mod map;
@@ -35,7 +34,6 @@ pub use codec::{decode, encode, encode_into, DecodeError, WireMessage, MAGIC, WI
 pub use control::{
     GainEvaluator, GainSwapAck, GainSwapRequest, Heartbeat, ServiceState, SwapOutcome,
 };
-pub use fixed::{FixedLaserScan, FixedLocalMap, FixedShape, ToFixedError};
 pub use header::{frames, Header, Stamp, TimeSource};
 pub use map::{
     CellChange, LocalMap, MapMetaData, OccupancyGrid, OccupancyGridDelta, LOCAL_FREE,
@@ -47,7 +45,7 @@ pub use plan::{
 };
 pub use sensor::{Clock, LaserScan, Odometry, PoseStamped, Twist};
 pub use topics::{validate_robot_id, Encoded, Topic, ZeroCopy};
-pub use validate::InvalidField;
+pub use validate::{InvalidField, MAX_NAME_LEN};
 
 /// Re-exported so users of the poses need not pin nalgebra themselves.
 pub use nalgebra;

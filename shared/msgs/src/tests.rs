@@ -1,11 +1,10 @@
 //! Codec tests for every wire type: round trip, truncation, foreign prefixes, random bytes, bit
-//! flips, invalid fields; and the fixed-shape twins' lossless round trip and corruption handling.
+//! flips, invalid fields.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::codec::{decode, encode, DecodeError, WireMessage, PREFIX_LEN, WIRE_VERSION};
-use crate::fixed::{FixedShape, LOCAL_MAP_MAX_CELLS, SCAN_MAX_RAYS};
 use crate::fixtures as fx;
 use crate::map::LocalMap;
 use crate::sensor::LaserScan;
@@ -225,90 +224,4 @@ fn a_huge_length_prefix_is_refused_without_allocating_it() {
         decode::<crate::Twist>(&bytes),
         Err(DecodeError::Malformed { .. })
     ));
-}
-
-#[test]
-fn fixed_twins_round_trip_bit_exactly() {
-    for rays in [2, 90, SCAN_MAX_RAYS] {
-        let scan = fx::laser_scan("robot-1", 3, rays);
-        let fixed = scan.to_fixed().expect("fits");
-        assert_eq!(LaserScan::from_fixed(&fixed), Ok(scan));
-    }
-    for (w, h) in [(1, 1), (50, 50), (100, 100), (7, 13)] {
-        let map = fx::local_map("robot-1", 4, w, h);
-        let fixed = map.to_fixed().expect("fits");
-        assert_eq!(LocalMap::from_fixed(&fixed), Ok(map));
-    }
-    let mut unreachable = fx::local_map("r", 1, 50, 50);
-    unreachable.has_reachable_unknown = false;
-    assert_eq!(
-        LocalMap::from_fixed(&unreachable.to_fixed().expect("fits")),
-        Ok(unreachable)
-    );
-}
-
-#[test]
-fn oversized_messages_do_not_fit_their_twins() {
-    let err = fx::laser_scan("r", 0, SCAN_MAX_RAYS + 1)
-        .to_fixed()
-        .expect_err("too many rays");
-    assert_eq!(
-        (err.field, err.len, err.capacity),
-        ("ranges_m", SCAN_MAX_RAYS + 1, SCAN_MAX_RAYS)
-    );
-    let err = fx::local_map("r", 0, 101, 100)
-        .to_fixed()
-        .expect_err("too many cells");
-    assert_eq!((err.field, err.capacity), ("cells", LOCAL_MAP_MAX_CELLS));
-}
-
-#[test]
-fn corrupt_fixed_twins_are_typed_errors() {
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let good = fx::local_map("r", 0, 50, 50).to_fixed().expect("fits");
-    let mut rejected = 0;
-    for _ in 0..300 {
-        let mut f = good;
-        match rng.gen_range(0..6) {
-            0 => f.width = rng.gen(),
-            1 => f.height = rng.gen(),
-            2 => f.has_reachable_unknown = rng.gen(),
-            3 => f.header.robot_id.len = rng.gen(),
-            4 => f.cells[rng.gen_range(0..2500)] = rng.gen(),
-            _ => f.map_from_robot.cos_yaw = rng.gen(),
-        }
-        match LocalMap::from_fixed(&f) {
-            Ok(m) => assert!(m.validate().is_ok()),
-            Err(e) => {
-                rejected += 1;
-                assert!(matches!(e, DecodeError::Invalid { .. }), "{e}");
-            }
-        }
-    }
-    assert!(
-        rejected > 150,
-        "only {rejected} of 300 corruptions rejected"
-    );
-    let mut f = good;
-    f.wire_version = 9;
-    assert!(matches!(
-        LocalMap::from_fixed(&f),
-        Err(DecodeError::WrongVersion { found: 9, .. })
-    ));
-    let mut s = fx::laser_scan("r", 0, 10).to_fixed().expect("fits");
-    s.ranges_len = SCAN_MAX_RAYS as u32 + 1;
-    assert!(matches!(
-        LaserScan::from_fixed(&s),
-        Err(DecodeError::Invalid { .. })
-    ));
-    s.ranges_len = 10;
-    s.header.stamp_source = 5;
-    let err = LaserScan::from_fixed(&s).expect_err("bad tag");
-    assert!(err.to_string().contains("header.stamp.source"), "{err}");
-}
-
-#[test]
-fn the_local_map_twin_is_about_ten_kilobytes() {
-    let size = std::mem::size_of::<crate::FixedLocalMap>();
-    assert!((10_000..10_400).contains(&size), "{size}");
 }

@@ -1,12 +1,12 @@
 //! Training the paper's networks in Rust with burn (CPU backend "flex"), then exporting them as ONNX +
-//! card through [`crate::export`].
+//! card through [`vantage_learn::export`].
 //!
 //! * [`TrainConfig`] picks the model ([`ModelType`]) and every hyper-parameter; [`TrainConfig::for_model`]
 //!   gives the defaults chosen for each (see `choices` in the cards and the field docs).
 //! * [`train`] fits one model on a [`Dataset`]: split by world (never by row), Adam, a validation loss per
 //!   epoch, early stopping on it (the best epoch's weights are kept), a progress callback, and — with a
 //!   checkpoint folder — a checkpoint after every epoch from which a later call resumes.
-//! * [`Trained::export`] writes `<stem>.onnx` + `<stem>.card.json` ([`crate::LearnedModel`] loads them).
+//! * [`Trained::export`] writes `<stem>.onnx` + `<stem>.card.json` ([`vantage_learn::LearnedModel`] loads them).
 //!
 //! Which rows each model learns from: the CVAE, CVAE+GJ and imitation learn from the chosen views
 //! (kind 0) only; the gain models G and CNN from all rows (chosen views plus random negatives, the

@@ -1,5 +1,7 @@
 //! Fixed-capacity `#[repr(C)]` twins of the two large same-host messages — the scan and the local
-//! map — for iceoryx2 zero-copy, with lossless conversion to and from the serde types.
+//! map — for iceoryx2 zero-copy, with lossless conversion to and from the wire types of
+//! `vantage-msgs`. They live here, beside the iceoryx2 transport, so that the message types stay
+//! free of any transport.
 //!
 //! Every field is a plain number or array: no `bool`s or Rust enums, because shared memory may hold
 //! any bit pattern and reading an invalid `bool` is undefined behaviour; flags and tags are `u8`s
@@ -14,11 +16,10 @@
 use iceoryx2::prelude::ZeroCopySend;
 use nalgebra::{Complex, Isometry2, Point2, Translation2, UnitComplex};
 
-use crate::codec::{DecodeError, WireMessage, WIRE_VERSION};
-use crate::header::{Header, Stamp, TimeSource};
-use crate::map::LocalMap;
-use crate::sensor::LaserScan;
-use crate::validate::{InvalidField, MAX_NAME_LEN};
+use vantage_msgs::{
+    DecodeError, Header, InvalidField, LaserScan, LocalMap, Stamp, TimeSource, WireMessage,
+    MAX_NAME_LEN, WIRE_VERSION,
+};
 
 /// Most rays a [`FixedLaserScan`] holds.
 pub const SCAN_MAX_RAYS: usize = 1024;
@@ -26,13 +27,31 @@ pub const SCAN_MAX_RAYS: usize = 1024;
 pub const LOCAL_MAP_MAX_CELLS: usize = 100 * 100;
 
 /// A message that has a fixed-shape twin for iceoryx2.
+///
+/// The twin is written *in place* into a sample loaned from shared memory
+/// ([`FixedShape::write_fixed`]: the used part of each array only) and read *in place* from a
+/// received sample ([`FixedShape::from_fixed`] copies just the used cells into the message it
+/// returns, then releases the sample) — no twin is ever built on the stack and copied.
+///
+/// Contract of `Fixed`: `#[repr(C)]`, plain numbers and arrays of them only, so that every bit
+/// pattern — in particular all zeros, which the iceoryx2 publisher writes into a fresh loan — is a
+/// valid value.
 pub trait FixedShape: WireMessage {
     /// The `#[repr(C)]` twin.
-    type Fixed: ZeroCopySend + std::fmt::Debug + Send + Sync + 'static;
-    /// Copies the message into its twin; fails if a field exceeds the twin's capacity.
-    fn to_fixed(&self) -> Result<Self::Fixed, ToFixedError>;
+    type Fixed: ZeroCopySend + Copy + std::fmt::Debug + Send + Sync + 'static;
+    /// The all-zero twin (as a fresh loan holds it).
+    fn zeroed_fixed() -> Self::Fixed;
+    /// Writes the message into `out`; fails, writing nothing, if a field exceeds the twin's
+    /// capacity. Array entries past the used length are left as they are.
+    fn write_fixed(&self, out: &mut Self::Fixed) -> Result<(), ToFixedError>;
     /// Rebuilds the message from a twin read out of shared memory; checks everything.
     fn from_fixed(fixed: &Self::Fixed) -> Result<Self, DecodeError>;
+    /// The message as a twin of its own (tests, benches).
+    fn to_fixed(&self) -> Result<Self::Fixed, ToFixedError> {
+        let mut f = Self::zeroed_fixed();
+        self.write_fixed(&mut f)?;
+        Ok(f)
+    }
 }
 
 /// A message does not fit its fixed-shape twin.
@@ -153,6 +172,16 @@ pub struct FixedPose {
     pub sin_yaw: f64,
 }
 
+impl FixedPose {
+    /// All zeros (not a valid rotation: a placeholder until written).
+    const ZERO: Self = Self {
+        x_m: 0.0,
+        y_m: 0.0,
+        cos_yaw: 0.0,
+        sin_yaw: 0.0,
+    };
+}
+
 impl From<&Isometry2<f64>> for FixedPose {
     fn from(p: &Isometry2<f64>) -> Self {
         let c = p.rotation.complex();
@@ -231,7 +260,34 @@ pub struct FixedLaserScan {
 impl FixedShape for LaserScan {
     type Fixed = FixedLaserScan;
 
-    fn to_fixed(&self) -> Result<FixedLaserScan, ToFixedError> {
+    fn zeroed_fixed() -> FixedLaserScan {
+        let zero_name = FixedName {
+            len: 0,
+            bytes: [0; MAX_NAME_LEN],
+        };
+        FixedLaserScan {
+            wire_version: 0,
+            ranges_len: 0,
+            header: FixedHeader {
+                seq: 0,
+                stamp_time_s: 0.0,
+                stamp_source: 0,
+                robot_id: zero_name,
+                frame_id: zero_name,
+            },
+            map_from_sensor: FixedPose::ZERO,
+            angle_min_rad: 0.0,
+            angle_max_rad: 0.0,
+            angle_increment_rad: 0.0,
+            time_increment_s: 0.0,
+            scan_time_s: 0.0,
+            range_min_m: 0.0,
+            range_max_m: 0.0,
+            ranges_m: [0.0; SCAN_MAX_RAYS],
+        }
+    }
+
+    fn write_fixed(&self, f: &mut FixedLaserScan) -> Result<(), ToFixedError> {
         let n = self.ranges_m.len();
         if n > SCAN_MAX_RAYS {
             return Err(ToFixedError {
@@ -241,22 +297,19 @@ impl FixedShape for LaserScan {
                 capacity: SCAN_MAX_RAYS,
             });
         }
-        let mut ranges_m = [0f32; SCAN_MAX_RAYS];
-        ranges_m[..n].copy_from_slice(&self.ranges_m);
-        Ok(FixedLaserScan {
-            wire_version: WIRE_VERSION.into(),
-            ranges_len: n as u32,
-            header: FixedHeader::new(Self::NAME, &self.header)?,
-            map_from_sensor: (&self.map_from_sensor).into(),
-            angle_min_rad: self.angle_min_rad,
-            angle_max_rad: self.angle_max_rad,
-            angle_increment_rad: self.angle_increment_rad,
-            time_increment_s: self.time_increment_s,
-            scan_time_s: self.scan_time_s,
-            range_min_m: self.range_min_m,
-            range_max_m: self.range_max_m,
-            ranges_m,
-        })
+        f.header = FixedHeader::new(Self::NAME, &self.header)?;
+        f.wire_version = WIRE_VERSION.into();
+        f.ranges_len = n as u32;
+        f.map_from_sensor = (&self.map_from_sensor).into();
+        f.angle_min_rad = self.angle_min_rad;
+        f.angle_max_rad = self.angle_max_rad;
+        f.angle_increment_rad = self.angle_increment_rad;
+        f.time_increment_s = self.time_increment_s;
+        f.scan_time_s = self.scan_time_s;
+        f.range_min_m = self.range_min_m;
+        f.range_max_m = self.range_max_m;
+        f.ranges_m[..n].copy_from_slice(&self.ranges_m);
+        Ok(())
     }
 
     fn from_fixed(f: &FixedLaserScan) -> Result<Self, DecodeError> {
@@ -315,7 +368,33 @@ pub struct FixedLocalMap {
 impl FixedShape for LocalMap {
     type Fixed = FixedLocalMap;
 
-    fn to_fixed(&self) -> Result<FixedLocalMap, ToFixedError> {
+    fn zeroed_fixed() -> FixedLocalMap {
+        let zero_name = FixedName {
+            len: 0,
+            bytes: [0; MAX_NAME_LEN],
+        };
+        FixedLocalMap {
+            wire_version: 0,
+            width: 0,
+            height: 0,
+            has_reachable_unknown: 0,
+            header: FixedHeader {
+                seq: 0,
+                stamp_time_s: 0.0,
+                stamp_source: 0,
+                robot_id: zero_name,
+                frame_id: zero_name,
+            },
+            source_map_seq: 0,
+            origin_x_m: 0.0,
+            origin_y_m: 0.0,
+            resolution_m: 0.0,
+            map_from_robot: FixedPose::ZERO,
+            cells: [0; LOCAL_MAP_MAX_CELLS],
+        }
+    }
+
+    fn write_fixed(&self, f: &mut FixedLocalMap) -> Result<(), ToFixedError> {
         let n = self.cells.len();
         if n > LOCAL_MAP_MAX_CELLS {
             return Err(ToFixedError {
@@ -325,21 +404,18 @@ impl FixedShape for LocalMap {
                 capacity: LOCAL_MAP_MAX_CELLS,
             });
         }
-        let mut cells = [0u8; LOCAL_MAP_MAX_CELLS];
-        cells[..n].copy_from_slice(&self.cells);
-        Ok(FixedLocalMap {
-            wire_version: WIRE_VERSION.into(),
-            width: self.width,
-            height: self.height,
-            has_reachable_unknown: self.has_reachable_unknown.into(),
-            header: FixedHeader::new(Self::NAME, &self.header)?,
-            source_map_seq: self.source_map_seq,
-            origin_x_m: self.origin_m.x,
-            origin_y_m: self.origin_m.y,
-            resolution_m: self.resolution_m,
-            map_from_robot: (&self.map_from_robot).into(),
-            cells,
-        })
+        f.header = FixedHeader::new(Self::NAME, &self.header)?;
+        f.wire_version = WIRE_VERSION.into();
+        f.width = self.width;
+        f.height = self.height;
+        f.has_reachable_unknown = self.has_reachable_unknown.into();
+        f.source_map_seq = self.source_map_seq;
+        f.origin_x_m = self.origin_m.x;
+        f.origin_y_m = self.origin_m.y;
+        f.resolution_m = self.resolution_m;
+        f.map_from_robot = (&self.map_from_robot).into();
+        f.cells[..n].copy_from_slice(&self.cells);
+        Ok(())
     }
 
     fn from_fixed(f: &FixedLocalMap) -> Result<Self, DecodeError> {
@@ -377,5 +453,120 @@ impl FixedShape for LocalMap {
                 has_reachable_unknown,
             })
         })())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use vantage_msgs::fixtures as fx;
+
+    #[test]
+    fn fixed_twins_round_trip_bit_exactly() {
+        for rays in [2, 90, SCAN_MAX_RAYS] {
+            let scan = fx::laser_scan("robot-1", 3, rays);
+            let fixed = scan.to_fixed().expect("fits");
+            assert_eq!(LaserScan::from_fixed(&fixed), Ok(scan));
+        }
+        for (w, h) in [(1, 1), (50, 50), (100, 100), (7, 13)] {
+            let map = fx::local_map("robot-1", 4, w, h);
+            let fixed = map.to_fixed().expect("fits");
+            assert_eq!(LocalMap::from_fixed(&fixed), Ok(map));
+        }
+        let mut unreachable = fx::local_map("r", 1, 50, 50);
+        unreachable.has_reachable_unknown = false;
+        assert_eq!(
+            LocalMap::from_fixed(&unreachable.to_fixed().expect("fits")),
+            Ok(unreachable)
+        );
+    }
+
+    #[test]
+    fn oversized_messages_do_not_fit_their_twins() {
+        let err = fx::laser_scan("r", 0, SCAN_MAX_RAYS + 1)
+            .to_fixed()
+            .expect_err("too many rays");
+        assert_eq!(
+            (err.field, err.len, err.capacity),
+            ("ranges_m", SCAN_MAX_RAYS + 1, SCAN_MAX_RAYS)
+        );
+        let err = fx::local_map("r", 0, 101, 100)
+            .to_fixed()
+            .expect_err("too many cells");
+        assert_eq!((err.field, err.capacity), ("cells", LOCAL_MAP_MAX_CELLS));
+    }
+
+    #[test]
+    fn corrupt_fixed_twins_are_typed_errors() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let good = fx::local_map("r", 0, 50, 50).to_fixed().expect("fits");
+        let mut rejected = 0;
+        for _ in 0..300 {
+            let mut f = good;
+            match rng.gen_range(0..6) {
+                0 => f.width = rng.gen(),
+                1 => f.height = rng.gen(),
+                2 => f.has_reachable_unknown = rng.gen(),
+                3 => f.header.robot_id.len = rng.gen(),
+                4 => f.cells[rng.gen_range(0..2500)] = rng.gen(),
+                _ => f.map_from_robot.cos_yaw = rng.gen(),
+            }
+            match LocalMap::from_fixed(&f) {
+                Ok(m) => assert!(m.validate().is_ok()),
+                Err(e) => {
+                    rejected += 1;
+                    assert!(matches!(e, DecodeError::Invalid { .. }), "{e}");
+                }
+            }
+        }
+        assert!(
+            rejected > 150,
+            "only {rejected} of 300 corruptions rejected"
+        );
+        let mut f = good;
+        f.wire_version = 9;
+        assert!(matches!(
+            LocalMap::from_fixed(&f),
+            Err(DecodeError::WrongVersion { found: 9, .. })
+        ));
+        let mut s = fx::laser_scan("r", 0, 10).to_fixed().expect("fits");
+        s.ranges_len = SCAN_MAX_RAYS as u32 + 1;
+        assert!(matches!(
+            LaserScan::from_fixed(&s),
+            Err(DecodeError::Invalid { .. })
+        ));
+        s.ranges_len = 10;
+        s.header.stamp_source = 5;
+        let err = LaserScan::from_fixed(&s).expect_err("bad tag");
+        assert!(err.to_string().contains("header.stamp.source"), "{err}");
+    }
+
+    #[test]
+    fn the_local_map_twin_is_about_ten_kilobytes() {
+        let size = std::mem::size_of::<FixedLocalMap>();
+        assert!((10_000..10_400).contains(&size), "{size}");
+    }
+
+    #[test]
+    fn a_twin_written_over_an_older_one_reads_back_as_the_new_message() {
+        // A reused shared-memory sample holds the previous message; only the used part is written.
+        let mut f = fx::local_map("r", 0, 100, 100).to_fixed().expect("fits");
+        let small = fx::local_map("robot-2", 9, 7, 13);
+        small.write_fixed(&mut f).expect("fits");
+        assert_eq!(LocalMap::from_fixed(&f), Ok(small));
+        let mut s = fx::laser_scan("r", 0, SCAN_MAX_RAYS)
+            .to_fixed()
+            .expect("fits");
+        let few = fx::laser_scan("r", 1, 3);
+        few.write_fixed(&mut s).expect("fits");
+        assert_eq!(LaserScan::from_fixed(&s), Ok(few));
+        // Too large: an error, and the twin still holds the older message.
+        let before = s;
+        assert!(fx::laser_scan("r", 2, SCAN_MAX_RAYS + 1)
+            .write_fixed(&mut s)
+            .is_err());
+        assert_eq!(s, before);
     }
 }

@@ -1,15 +1,24 @@
-//! The `.npy` format (NumPy's array file, version 1.0) for the dataset's element types: writing, and
-//! reading back with every field checked.
+//! The `.npy` format (NumPy's array file): the one reader and writer of the project, for the
+//! datasets (`vantage-train`) and the published weights ([`crate::npz`]).
 //!
-//! Only what the dataset stores: little-endian `<f4` (f32), `|u1` (u8) and `<u4` (u32) arrays in C
-//! order. The header is NumPy's own dictionary literal, padded with spaces so the data starts on a
-//! 64-byte boundary, so `numpy.load` reads the files as they are.
+//! * Writing: version 1.0, little-endian `<f4` (f32), `|u1` (u8) and `<u4` (u32) arrays in C order;
+//!   the header is NumPy's own dictionary literal, padded with spaces so the data starts on a
+//!   64-byte boundary, so `numpy.load` reads the files as they are.
+//! * Reading: versions 1–3, C order; [`decode`] for an array that must hold one element type,
+//!   [`parse_npy`] for whatever numeric type a file holds (`<f4`, `<f8`, `<i4`, `<i8`, `|u1`,
+//!   `<u4`). Every size is checked before anything is allocated.
 
 /// The element type of an array.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Dtype {
     /// `<f4`
     F32,
+    /// `<f8`
+    F64,
+    /// `<i4`
+    I32,
+    /// `<i8`
+    I64,
     /// `|u1`
     U8,
     /// `<u4`
@@ -21,6 +30,9 @@ impl Dtype {
     pub fn descr(self) -> &'static str {
         match self {
             Self::F32 => "<f4",
+            Self::F64 => "<f8",
+            Self::I32 => "<i4",
+            Self::I64 => "<i8",
             Self::U8 => "|u1",
             Self::U32 => "<u4",
         }
@@ -29,7 +41,8 @@ impl Dtype {
     /// Bytes per element.
     pub fn size(self) -> usize {
         match self {
-            Self::F32 | Self::U32 => 4,
+            Self::F32 | Self::U32 | Self::I32 => 4,
+            Self::F64 | Self::I64 => 8,
             Self::U8 => 1,
         }
     }
@@ -37,6 +50,9 @@ impl Dtype {
     fn from_descr(s: &str) -> Option<Self> {
         match s {
             "<f4" => Some(Self::F32),
+            "<f8" => Some(Self::F64),
+            "<i4" => Some(Self::I32),
+            "<i8" => Some(Self::I64),
             "|u1" | "<u1" => Some(Self::U8),
             "<u4" => Some(Self::U32),
             _ => None,
@@ -136,8 +152,9 @@ pub fn encode<T: Element>(values: &[T], shape: &[usize]) -> Vec<u8> {
     out
 }
 
-/// Parses an `.npy` file that must hold `T` values; returns the shape and the values.
-pub fn decode<T: Element>(bytes: &[u8]) -> Result<(Vec<usize>, Vec<T>), String> {
+/// The parts of an `.npy` file: element type, shape (C order) and the data bytes, whose length
+/// has been checked against the shape.
+fn read_parts(bytes: &[u8]) -> Result<(Dtype, Vec<usize>, &[u8]), String> {
     if bytes.len() < 10 || &bytes[..6] != MAGIC {
         return Err("not an .npy file (bad magic)".into());
     }
@@ -147,6 +164,7 @@ pub fn decode<T: Element>(bytes: &[u8]) -> Result<(Vec<usize>, Vec<T>), String> 
             u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
             12,
         ),
+        2 | 3 => return Err("truncated .npy header".into()),
         v => return Err(format!("unsupported .npy version {v}")),
     };
     let dict_end = start
@@ -155,14 +173,9 @@ pub fn decode<T: Element>(bytes: &[u8]) -> Result<(Vec<usize>, Vec<T>), String> 
         .ok_or("truncated .npy header")?;
     let dict = std::str::from_utf8(&bytes[start..dict_end]).map_err(|_| "header is not UTF-8")?;
     let descr = quoted_value(dict, "descr").ok_or("header has no 'descr'")?;
-    let dtype =
-        Dtype::from_descr(descr).ok_or_else(|| format!("unsupported element type '{descr}'"))?;
-    if dtype != T::DTYPE {
-        return Err(format!(
-            "element type '{descr}', expected '{}'",
-            T::DTYPE.descr()
-        ));
-    }
+    let dtype = Dtype::from_descr(descr).ok_or_else(|| {
+        format!("unsupported dtype '{descr}' (need little-endian f4, f8, i4, i8, u1 or u4)")
+    })?;
     match raw_value(dict, "fortran_order") {
         Some(v) if v.starts_with("False") => {}
         Some(_) => return Err("Fortran-order arrays are not supported".into()),
@@ -177,11 +190,86 @@ pub fn decode<T: Element>(bytes: &[u8]) -> Result<(Vec<usize>, Vec<T>), String> 
     let need = count.checked_mul(dtype.size()).ok_or("shape overflows")?;
     if data.len() != need {
         return Err(format!(
-            "shape {shape:?} needs {need} data bytes, the entry has {}",
+            "shape {shape:?} of {descr} needs {need} data bytes, the entry has {}",
             data.len()
         ));
     }
+    Ok((dtype, shape, data))
+}
+
+/// Parses an `.npy` file that must hold `T` values; returns the shape and the values.
+pub fn decode<T: Element>(bytes: &[u8]) -> Result<(Vec<usize>, Vec<T>), String> {
+    let (dtype, shape, data) = read_parts(bytes)?;
+    if dtype != T::DTYPE {
+        return Err(format!(
+            "element type '{}', expected '{}'",
+            dtype.descr(),
+            T::DTYPE.descr()
+        ));
+    }
     Ok((shape, T::from_le(data)))
+}
+
+/// The element values of one array, in the file's own type (integers widened).
+#[derive(Clone, Debug, PartialEq)]
+pub enum NpyData {
+    /// `<f4`
+    F32(Vec<f32>),
+    /// `<f8`
+    F64(Vec<f64>),
+    /// `<i4`, `<i8`, `|u1` or `<u4` (widened)
+    I64(Vec<i64>),
+}
+
+/// One array of any numeric type: shape (C order) and values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NpyArray {
+    /// Dimensions, outermost first (C order).
+    pub shape: Vec<usize>,
+    /// Values, row-major.
+    pub data: NpyData,
+}
+
+impl NpyArray {
+    /// The values converted to `f32` (f64 is rounded, integers cast).
+    pub fn to_f32(&self) -> Vec<f32> {
+        match &self.data {
+            NpyData::F32(v) => v.clone(),
+            NpyData::F64(v) => v.iter().map(|&x| x as f32).collect(),
+            NpyData::I64(v) => v.iter().map(|&x| x as f32).collect(),
+        }
+    }
+}
+
+/// Parses one `.npy` file of any supported numeric type.
+pub fn parse_npy(bytes: &[u8]) -> Result<NpyArray, String> {
+    let (dtype, shape, data) = read_parts(bytes)?;
+    let data = match dtype {
+        Dtype::F32 => NpyData::F32(<f32 as Element>::from_le(data)),
+        Dtype::F64 => NpyData::F64(
+            data.chunks_exact(8)
+                .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+                .collect(),
+        ),
+        Dtype::I32 => NpyData::I64(
+            data.chunks_exact(4)
+                .map(|c| i64::from(i32::from_le_bytes([c[0], c[1], c[2], c[3]])))
+                .collect(),
+        ),
+        Dtype::I64 => NpyData::I64(
+            data.chunks_exact(8)
+                .map(|c| i64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+                .collect(),
+        ),
+        Dtype::U8 => NpyData::I64(data.iter().map(|&b| i64::from(b)).collect()),
+        Dtype::U32 => NpyData::I64(
+            <u32 as Element>::from_le(data)
+                .into_iter()
+                .map(i64::from)
+                .collect(),
+        ),
+    };
+    Ok(NpyArray { shape, data })
 }
 
 fn raw_value<'a>(dict: &'a str, key: &str) -> Option<&'a str> {

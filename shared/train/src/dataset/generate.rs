@@ -13,9 +13,6 @@ use super::{
     Counts, Dataset, DatasetConfig, DatasetError, DatasetHeader, ModelExplorer, SampleKind, Shard,
     SkippedWorld, COND_LEN, DATASET_FORMAT, DATASET_FORMAT_VERSION, MAP25_LEN,
 };
-use crate::card::ModelKind;
-use crate::model::LearnedModel;
-use crate::planners::CvaeSampler;
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -29,6 +26,9 @@ use vantage_core::planner::{
 };
 use vantage_core::world::MazeParams;
 use vantage_core::{run_episode, CoreError, EpisodeConfig};
+use vantage_learn::card::ModelKind;
+use vantage_learn::planners::CvaeSampler;
+use vantage_learn::LearnedModel;
 
 /// RNG streams of one world, all seeded from its world seed alone.
 #[derive(Clone, Copy)]

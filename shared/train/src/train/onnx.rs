@@ -1,4 +1,4 @@
-//! From trained burn modules to ONNX + card, through [`crate::export`]: weights are read out of the
+//! From trained burn modules to ONNX + card, through [`vantage_learn::export`]: weights are read out of the
 //! modules (burn's `Linear` holds `in × out`; ONNX `Gemm` with `transB` wants PyTorch's `out × in`), the
 //! training normalisation is folded exactly into the first / last dense layer (so the graphs take and
 //! give raw units), dropout is dropped (eval-mode graphs) and batch norms keep their running statistics.
@@ -6,18 +6,18 @@
 use super::fit::{Net, TrainError, Trained};
 use super::nets::{CnnGain, Stack};
 use super::ModelType;
-use crate::card::{
-    write_model_and_card, Affine, Dim, ModelCard, ModelKind, Normalisation, Provenance, TensorSpec,
-    Validation, CARD_FORMAT,
-};
-use crate::export::{
-    cnn_gain_model, cnn_names, encode_model, mlp_model, BatchNorm as XBatchNorm, CnnGainWeights,
-    Conv2d as XConv2d, Dense, GraphBuilder, Layer, MlpSpec, BATCH_DIM,
-};
-use crate::layout::LAYOUT_ORIGINAL_V1;
 use burn::nn::{BatchNorm, Linear};
 use burn::tensor::Tensor;
 use std::path::{Path, PathBuf};
+use vantage_learn::card::{
+    write_model_and_card, Affine, Dim, ModelCard, ModelKind, Normalisation, Provenance, TensorSpec,
+    Validation, CARD_FORMAT,
+};
+use vantage_learn::export::{
+    cnn_gain_model, cnn_names, encode_model, mlp_model, BatchNorm as XBatchNorm, CnnGainWeights,
+    Conv2d as XConv2d, Dense, GraphBuilder, Layer, MlpSpec, BATCH_DIM,
+};
+use vantage_learn::layout::LAYOUT_ORIGINAL_V1;
 
 /// Tensor names of the exported models.
 pub mod names {
@@ -471,14 +471,14 @@ impl Trained {
     }
 }
 
-fn finish(mut model: crate::pb::ModelProto, kind: ModelKind, doc: &str) -> Vec<u8> {
+fn finish(mut model: vantage_learn::pb::ModelProto, kind: ModelKind, doc: &str) -> Vec<u8> {
     for (key, value) in [
         ("vantage.kind", kind.as_str()),
         ("vantage.input_layout_version", LAYOUT_ORIGINAL_V1),
     ] {
         model
             .metadata_props
-            .push(crate::pb::StringStringEntryProto {
+            .push(vantage_learn::pb::StringStringEntryProto {
                 key: key.into(),
                 value: value.into(),
             });

@@ -1,11 +1,10 @@
 //! Training on a tiny generated dataset: every model learns (validation loss goes down), exports to an
 //! ONNX + card that tract reproduces, and a checkpointed run resumes where it stopped.
-#![cfg(feature = "train")]
 
 use std::sync::OnceLock;
-use vantage_learn::dataset::{generate, Dataset, DatasetConfig, Shard};
-use vantage_learn::train::{train, ModelType, TrainConfig, TrainEvent, Trained};
 use vantage_learn::{LearnedModel, ModelKind};
+use vantage_train::dataset::{generate, Dataset, DatasetConfig, Shard};
+use vantage_train::train::{train, ModelType, TrainConfig, TrainEvent, Trained};
 
 fn dataset() -> &'static Dataset {
     static DS: OnceLock<Dataset> = OnceLock::new();

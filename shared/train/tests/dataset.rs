@@ -2,7 +2,7 @@
 //! determinism per seed.
 
 use std::io::Write;
-use vantage_learn::dataset::{
+use vantage_train::dataset::{
     concat, generate, merge, Compression, Dataset, DatasetConfig, DatasetError, ModelExplorer,
     Shard, COND_LEN, MAP25_LEN,
 };

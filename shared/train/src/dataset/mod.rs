@@ -26,7 +26,6 @@
 
 mod file;
 mod generate;
-pub mod npy;
 
 pub use file::{concat, merge, Compression, DatasetError};
 pub use generate::generate;

@@ -4,7 +4,7 @@
 //! `cargo run --release -p vantage-learn --example make_dataset -- OUT.npz WORLDS [MAPS_PER_WORLD] [SHARD i/n]`
 
 use std::time::Instant;
-use vantage_learn::dataset::{generate, Compression, DatasetConfig, Shard};
+use vantage_train::dataset::{generate, Compression, DatasetConfig, Shard};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();

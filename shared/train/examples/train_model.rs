@@ -5,8 +5,8 @@
 //! (MODEL: cvae, cvae-joint, gain-mlp, gain-cnn, imitation; checkpoints in OUT_DIR/MODEL.ckpt)
 
 use std::time::Instant;
-use vantage_learn::dataset::Dataset;
-use vantage_learn::train::{train, ModelType, TrainConfig, TrainEvent};
+use vantage_train::dataset::Dataset;
+use vantage_train::train::{train, ModelType, TrainConfig, TrainEvent};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();

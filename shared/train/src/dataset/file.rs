@@ -1,13 +1,13 @@
 //! The dataset's `.npz` file: writing, reading back with every shape and the header checked, and
 //! merging shards.
 
-use super::npy::{self, Element};
 use super::{
     Dataset, DatasetHeader, ACTION_LEN, COND_LEN, DATASET_FORMAT, DATASET_FORMAT_VERSION, MAP25_LEN,
 };
-use std::io::{Read, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use vantage_core::encoding::ENCODING_VERSION;
+use vantage_learn::npy::{self, Element};
 
 /// Why a dataset could not be made, written, read or merged.
 #[derive(Debug, thiserror::Error)]
@@ -246,9 +246,8 @@ fn array<T: Element>(
     let mut entry = zip
         .by_name(&format!("{name}.npy"))
         .map_err(|e| err(format!("missing ({e})")))?;
-    let mut bytes = Vec::with_capacity(usize::try_from(entry.size()).unwrap_or(0));
-    entry
-        .read_to_end(&mut bytes)
+    let size = entry.size();
+    let bytes = vantage_learn::npz::read_entry(&mut entry, size)
         .map_err(|e| err(format!("cannot decompress: {e}")))?;
     let (shape, values) = npy::decode::<T>(&bytes).map_err(err)?;
     if let Some((rows, width)) = expect {
