@@ -245,7 +245,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let records: Vec<RunRecord> = results.into_iter().collect::<Result<_>>()?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
-    write(&args.out.join("runs.csv"), &runs_csv(&records))?;
+    write(&args.out.join("runs.csv"), &runs_csv(&records)?)?;
     let table = table_md(&protocol, &records);
     write(&args.out.join("table.md"), &table)?;
     for &n in &protocol.samples {
@@ -278,40 +278,67 @@ fn opt(v: Option<f64>) -> String {
     v.map_or_else(String::new, |x| format!("{x:.3}"))
 }
 
-fn runs_csv(records: &[RunRecord]) -> String {
-    let mut s = String::from(
-        "world,method,samples,run,seed,end_reason,explored_fraction,time_to_90_s,time_to_95_s,time_to_99_s,time_to_complete_s,end_time_s,distance_m,distance_vox,local_steps,global_minimum,global_stuck,global_failed,mean_plan_ms,mean_true_utility,collisions,wall_s\n",
-    );
+/// The columns of `runs.csv`, one row per run.
+const RUNS_CSV_COLUMNS: [&str; 22] = [
+    "world",
+    "method",
+    "samples",
+    "run",
+    "seed",
+    "end_reason",
+    "explored_fraction",
+    "time_to_90_s",
+    "time_to_95_s",
+    "time_to_99_s",
+    "time_to_complete_s",
+    "end_time_s",
+    "distance_m",
+    "distance_vox",
+    "local_steps",
+    "global_minimum",
+    "global_stuck",
+    "global_failed",
+    "mean_plan_ms",
+    "mean_true_utility",
+    "collisions",
+    "wall_s",
+];
+
+/// `runs.csv` (RFC 4180 quoting by the `csv` crate: a world given as a file path may hold commas).
+fn runs_csv(records: &[RunRecord]) -> Result<String> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(RUNS_CSV_COLUMNS)?;
     for r in records {
         let m = &r.summary;
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{:?},{:.5},{},{},{},{},{:.3},{:.3},{:.1},{},{},{},{},{:.5},{:.4},{},{:.4}",
-            r.job.world,
-            r.job.method,
-            r.job.n,
-            r.job.run,
-            r.job.seed,
-            m.end_reason,
-            m.explored_fraction,
+        w.write_record([
+            r.job.world.clone(),
+            r.job.method.clone(),
+            r.job.n.to_string(),
+            r.job.run.to_string(),
+            r.job.seed.to_string(),
+            format!("{:?}", m.end_reason),
+            format!("{:.5}", m.explored_fraction),
             opt(m.time_to_90_s),
             opt(m.time_to_95_s),
             opt(m.time_to_99_s),
             opt(m.time_to_complete_s),
-            m.end_time_s,
-            m.distance_m,
-            m.distance_vox,
-            m.local_steps,
-            m.global_calls.minimum,
-            m.global_calls.stuck,
-            m.global_calls.failed,
-            m.mean_plan_ms,
-            m.mean_true_utility,
-            m.collisions,
-            m.wall_s
-        );
+            format!("{:.3}", m.end_time_s),
+            format!("{:.3}", m.distance_m),
+            format!("{:.1}", m.distance_vox),
+            m.local_steps.to_string(),
+            m.global_calls.minimum.to_string(),
+            m.global_calls.stuck.to_string(),
+            m.global_calls.failed.to_string(),
+            format!("{:.5}", m.mean_plan_ms),
+            format!("{:.4}", m.mean_true_utility),
+            m.collisions.to_string(),
+            format!("{:.4}", m.wall_s),
+        ])?;
     }
-    s
+    let bytes = w
+        .into_inner()
+        .map_err(|e| anyhow::anyhow!("runs.csv: {e}"))?;
+    Ok(String::from_utf8(bytes)?)
 }
 
 /// Mean and sample standard deviation.

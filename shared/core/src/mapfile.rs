@@ -61,92 +61,79 @@ pub struct MapYaml {
     pub mode: MapMode,
 }
 
-/// Parses map_server YAML (the flat `key: value` subset map_server writes). `path` only names the
-/// source in errors.
+/// The keys of a map_server YAML as written (map_server ignores other keys, and so do we). Numbers
+/// stay YAML values until checked, so `nan` or `"0.05"` get an error that names the key.
+#[derive(serde::Deserialize)]
+struct RawMapYaml {
+    image: Option<String>,
+    resolution: Option<serde_yaml_ng::Value>,
+    origin: Option<Vec<serde_yaml_ng::Value>>,
+    negate: Option<serde_yaml_ng::Value>,
+    occupied_thresh: Option<serde_yaml_ng::Value>,
+    free_thresh: Option<serde_yaml_ng::Value>,
+    mode: Option<String>,
+}
+
+/// Parses a map_server YAML file's text (with a YAML parser: comments, quoting and flow or block
+/// lists as YAML has them). `path` only names the source in errors.
 pub fn parse_map_yaml(text: &str, path: &Path) -> Result<MapYaml, MapFileError> {
-    let mut image = None;
-    let mut resolution = None;
-    let mut origin = None;
-    let mut negate = false;
-    let mut occupied_thresh = 0.65;
-    let mut free_thresh = 0.196;
-    let mut mode = MapMode::Trinary;
-    for (n, raw) in text.lines().enumerate() {
-        let line = raw.split('#').next().unwrap_or("").trim();
-        if line.is_empty() {
-            continue;
-        }
-        let Some((key, value)) = line.split_once(':') else {
+    let raw: RawMapYaml =
+        serde_yaml_ng::from_str(text).map_err(|e| err(path, format!("not a map YAML: {e}")))?;
+    let number = |key: &str, v: &serde_yaml_ng::Value| -> Result<f64, MapFileError> {
+        let x = match v {
+            serde_yaml_ng::Value::Number(n) => n.as_f64(),
+            serde_yaml_ng::Value::String(s) => s.trim().parse::<f64>().ok(),
+            _ => None,
+        };
+        x.filter(|x| x.is_finite())
+            .ok_or_else(|| err(path, format!("`{key}` must be a finite number, got {v:?}")))
+    };
+    let image = raw.image;
+    let resolution = raw
+        .resolution
+        .as_ref()
+        .map(|r| number("resolution", r))
+        .transpose()?;
+    let origin = match raw.origin.as_deref() {
+        None => None,
+        Some([x, y, yaw]) => Some([
+            number("origin", x)?,
+            number("origin", y)?,
+            number("origin", yaw)?,
+        ]),
+        Some(other) => {
             return Err(err(
                 path,
-                format!("line {}: expected `key: value`, got `{line}`", n + 1),
-            ));
-        };
-        let (key, value) = (
-            key.trim(),
-            value.trim().trim_matches(|c| c == '"' || c == '\''),
-        );
-        let number = |v: &str| -> Result<f64, MapFileError> {
-            v.parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| {
-                    err(
-                        path,
-                        format!("line {}: `{key}` must be a finite number, got `{v}`", n + 1),
-                    )
-                })
-        };
-        match key {
-            "image" => image = Some(value.to_string()),
-            "resolution" => resolution = Some(number(value)?),
-            "origin" => {
-                let inner = value.trim_start_matches('[').trim_end_matches(']');
-                let parts: Vec<&str> = inner.split(',').map(str::trim).collect();
-                if parts.len() != 3 {
-                    return Err(err(
-                        path,
-                        format!(
-                            "line {}: `origin` must be [x, y, yaw], got `{value}`",
-                            n + 1
-                        ),
-                    ));
-                }
-                origin = Some([number(parts[0])?, number(parts[1])?, number(parts[2])?]);
-            }
-            "negate" => {
-                negate = match value {
-                    "0" | "false" => false,
-                    "1" | "true" => true,
-                    _ => {
-                        return Err(err(
-                            path,
-                            format!("line {}: `negate` must be 0 or 1, got `{value}`", n + 1),
-                        ))
-                    }
-                }
-            }
-            "occupied_thresh" => occupied_thresh = number(value)?,
-            "free_thresh" => free_thresh = number(value)?,
-            "mode" => {
-                mode = match value {
-                    "trinary" => MapMode::Trinary,
-                    "scale" => MapMode::Scale,
-                    "raw" => MapMode::Raw,
-                    _ => {
-                        return Err(err(
-                            path,
-                            format!(
-                                "line {}: unknown mode `{value}` (trinary, scale, raw)",
-                                n + 1
-                            ),
-                        ))
-                    }
-                }
-            }
-            _ => {} // map_server ignores unknown keys too
+                format!("`origin` must be [x, y, yaw], got {other:?}"),
+            ))
         }
-    }
+    };
+    let negate = match raw.negate {
+        None => false,
+        Some(serde_yaml_ng::Value::Bool(b)) => b,
+        Some(serde_yaml_ng::Value::Number(n)) if n.as_u64() == Some(0) => false,
+        Some(serde_yaml_ng::Value::Number(n)) if n.as_u64() == Some(1) => true,
+        Some(other) => return Err(err(path, format!("`negate` must be 0 or 1, got {other:?}"))),
+    };
+    let occupied_thresh = match &raw.occupied_thresh {
+        Some(v) => number("occupied_thresh", v)?,
+        None => 0.65,
+    };
+    let free_thresh = match &raw.free_thresh {
+        Some(v) => number("free_thresh", v)?,
+        None => 0.196,
+    };
+    let mode = match raw.mode.as_deref() {
+        None | Some("trinary") => MapMode::Trinary,
+        Some("scale") => MapMode::Scale,
+        Some("raw") => MapMode::Raw,
+        Some(other) => {
+            return Err(err(
+                path,
+                format!("unknown mode `{other}` (trinary, scale, raw)"),
+            ))
+        }
+    };
     let image = image.ok_or_else(|| err(path, "missing key `image`"))?;
     let resolution_m = resolution.ok_or_else(|| err(path, "missing key `resolution`"))?;
     let origin = origin.ok_or_else(|| err(path, "missing key `origin`"))?;
@@ -468,6 +455,41 @@ mod tests {
         assert_eq!(img.pixels, vec![205, 254, 254, 254, 254, 0]);
         let meta = parse_map_yaml(YAML, Path::new("m.yaml")).unwrap();
         assert_eq!(grid_from_image(&meta, &img), g);
+    }
+
+    #[test]
+    fn map_server_yaml_is_read_as_yaml() {
+        let p = Path::new("m.yaml");
+        // As map_saver writes it, with a comment and a '#' inside a quoted file name.
+        let m = parse_map_yaml(
+            "image: \"floor#2.pgm\"  # the image\nresolution: 0.050000\norigin: [-10.000000, -10.000000, 0.000000]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.25\nmode: scale\nextra_key: ignored\n",
+            p,
+        )
+        .expect("parses");
+        assert_eq!(m.image, "floor#2.pgm");
+        assert_eq!((m.resolution_m, m.origin), (0.05, [-10.0, -10.0, 0.0]));
+        assert_eq!(
+            (m.negate, m.free_thresh, m.mode),
+            (false, 0.25, MapMode::Scale)
+        );
+        // Block lists and booleans are YAML too.
+        let m = parse_map_yaml(
+            "image: a.png\nresolution: 0.1\norigin:\n  - 1.5\n  - 2\n  - 0\nnegate: true\n",
+            p,
+        )
+        .expect("parses");
+        assert_eq!(
+            (m.origin, m.negate, m.occupied_thresh),
+            ([1.5, 2.0, 0.0], true, 0.65)
+        );
+        let e = parse_map_yaml(
+            "image: a.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: 2\n",
+            p,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("negate"), "{e}");
+        let e = parse_map_yaml("image: [unclosed\n", p).unwrap_err();
+        assert!(e.to_string().contains("m.yaml"), "{e}");
     }
 
     #[test]

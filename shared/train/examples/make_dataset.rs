@@ -1,7 +1,7 @@
 //! Makes a dataset (or one shard) and reports the throughput; the `vantage dataset` command wraps the
 //! same library call.
 //!
-//! `cargo run --release -p vantage-learn --example make_dataset -- OUT.npz WORLDS [MAPS_PER_WORLD] [SHARD i/n]`
+//! `cargo run --release -p vantage-train --example make_dataset -- OUT.npz WORLDS [MAPS_PER_WORLD] [SHARD i/n]`
 
 use std::time::Instant;
 use vantage_train::dataset::{generate, Compression, DatasetConfig, Shard};

@@ -1,7 +1,7 @@
 //! Trains one model on a dataset file, exports it as ONNX + card, and prints one line per epoch; the
 //! `vantage train` command wraps the same library calls.
 //!
-//! `cargo run --release -p vantage-learn --example train_model -- DATA.npz MODEL OUT_DIR [EPOCHS] [HIDDEN]`
+//! `cargo run --release -p vantage-train --example train_model -- DATA.npz MODEL OUT_DIR [EPOCHS] [HIDDEN]`
 //! (MODEL: cvae, cvae-joint, gain-mlp, gain-cnn, imitation; checkpoints in OUT_DIR/MODEL.ckpt)
 
 use std::time::Instant;
