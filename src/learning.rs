@@ -285,7 +285,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
 #[derive(Args, Debug)]
 pub struct ImportArgs {
     /// Folder with the authors' `*.npz` weights.
-    #[arg(long, default_value = "../shared/reference/published_weights")]
+    #[arg(long, default_value = "tests/fixtures/reference/published_weights")]
     pub from: PathBuf,
     /// Output folder for the ONNX models and cards.
     #[arg(long, default_value = "models/published")]

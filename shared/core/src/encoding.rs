@@ -1,4 +1,4 @@
-//! The local map L_t and every encoding of it that a planner or a network reads (ORIGINAL_SPEC §4, §8.1).
+//! The local map L_t and every encoding of it that a planner or a network reads (docs/original-code.md §4, §8.1).
 //! Kept in one place so that the learning crate, the dataset files and the planners can never disagree.
 //!
 //! * [`LocalMap::crop`]: world-aligned `size × size` window starting at `floor(p − size/2)`, cells

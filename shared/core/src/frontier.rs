@@ -1,4 +1,4 @@
-//! Frontiers (ORIGINAL_SPEC §6.1–6.2): unknown cells 4-adjacent to the free space reachable from the
+//! Frontiers (docs/original-code.md §6.1–6.2): unknown cells 4-adjacent to the free space reachable from the
 //! robot, grouped 8-connected, clusters under a minimum size dropped; and the local-minimum test on L_t.
 //!
 //! Also the small flood-fill helpers (4-connected component, cross dilation) that the explorable-area
@@ -160,7 +160,7 @@ fn cluster_8(mask: &[bool], nx: usize, ny: usize) -> Vec<FrontierCluster> {
     clusters
 }
 
-/// The local-minimum test (ORIGINAL_SPEC §6.2): no frontier cluster of at least `min_cluster_size`
+/// The local-minimum test (docs/original-code.md §6.2): no frontier cluster of at least `min_cluster_size`
 /// cells is reachable inside the local map from its centre cell.
 pub fn is_local_minimum(
     local: &OccupancyGrid,

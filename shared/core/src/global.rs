@@ -1,4 +1,4 @@
-//! The global planner for local minima (ORIGINAL_SPEC §6.3): pick a frontier and get there.
+//! The global planner for local minima (docs/original-code.md §6.3): pick a frontier and get there.
 //!
 //! * [`plan_teleport`] — the authors' rule (the `paper` preset): closest frontier cell by straight-line
 //!   distance, a random observed-free goal within ±11 voxels of it, a random yaw; the caller teleports.

@@ -1,4 +1,4 @@
-//! Motion and time model: rest-to-rest trapezoidal ramps for translation and yaw (ORIGINAL_SPEC §2.1–2.2)
+//! Motion and time model: rest-to-rest trapezoidal ramps for translation and yaw (docs/original-code.md §2.1–2.2)
 //! and the robot profiles that set their limits.
 //!
 //! Translation and rotation run simultaneously and independently; a move takes
@@ -215,7 +215,7 @@ mod tests {
 
     #[test]
     fn ramp_times_match_the_golden_values() {
-        // ORIGINAL_SPEC Appendix A: T_pos(25) = 6 s, T_pos(5) = 2 s, T_pos(1) = 0.894 s,
+        // docs/original-code.md Appendix A: T_pos(25) = 6 s, T_pos(5) = 2 s, T_pos(1) = 0.894 s,
         // T_yaw(π) = 1.5 s, T_yaw(π/2) = 1 s.
         let m = paper_model();
         assert!((m.position.duration(25.0) - 6.0).abs() < 1e-12);

@@ -1,4 +1,4 @@
-//! The camera as 2-D ray casting (ORIGINAL_SPEC §3): one pattern of rays over the field of view, used
+//! The camera as 2-D ray casting (docs/original-code.md §3): one pattern of rays over the field of view, used
 //! both to observe the ground truth (a measurement) and to predict the information gain of a candidate
 //! view on the robot's own map.
 //!

@@ -1,4 +1,4 @@
-//! The simulated robot in a ground-truth world (ORIGINAL_SPEC §1.5, §2.3–2.4): its observed map, start-up
+//! The simulated robot in a ground-truth world (docs/original-code.md §1.5, §2.3–2.4): its observed map, start-up
 //! scans, straight moves executed on the ramps with a measurement at every camera tick, teleports, and
 //! the segment checks that decide whether a move is safe (known free) or collides (ground truth).
 
@@ -159,7 +159,7 @@ impl Robot {
     }
 
     /// Executes a straight move by `delta` (voxels) to absolute yaw `target_yaw_rad`, on the ramps, with
-    /// a measurement at every camera tick from the start pose to the goal (ORIGINAL_SPEC §2.3). A move
+    /// a measurement at every camera tick from the start pose to the goal (docs/original-code.md §2.3). A move
     /// whose segment crosses a ground-truth obstacle is refused (`collided`, the robot does not move).
     pub fn execute_move(
         &mut self,

@@ -1,4 +1,4 @@
-//! Ground-truth worlds: the *Maze* and *Cluttered* generators of ORIGINAL_SPEC §1 (seeded), start poses
+//! Ground-truth worlds: the *Maze* and *Cluttered* generators of docs/original-code.md §1 (seeded), start poses
 //! with the safety margin (§1.5), and the explorable area.
 
 use crate::frontier::{component_4, dilate_cross};
@@ -17,7 +17,7 @@ pub struct World {
     pub truth: OccupancyGrid,
 }
 
-/// Parameters of the *Maze* generator (ORIGINAL_SPEC §1.3; the experiments use these defaults).
+/// Parameters of the *Maze* generator (docs/original-code.md §1.3; the experiments use these defaults).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MazeParams {
     /// World edge length (m); the grid has `floor(size/res)` cells per side.
@@ -112,7 +112,7 @@ fn check_range<T: PartialOrd + std::fmt::Debug>(name: &str, r: (T, T)) -> Result
 }
 
 impl World {
-    /// A seeded *Maze* world (ORIGINAL_SPEC §1.3): 2-voxel walls grown from a 25-voxel lattice until they
+    /// A seeded *Maze* world (docs/original-code.md §1.3): 2-voxel walls grown from a 25-voxel lattice until they
     /// hit an obstacle or reach their length.
     pub fn maze<R: Rng + ?Sized>(params: &MazeParams, rng: &mut R) -> Result<Self, CoreError> {
         check_range("n_walls", params.n_walls)?;
@@ -159,7 +159,7 @@ impl World {
         })
     }
 
-    /// A seeded *Cluttered* world (ORIGINAL_SPEC §1.4): discs first, then axis-aligned boxes.
+    /// A seeded *Cluttered* world (docs/original-code.md §1.4): discs first, then axis-aligned boxes.
     pub fn cluttered<R: Rng + ?Sized>(
         params: &ClutteredParams,
         rng: &mut R,
@@ -214,7 +214,7 @@ impl World {
         })
     }
 
-    /// Draws a start pose (ORIGINAL_SPEC §1.5): a cell whose `2·offset`-wide square (rows
+    /// Draws a start pose (docs/original-code.md §1.5): a cell whose `2·offset`-wide square (rows
     /// `x − offset … x + offset − 1`) is free, `offset = int(margin / res)`, and a uniform yaw. Fails after
     /// `max_tries` draws with a clear error (a world with no free start).
     pub fn sample_start<R: Rng + ?Sized>(

@@ -1,4 +1,4 @@
-//! Golden tests against the authors' code: `../shared/reference/demo_maze/golden.json` (values computed
+//! Golden tests against the authors' code: `tests/fixtures/reference/demo_maze/golden.json` (values computed
 //! by their Python at the demo start pose, paper preset). Exact, not approximate.
 
 use serde_json::Value;
@@ -13,7 +13,7 @@ use vantage_core::sensor::{Sensor, SensorModel};
 use vantage_core::sim::{Robot, SegmentCheck};
 
 fn reference_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/demo_maze")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/reference/demo_maze")
 }
 
 fn golden() -> Value {

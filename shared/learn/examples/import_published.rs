@@ -1,7 +1,7 @@
 //! Imports the authors' published weights into ONNX + card files.
 //!
 //! `cargo run -p vantage-learn --example import_published -- <npz_dir> <out_dir>`
-//! (from the workspace root: `../shared/reference/published_weights models/published`).
+//! (from the workspace root: `tests/fixtures/reference/published_weights models/published`).
 
 use std::path::PathBuf;
 use std::process::ExitCode;

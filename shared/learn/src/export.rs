@@ -580,7 +580,7 @@ pub fn mlp_model(spec: &MlpSpec) -> Result<pb::ModelProto, ExportError> {
     Ok(g.finish())
 }
 
-/// Weights of the CNN gain model (ORIGINAL_SPEC §9.5): a map encoder (convolutions + ReLU, one max-pool,
+/// Weights of the CNN gain model (docs/original-code.md §9.5): a map encoder (convolutions + ReLU, one max-pool,
 /// flatten, dense + ReLU), a pose encoder stack and a head stack on `concat(map code, pose code)`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CnnGainWeights {

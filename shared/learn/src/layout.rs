@@ -1,7 +1,7 @@
 //! Input layouts: how a local map and a candidate view become the numbers a network takes.
 //!
 //! A card's `input_layout_version` names one of these. [`LAYOUT_ORIGINAL_V1`] is the convention of the
-//! authors' Python code (ORIGINAL_SPEC §8.1), which their published weights were trained on:
+//! authors' Python code (docs/original-code.md §8.1), which their published weights were trained on:
 //!
 //! * positions are robot-relative offsets `(dx, dy)` in **voxels** (0.2 m), in the map's index frame
 //!   (x = first index); yaw is the **absolute** target yaw in radians (world frame, 0 along +x);

@@ -1,7 +1,7 @@
 //! Import of the authors' published weights (`published_weights/*.npz`, PyTorch parameter names) into
 //! the crate's ONNX + card form, with the original input convention ([`LAYOUT_ORIGINAL_V1`]).
 //!
-//! Three models exist (ORIGINAL_SPEC §12.1): the gain estimator G (203 → 24 → 24 → 1), the CNN gain
+//! Three models exist (docs/original-code.md §12.1): the gain estimator G (203 → 24 → 24 → 1), the CNN gain
 //! model (§9.5) and the imitation regression (200 → 512 → 512 → 512 → 3). The CVAE weights were never
 //! published. The import is deterministic: the same `.npz` files give byte-identical `.onnx` and card
 //! files (no timestamps, no absolute paths).
@@ -30,7 +30,7 @@ pub const IMITATION_STEM: &str = "regression";
 
 /// The command recorded in the cards' provenance.
 pub const IMPORT_COMMAND: &str =
-    "cargo run -p vantage-learn --example import_published -- ../shared/reference/published_weights models/published";
+    "cargo run -p vantage-learn --example import_published -- tests/fixtures/reference/published_weights models/published";
 
 /// Input and output names of the published MLP models.
 pub mod names {
@@ -115,7 +115,7 @@ pub fn import_published(npz_dir: &Path, out_dir: &Path) -> Result<Vec<ImportedMo
                  (ethz-asl/cvae_exploration_planning af431fb), parameters exported without prefix"
             ),
             source_sha256: Some(crate::card::sha256_hex(&source_bytes)),
-            dataset: "the authors' (unpublished) training data; see ORIGINAL_SPEC §9–§10"
+            dataset: "the authors' (unpublished) training data; see docs/original-code.md §9–§10"
                 .to_string(),
             command: IMPORT_COMMAND.to_string(),
             tool: format!("vantage-learn {}", env!("CARGO_PKG_VERSION")),
@@ -269,7 +269,7 @@ outputs: vec![spec(
             names::GAIN_MLP_OUTPUT,
             &[1],
             "predicted gain of the view, ≈ −2.5 … 2 on demo_maze; correlates only weakly with the ray-cast gain \
-             (ORIGINAL_SPEC §12.1)",
+             (docs/original-code.md §12.1)",
             "unknown standardised units (see normalisation.note)",
         )],
 note: "No input normalisation. The output looks standardised: an older experiment config of the authors carried \
@@ -347,7 +347,7 @@ outputs: vec![spec(
             cnn_names::GAIN,
             &[1],
             "predicted number of unknown voxels the view would observe (ReLU, ≥ 0); 0 … ≈ 750 on demo_maze, \
-             r ≈ 0.66 with the ray-cast gain, biased low (ORIGINAL_SPEC §12.1)",
+             r ≈ 0.66 with the ray-cast gain, biased low (docs/original-code.md §12.1)",
             "voxels",
         )],
 note: "No normalisation: raw voxel offsets, raw map values, output in voxels.",

@@ -26,7 +26,7 @@ fn published(name: &str) -> PathBuf {
 
 fn golden() -> serde_json::Value {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/reference/demo_maze/golden.json");
+        .join("../../tests/fixtures/reference/demo_maze/golden.json");
     serde_json::from_str(
         &std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())),
     )

@@ -1,4 +1,4 @@
-//! RH-NBVP, the receding-horizon next-best-view baseline (ORIGINAL_SPEC §7): a random tree of short
+//! RH-NBVP, the receding-horizon next-best-view baseline (docs/original-code.md §7): a random tree of short
 //! edges around the robot, node gain = parent gain + visible unknown · exp(−λ · edge length), execute the
 //! first edge of the best branch, keep that branch as the next tree.
 

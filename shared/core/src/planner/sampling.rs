@@ -1,4 +1,4 @@
-//! The sampling-based local planner (ORIGINAL_SPEC §5, §8.2) and its classical parts: the uniform
+//! The sampling-based local planner (docs/original-code.md §5, §8.2) and its classical parts: the uniform
 //! sampler and the ray-cast gain.
 
 use super::{

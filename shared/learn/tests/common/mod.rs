@@ -10,9 +10,10 @@ use vantage_learn::card::{
 use vantage_learn::export::{encode_model, mlp_model, BatchNorm, Dense, Layer, MlpSpec};
 use vantage_learn::ModelKind;
 
-/// `../shared/reference` beside the checkout (the workspace root is two levels above this crate).
+/// The reference data in the repository: `tests/fixtures/reference` (the workspace root is two levels
+/// above this crate).
 pub fn reference_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/reference")
 }
 
 /// The committed imports, `models/published` in the workspace.
@@ -20,13 +21,13 @@ pub fn published_models_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/published")
 }
 
-/// Reads `../shared/reference/demo_maze/golden.json`, failing with a clear message if it is missing.
+/// Reads `tests/fixtures/reference/demo_maze/golden.json`, failing with a clear message if it is missing.
 pub fn golden() -> serde_json::Value {
     let path = reference_dir().join("demo_maze/golden.json");
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
         panic!(
-            "cannot read the golden values {}: {e} — the reference data (../shared/reference beside the \
-             checkout) must be present for this test",
+            "cannot read the golden values {}: {e} — the reference data (tests/fixtures/reference in \
+             the repository) must be present for this test",
             path.display()
         )
     });

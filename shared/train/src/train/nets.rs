@@ -1,4 +1,4 @@
-//! The networks, as burn modules (ORIGINAL_SPEC §9): a dense stack with ReLU and dropout (the CVAE's
+//! The networks, as burn modules (docs/original-code.md §9): a dense stack with ReLU and dropout (the CVAE's
 //! encoder trunk and decoder, G, imitation), the CVAE, and the CNN gain model (§9.5).
 
 use burn::module::Module;

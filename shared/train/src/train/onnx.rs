@@ -374,7 +374,7 @@ impl Trained {
                     in_graph: true,
                 });
                 choices.push(format!(
-                    "CNN per ORIGINAL_SPEC §9.5, map encoder trained jointly; trained on chosen views and random \
+                    "CNN per docs/original-code.md §9.5, map encoder trained jointly; trained on chosen views and random \
                      negatives; target gain / {} (scale only, so the output ReLU keeps counts ≥ 0), folded into \
                      the last layer: the output is in cells.",
                     n.gain_std
