@@ -1,7 +1,8 @@
-//! Every service binary as a user starts it: `--check` accepts the built-in defaults, and a bad value
-//! in the service's *own* section, a bad `[bus]` or a missing deploy file is refused with exit 2 and
-//! a message naming the key (or the file). The binaries are the ones `cargo test --workspace` builds
-//! next to `vantage`.
+//! Every service binary as a user starts it: `--check` accepts the built-in defaults once an endpoint
+//! is given, and a bad `[bus]` or a missing deploy file is refused with exit 2 and a message naming
+//! the key (or the file). Each service's own section is tested in its crate
+//! (`services/<name>/tests/cli.rs`). The binaries are the ones `cargo test --workspace` builds next
+//! to `vantage`.
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -33,56 +34,38 @@ fn check(service: &str, deploy: Option<&str>) -> Output {
     cmd.output().expect("run the service binary")
 }
 
-/// Per service: a value of its own section that it must refuse, and the key the refusal names.
-const OWN_SECTION: [(&str, &str, &str); 7] = [
-    (
-        "sim-bridge",
-        "[sim_bridge]\nodom_rate_hz = 0.0\n",
-        "sim_bridge.odom_rate_hz",
-    ),
-    ("mapper", "[mapper]\nwidth_m = 100000.0\n", "mapper.width_m"),
-    (
-        "cropper",
-        "[cropper]\nlocal_map_cells = 2\n",
-        "cropper.local_map_cells",
-    ),
-    ("sampler", "[sampler]\nsamples = 0\n", "sampler.samples"),
-    ("gain", "[gain]\nevaluator = \"oracle\"\n", "gain.evaluator"),
-    (
-        "frontier",
-        "[frontier]\nmin_frontier_cells = 0\n",
-        "frontier.min_frontier_cells",
-    ),
-    (
-        "tracker",
-        "[tracker]\nwait_for = [\"mapper\", \"planner\"]\n",
-        "tracker.wait_for[1]",
-    ),
+const SERVICES: [&str; 7] = [
+    "sim-bridge",
+    "mapper",
+    "cropper",
+    "sampler",
+    "gain",
+    "frontier",
+    "tracker",
 ];
 
 #[test]
-fn every_service_checks_its_own_section_naming_the_key() {
-    for (service, bad, key) in OWN_SECTION {
-        let ok = check(service, None);
+fn every_service_accepts_its_defaults_given_an_endpoint() {
+    for service in SERVICES {
+        let ok = check(
+            service,
+            Some("[bus.zenoh]\nconnect = [\"tcp/127.0.0.1:7450\"]\n"),
+        );
         assert!(
             ok.status.success(),
             "{service} --check refused the defaults: {}",
             String::from_utf8_lossy(&ok.stderr)
         );
-        let o = check(service, Some(bad));
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{service}: {err}");
-        assert!(
-            err.contains(key),
-            "{service}: error does not name {key}: {err}"
-        );
-        assert!(!err.contains("panicked"), "{service} panicked: {err}");
+        // Without any endpoint no peer could ever be reached: refused, saying so.
+        let none = check(service, None);
+        assert_eq!(none.status.code(), Some(2), "{service}");
+        assert!(String::from_utf8_lossy(&none.stderr).contains("bus.zenoh"));
     }
 }
 
 #[test]
 fn every_service_refuses_a_bad_bus_section_and_a_missing_file() {
-    for (service, _, _) in OWN_SECTION {
+    for service in SERVICES {
         let o = check(service, Some("[bus]\nrobot_id = \"bad/robot\"\n"));
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{service}: {err}");

@@ -663,8 +663,9 @@ mod tests {
     #[test]
     fn moves_that_reveal_nothing_make_the_next_plan_global() {
         let mut m = started();
-        let goal = Isometry2::new(Vector2::new(1.0, 1.0), 0.0);
-        for (plan, t) in [(1u64, 1.0), (2, 2.0)] {
+        // Back and forth between (2, 1) and the start (1, 1); the map never grows.
+        for (plan, x, t) in [(1u64, 2.0, 1.0), (2, 1.0, 2.0)] {
+            let goal = Isometry2::new(Vector2::new(x, 1.0), 0.0);
             m.step(
                 Event::NextBestView {
                     plan_seq: plan,
@@ -672,7 +673,12 @@ mod tests {
                 },
                 3.0,
             );
-            let cmds = arrive(&mut m, 1.0, 1.0, 0.0, t, 100);
+            assert!(
+                matches!(m.phase(), Phase::Following { .. }),
+                "{:?}",
+                m.phase()
+            );
+            let cmds = arrive(&mut m, x, 1.0, 0.0, t, 100);
             let want = if plan == 1 {
                 (2, PlanScope::Local, PlanReason::GoalReached)
             } else {

@@ -96,3 +96,50 @@ where
         }
     }
 }
+
+/// Runs a service binary's settings check (`EXE --check [--config DEPLOY]`, with `env` added to its
+/// environment and `VANTAGE_CONFIG` removed) and waits for it: `Ok` when it accepts, else its own
+/// message (which names the key or the file at fault) or, if it printed none, how it ended. The
+/// supervisor runs this for every service before it starts any; each service's tests run it too.
+pub fn check_service_binary(
+    exe: &std::path::Path,
+    deploy: Option<&std::path::Path>,
+    env: &[(String, String)],
+) -> Result<(), String> {
+    let mut cmd = std::process::Command::new(exe);
+    cmd.arg("--check")
+        .env_remove("VANTAGE_CONFIG")
+        .envs(env.iter().map(|(k, v)| (k.as_str(), v.as_str())))
+        .stdin(std::process::Stdio::null());
+    if let Some(d) = deploy {
+        cmd.arg("--config").arg(d);
+    }
+    let out = cmd
+        .output()
+        .map_err(|e| format!("cannot run {}: {e}", exe.display()))?;
+    if out.status.success() {
+        return Ok(());
+    }
+    let why = String::from_utf8_lossy(&out.stderr).trim().to_string();
+    Err(if why.is_empty() {
+        format!("{} --check failed ({})", exe.display(), out.status)
+    } else {
+        why
+    })
+}
+
+/// [`check_service_binary`] on deploy-file text (written to a temporary file first): what a
+/// service's own tests use to show that it refuses a bad value of its section, naming the key.
+pub fn check_service_toml(exe: &std::path::Path, deploy_toml: &str) -> Result<(), String> {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static N: AtomicU64 = AtomicU64::new(0);
+    let path = std::env::temp_dir().join(format!(
+        "vantage-check-{}-{}.toml",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    std::fs::write(&path, deploy_toml).map_err(|e| format!("{}: {e}", path.display()))?;
+    let verdict = check_service_binary(exe, Some(&path), &[]);
+    let _ = std::fs::remove_file(&path);
+    verdict
+}

@@ -203,39 +203,26 @@ async fn supervise(
     }
 }
 
-/// Asks service `name`'s own binary to check its settings (`--check`: it loads them as it would
-/// start, builds itself and exits) before anything starts; a refusal carries the service's message,
-/// which names the key at fault.
+/// Asks service `name`'s own binary to check its settings ([`crate::cli::check_service_binary`])
+/// before anything starts; a refusal carries the service's message, which names the key at fault.
 async fn check_service(
     name: &str,
     exe: &Path,
     deploy: &Path,
     env: &[(String, String)],
 ) -> Result<(), RuntimeError> {
-    let out = tokio::process::Command::new(exe)
-        .arg("--config")
-        .arg(deploy)
-        .arg("--check")
-        .envs(env.iter().map(|(k, v)| (k.as_str(), v.as_str())))
-        .stdin(Stdio::null())
-        .output()
-        .await
-        .map_err(|e| RuntimeError::Io {
-            path: exe.display().to_string(),
-            source: e,
-        })?;
-    if out.status.success() {
-        return Ok(());
-    }
-    let why = String::from_utf8_lossy(&out.stderr).trim().to_string();
-    Err(RuntimeError::config(
-        format!("[{}] of service {name}", name.replace('-', "_")),
-        if why.is_empty() {
-            format!("its settings check failed ({})", describe(&out.status))
-        } else {
-            why
-        },
-    ))
+    let (exe, deploy, env) = (exe.to_path_buf(), deploy.to_path_buf(), env.to_vec());
+    let verdict = tokio::task::spawn_blocking(move || {
+        crate::cli::check_service_binary(&exe, Some(&deploy), &env)
+    })
+    .await
+    .unwrap_or_else(|e| Err(format!("the check did not finish: {e}")));
+    verdict.map_err(|why| {
+        RuntimeError::config(
+            format!("[{}] of service {name}", name.replace('-', "_")),
+            why,
+        )
+    })
 }
 
 /// Why `vantage up` ended.

@@ -1,0 +1,22 @@
+//! The `vantage-gain` binary checks its own settings section (`--check`), naming the key it
+//! refuses.
+
+use std::path::Path;
+
+use vantage_runtime::cli::check_service_toml;
+
+/// An endpoint, so the `[bus]` check passes (nothing is dialled: `--check` opens no bus).
+const BUS: &str = "[bus.zenoh]\nconnect = [\"tcp/127.0.0.1:7450\"]\n";
+
+#[test]
+fn a_missing_gain_model_is_refused_naming_the_key() {
+    let exe = Path::new(env!("CARGO_BIN_EXE_vantage-gain"));
+    check_service_toml(exe, &format!("{BUS}[gain]\nevaluator = \"raycast\"\n"))
+        .expect("a good section is accepted");
+    let e = check_service_toml(
+        exe,
+        &format!("{BUS}[gain]\nevaluator = \"gain_mlp\"\nmodel_path = \"/nonexistent/g.onnx\"\n"),
+    )
+    .expect_err("refused");
+    assert!(e.contains("gain.model_path"), "{e}");
+}

@@ -1,0 +1,19 @@
+//! The `vantage-mapper` binary checks its own settings section (`--check`), naming the key it
+//! refuses.
+
+use std::path::Path;
+
+use vantage_runtime::cli::check_service_toml;
+
+/// An endpoint, so the `[bus]` check passes (nothing is dialled: `--check` opens no bus).
+const BUS: &str = "[bus.zenoh]\nconnect = [\"tcp/127.0.0.1:7450\"]\n";
+
+#[test]
+fn a_map_larger_than_8192_cells_is_refused() {
+    let exe = Path::new(env!("CARGO_BIN_EXE_vantage-mapper"));
+    check_service_toml(exe, &format!("{BUS}[mapper]\nwidth_m = 30.0\n"))
+        .expect("a good section is accepted");
+    let e = check_service_toml(exe, &format!("{BUS}[mapper]\nwidth_m = 100000.0\n"))
+        .expect_err("refused");
+    assert!(e.contains("mapper.width_m"), "{e}");
+}
