@@ -5,8 +5,8 @@
 //!
 //! * `memory`  — the in-process hub (the services' own cost, no transport);
 //! * `zenoh`   — every topic over Zenoh, TCP loopback, each service its own session;
-//! * `mixed`   — `local_map` and `candidates` over iceoryx2 (event wake-up), the rest over Zenoh: the
-//!   single-host deploy file's layout.
+//! * `mixed`   — `local_map`, `candidates` and `next_best_view` over iceoryx2 (event wake-up), the
+//!   rest over Zenoh: the single-host deploy file's layout.
 //!
 //! Each service has its own bus (its own Zenoh session / iceoryx2 node) as in separate processes;
 //! they share this process's tokio runtime. Run: `cargo bench -p vantage --bench plan_latency`.
@@ -25,7 +25,7 @@ const PLANS: usize = 400;
 
 fn bus_config(layout: &str, port: u16, connect: &[u16], domain: &str) -> BusConfig {
     let topics = if layout == "mixed" {
-        "local_map = \"iceoryx2\"\ncandidates = \"iceoryx2\"\n"
+        "local_map = \"iceoryx2\"\ncandidates = \"iceoryx2\"\nnext_best_view = \"iceoryx2\"\n"
     } else {
         ""
     };

@@ -112,15 +112,7 @@ impl Workspace {
     }
 }
 
-const SERVICES: [&str; 7] = [
-    "sim-bridge",
-    "mapper",
-    "cropper",
-    "sampler",
-    "gain",
-    "frontier",
-    "tracker",
-];
+use vantage_runtime::ALL_SERVICES as SERVICES;
 
 /// Which of our crates each crate may depend on (the ARCHITECTURE.md table).
 fn allowed() -> BTreeMap<String, BTreeSet<&'static str>> {

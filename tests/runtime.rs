@@ -90,6 +90,7 @@ default_transport = "zenoh"
 scan = "iceoryx2"
 local_map = "iceoryx2"
 candidates = "iceoryx2"
+next_best_view = "iceoryx2"
 [bus.zenoh]
 listen = []
 connect = []

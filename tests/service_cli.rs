@@ -34,15 +34,7 @@ fn check(service: &str, deploy: Option<&str>) -> Output {
     cmd.output().expect("run the service binary")
 }
 
-const SERVICES: [&str; 7] = [
-    "sim-bridge",
-    "mapper",
-    "cropper",
-    "sampler",
-    "gain",
-    "frontier",
-    "tracker",
-];
+use vantage_runtime::ALL_SERVICES as SERVICES;
 
 #[test]
 fn every_service_accepts_its_defaults_given_an_endpoint() {

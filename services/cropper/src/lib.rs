@@ -57,6 +57,27 @@ impl Cropper {
     }
 }
 
+impl Cropper {
+    /// L_t around the robot at `map_from_robot` on `grid` (edge `local_map_cells`, or 2 × range /
+    /// resolution capped at 100 cells), and whether it is a local minimum (no reachable frontier
+    /// cluster of `min_frontier_cells`: the plan then goes to the frontier planner).
+    pub fn cut(
+        &self,
+        grid: &vantage_core::OccupancyGrid,
+        map_from_robot: &nalgebra::Isometry2<f64>,
+    ) -> (CoreLocal, bool) {
+        let cells = if self.local_map_cells == 0 {
+            local_map_cells(&self.profile, grid.resolution_m()).min(100)
+        } else {
+            self.local_map_cells
+        };
+        let pose = grid.grid_pose_from_map(map_from_robot);
+        let local = CoreLocal::crop(grid, &pose, cells);
+        let minimum = is_local_minimum(&local.grid, ReachableFrom::Cell, self.min_frontier_cells);
+        (local, minimum)
+    }
+}
+
 impl Service for Cropper {
     fn name(&self) -> &str {
         "cropper"
@@ -112,15 +133,7 @@ impl Service for Cropper {
                     continue;
                 }
             };
-            let cells = if self.local_map_cells == 0 {
-                local_map_cells(&self.profile, grid.resolution_m()).min(100)
-            } else {
-                self.local_map_cells
-            };
-            let pose = grid.grid_pose_from_map(&o.map_from_robot);
-            let local = CoreLocal::crop(&grid, &pose, cells);
-            let minimum =
-                is_local_minimum(&local.grid, ReachableFrom::Cell, self.min_frontier_cells);
+            let (local, minimum) = self.cut(&grid, &o.map_from_robot);
             let header = Header::new(
                 &robot,
                 req.plan_seq,
@@ -146,5 +159,66 @@ impl Service for Cropper {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vantage_core::{Cell, OccupancyGrid};
+
+    fn cropper() -> Cropper {
+        Cropper {
+            local_map_cells: 0,
+            min_frontier_cells: 3,
+            profile: RobotProfile::paper(),
+        }
+    }
+
+    #[test]
+    fn l_t_is_cut_around_the_robot_at_the_profiles_size() {
+        let mut g = OccupancyGrid::new(100, 100, 0.2, nalgebra::Point2::origin(), Cell::Unknown);
+        for x in 40..60 {
+            for y in 40..60 {
+                g.set(x, y, Cell::Free);
+            }
+        }
+        let robot = g.map_pose_from_grid(&vantage_core::GridPose::new(
+            nalgebra::Point2::new(50.0, 50.0),
+            0.0,
+        ));
+        let (local, minimum) = cropper().cut(&g, &robot);
+        // 2 × 5 m / 0.2 m: the paper's 50 × 50, with unknown space reachable around the square.
+        assert_eq!((local.grid.size_x(), local.grid.size_y()), (50, 50));
+        assert!(!minimum);
+        assert_eq!(local.grid.counts().free, 400);
+    }
+
+    #[test]
+    fn a_closed_room_is_a_local_minimum() {
+        // Known free room with known walls all around and nothing unknown inside L_t.
+        let mut g = OccupancyGrid::new(100, 100, 0.2, nalgebra::Point2::origin(), Cell::Unknown);
+        for x in 20..80 {
+            for y in 20..80 {
+                let wall = x == 20 || x == 79 || y == 20 || y == 79;
+                g.set(x, y, if wall { Cell::Occupied } else { Cell::Free });
+            }
+        }
+        let robot = g.map_pose_from_grid(&vantage_core::GridPose::new(
+            nalgebra::Point2::new(50.0, 50.0),
+            0.0,
+        ));
+        let (_, minimum) = cropper().cut(&g, &robot);
+        assert!(minimum);
+        // A gap in the wall within reach opens it again.
+        for y in 45..55 {
+            g.set(79, y, Cell::Free);
+        }
+        let (_, minimum) = Cropper {
+            local_map_cells: 80,
+            ..cropper()
+        }
+        .cut(&g, &robot);
+        assert!(!minimum);
     }
 }

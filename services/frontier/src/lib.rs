@@ -146,3 +146,56 @@ impl Service for Frontier {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Point2;
+    use vantage_core::Cell;
+
+    /// A corridor three cells wide along y = 9..=11, known free up to x = 29, unknown beyond.
+    fn corridor() -> OccupancyGrid {
+        let mut g = OccupancyGrid::new(40, 21, 0.2, Point2::origin(), Cell::Occupied);
+        for y in 9..=11 {
+            for x in 1..30 {
+                g.set(x, y, Cell::Free);
+            }
+            for x in 30..39 {
+                g.set(x, y, Cell::Unknown);
+            }
+        }
+        g
+    }
+
+    #[test]
+    fn the_path_leads_through_free_space_to_the_frontier_facing_it() {
+        let g = corridor();
+        let pose = GridPose::new(Point2::new(3.0, 10.0), std::f64::consts::PI);
+        let poses = frontier_path(&g, &pose, &GlobalParams::default()).expect("a frontier");
+        let last = poses.last().expect("a pose");
+        let end = g.grid_pose_from_map(last);
+        // It ends on the last free cells before the unknown, facing east (+x) towards it.
+        assert!((end.position.x - 29.0).abs() < 1e-6, "{end:?}");
+        let yaw = vantage_core::motion::shortest_yaw_diff(0.0, end.yaw_rad);
+        assert!(yaw.abs() < std::f64::consts::FRAC_PI_4 + 1e-9, "{end:?}");
+        for p in &poses {
+            let c = g.grid_pose_from_map(p);
+            assert_eq!(
+                g.get(c.position.x.round() as usize, c.position.y.round() as usize),
+                Cell::Free
+            );
+        }
+    }
+
+    #[test]
+    fn no_frontier_left_is_none() {
+        let mut g = corridor();
+        for y in 9..=11 {
+            for x in 30..39 {
+                g.set(x, y, Cell::Occupied);
+            }
+        }
+        let pose = GridPose::new(Point2::new(3.0, 10.0), 0.0);
+        assert!(frontier_path(&g, &pose, &GlobalParams::default()).is_none());
+    }
+}

@@ -25,7 +25,7 @@ use vantage_msgs::{
     PoseArray, Stamp, SwapOutcome,
 };
 
-use vantage_runtime::convert::grid_from_msg;
+use vantage_runtime::convert::GridCache;
 use vantage_runtime::settings::{parse_evaluator, robot_profile, section};
 use vantage_runtime::situation::Situation;
 use vantage_runtime::RuntimeError;
@@ -66,6 +66,8 @@ pub struct GainService {
     profile: RobotProfile,
     last_plan: u64,
     last_swap: Option<(u64, GainSwapAck)>,
+    /// The newest map version, converted once.
+    maps: GridCache,
 }
 
 impl GainService {
@@ -82,6 +84,7 @@ impl GainService {
             profile: robot_profile(s)?,
             last_plan: 0,
             last_swap: None,
+            maps: GridCache::default(),
         })
     }
 
@@ -134,7 +137,7 @@ impl GainService {
         cands: &PoseArray,
         robot: &str,
     ) -> Result<Option<NextBestView>, RuntimeError> {
-        let full = grid_from_msg(map)?;
+        let full = self.maps.grid(map)?;
         let sit = Situation::new(full, local, &self.profile)?;
         let ctx = sit.ctx();
         let candidates: Vec<Candidate> = cands
@@ -329,6 +332,57 @@ mod tests {
             "{ack:?}"
         );
         assert_eq!(g.active(), &GainEvaluator::RayCast);
+    }
+
+    /// A 20 m map, known free from 2 m to 18 m, unknown around; the robot at its centre.
+    fn situation(plan: u64) -> (vantage_msgs::OccupancyGrid, LocalMap) {
+        use vantage_core::{Cell, GridPose, OccupancyGrid};
+        let mut g = OccupancyGrid::new(100, 100, 0.2, nalgebra::Point2::origin(), Cell::Unknown);
+        for x in 10..90 {
+            for y in 10..90 {
+                g.set(x, y, Cell::Free);
+            }
+        }
+        let map = vantage_runtime::convert::grid_to_msg(&g, "tb3", 3, 1.0);
+        let pose = GridPose::new(nalgebra::Point2::new(50.0, 50.0), 0.0);
+        let crop = vantage_core::encoding::LocalMap::crop(&g, &pose, 50);
+        let h = Header::new("tb3", plan, Stamp::sim(1.0), frames::MAP);
+        let local =
+            vantage_runtime::convert::local_to_msg(&crop, h, 3, g.map_pose_from_grid(&pose), true);
+        (map, local)
+    }
+
+    #[test]
+    fn the_view_onto_unknown_space_wins_and_no_candidate_is_no_view() {
+        let mut g = service();
+        let (map, local) = situation(7);
+        let pose =
+            |x: f64, y: f64, yaw: f64| nalgebra::Isometry2::new(nalgebra::Vector2::new(x, y), yaw);
+        // The robot is at (10.1, 10.1) m. A view that looks across known free space (5 m camera,
+        // 8 m of free space ahead) gains nothing, however close; one near the edge looking out does.
+        let cands = PoseArray {
+            header: Header::new("tb3", 7, Stamp::sim(1.0), frames::MAP),
+            plan_seq: 7,
+            local_map_seq: 7,
+            poses: vec![pose(10.3, 10.1, 0.0), pose(14.9, 10.1, 0.0)],
+        };
+        let nbv = g
+            .choose(&map, &local, &cands, "tb3")
+            .expect("scored")
+            .expect("a view");
+        assert_eq!(nbv.plan_seq, 7);
+        assert_eq!(nbv.map_from_goal, cands.poses[1], "{nbv:?}");
+        assert!(nbv.gain_m2 > 1.0 && nbv.time_to_reach_s > 0.0, "{nbv:?}");
+        assert!((nbv.utility_m2_per_s - nbv.gain_m2 / nbv.time_to_reach_s).abs() < 1e-9);
+        // No candidates: no view.
+        let none = PoseArray {
+            poses: vec![],
+            ..cands
+        };
+        assert!(g
+            .choose(&map, &local, &none, "tb3")
+            .expect("scored")
+            .is_none());
     }
 
     #[test]

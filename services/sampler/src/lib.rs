@@ -22,7 +22,7 @@ use vantage_msgs::{
     frames, topics, Header, LocalMap, PlanReason, PlanRequest, PlanScope, PoseArray, Stamp,
 };
 
-use vantage_runtime::convert::grid_from_msg;
+use vantage_runtime::convert::GridCache;
 use vantage_runtime::settings::{robot_profile, section};
 use vantage_runtime::situation::Situation;
 use vantage_runtime::RuntimeError;
@@ -46,6 +46,8 @@ pub struct SamplerService {
     seed: u64,
     profile: RobotProfile,
     batch: Vec<Candidate>,
+    /// The newest map version, converted once.
+    maps: GridCache,
 }
 
 /// The per-plan RNG of `seed`.
@@ -93,6 +95,7 @@ impl SamplerService {
             seed: r.seed,
             profile: robot_profile(s)?,
             batch: Vec::new(),
+            maps: GridCache::default(),
         })
     }
 
@@ -102,7 +105,7 @@ impl SamplerService {
         map: &vantage_msgs::OccupancyGrid,
         local: &LocalMap,
     ) -> Result<Vec<nalgebra::Isometry2<f64>>, RuntimeError> {
-        let full = grid_from_msg(map)?;
+        let full = self.maps.grid(map)?;
         let sit = Situation::new(full, local, &self.profile)?;
         let ctx = sit.ctx();
         let mut rng = plan_rng(self.seed, local.header.seq);
@@ -200,5 +203,64 @@ impl Service for SamplerService {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vantage_core::{Cell, OccupancyGrid};
+
+    fn service() -> SamplerService {
+        let s =
+            vantage_runtime::settings::from_toml("[sampler]\nsamples = 10\n").expect("settings");
+        SamplerService::from_settings(&s).expect("sampler")
+    }
+
+    /// A 20 m map with a known free 6 m square around the robot at its centre.
+    fn situation(plan: u64, free: bool) -> (vantage_msgs::OccupancyGrid, LocalMap, OccupancyGrid) {
+        let mut g = OccupancyGrid::new(100, 100, 0.2, nalgebra::Point2::origin(), Cell::Unknown);
+        if free {
+            for x in 35..65 {
+                for y in 35..65 {
+                    g.set(x, y, Cell::Free);
+                }
+            }
+        }
+        let map = vantage_runtime::convert::grid_to_msg(&g, "tb3", 2, 1.0);
+        let pose = GridPose::new(nalgebra::Point2::new(50.0, 50.0), 0.0);
+        let crop = vantage_core::encoding::LocalMap::crop(&g, &pose, 50);
+        let h = Header::new("tb3", plan, Stamp::sim(1.0), frames::MAP);
+        let local =
+            vantage_runtime::convert::local_to_msg(&crop, h, 2, g.map_pose_from_grid(&pose), true);
+        (map, local, g)
+    }
+
+    #[test]
+    fn every_candidate_is_feasible_and_a_plan_draws_the_same_ones_again() {
+        let (map, local, g) = situation(5, true);
+        let mut s = service();
+        let poses = s.sample(&map, &local).expect("sampled");
+        assert_eq!(poses.len(), 10);
+        for p in &poses {
+            let c = g.grid_pose_from_map(p);
+            assert_eq!(
+                g.get(c.position.x.round() as usize, c.position.y.round() as usize),
+                Cell::Free,
+                "{c:?}"
+            );
+        }
+        // A restarted sampler draws what the old one did for the same plan; another plan differs.
+        assert_eq!(service().sample(&map, &local).expect("sampled"), poses);
+        let (_, other, _) = situation(6, true);
+        assert_ne!(s.sample(&map, &other).expect("sampled"), poses);
+    }
+
+    #[test]
+    fn nothing_known_free_means_no_candidate() {
+        let (map, local, _) = situation(1, false);
+        let mut s = service();
+        s.max_tries = 200;
+        assert!(s.sample(&map, &local).expect("sampled").is_empty());
     }
 }

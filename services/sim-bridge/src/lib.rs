@@ -450,3 +450,59 @@ impl Service for SimBridge {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Point2;
+    use vantage_core::OccupancyGrid;
+
+    /// A free 4 m square with a wall at x = 3 m.
+    fn room() -> OccupancyGrid {
+        let mut g = OccupancyGrid::new(20, 20, 0.2, Point2::origin(), Cell::Free);
+        for y in 0..20 {
+            g.set(15, y, Cell::Occupied);
+        }
+        g
+    }
+
+    #[test]
+    fn the_robot_accelerates_within_its_limits_and_never_enters_a_wall() {
+        let p = RobotProfile::paper();
+        let truth = room();
+        let mut k = Kinematics::at_rest(Isometry2::new(nalgebra::Vector2::new(1.0, 2.0), 0.0));
+        // Full speed ahead (+x, base frame), far more than the profile allows.
+        let dt = 0.01;
+        k.step(nalgebra::Vector2::new(10.0, 0.0), 0.0, dt, &p, &truth);
+        assert!((k.velocity_map_mps.norm() - p.max_accel_mps2 * dt).abs() < 1e-12);
+        let mut refused = false;
+        for _ in 0..2000 {
+            refused |= k.step(nalgebra::Vector2::new(10.0, 0.0), 0.0, dt, &p, &truth);
+            assert!(k.velocity_map_mps.norm() <= p.max_speed_mps + 1e-12);
+            let g = truth.grid_from_map(Point2::new(
+                k.map_from_robot.translation.x,
+                k.map_from_robot.translation.y,
+            ));
+            let (cx, cy) = truth.clamp_cell(g.x, g.y);
+            assert_eq!(truth.get(cx, cy), Cell::Free, "entered the wall at {g:?}");
+        }
+        assert!(refused, "the wall stops the robot");
+        assert_eq!(k.velocity_map_mps, nalgebra::Vector2::zeros());
+        assert!(k.map_from_robot.translation.x < 3.0);
+    }
+
+    #[test]
+    fn a_base_frame_command_turns_with_the_robot() {
+        let p = RobotProfile::paper();
+        let truth = room();
+        let yaw = std::f64::consts::FRAC_PI_2;
+        let mut k = Kinematics::at_rest(Isometry2::new(nalgebra::Vector2::new(1.0, 1.0), yaw));
+        for _ in 0..100 {
+            k.step(nalgebra::Vector2::new(0.5, 0.0), 0.0, 0.01, &p, &truth);
+        }
+        // Facing +y, "forward" is +y in the map and +x in the base frame.
+        assert!(k.velocity_map_mps.x.abs() < 1e-9 && k.velocity_map_mps.y > 0.4);
+        let v = k.velocity_base_mps();
+        assert!((v.x - k.velocity_map_mps.y).abs() < 1e-9 && v.y.abs() < 1e-9);
+    }
+}

@@ -4,7 +4,7 @@
 //! base frame out).
 
 use nalgebra::{Isometry2, Rotation2, Vector2};
-use vantage_core::motion::{shortest_yaw_diff, RobotProfile, VelocityRamp};
+use vantage_core::motion::{shortest_yaw_diff, MotionModel, RobotProfile};
 
 /// The velocity command (base frame) that drives `pose` from `from` along the straight line to
 /// `goal` within the profile's limits. `period_s` is the control period: speeds never overshoot
@@ -61,21 +61,13 @@ pub fn control(
     (Rotation2::new(-yaw_ahead) * v_map, w)
 }
 
-/// Ramp time (s) of a rest-to-rest move from `a` to `b` with the profile's limits.
+/// Ramp time (s) of a rest-to-rest move from `a` to `b` with the profile's limits: the core's
+/// motion model ([`MotionModel::move_duration`]) in metres (a grid of 1 m cells).
 pub fn ramp_time_s(p: &RobotProfile, a: &Isometry2<f64>, b: &Isometry2<f64>) -> f64 {
-    let pos = VelocityRamp {
-        v_max: p.max_speed_mps,
-        a_max: p.max_accel_mps2,
-    };
-    let yaw = VelocityRamp {
-        v_max: p.max_yaw_rate_radps,
-        a_max: p.max_yaw_accel_radps2,
-    };
     let d = (b.translation.vector - a.translation.vector).norm();
-    let dpsi = shortest_yaw_diff(a.rotation.angle(), b.rotation.angle()).abs();
-    pos.duration(d).max(yaw.duration(dpsi))
+    let dpsi = shortest_yaw_diff(a.rotation.angle(), b.rotation.angle());
+    MotionModel::for_resolution(p, 1.0).move_duration(d, dpsi)
 }
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -252,6 +252,19 @@ impl Service for Tracker {
             };
             pending.push(event);
         }
+        // Stopping: leave the robot at rest, not on its last command.
+        if let Err(e) = cmd_pub.publish(&Twist {
+            header: Header::new(
+                &robot,
+                seqs.cmd,
+                Stamp::sim(machine.sim_time_s()),
+                frames::BASE_LINK,
+            ),
+            linear_mps: nalgebra::Vector2::zeros(),
+            angular_radps: 0.0,
+        }) {
+            tracing::warn!(error = %e, "zero velocity on stop not sent");
+        }
         Ok(())
     }
 }

@@ -207,9 +207,12 @@ impl TrackerMachine {
             Phase::Following {
                 seq, goals, idx, ..
             } => {
-                let d = self.odom.as_ref().map_or(0.0, |o| {
-                    (goals[*idx].translation.vector - o.map_from_robot.translation.vector).norm()
-                });
+                let d = match (self.odom.as_ref(), goals.get(*idx)) {
+                    (Some(o), Some(g)) => {
+                        (g.translation.vector - o.map_from_robot.translation.vector).norm()
+                    }
+                    _ => 0.0,
+                };
                 (*seq, TrackState::Following, d)
             }
             Phase::Settling { seq, .. } => (*seq, TrackState::Reached, 0.0),
@@ -374,6 +377,9 @@ impl TrackerMachine {
     ) {
         let Some(o) = self.odom.clone() else { return };
         let Some(goal) = goals.get(idx).copied() else {
+            // Nothing left to drive to (an empty plan): the move is over, unreached.
+            out.push(Command::stop());
+            self.settle(seq, kind, false);
             return;
         };
         let cfg = &self.cfg;
@@ -774,5 +780,83 @@ mod tests {
         assert_eq!(cmds, vec![Command::stop()]);
         assert!(m.is_complete());
         assert!(m.step(Event::Tick, 100.0).is_empty());
+    }
+
+    #[test]
+    fn after_a_stuck_global_plan_the_count_starts_afresh() {
+        let mut m = started();
+        for (plan, x, t) in [(1u64, 2.0, 1.0), (2, 1.0, 2.0)] {
+            m.step(
+                Event::NextBestView {
+                    plan_seq: plan,
+                    map_from_goal: Isometry2::new(Vector2::new(x, 1.0), 0.0),
+                },
+                3.0,
+            );
+            arrive(&mut m, x, 1.0, 0.0, t, 100);
+        }
+        // Plan 3 is the global request (stuck); the status says so while it waits.
+        assert!(matches!(
+            m.phase(),
+            Phase::Requested {
+                seq: 3,
+                scope: PlanScope::Global,
+                ..
+            }
+        ));
+        // A path for another plan is ignored; the one for plan 3 is followed.
+        let goal = Isometry2::new(Vector2::new(2.0, 1.0), 0.0);
+        m.step(
+            Event::GlobalPath {
+                plan_seq: 9,
+                kind: PathKind::GlobalFrontier,
+                poses: vec![goal],
+            },
+            4.0,
+        );
+        assert!(matches!(m.phase(), Phase::Requested { seq: 3, .. }));
+        m.step(
+            Event::GlobalPath {
+                plan_seq: 3,
+                kind: PathKind::GlobalFrontier,
+                poses: vec![goal],
+            },
+            4.0,
+        );
+        let cmds = arrive(&mut m, 2.0, 1.0, 0.0, 3.0, 100);
+        assert_eq!(
+            requests(&cmds),
+            vec![(4, PlanScope::Local, PlanReason::GoalReached)]
+        );
+        // One more zero-gain local move is the first of a new count, not a second global plan.
+        m.step(
+            Event::NextBestView {
+                plan_seq: 4,
+                map_from_goal: Isometry2::new(Vector2::new(1.0, 1.0), 0.0),
+            },
+            11.0,
+        );
+        let cmds = arrive(&mut m, 1.0, 1.0, 0.0, 4.0, 100);
+        assert_eq!(
+            requests(&cmds),
+            vec![(5, PlanScope::Local, PlanReason::GoalReached)]
+        );
+        assert_eq!(m.status().1, TrackState::Stuck, "one stuck move in a row");
+        assert_eq!(m.status().3, 3);
+    }
+
+    #[test]
+    fn the_status_reports_the_distance_to_the_goal_while_following() {
+        let mut m = started();
+        m.step(
+            Event::NextBestView {
+                plan_seq: 1,
+                map_from_goal: Isometry2::new(Vector2::new(4.0, 5.0), 0.0),
+            },
+            2.1,
+        );
+        let (seq, state, d, _) = m.status();
+        assert_eq!((seq, state), (1, TrackState::Following));
+        assert!((d - 5.0).abs() < 1e-9, "{d}");
     }
 }

@@ -29,20 +29,24 @@ pub const LOCAL_MAP_MAX_CELLS: usize = 100 * 100;
 /// A message that has a fixed-shape twin for iceoryx2.
 ///
 /// The twin is written *in place* into a sample loaned from shared memory
-/// ([`FixedShape::write_fixed`]: the used part of each array only) and read *in place* from a
-/// received sample ([`FixedShape::from_fixed`] copies just the used cells into the message it
-/// returns, then releases the sample) — no twin is ever built on the stack and copied.
+/// ([`FixedShape::write_fixed`]) and read *in place* from a received sample
+/// ([`FixedShape::from_fixed`] copies just the used cells into the message it returns, then the
+/// sample is released) — no twin is built on the stack and copied.
 ///
-/// Contract of `Fixed`: `#[repr(C)]`, plain numbers and arrays of them only, so that every bit
-/// pattern — in particular all zeros, which the iceoryx2 publisher writes into a fresh loan — is a
-/// valid value.
-pub trait FixedShape: WireMessage {
+/// # Safety
+///
+/// `Fixed` must be `#[repr(C)]` and made only of plain numbers (`u8` … `u64`, `f32`, `f64`) and
+/// arrays or structs of them, so that **every bit pattern is a valid value**: the publisher zeroes a
+/// fresh loan before writing into it, and a subscriber reads whatever another process left in
+/// shared memory. No `bool`, enum, reference, `NonZero*` or pointer.
+pub unsafe trait FixedShape: WireMessage {
     /// The `#[repr(C)]` twin.
     type Fixed: ZeroCopySend + Copy + std::fmt::Debug + Send + Sync + 'static;
     /// The all-zero twin (as a fresh loan holds it).
     fn zeroed_fixed() -> Self::Fixed;
     /// Writes the message into `out`; fails, writing nothing, if a field exceeds the twin's
-    /// capacity. Array entries past the used length are left as they are.
+    /// capacity. Array entries past the used length are left as they are (the publisher has zeroed
+    /// them).
     fn write_fixed(&self, out: &mut Self::Fixed) -> Result<(), ToFixedError>;
     /// Rebuilds the message from a twin read out of shared memory; checks everything.
     fn from_fixed(fixed: &Self::Fixed) -> Result<Self, DecodeError>;
@@ -257,7 +261,8 @@ pub struct FixedLaserScan {
     pub ranges_m: [f32; SCAN_MAX_RAYS],
 }
 
-impl FixedShape for LaserScan {
+// SAFETY: `FixedLaserScan` is `#[repr(C)]` numbers and arrays of numbers only.
+unsafe impl FixedShape for LaserScan {
     type Fixed = FixedLaserScan;
 
     fn zeroed_fixed() -> FixedLaserScan {
@@ -365,7 +370,8 @@ pub struct FixedLocalMap {
     pub cells: [u8; LOCAL_MAP_MAX_CELLS],
 }
 
-impl FixedShape for LocalMap {
+// SAFETY: `FixedLocalMap` is `#[repr(C)]` numbers and arrays of numbers only.
+unsafe impl FixedShape for LocalMap {
     type Fixed = FixedLocalMap;
 
     fn zeroed_fixed() -> FixedLocalMap {

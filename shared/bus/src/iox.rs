@@ -276,8 +276,8 @@ impl<T: FixedShape> FixedPub<T> {
             .publisher
             .loan_uninit()
             .map_err(|e| FixedSendError::Transport(format!("loan: {e:?}")))?;
-        // SAFETY: `T::Fixed` is `#[repr(C)]` plain numbers and arrays of them (the contract of
-        // `FixedShape`), so the all-zero bit pattern written here is a valid value of it.
+        // SAFETY: `FixedShape` is an unsafe trait whose implementors promise that every bit pattern
+        // of `T::Fixed` is a valid value; all zeros, written here over the whole payload, is one.
         #[allow(unsafe_code)]
         let mut sample = unsafe {
             sample.payload_mut().as_mut_ptr().write_bytes(0, 1);

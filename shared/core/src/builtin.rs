@@ -29,18 +29,34 @@ pub fn demo_maze() -> Result<(World, GridPose), CoreError> {
 }
 
 /// A generated world by kind (`maze` or `cluttered`) and seed at the generators' size (50 m), with a
-/// start pose drawn from the same seed ([`World::draw_start`]: the experiments' 2 m margin).
+/// start pose drawn from the same seed with the experiments' 2 m margin (an error when none is
+/// found: docs/original-code.md §1.5).
 pub fn generated(kind: &str, seed: u64) -> Result<(World, GridPose), CoreError> {
-    generated_sized(kind, seed, MazeParams::default().world_size_m)
+    let (world, mut rng) = generate(kind, seed, MazeParams::default().world_size_m)?;
+    let start = world.sample_start(2.0, &mut rng, 1_000_000)?;
+    Ok((world, start))
 }
+
+/// Largest generated world edge (m): 10 000 cells a side at 0.2 m.
+pub const MAX_GENERATED_SIZE_M: f64 = 2000.0;
 
 /// A generated world of `size_m` metres a side. Worlds smaller (or larger) than the generators' 50 m
 /// keep the same density: the number of walls (or obstacles) scales with the area, wall lengths with
-/// the edge. Named `KIND-SEED` at 50 m, `KIND-SIZEm-SEED` otherwise.
+/// the edge. Named `KIND-SIZEm-SEED`. The start is drawn from the same seed with the largest margin
+/// the world allows ([`World::draw_start`]: 2 m, else less on small worlds).
 pub fn generated_sized(kind: &str, seed: u64, size_m: f64) -> Result<(World, GridPose), CoreError> {
-    if !(size_m.is_finite() && size_m > 0.0) {
+    let (mut world, mut rng) = generate(kind, seed, size_m)?;
+    world.name = format!("{kind}-{size_m}m-{seed}");
+    let start = world.draw_start(&mut rng)?;
+    Ok((world, start))
+}
+
+/// The world of `kind`, `seed` and `size_m`, named `KIND-SEED`, and the generator's RNG after it
+/// (the start is drawn from the same stream).
+fn generate(kind: &str, seed: u64, size_m: f64) -> Result<(World, ChaCha8Rng), CoreError> {
+    if !(size_m.is_finite() && size_m > 0.0 && size_m <= MAX_GENERATED_SIZE_M) {
         return Err(CoreError::InvalidParameter(format!(
-            "world size {size_m} m must be finite and positive"
+            "world size {size_m} m must be finite, positive and at most {MAX_GENERATED_SIZE_M} m"
         )));
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -73,13 +89,8 @@ pub fn generated_sized(kind: &str, seed: u64, size_m: f64) -> Result<(World, Gri
             )))
         }
     };
-    world.name = if size_m == default_size {
-        format!("{kind}-{seed}")
-    } else {
-        format!("{kind}-{size_m}m-{seed}")
-    };
-    let start = world.draw_start(&mut rng)?;
-    Ok((world, start))
+    world.name = format!("{kind}-{seed}");
+    Ok((world, rng))
 }
 
 /// An inclusive count range scaled by `f` (at least 1, upper ≥ lower).

@@ -290,6 +290,30 @@ fn frontier_centroid(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn legs_head_along_each_segment_and_face_the_frontier_at_the_end() {
+        let path = |w: &[(f64, f64)]| GlobalPath {
+            waypoints: w.iter().map(|&(x, y)| Point2::new(x, y)).collect(),
+            final_yaw_rad: 0.5,
+            frontier_cell: (0, 0),
+        };
+        assert!(path(&[]).legs().is_empty());
+        // Already there: one turn in place, at the robot's position.
+        let turn = path(&[(3.0, 4.0)]).legs();
+        assert_eq!(turn, vec![GridPose::new(Point2::new(3.0, 4.0), 0.5)]);
+        let legs = path(&[(0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (2.0, 2.0), (5.0, 2.0)]).legs();
+        assert_eq!(legs.len(), 4);
+        assert_eq!(legs[0].position, Point2::new(2.0, 0.0));
+        assert!(legs[0].yaw_rad.abs() < 1e-12, "east");
+        assert!(
+            (legs[1].yaw_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-12,
+            "north"
+        );
+        // A zero-length segment keeps the final heading instead of atan2(0, 0).
+        assert_eq!(legs[2].yaw_rad, 0.5);
+        assert_eq!(legs[3], GridPose::new(Point2::new(5.0, 2.0), 0.5));
+    }
     use crate::frontier::tests::fixture;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;

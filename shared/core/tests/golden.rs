@@ -20,7 +20,7 @@ fn golden() -> Value {
     let path = reference_dir().join("golden.json");
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
         panic!(
-            "golden file {} is missing ({e}); it ships in ../shared beside the checkout",
+            "golden file {} is missing ({e}); it ships in the repository (tests/fixtures/reference)",
             path.display()
         )
     });

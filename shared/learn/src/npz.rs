@@ -3,7 +3,8 @@
 //! The arrays are parsed by [`crate::npy`] (little-endian numeric arrays in C order). Anything else
 //! (Fortran order, big-endian, object arrays) is refused with an error that names the file and the entry,
 //! never guessed at. [`read_entry`] is the one way an archive entry is read (the datasets of
-//! `vantage-train` use it too): the size the archive declares is never trusted for an allocation.
+//! `vantage-train` use it too): it reserves at most 64 MiB up front whatever size the archive
+//! declares, and reads no more than the declared size.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -16,10 +17,28 @@ pub use crate::npy::{parse_npy, NpyArray, NpyData};
 /// size must not allocate gigabytes); larger entries grow as they are read.
 const MAX_RESERVE: u64 = 64 << 20;
 
-/// Reads a whole archive entry that declares `declared_size` bytes.
+/// Largest archive entry read (bytes, uncompressed): far above any dataset or weight file the
+/// project writes, far below what would exhaust memory.
+pub const MAX_ENTRY_BYTES: u64 = 8 << 30;
+
+/// Reads a whole archive entry that declares `declared_size` uncompressed bytes. Never reads more
+/// than it declares (a zip bomb stops there) nor more than [`MAX_ENTRY_BYTES`]; an entry that holds
+/// more is an error.
 pub fn read_entry(entry: &mut impl Read, declared_size: u64) -> std::io::Result<Vec<u8>> {
+    if declared_size > MAX_ENTRY_BYTES {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("entry declares {declared_size} bytes, more than the {MAX_ENTRY_BYTES} read"),
+        ));
+    }
     let mut bytes = Vec::with_capacity(declared_size.min(MAX_RESERVE) as usize);
-    entry.read_to_end(&mut bytes)?;
+    entry.take(declared_size + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > declared_size {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("entry holds more than the {declared_size} bytes it declares"),
+        ));
+    }
     Ok(bytes)
 }
 

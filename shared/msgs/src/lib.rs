@@ -7,8 +7,9 @@
 //! * [`codec`] — the only way bytes become messages: [`encode`] / [`decode`], a 4-byte prefix
 //!   (magic, wire version, message type id) in front of a bincode body, typed [`DecodeError`]s.
 //! * [`topics`] — the typed topic table; keys are `vantage/<robot>/<topic>` and built only here.
-//! * [`fixed`] — fixed-capacity `#[repr(C)]` twins of the scan and the local map for iceoryx2
-//!   zero-copy, with lossless conversion to and from the serde types.
+//!
+//! No transport lives here: the `#[repr(C)]` twins that iceoryx2 carries zero-copy are
+//! `vantage_bus::fixed`.
 //!
 //! Invariants: no service decodes bytes by hand; a decode of any byte string returns a value or a
 //! [`DecodeError`], never panics; a decoded message has passed [`WireMessage::validate`].

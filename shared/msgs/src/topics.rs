@@ -4,7 +4,7 @@
 //! A [`Topic<T, R>`] ties a name to its message type `T` at compile time, so a service cannot
 //! publish a scan on the map topic. `R` says how the topic travels when the deploy config puts it
 //! on iceoryx2: [`Encoded`] (codec bytes in a shared-memory slice) or [`ZeroCopy`] (the fixed-shape
-//! `#[repr(C)]` twin from [`crate::fixed`]). Over Zenoh and in memory every topic is codec bytes.
+//! `#[repr(C)]` twin from `vantage_bus::fixed`). Over Zenoh and in memory every topic is codec bytes.
 
 use std::marker::PhantomData;
 

@@ -86,6 +86,41 @@ pub fn known_cells(msg: &OccupancyGrid) -> usize {
     msg.data.iter().filter(|v| **v >= 0).count()
 }
 
+/// The core grid of the newest map a service has converted, kept until a new version arrives: the
+/// sampler and the gain evaluator each plan on the same map version several times (and the map of
+/// a plan is often the one of the plan before), so each version is converted once, not per plan.
+#[derive(Debug, Default)]
+pub struct GridCache {
+    /// (robot, seq, stamp bits, width, height) of the cached version.
+    key: Option<(String, u64, u64, u32, u32)>,
+    grid: Option<CoreGrid>,
+}
+
+impl GridCache {
+    /// The core grid of `msg`, converted only when `msg` is another version than the cached one
+    /// (robot, seq, stamp and size all identify it: a mapper restarted without its snapshot counts
+    /// from seq 0 again, at a later stamp).
+    pub fn grid(&mut self, msg: &OccupancyGrid) -> Result<&CoreGrid, RuntimeError> {
+        let key = (
+            msg.header.robot_id.clone(),
+            msg.header.seq,
+            msg.header.stamp.time_s.to_bits(),
+            msg.info.width,
+            msg.info.height,
+        );
+        if self.key.as_ref() != Some(&key) || self.grid.is_none() {
+            self.grid = None;
+            self.key = None;
+            let g = grid_from_msg(msg)?;
+            self.grid = Some(g);
+            self.key = Some(key);
+        }
+        self.grid
+            .as_ref()
+            .ok_or_else(|| RuntimeError::BadMessage("map cache empty".into()))
+    }
+}
+
 /// The wire form of L_t, cut from map version `source_map_seq`; `header.seq` is the plan's seq.
 pub fn local_to_msg(
     local: &CoreLocal,
@@ -172,6 +207,28 @@ pub fn xy_yaw(p: &Isometry2<f64>) -> (f64, f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_grid_cache_converts_each_map_version_once() {
+        let mut g = CoreGrid::new(6, 4, 0.2, Point2::origin(), Cell::Unknown);
+        g.set(1, 2, Cell::Occupied);
+        let v1 = grid_to_msg(&g, "tb3", 1, 0.5);
+        let mut cache = GridCache::default();
+        assert_eq!(cache.grid(&v1).expect("converts"), &g);
+        // Same version: the cached grid, even if the bytes were (wrongly) changed in between.
+        let mut tampered = v1.clone();
+        tampered.data[0] = 100;
+        assert_eq!(cache.grid(&tampered).expect("cached"), &g);
+        // A new seq, or the same seq at another stamp (a restarted mapper): converted again.
+        g.set(0, 0, Cell::Free);
+        let v2 = grid_to_msg(&g, "tb3", 2, 0.7);
+        assert_eq!(cache.grid(&v2).expect("converts"), &g);
+        let restarted = grid_to_msg(&g.like(Cell::Unknown), "tb3", 2, 9.0);
+        assert_eq!(
+            cache.grid(&restarted).expect("converts").counts().unknown,
+            24
+        );
+    }
 
     #[test]
     fn grids_round_trip_through_the_wire() {

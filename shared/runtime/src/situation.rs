@@ -12,10 +12,10 @@ use vantage_msgs::LocalMap;
 use crate::convert::local_from_msg;
 use crate::RuntimeError;
 
-/// A planning situation in core types.
-pub struct Situation {
+/// A planning situation in core types, on a borrowed full map.
+pub struct Situation<'a> {
     /// The robot's full map.
-    pub full: OccupancyGrid,
+    pub full: &'a OccupancyGrid,
     /// L_t.
     pub local: CoreLocal,
     /// Robot pose, grid coordinates.
@@ -26,14 +26,14 @@ pub struct Situation {
     pub motion: MotionModel,
 }
 
-impl Situation {
+impl<'a> Situation<'a> {
     /// Rebuilds the situation of `local` on the full map `full`.
     pub fn new(
-        full: OccupancyGrid,
+        full: &'a OccupancyGrid,
         local: &LocalMap,
         profile: &RobotProfile,
     ) -> Result<Self, RuntimeError> {
-        let core_local = local_from_msg(local, &full)?;
+        let core_local = local_from_msg(local, full)?;
         let res = full.resolution_m();
         let pose = full.grid_pose_from_map(&local.map_from_robot);
         if !(pose.position.x.is_finite() && pose.position.y.is_finite()) {
@@ -58,7 +58,7 @@ impl Situation {
     /// The core's view of it.
     pub fn ctx(&self) -> PlanContext<'_> {
         PlanContext {
-            observed: &self.full,
+            observed: self.full,
             local: &self.local,
             pose: self.pose,
             sensor: &self.sensor,

@@ -203,24 +203,37 @@ async fn supervise(
     }
 }
 
-/// Asks service `name`'s own binary to check its settings ([`crate::cli::check_service_binary`])
-/// before anything starts; a refusal carries the service's message, which names the key at fault.
-async fn check_service(
-    name: &str,
+/// Starts service `name`'s own settings check ([`crate::cli::check_service_binary`]) on a blocking
+/// thread, so that all services check at once; [`check_verdict`] turns its answer into an error
+/// that carries the service's own message (which names the key at fault).
+fn start_check(
     exe: &Path,
     deploy: &Path,
-    env: &[(String, String)],
+    env: Vec<(String, String)>,
+) -> tokio::task::JoinHandle<Result<(), String>> {
+    let (exe, deploy) = (exe.to_path_buf(), deploy.to_path_buf());
+    tokio::task::spawn_blocking(move || crate::cli::check_service_binary(&exe, Some(&deploy), &env))
+}
+
+/// The verdict of service `name`'s check: its refusal, stripped to the service's last line and
+/// without its own "refusing to start" prefix.
+async fn check_verdict(
+    name: &str,
+    check: tokio::task::JoinHandle<Result<(), String>>,
 ) -> Result<(), RuntimeError> {
-    let (exe, deploy, env) = (exe.to_path_buf(), deploy.to_path_buf(), env.to_vec());
-    let verdict = tokio::task::spawn_blocking(move || {
-        crate::cli::check_service_binary(&exe, Some(&deploy), &env)
-    })
-    .await
-    .unwrap_or_else(|e| Err(format!("the check did not finish: {e}")));
+    let verdict = check
+        .await
+        .unwrap_or_else(|e| Err(format!("the check did not finish: {e}")));
     verdict.map_err(|why| {
+        let last = why.lines().last().unwrap_or(&why);
+        let reason = last
+            .split_once(": refusing to start: ")
+            .map_or(last, |(_, r)| r)
+            .trim()
+            .to_string();
         RuntimeError::config(
             format!("[{}] of service {name}", name.replace('-', "_")),
-            why,
+            reason,
         )
     })
 }
@@ -268,8 +281,18 @@ async fn run_inner(deploy: &Path, out: Option<PathBuf>) -> Result<ExitCode, Runt
                 ),
             ));
         }
-        check_service(s, &exe, deploy, &spec.env_for(s)).await?;
         exes.push(exe);
+    }
+    // Every service checks its own settings, all at once; the first refusal in the deploy file's
+    // order is reported.
+    let checks: Vec<_> = spec
+        .services
+        .iter()
+        .zip(&exes)
+        .map(|(s, exe)| start_check(exe, deploy, spec.env_for(s)))
+        .collect();
+    for (s, check) in spec.services.iter().zip(checks) {
+        check_verdict(s, check).await?;
     }
     let deploy_abs = std::fs::canonicalize(deploy).unwrap_or_else(|_| deploy.to_path_buf());
     say(&format!(

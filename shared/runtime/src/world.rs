@@ -75,11 +75,14 @@ impl WorldSpec {
                 (w, Some(s))
             }
             kind @ ("maze" | "cluttered") => {
-                let (w, s) = vantage_core::builtin::generated_sized(kind, self.seed, self.size_m)?;
+                let (w, s) = vantage_core::builtin::generated_sized(kind, self.seed, self.size_m)
+                    .map_err(|e| RuntimeError::config("sim_bridge.world", e.to_string()))?;
                 (w, Some(s))
             }
             file if file.ends_with(".yaml") || file.ends_with(".yml") => {
-                (World::from_map_file(Path::new(file))?, None)
+                let w = World::from_map_file(Path::new(file))
+                    .map_err(|e| RuntimeError::config("sim_bridge.world", e.to_string()))?;
+                (w, None)
             }
             other => {
                 return Err(RuntimeError::config(
