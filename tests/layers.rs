@@ -178,7 +178,7 @@ fn every_crate_depends_only_on_the_crates_its_layer_allows() {
 }
 
 #[test]
-fn only_training_reaches_burn_and_only_the_bus_reaches_a_transport() {
+fn only_training_reaches_burn_and_only_the_runtime_reaches_a_transport() {
     let ws = workspace();
     for name in ws.ours.keys() {
         let reached = ws.reaches(name);
@@ -199,7 +199,7 @@ fn only_training_reaches_burn_and_only_the_bus_reaches_a_transport() {
             || name
                 .strip_prefix("vantage-")
                 .is_some_and(|s| SERVICES.contains(&s));
-        for t in ["zenoh", "iceoryx2", "tokio"] {
+        for t in ["zenoh", "iceoryx2"] {
             assert_eq!(
                 has(t),
                 transports,
@@ -211,6 +211,11 @@ fn only_training_reaches_burn_and_only_the_bus_reaches_a_transport() {
                 }
             );
         }
+    }
+    // The pure layers reach no async runtime either (the `vantage` command may: burn's optional
+    // remote backend brings tokio along in the workspace's feature set).
+    for pure in ["vantage-core", "vantage-learn"] {
+        assert!(!ws.reaches(pure).contains("tokio"), "{pure} reaches tokio");
     }
     // The message types are plain data: no transport, no async runtime, no inference engine.
     let msgs = ws.reaches("vantage-msgs");
