@@ -2,12 +2,12 @@
 //! publish-subscribe service per topic — codec bytes in a shared-memory slice, or a fixed-shape
 //! `#[repr(C)]` payload — and an event service per topic that wakes subscribers.
 //!
-//! Each subscriber gets a thread that waits (event or spin), drains the samples, decodes or
-//! converts them and hands them to the subscriber's bounded queue.
+//! Each subscriber drains its samples, decodes or converts them (reading a fixed-shape sample in
+//! place) and hands them to the subscriber's bounded queue: woken by the tokio reactor on the event
+//! service's file descriptor (`wake = "event"`), or polled by a thread (`wake = "spin"`).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::Duration;
 
 use iceoryx2::node::Node;
 use iceoryx2::port::notifier::Notifier;
@@ -22,9 +22,6 @@ use crate::config::{IoxSettings, IoxWake};
 use crate::error::BusError;
 
 type Svc = ipc_threadsafe::Service;
-
-/// How long an event-mode subscriber thread sleeps at most before checking whether it should stop.
-const STOP_CHECK: Duration = Duration::from_millis(50);
 
 fn ierr<'a>(what: &'static str, key: &'a str) -> impl FnOnce(String) -> BusError + 'a {
     move |reason| BusError::Iceoryx2 {
@@ -205,37 +202,94 @@ impl IoxNode {
         })
     }
 
-    /// Starts the thread that waits for samples and calls `drain` to take them all.
+    /// Starts what waits for samples and calls `drain` to take them all: in event mode a task on
+    /// the caller's tokio runtime that waits on the listener's file descriptor through the
+    /// runtime's reactor (one wake-up per hop: the worker that wakes runs the drain and, through
+    /// the subscriber's queue, the service); in spin mode a thread that polls.
     fn spawn(
         &self,
         key: &str,
         listener: iceoryx2::port::listener::Listener<Svc>,
         drain: impl Fn() + Send + 'static,
     ) -> Result<IoxSubscription, BusError> {
+        match self.settings.wake {
+            IoxWake::Event => Self::spawn_reactor_task(key, listener, drain),
+            IoxWake::Spin => Self::spawn_spin_thread(key, drain),
+        }
+    }
+
+    fn spawn_reactor_task(
+        key: &str,
+        listener: iceoryx2::port::listener::Listener<Svc>,
+        drain: impl Fn() + Send + 'static,
+    ) -> Result<IoxSubscription, BusError> {
+        use std::os::fd::BorrowedFd;
+        use tokio::io::unix::AsyncFd;
+        use tokio::io::Interest;
+        let runtime = tokio::runtime::Handle::try_current().map_err(|e| {
+            ierr("waiting on the event of", key)(format!("needs a tokio runtime: {e}"))
+        })?;
+        // SAFETY: the descriptor belongs to `listener`, which is alive here; it is only borrowed to
+        // duplicate it, so the reactor registers a descriptor of its own that no other code
+        // closes (it is closed, and deregistered first, when the task ends).
+        #[allow(unsafe_code)]
+        let borrowed =
+            unsafe { BorrowedFd::borrow_raw(listener.file_descriptor().native_handle()) };
+        let fd = borrowed
+            .try_clone_to_owned()
+            .map_err(|e| ierr("duplicating the event descriptor of", key)(e.to_string()))?;
+        let _guard = runtime.enter();
+        // SAFETY: `fd` is an `OwnedFd` that the `AsyncFd` owns: it stays open and refers to the
+        // same file description for the `AsyncFd`'s whole life.
+        #[allow(unsafe_code)]
+        let readable = unsafe { AsyncFd::register_with_interest(fd, Interest::READABLE) }
+            .map_err(|e| ierr("registering the event descriptor of", key)(e.to_string()))?;
+        let k = key.to_string();
+        let task = runtime.spawn(async move {
+            loop {
+                drain();
+                let Ok(mut ready) = readable.readable().await else {
+                    tracing::warn!(key = %k, "iceoryx2 event descriptor failed: subscriber stops");
+                    return;
+                };
+                // Take the pending notifications; the readiness is cleared only when there were
+                // none (tokio keeps it if a new one arrived meanwhile), so no wake-up is lost.
+                let _ = ready.try_io(|_| match listener.try_wait(|_| {}) {
+                    Ok(0) => Err(std::io::ErrorKind::WouldBlock.into()),
+                    Ok(_) => Ok(()),
+                    Err(e) => {
+                        tracing::warn!(key = %k, error = ?e, "iceoryx2 event wait failed");
+                        Err(std::io::ErrorKind::WouldBlock.into())
+                    }
+                });
+            }
+        });
+        Ok(IoxSubscription {
+            stop: Arc::new(AtomicBool::new(false)),
+            thread: None,
+            task: Some(task),
+        })
+    }
+
+    fn spawn_spin_thread(
+        key: &str,
+        drain: impl Fn() + Send + 'static,
+    ) -> Result<IoxSubscription, BusError> {
         let stop = Arc::new(AtomicBool::new(false));
         let stop_thread = stop.clone();
-        let wake = self.settings.wake;
-        let k = key.to_string();
         let thread = std::thread::Builder::new()
             .name(format!("iox-{}", key.rsplit('/').next().unwrap_or(key)))
             .spawn(move || {
                 while !stop_thread.load(Ordering::Relaxed) {
                     drain();
-                    match wake {
-                        IoxWake::Event => {
-                            if let Err(e) = listener.timed_wait(|_| {}, STOP_CHECK) {
-                                tracing::warn!(key = %k, error = ?e, "iceoryx2 event wait failed");
-                                std::thread::sleep(STOP_CHECK);
-                            }
-                        }
-                        IoxWake::Spin => std::hint::spin_loop(),
-                    }
+                    std::hint::spin_loop();
                 }
             })
             .map_err(|e| ierr("starting the subscriber thread for", key)(e.to_string()))?;
         Ok(IoxSubscription {
             stop,
             thread: Some(thread),
+            task: None,
         })
     }
 }
@@ -304,16 +358,20 @@ pub(crate) enum FixedSendError {
     Transport(String),
 }
 
-/// Stops the subscriber thread when dropped and waits for it (at most one wait period, 50 ms),
-/// so its iceoryx2 ports are released before the node and nothing is left in `/dev/shm`.
+/// Stops the subscriber when dropped: the spin thread is joined; the reactor task is aborted
+/// (its ports and its duplicated descriptor are released when the runtime drops it).
 pub(crate) struct IoxSubscription {
     stop: Arc<AtomicBool>,
     thread: Option<std::thread::JoinHandle<()>>,
+    task: Option<tokio::task::JoinHandle<()>>,
 }
 
 impl Drop for IoxSubscription {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
+        if let Some(task) = self.task.take() {
+            task.abort();
+        }
         if let Some(t) = self.thread.take() {
             if t.join().is_err() {
                 tracing::error!("iceoryx2 subscriber thread panicked");
