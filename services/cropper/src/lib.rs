@@ -10,10 +10,11 @@ use vantage_core::encoding::LocalMap as CoreLocal;
 use vantage_core::episode::local_map_cells;
 use vantage_core::frontier::{is_local_minimum, ReachableFrom};
 use vantage_core::motion::RobotProfile;
-use vantage_msgs::{frames, topics, Header, Odometry, PlanRequest, PlanScope, Stamp};
+use vantage_msgs::{frames, topics, Header, PlanRequest, PlanScope, Stamp};
 
 use vantage_runtime::convert::{grid_from_msg, local_to_msg};
 use vantage_runtime::settings::{robot_profile, section};
+use vantage_runtime::situation::FreshInputs;
 use vantage_runtime::RuntimeError;
 
 #[derive(Debug, Clone, Deserialize)]
@@ -103,33 +104,27 @@ impl Service for Cropper {
         let mut odoms = bus.subscriber(topics::ODOM).await?;
         let local_pub = bus.publisher(topics::LOCAL_MAP).await?;
         let req_pub = bus.publisher(topics::PLAN_REQUEST).await?;
-        let mut map: Option<vantage_msgs::OccupancyGrid> = None;
-        let mut odom: Option<Odometry> = None;
-        let mut pending: Option<PlanRequest> = None;
+        let mut inputs = FreshInputs::default();
         loop {
             tokio::select! {
                 r = requests.recv() => match r {
-                    Some(r) if r.scope == PlanScope::Local => pending = Some(r),
+                    Some(r) if r.scope == PlanScope::Local => inputs.request(r),
                     Some(_) => continue,
                     None => break,
                 },
-                m = maps.recv() => match m { Some(m) => map = Some(m), None => break },
-                o = odoms.recv() => match o { Some(o) => odom = Some(o), None => break },
+                m = maps.recv() => match m { Some(m) => inputs.map(m), None => break },
+                o = odoms.recv() => match o { Some(o) => inputs.odom(o), None => break },
                 _ = ctx.shutdown.wait() => break,
             }
-            let (Some(req), Some(m), Some(o)) = (&pending, &map, &odom) else {
+            let Some((req, m, o)) = inputs.take_ready() else {
                 continue;
             };
-            let t = req.header.stamp.time_s;
-            if m.header.stamp.time_s < t || o.header.stamp.time_s < t {
-                continue;
-            }
-            let req = pending.take().expect("checked above");
             let grid = match grid_from_msg(m) {
                 Ok(g) => g,
                 Err(e) => {
                     tracing::warn!(error = %e, "map dropped");
-                    map = None;
+                    inputs.drop_map();
+                    inputs.request(req);
                     continue;
                 }
             };

@@ -11,12 +11,11 @@ use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings}
 use vantage_core::global::{plan_drive, GlobalParams};
 use vantage_core::sim::SegmentCheck;
 use vantage_core::{GridPose, OccupancyGrid};
-use vantage_msgs::{
-    frames, topics, Header, Odometry, Path, PathKind, PlanRequest, PlanScope, Stamp,
-};
+use vantage_msgs::{frames, topics, Header, Path, PathKind, PlanScope, Stamp};
 
 use vantage_runtime::convert::grid_from_msg;
 use vantage_runtime::settings::section;
+use vantage_runtime::situation::FreshInputs;
 use vantage_runtime::RuntimeError;
 
 #[derive(Debug, Clone, Deserialize)]
@@ -89,34 +88,28 @@ impl Service for Frontier {
         let mut maps = bus.subscriber(topics::MAP).await?;
         let mut odoms = bus.subscriber(topics::ODOM).await?;
         let path_pub = bus.publisher(topics::GLOBAL_PATH).await?;
-        let mut map: Option<vantage_msgs::OccupancyGrid> = None;
-        let mut odom: Option<Odometry> = None;
-        let mut pending: Option<PlanRequest> = None;
+        let mut inputs = FreshInputs::default();
         let mut answered: Option<u64> = None;
         loop {
             tokio::select! {
                 r = requests.recv() => match r {
-                    Some(r) if r.scope == PlanScope::Global && answered != Some(r.plan_seq) => pending = Some(r),
+                    Some(r) if r.scope == PlanScope::Global && answered != Some(r.plan_seq) => inputs.request(r),
                     Some(_) => continue,
                     None => break,
                 },
-                m = maps.recv() => match m { Some(m) => map = Some(m), None => break },
-                o = odoms.recv() => match o { Some(o) => odom = Some(o), None => break },
+                m = maps.recv() => match m { Some(m) => inputs.map(m), None => break },
+                o = odoms.recv() => match o { Some(o) => inputs.odom(o), None => break },
                 _ = ctx.shutdown.wait() => break,
             }
-            let (Some(req), Some(m), Some(o)) = (&pending, &map, &odom) else {
+            let Some((req, m, o)) = inputs.take_ready() else {
                 continue;
             };
-            let t = req.header.stamp.time_s;
-            if m.header.stamp.time_s < t || o.header.stamp.time_s < t {
-                continue;
-            }
-            let Some(req) = pending.take() else { continue };
             let grid = match grid_from_msg(m) {
                 Ok(g) => g,
                 Err(e) => {
                     tracing::warn!(error = %e, "map dropped");
-                    map = None;
+                    inputs.drop_map();
+                    inputs.request(req);
                     continue;
                 }
             };

@@ -126,6 +126,21 @@ pub struct FixedHeader {
 }
 
 impl FixedHeader {
+    /// All zeros (empty names; a placeholder until written).
+    const ZERO: Self = Self {
+        seq: 0,
+        stamp_time_s: 0.0,
+        stamp_source: 0,
+        robot_id: FixedName {
+            len: 0,
+            bytes: [0; MAX_NAME_LEN],
+        },
+        frame_id: FixedName {
+            len: 0,
+            bytes: [0; MAX_NAME_LEN],
+        },
+    };
+
     fn new(message: &'static str, h: &Header) -> Result<Self, ToFixedError> {
         Ok(Self {
             seq: h.seq,
@@ -266,20 +281,10 @@ unsafe impl FixedShape for LaserScan {
     type Fixed = FixedLaserScan;
 
     fn zeroed_fixed() -> FixedLaserScan {
-        let zero_name = FixedName {
-            len: 0,
-            bytes: [0; MAX_NAME_LEN],
-        };
         FixedLaserScan {
             wire_version: 0,
             ranges_len: 0,
-            header: FixedHeader {
-                seq: 0,
-                stamp_time_s: 0.0,
-                stamp_source: 0,
-                robot_id: zero_name,
-                frame_id: zero_name,
-            },
+            header: FixedHeader::ZERO,
             map_from_sensor: FixedPose::ZERO,
             angle_min_rad: 0.0,
             angle_max_rad: 0.0,
@@ -375,22 +380,12 @@ unsafe impl FixedShape for LocalMap {
     type Fixed = FixedLocalMap;
 
     fn zeroed_fixed() -> FixedLocalMap {
-        let zero_name = FixedName {
-            len: 0,
-            bytes: [0; MAX_NAME_LEN],
-        };
         FixedLocalMap {
             wire_version: 0,
             width: 0,
             height: 0,
             has_reachable_unknown: 0,
-            header: FixedHeader {
-                seq: 0,
-                stamp_time_s: 0.0,
-                stamp_source: 0,
-                robot_id: zero_name,
-                frame_id: zero_name,
-            },
+            header: FixedHeader::ZERO,
             source_map_seq: 0,
             origin_x_m: 0.0,
             origin_y_m: 0.0,

@@ -681,6 +681,30 @@ pub fn cnn_gain_model(graph_name: &str, w: &CnnGainWeights) -> Result<pb::ModelP
     Ok(g.finish())
 }
 
+/// The bytes of `model` with the metadata every Vantage model carries (`vantage.kind` and
+/// `vantage.input_layout_version` = `original-v1`) and `doc` as its doc string: how the import of
+/// the published weights and the training code both finish a model.
+pub fn with_vantage_metadata(
+    mut model: pb::ModelProto,
+    kind: crate::card::ModelKind,
+    doc: &str,
+) -> Vec<u8> {
+    for (key, value) in [
+        ("vantage.kind", kind.as_str()),
+        (
+            "vantage.input_layout_version",
+            crate::layout::LAYOUT_ORIGINAL_V1,
+        ),
+    ] {
+        model.metadata_props.push(pb::StringStringEntryProto {
+            key: key.into(),
+            value: value.into(),
+        });
+    }
+    model.doc_string = doc.to_string();
+    encode_model(&model)
+}
+
 /// The model's bytes (deterministic).
 pub fn encode_model(model: &pb::ModelProto) -> Vec<u8> {
     model.encode_to_vec()

@@ -13,8 +13,8 @@ use crate::card::{
     TensorSpec, CARD_FORMAT,
 };
 use crate::export::{
-    cnn_gain_model, cnn_names, encode_model, mlp_model, BatchNorm, CnnGainWeights, Conv2d, Dense,
-    ExportError, Layer, MlpSpec, BATCH_DIM,
+    cnn_gain_model, cnn_names, mlp_model, BatchNorm, CnnGainWeights, Conv2d, Dense, ExportError,
+    Layer, MlpSpec, BATCH_DIM,
 };
 use crate::layout::{
     CNN_MAP_SIDE, CNN_POSE_LEN, CONDITION_LEN, GAIN_MLP_INPUT_LEN, LAYOUT_ORIGINAL_V1, VIEW_LEN,
@@ -168,22 +168,6 @@ fn spec(name: &str, dims: &[usize], layout: &str, unit: &str) -> TensorSpec {
     }
 }
 
-fn with_metadata(mut model: tract_onnx::pb::ModelProto, kind: ModelKind, doc: &str) -> Vec<u8> {
-    for (key, value) in [
-        ("vantage.kind", kind.as_str()),
-        ("vantage.input_layout_version", LAYOUT_ORIGINAL_V1),
-    ] {
-        model
-            .metadata_props
-            .push(tract_onnx::pb::StringStringEntryProto {
-                key: key.into(),
-                value: value.into(),
-            });
-    }
-    model.doc_string = doc.to_string();
-    encode_model(&model)
-}
-
 const CONDITION_LAYOUT: &str = "200-value one-hot map condition (original-v1): the 50×50 local map max-pooled \
     to 10×10 blocks (occupied > unknown > free), block k = 10·ii + jj (ii = x block); [k] = 1 if block k is free, \
     [100 + k] = 1 if occupied, unknown = both 0";
@@ -249,7 +233,7 @@ fn gain_mlp(npz: &Npz, provenance: Provenance) -> Result<(Vec<u8>, ModelCard), I
     let description = "The authors' gain estimator G (model.GainEstimator, 203 → 24 → ReLU → 24 → ReLU → 1; \
         dropout 0.1 after the first ReLU is an eval-mode no-op). Predicts the gain of a candidate view from its \
         pose relative to the robot and the map condition; used by CVAE+G and Uniform+G.";
-    let bytes = with_metadata(model, ModelKind::GainMlp, description);
+    let bytes = crate::export::with_vantage_metadata(model, ModelKind::GainMlp, description);
     let card = card(
  CardText {
 kind: ModelKind::GainMlp,
@@ -321,7 +305,7 @@ fn gain_cnn(npz: &Npz, provenance: Provenance) -> Result<(Vec<u8>, ModelCard), I
         BN → 64 → ReLU → BN → 16 → ReLU), head on concat(map 16, pose 16) (32 → 128 → ReLU → BN → 64 → ReLU → BN → \
         1 → ReLU). BatchNorm in eval form (running statistics, ε = 1e-5) as explicit nodes. Used by CVAE+GCNN and \
         Uniform+GCNN.";
-    let bytes = with_metadata(model, ModelKind::GainCnn, description);
+    let bytes = crate::export::with_vantage_metadata(model, ModelKind::GainCnn, description);
     let card = card(
  CardText {
 kind: ModelKind::GainCnn,
@@ -380,7 +364,7 @@ fn imitation(npz: &Npz, provenance: Provenance) -> Result<(Vec<u8>, ModelCard), 
     })?;
     let description = "The authors' imitation model (model.Regression, 200 → 512 → ReLU → 512 → ReLU → 512 → ReLU \
         → 3; dropout 0.5 layers are eval-mode no-ops). One forward pass maps the map condition to one next view.";
-    let bytes = with_metadata(model, ModelKind::Imitation, description);
+    let bytes = crate::export::with_vantage_metadata(model, ModelKind::Imitation, description);
     let card = card(
  CardText {
 kind: ModelKind::Imitation,

@@ -68,3 +68,91 @@ impl<'a> Situation<'a> {
         }
     }
 }
+
+/// A plan request waiting for a map and an odometry at least as new as itself: the cropper and
+/// the frontier planner answer a request only then, so the robot's pose and map are never older
+/// than the decision that asked for the plan. Holds the newest of each; a newer request replaces
+/// a waiting one.
+#[derive(Debug, Default)]
+pub struct FreshInputs {
+    pending: Option<vantage_msgs::PlanRequest>,
+    map: Option<vantage_msgs::OccupancyGrid>,
+    odom: Option<vantage_msgs::Odometry>,
+}
+
+impl FreshInputs {
+    /// A request to answer (replaces the one waiting, if any).
+    pub fn request(&mut self, r: vantage_msgs::PlanRequest) {
+        self.pending = Some(r);
+    }
+
+    /// The newest map.
+    pub fn map(&mut self, m: vantage_msgs::OccupancyGrid) {
+        self.map = Some(m);
+    }
+
+    /// The newest odometry.
+    pub fn odom(&mut self, o: vantage_msgs::Odometry) {
+        self.odom = Some(o);
+    }
+
+    /// Forgets the map (it could not be used); the request waits for the next one.
+    pub fn drop_map(&mut self) {
+        self.map = None;
+    }
+
+    /// The waiting request, taken, with the map and odometry to answer it — once both are stamped
+    /// at or after the request.
+    pub fn take_ready(
+        &mut self,
+    ) -> Option<(
+        vantage_msgs::PlanRequest,
+        &vantage_msgs::OccupancyGrid,
+        &vantage_msgs::Odometry,
+    )> {
+        let t = self.pending.as_ref()?.header.stamp.time_s;
+        let (m, o) = (self.map.as_ref()?, self.odom.as_ref()?);
+        if m.header.stamp.time_s < t || o.header.stamp.time_s < t {
+            return None;
+        }
+        let req = self.pending.take()?;
+        Some((req, m, o))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vantage_msgs::fixtures;
+
+    fn at(t: f64) -> vantage_msgs::Stamp {
+        vantage_msgs::Stamp::sim(t)
+    }
+
+    #[test]
+    fn a_request_is_answered_only_with_inputs_at_least_as_new_and_only_once() {
+        let mut f = FreshInputs::default();
+        let mut req = fixtures::plan_request("tb3", 4);
+        req.header.stamp = at(2.0);
+        let mut map = fixtures::occupancy_grid("tb3", 1);
+        map.header.stamp = at(1.5);
+        let mut odom = fixtures::odometry("tb3", 1);
+        odom.header.stamp = at(2.5);
+        assert!(f.take_ready().is_none(), "nothing yet");
+        f.request(req.clone());
+        f.odom(odom);
+        f.map(map.clone());
+        assert!(
+            f.take_ready().is_none(),
+            "the map is older than the request"
+        );
+        map.header.stamp = at(2.0);
+        f.map(map);
+        let (r, m, _) = f.take_ready().expect("ready");
+        assert_eq!((r.plan_seq, m.header.stamp.time_s), (req.plan_seq, 2.0));
+        assert!(f.take_ready().is_none(), "answered once");
+        f.request(req);
+        f.drop_map();
+        assert!(f.take_ready().is_none(), "waits for the next map");
+    }
+}

@@ -14,8 +14,8 @@ use vantage_learn::card::{
     Validation, CARD_FORMAT,
 };
 use vantage_learn::export::{
-    cnn_gain_model, cnn_names, encode_model, mlp_model, BatchNorm as XBatchNorm, CnnGainWeights,
-    Conv2d as XConv2d, Dense, GraphBuilder, Layer, MlpSpec, BATCH_DIM,
+    cnn_gain_model, cnn_names, mlp_model, with_vantage_metadata, BatchNorm as XBatchNorm,
+    CnnGainWeights, Conv2d as XConv2d, Dense, GraphBuilder, Layer, MlpSpec, BATCH_DIM,
 };
 use vantage_learn::layout::LAYOUT_ORIGINAL_V1;
 
@@ -254,7 +254,7 @@ impl Trained {
                     ModelKind::CvaeDecoder,
                     format!("vantage-{}", m.as_str()),
                     desc.to_string(),
-                    finish(g.finish(), ModelKind::CvaeDecoder, desc),
+                    with_vantage_metadata(g.finish(), ModelKind::CvaeDecoder, desc),
                     vec![
                         spec(
                             names::CVAE_Z,
@@ -305,7 +305,7 @@ impl Trained {
                     ModelKind::Imitation,
                     "vantage-imitation".into(),
                     desc.into(),
-                    finish(model, ModelKind::Imitation, desc),
+                    with_vantage_metadata(model, ModelKind::Imitation, desc),
                     vec![spec(
                         names::CONDITION,
                         &[crate::dataset::COND_LEN],
@@ -352,7 +352,7 @@ impl Trained {
                     ModelKind::GainMlp,
                     "vantage-gain-mlp".into(),
                     desc.into(),
-                    finish(model, ModelKind::GainMlp, desc),
+                    with_vantage_metadata(model, ModelKind::GainMlp, desc),
                     vec![spec(
                         names::POSE_CONDITION,
                         &[3 + crate::dataset::COND_LEN],
@@ -385,7 +385,7 @@ impl Trained {
                     ModelKind::GainCnn,
                     "vantage-gain-cnn".into(),
                     desc.into(),
-                    finish(model, ModelKind::GainCnn, desc),
+                    with_vantage_metadata(model, ModelKind::GainCnn, desc),
                     vec![
                         spec(
                             cnn_names::MAP,
@@ -469,20 +469,4 @@ impl Trained {
         let card_path = write_model_and_card(&onnx, &bytes, &mut card).map_err(xerr)?;
         Ok((onnx, card_path))
     }
-}
-
-fn finish(mut model: vantage_learn::pb::ModelProto, kind: ModelKind, doc: &str) -> Vec<u8> {
-    for (key, value) in [
-        ("vantage.kind", kind.as_str()),
-        ("vantage.input_layout_version", LAYOUT_ORIGINAL_V1),
-    ] {
-        model
-            .metadata_props
-            .push(vantage_learn::pb::StringStringEntryProto {
-                key: key.into(),
-                value: value.into(),
-            });
-    }
-    model.doc_string = doc.to_string();
-    encode_model(&model)
 }
