@@ -12,7 +12,7 @@ use vantage_core::frontier::{is_local_minimum, ReachableFrom};
 use vantage_core::motion::RobotProfile;
 use vantage_msgs::{frames, topics, Header, PlanRequest, PlanScope, Stamp};
 
-use vantage_runtime::convert::{grid_from_msg, local_to_msg};
+use vantage_runtime::convert::local_to_msg;
 use vantage_runtime::settings::{robot_profile, section};
 use vantage_runtime::situation::FreshInputs;
 use vantage_runtime::RuntimeError;
@@ -116,17 +116,8 @@ impl Service for Cropper {
                 o = odoms.recv() => match o { Some(o) => inputs.odom(o), None => break },
                 _ = ctx.shutdown.wait() => break,
             }
-            let Some((req, m, o)) = inputs.take_ready() else {
+            let Some((req, grid, m, o)) = inputs.take_ready_grid() else {
                 continue;
-            };
-            let grid = match grid_from_msg(m) {
-                Ok(g) => g,
-                Err(e) => {
-                    tracing::warn!(error = %e, "map dropped");
-                    inputs.drop_map();
-                    inputs.request(req);
-                    continue;
-                }
             };
             let (local, minimum) = self.cut(&grid, &o.map_from_robot);
             let header = Header::new(

@@ -13,7 +13,6 @@ use vantage_core::sim::SegmentCheck;
 use vantage_core::{GridPose, OccupancyGrid};
 use vantage_msgs::{frames, topics, Header, Path, PathKind, PlanScope, Stamp};
 
-use vantage_runtime::convert::grid_from_msg;
 use vantage_runtime::settings::section;
 use vantage_runtime::situation::FreshInputs;
 use vantage_runtime::RuntimeError;
@@ -101,17 +100,8 @@ impl Service for Frontier {
                 o = odoms.recv() => match o { Some(o) => inputs.odom(o), None => break },
                 _ = ctx.shutdown.wait() => break,
             }
-            let Some((req, m, o)) = inputs.take_ready() else {
+            let Some((req, grid, m, o)) = inputs.take_ready_grid() else {
                 continue;
-            };
-            let grid = match grid_from_msg(m) {
-                Ok(g) => g,
-                Err(e) => {
-                    tracing::warn!(error = %e, "map dropped");
-                    inputs.drop_map();
-                    inputs.request(req);
-                    continue;
-                }
             };
             let pose = grid.grid_pose_from_map(&o.map_from_robot);
             let poses = frontier_path(&grid, &pose, &self.params).unwrap_or_default();

@@ -103,6 +103,20 @@ pub struct TensorSpec {
 }
 
 impl TensorSpec {
+    /// An `f32` tensor of `dims` per sample behind the symbolic batch dimension `N`
+    /// ([`crate::export::BATCH_DIM`]).
+    pub fn batched_f32(name: &str, dims: &[usize], layout: &str, unit: &str) -> Self {
+        let mut shape = vec![Dim::Symbol(crate::export::BATCH_DIM.to_string())];
+        shape.extend(dims.iter().map(|&d| Dim::Fixed(d)));
+        Self {
+            name: name.into(),
+            shape,
+            dtype: "f32".into(),
+            layout: layout.into(),
+            unit: unit.into(),
+        }
+    }
+
     /// The per-sample dimensions (everything after the batch dimension), if they are all fixed.
     pub fn per_sample_dims(&self) -> Option<Vec<usize>> {
         self.shape

@@ -9,12 +9,12 @@
 use std::path::{Path, PathBuf};
 
 use crate::card::{
-    write_model_and_card, CardWriteError, Dim, ModelCard, ModelKind, Normalisation, Provenance,
+    write_model_and_card, CardWriteError, ModelCard, ModelKind, Normalisation, Provenance,
     TensorSpec, CARD_FORMAT,
 };
 use crate::export::{
     cnn_gain_model, cnn_names, mlp_model, BatchNorm, CnnGainWeights, Conv2d, Dense, ExportError,
-    Layer, MlpSpec, BATCH_DIM,
+    Layer, MlpSpec,
 };
 use crate::layout::{
     CNN_MAP_SIDE, CNN_POSE_LEN, CONDITION_LEN, GAIN_MLP_INPUT_LEN, LAYOUT_ORIGINAL_V1, VIEW_LEN,
@@ -156,18 +156,6 @@ fn conv(npz: &Npz, key: &str, in_c: usize, out_c: usize, k: usize) -> Result<Con
     Ok(Conv2d::new(in_c, out_c, [k, k], weight, bias)?)
 }
 
-fn spec(name: &str, dims: &[usize], layout: &str, unit: &str) -> TensorSpec {
-    let mut shape = vec![Dim::Symbol(BATCH_DIM.to_string())];
-    shape.extend(dims.iter().map(|&d| Dim::Fixed(d)));
-    TensorSpec {
-        name: name.into(),
-        shape,
-        dtype: "f32".into(),
-        layout: layout.into(),
-        unit: unit.into(),
-    }
-}
-
 const CONDITION_LAYOUT: &str = "200-value one-hot map condition (original-v1): the 50×50 local map max-pooled \
     to 10×10 blocks (occupied > unknown > free), block k = 10·ii + jj (ii = x block); [k] = 1 if block k is free, \
     [100 + k] = 1 if occupied, unknown = both 0";
@@ -239,7 +227,7 @@ fn gain_mlp(npz: &Npz, provenance: Provenance) -> Result<(Vec<u8>, ModelCard), I
 kind: ModelKind::GainMlp,
 name: "published-gain-estimator",
 description,
-inputs: vec![spec(
+inputs: vec![TensorSpec::batched_f32(
             names::GAIN_MLP_INPUT,
             &[GAIN_MLP_INPUT_LEN],
             &format!(
@@ -249,7 +237,7 @@ inputs: vec![spec(
             ),
             "mixed: voxels, rad, one-hot",
         )],
-outputs: vec![spec(
+outputs: vec![TensorSpec::batched_f32(
             names::GAIN_MLP_OUTPUT,
             &[1],
             "predicted gain of the view, ≈ −2.5 … 2 on demo_maze; correlates only weakly with the ray-cast gain \
@@ -312,14 +300,14 @@ kind: ModelKind::GainCnn,
 name: "published-cnn-gain-estimator",
 description,
 inputs: vec![
-            spec(
+            TensorSpec::batched_f32(
                 cnn_names::MAP,
                 &[1, CNN_MAP_SIDE, CNN_MAP_SIDE],
                 "the 50×50 local map down-sampled to 25×25 blocks of 2×2 cells (occupied > unknown > free), raw \
                  values 0 = free, 1 = occupied, 2 = unknown (not one-hot); H index = x block, W index = y block",
                 "cell state 0/1/2",
             ),
-            spec(
+            TensorSpec::batched_f32(
                 cnn_names::POSE,
                 &[CNN_POSE_LEN],
                 "[dx, dy, cos(yaw), sin(yaw)]: dx, dy robot-relative in voxels (unnormalised), yaw absolute in rad \
@@ -327,7 +315,7 @@ inputs: vec![
                 "voxels, voxels, −, −",
             ),
         ],
-outputs: vec![spec(
+outputs: vec![TensorSpec::batched_f32(
             cnn_names::GAIN,
             &[1],
             "predicted number of unknown voxels the view would observe (ReLU, ≥ 0); 0 … ≈ 750 on demo_maze, \
@@ -370,8 +358,8 @@ fn imitation(npz: &Npz, provenance: Provenance) -> Result<(Vec<u8>, ModelCard), 
 kind: ModelKind::Imitation,
 name: "published-regression",
 description,
-inputs: vec![spec(names::IMITATION_INPUT, &[CONDITION_LEN], CONDITION_LAYOUT, "one-hot")],
-outputs: vec![spec(
+inputs: vec![TensorSpec::batched_f32(names::IMITATION_INPUT, &[CONDITION_LEN], CONDITION_LAYOUT, "one-hot")],
+outputs: vec![TensorSpec::batched_f32(
             names::IMITATION_OUTPUT,
             &[VIEW_LEN],
             "[dx, dy, yaw]: the next view, dx, dy robot-relative in voxels, yaw absolute in rad, unconstrained (may \

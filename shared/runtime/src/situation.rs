@@ -110,13 +110,50 @@ impl FreshInputs {
         &vantage_msgs::OccupancyGrid,
         &vantage_msgs::Odometry,
     )> {
-        let t = self.pending.as_ref()?.header.stamp.time_s;
-        let (m, o) = (self.map.as_ref()?, self.odom.as_ref()?);
-        if m.header.stamp.time_s < t || o.header.stamp.time_s < t {
-            return None;
-        }
+        self.peek_ready()?;
         let req = self.pending.take()?;
-        Some((req, m, o))
+        Some((req, self.map.as_ref()?, self.odom.as_ref()?))
+    }
+
+    /// [`FreshInputs::take_ready`] with the map converted to a core grid. A map that does not
+    /// convert is dropped with a warning, and the request waits for the next map.
+    pub fn take_ready_grid(
+        &mut self,
+    ) -> Option<(
+        vantage_msgs::PlanRequest,
+        OccupancyGrid,
+        &vantage_msgs::OccupancyGrid,
+        &vantage_msgs::Odometry,
+    )> {
+        let converted = {
+            let (_, m, _) = self.peek_ready()?;
+            crate::convert::grid_from_msg(m)
+        };
+        match converted {
+            Ok(grid) => {
+                let (req, m, o) = self.take_ready()?;
+                Some((req, grid, m, o))
+            }
+            Err(e) => {
+                tracing::warn!(error = %e, "map dropped: the request waits for the next one");
+                self.drop_map();
+                None
+            }
+        }
+    }
+
+    /// Whether a request is ready (without taking it).
+    fn peek_ready(
+        &self,
+    ) -> Option<(
+        &vantage_msgs::PlanRequest,
+        &vantage_msgs::OccupancyGrid,
+        &vantage_msgs::Odometry,
+    )> {
+        let req = self.pending.as_ref()?;
+        let t = req.header.stamp.time_s;
+        let (m, o) = (self.map.as_ref()?, self.odom.as_ref()?);
+        (m.header.stamp.time_s >= t && o.header.stamp.time_s >= t).then_some((req, m, o))
     }
 }
 
@@ -154,5 +191,17 @@ mod tests {
         f.request(req);
         f.drop_map();
         assert!(f.take_ready().is_none(), "waits for the next map");
+        // A map that does not convert is dropped; the request stays for the next map.
+        let mut bad = fixtures::occupancy_grid("tb3", 2);
+        bad.header.stamp = at(3.0);
+        bad.info.width = 0;
+        f.map(bad);
+        assert!(f.take_ready_grid().is_none());
+        let mut good = fixtures::occupancy_grid("tb3", 3);
+        good.header.stamp = at(3.0);
+        f.map(good);
+        let (r, grid, _, _) = f.take_ready_grid().expect("converted");
+        assert_eq!(r.plan_seq, 4);
+        assert!(grid.size_x() > 0);
     }
 }

@@ -10,12 +10,12 @@ use burn::nn::{BatchNorm, Linear};
 use burn::tensor::Tensor;
 use std::path::{Path, PathBuf};
 use vantage_learn::card::{
-    write_model_and_card, Affine, Dim, ModelCard, ModelKind, Normalisation, Provenance, TensorSpec,
+    write_model_and_card, Affine, ModelCard, ModelKind, Normalisation, Provenance, TensorSpec,
     Validation, CARD_FORMAT,
 };
 use vantage_learn::export::{
     cnn_gain_model, cnn_names, mlp_model, with_vantage_metadata, BatchNorm as XBatchNorm,
-    CnnGainWeights, Conv2d as XConv2d, Dense, GraphBuilder, Layer, MlpSpec, BATCH_DIM,
+    CnnGainWeights, Conv2d as XConv2d, Dense, GraphBuilder, Layer, MlpSpec,
 };
 use vantage_learn::layout::LAYOUT_ORIGINAL_V1;
 
@@ -166,18 +166,6 @@ fn cnn_weights(c: &CnnGain, scale: f32) -> Result<CnnGainWeights, TrainError> {
     })
 }
 
-fn spec(name: &str, dims: &[usize], layout: &str, unit: &str) -> TensorSpec {
-    let mut shape = vec![Dim::Symbol(BATCH_DIM.to_string())];
-    shape.extend(dims.iter().map(|&d| Dim::Fixed(d)));
-    TensorSpec {
-        name: name.into(),
-        shape,
-        dtype: "f32".into(),
-        layout: layout.into(),
-        unit: unit.into(),
-    }
-}
-
 const COND: &str = "200-value one-hot map condition (original-v1, vantage_core::encoding::cvae_condition): \
     50×50 L_t max-pooled to 10×10 blocks (occupied > unknown > free), block k = 10·ii + jj (ii = x block); \
     [k] = 1 if free, [100 + k] = 1 if occupied, unknown = both 0; no robot yaw";
@@ -256,20 +244,20 @@ impl Trained {
                     desc.to_string(),
                     with_vantage_metadata(g.finish(), ModelKind::CvaeDecoder, desc),
                     vec![
-                        spec(
+                        TensorSpec::batched_f32(
                             names::CVAE_Z,
                             &[c.latent],
                             "latent sample, standard normal",
                             "-",
                         ),
-                        spec(
+                        TensorSpec::batched_f32(
                             names::CONDITION,
                             &[crate::dataset::COND_LEN],
                             COND,
                             "one-hot",
                         ),
                     ],
-                    vec![spec(
+                    vec![TensorSpec::batched_f32(
                         names::VIEW,
                         &[x_dim],
                         &if joint {
@@ -306,13 +294,18 @@ impl Trained {
                     "vantage-imitation".into(),
                     desc.into(),
                     with_vantage_metadata(model, ModelKind::Imitation, desc),
-                    vec![spec(
+                    vec![TensorSpec::batched_f32(
                         names::CONDITION,
                         &[crate::dataset::COND_LEN],
                         COND,
                         "one-hot",
                     )],
-                    vec![spec(names::VIEW, &[3], VIEW, "voxels, voxels, rad")],
+                    vec![TensorSpec::batched_f32(
+                        names::VIEW,
+                        &[3],
+                        VIEW,
+                        "voxels, voxels, rad",
+                    )],
                 )
             }
             (Net::Mlp(stack), _) => {
@@ -353,7 +346,7 @@ impl Trained {
                     "vantage-gain-mlp".into(),
                     desc.into(),
                     with_vantage_metadata(model, ModelKind::GainMlp, desc),
-                    vec![spec(
+                    vec![TensorSpec::batched_f32(
                         names::POSE_CONDITION,
                         &[3 + crate::dataset::COND_LEN],
                         &format!(
@@ -362,7 +355,7 @@ impl Trained {
                         ),
                         "mixed: voxels, rad, one-hot",
                     )],
-                    vec![spec(names::GAIN, &[1], "predicted ray-cast gain of the view", "cells")],
+                    vec![TensorSpec::batched_f32(names::GAIN, &[1], "predicted ray-cast gain of the view", "cells")],
                 )
             }
             (Net::Cnn(cnn), _) => {
@@ -387,21 +380,21 @@ impl Trained {
                     desc.into(),
                     with_vantage_metadata(model, ModelKind::GainCnn, desc),
                     vec![
-                        spec(
+                        TensorSpec::batched_f32(
                             cnn_names::MAP,
                             &[1, 25, 25],
                             "L_t pooled to 25×25 blocks of 2×2 (occupied > unknown > free), raw codes 0 free / 1 \
                              occupied / 2 unknown, H = x block, W = y block (vantage_core::encoding::cnn_map)",
                             "cell codes",
                         ),
-                        spec(
+                        TensorSpec::batched_f32(
                             cnn_names::POSE,
                             &[4],
                             "[dx, dy, cos yaw, sin yaw] (layout::cnn_pose_features)",
                             "voxels, voxels, -, -",
                         ),
                     ],
-                    vec![spec(cnn_names::GAIN, &[1], "predicted ray-cast gain of the view (≥ 0)", "cells")],
+                    vec![TensorSpec::batched_f32(cnn_names::GAIN, &[1], "predicted ray-cast gain of the view (≥ 0)", "cells")],
                 )
             }
         };
