@@ -30,7 +30,8 @@ fn every_service_accepts_its_defaults_given_an_endpoint() {
         check_service_toml(&exe, "[bus.zenoh]\nconnect = [\"tcp/127.0.0.1:7450\"]\n")
             .unwrap_or_else(|e| panic!("{service} --check refused the defaults: {e}"));
         let e = check_service_binary(&exe, None, &[]).expect_err("no endpoint at all");
-        assert!(e.contains("bus.zenoh"), "{service}: {e}");
+        assert_eq!(e.exit_code, Some(2), "{service}: {e}");
+        assert!(e.message.contains("bus.zenoh"), "{service}: {e}");
     }
 }
 
@@ -40,10 +41,14 @@ fn every_service_refuses_a_bad_bus_section_and_a_missing_file() {
         let exe = bin(service);
         let e = check_service_toml(&exe, "[bus]\nrobot_id = \"bad/robot\"\n")
             .expect_err("a robot id with a slash");
-        assert!(e.contains("bus.robot_id"), "{service}: {e}");
-        assert!(!e.contains("panicked"), "{service}: {e}");
+        assert_eq!(e.exit_code, Some(2), "{service}: {e}");
+        assert!(e.message.contains("bus.robot_id"), "{service}: {e}");
         let missing = Path::new("/nonexistent/deploy.toml");
         let e = check_service_binary(&exe, Some(missing), &[]).expect_err("missing file");
-        assert!(e.contains("/nonexistent/deploy.toml"), "{service}: {e}");
+        assert_eq!(e.exit_code, Some(2), "{service}: {e}");
+        assert!(
+            e.message.contains("/nonexistent/deploy.toml"),
+            "{service}: {e}"
+        );
     }
 }

@@ -196,7 +196,15 @@ mod tests {
         ));
         let (_, minimum) = cropper().cut(&g, &robot);
         assert!(minimum);
-        // A gap in the wall within reach opens it again.
+        let wide = Cropper {
+            local_map_cells: 80,
+            ..cropper()
+        };
+        assert!(
+            wide.cut(&g, &robot).1,
+            "the whole room, walls and all, is still closed"
+        );
+        // A gap in the wall within reach opens it.
         for y in 45..55 {
             g.set(79, y, Cell::Free);
         }

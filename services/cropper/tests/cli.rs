@@ -15,5 +15,6 @@ fn a_local_map_below_4_cells_is_refused() {
         .expect("a good section is accepted");
     let e = check_service_toml(exe, &format!("{BUS}[cropper]\nlocal_map_cells = 2\n"))
         .expect_err("refused");
-    assert!(e.contains("cropper.local_map_cells"), "{e}");
+    assert_eq!(e.exit_code, Some(2), "{e}");
+    assert!(e.message.contains("cropper.local_map_cells"), "{e}");
 }

@@ -15,5 +15,6 @@ fn an_empty_frontier_size_is_refused() {
         .expect("a good section is accepted");
     let e = check_service_toml(exe, &format!("{BUS}[frontier]\nmin_frontier_cells = 0\n"))
         .expect_err("refused");
-    assert!(e.contains("frontier.min_frontier_cells"), "{e}");
+    assert_eq!(e.exit_code, Some(2), "{e}");
+    assert!(e.message.contains("frontier.min_frontier_cells"), "{e}");
 }

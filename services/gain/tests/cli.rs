@@ -18,5 +18,6 @@ fn a_missing_gain_model_is_refused_naming_the_key() {
         &format!("{BUS}[gain]\nevaluator = \"gain_mlp\"\nmodel_path = \"/nonexistent/g.onnx\"\n"),
     )
     .expect_err("refused");
-    assert!(e.contains("gain.model_path"), "{e}");
+    assert_eq!(e.exit_code, Some(2), "{e}");
+    assert!(e.message.contains("gain.model_path"), "{e}");
 }

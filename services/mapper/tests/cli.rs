@@ -15,5 +15,6 @@ fn a_map_larger_than_8192_cells_is_refused() {
         .expect("a good section is accepted");
     let e = check_service_toml(exe, &format!("{BUS}[mapper]\nwidth_m = 100000.0\n"))
         .expect_err("refused");
-    assert!(e.contains("mapper.width_m"), "{e}");
+    assert_eq!(e.exit_code, Some(2), "{e}");
+    assert!(e.message.contains("mapper.width_m"), "{e}");
 }

@@ -18,5 +18,6 @@ fn a_missing_cvae_model_is_refused_naming_the_key() {
         &format!("{BUS}[sampler]\nkind = \"cvae\"\nmodel_path = \"/nonexistent/cvae.onnx\"\n"),
     )
     .expect_err("refused");
-    assert!(e.contains("sampler.model_path"), "{e}");
+    assert_eq!(e.exit_code, Some(2), "{e}");
+    assert!(e.message.contains("sampler.model_path"), "{e}");
 }

@@ -21,5 +21,6 @@ fn a_step_longer_than_the_odometry_period_is_refused() {
         &format!("{BUS}[sim_bridge]\nstep_s = 0.05\nodom_rate_hz = 50.0\n"),
     )
     .expect_err("refused");
-    assert!(e.contains("sim_bridge.step_s"), "{e}");
+    assert_eq!(e.exit_code, Some(2), "{e}");
+    assert!(e.message.contains("sim_bridge.step_s"), "{e}");
 }

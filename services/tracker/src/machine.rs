@@ -795,7 +795,8 @@ mod tests {
             );
             arrive(&mut m, x, 1.0, 0.0, t, 100);
         }
-        // Plan 3 is the global request (stuck); the status says so while it waits.
+        // Plan 3 is the global request (stuck). The count was reset when it was asked for, so
+        // the status no longer says stuck while it waits.
         assert!(matches!(
             m.phase(),
             Phase::Requested {
@@ -804,6 +805,7 @@ mod tests {
                 ..
             }
         ));
+        assert_eq!(m.status().1, TrackState::Idle);
         // A path for another plan is ignored; the one for plan 3 is followed.
         let goal = Isometry2::new(Vector2::new(2.0, 1.0), 0.0);
         m.step(

@@ -18,5 +18,6 @@ fn an_unknown_service_to_wait_for_is_refused() {
         &format!("{BUS}[tracker]\nwait_for = [\"mapper\", \"planner\"]\n"),
     )
     .expect_err("refused");
-    assert!(e.contains("tracker.wait_for[1]"), "{e}");
+    assert_eq!(e.exit_code, Some(2), "{e}");
+    assert!(e.message.contains("tracker.wait_for[1]"), "{e}");
 }

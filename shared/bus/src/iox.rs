@@ -7,7 +7,8 @@
 //! service's file descriptor (`wake = "event"`), or polled by a thread (`wake = "spin"`).
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 use iceoryx2::node::Node;
 use iceoryx2::port::notifier::Notifier;
@@ -202,96 +203,170 @@ impl IoxNode {
         })
     }
 
-    /// Starts what waits for samples and calls `drain` to take them all: in event mode a task on
-    /// the caller's tokio runtime that waits on the listener's file descriptor through the
-    /// runtime's reactor (one wake-up per hop: the worker that wakes runs the drain and, through
-    /// the subscriber's queue, the service); in spin mode a thread that polls.
+    /// Starts what waits for samples and calls `drain` to take them all:
+    /// * event mode on a multi-threaded tokio runtime (every service's): a task that waits on the
+    ///   listener's file descriptor through the runtime's reactor — the worker that wakes drains
+    ///   the samples into the subscriber's queue, and the service's task usually runs next on the
+    ///   same worker, so a hop costs one wake-up of a parked thread instead of two;
+    /// * event mode elsewhere (a current-thread runtime, which runs tasks only while it is driven):
+    ///   a thread blocked on the listener;
+    /// * spin mode: a thread that polls.
+    ///
+    /// The ports live in a slot shared with the returned [`IoxSubscription`], whose drop empties it,
+    /// so they are released before the drop returns, whichever runs the drain.
     fn spawn(
         &self,
         key: &str,
         listener: iceoryx2::port::listener::Listener<Svc>,
         drain: impl Fn() + Send + 'static,
     ) -> Result<IoxSubscription, BusError> {
+        let ports: SharedPorts = Arc::new(Mutex::new(Some(Ports {
+            drain: Box::new(drain),
+            listener,
+        })));
         match self.settings.wake {
-            IoxWake::Event => Self::spawn_reactor_task(key, listener, drain),
-            IoxWake::Spin => Self::spawn_spin_thread(key, drain),
+            IoxWake::Event => match tokio::runtime::Handle::try_current() {
+                Ok(rt) if rt.runtime_flavor() == tokio::runtime::RuntimeFlavor::MultiThread => {
+                    Self::spawn_reactor_task(key, &rt, ports)
+                }
+                _ => Self::spawn_thread(key, ports, IoxWake::Event),
+            },
+            IoxWake::Spin => Self::spawn_thread(key, ports, IoxWake::Spin),
         }
     }
 
     fn spawn_reactor_task(
         key: &str,
-        listener: iceoryx2::port::listener::Listener<Svc>,
-        drain: impl Fn() + Send + 'static,
+        runtime: &tokio::runtime::Handle,
+        ports: SharedPorts,
     ) -> Result<IoxSubscription, BusError> {
         use std::os::fd::BorrowedFd;
         use tokio::io::unix::AsyncFd;
         use tokio::io::Interest;
-        let runtime = tokio::runtime::Handle::try_current().map_err(|e| {
-            ierr("waiting on the event of", key)(format!("needs a tokio runtime: {e}"))
-        })?;
-        // SAFETY: the descriptor belongs to `listener`, which is alive here; it is only borrowed to
-        // duplicate it, so the reactor registers a descriptor of its own that no other code
-        // closes (it is closed, and deregistered first, when the task ends).
-        #[allow(unsafe_code)]
-        let borrowed =
-            unsafe { BorrowedFd::borrow_raw(listener.file_descriptor().native_handle()) };
-        let fd = borrowed
-            .try_clone_to_owned()
-            .map_err(|e| ierr("duplicating the event descriptor of", key)(e.to_string()))?;
-        let _guard = runtime.enter();
+        let fd = {
+            let guard = lock(&ports);
+            let Some(p) = guard.as_ref() else {
+                return Err(ierr("waiting on the event of", key)("no ports".into()));
+            };
+            // SAFETY: `native_handle` returns the descriptor the listener owns and keeps open for
+            // its whole life; the listener is alive (and locked) here. The descriptor is only
+            // borrowed to duplicate it, so the reactor registers a descriptor of its own that no
+            // other code closes.
+            #[allow(unsafe_code)]
+            let borrowed =
+                unsafe { BorrowedFd::borrow_raw(p.listener.file_descriptor().native_handle()) };
+            borrowed
+                .try_clone_to_owned()
+                .map_err(|e| ierr("duplicating the event descriptor of", key)(e.to_string()))?
+        };
+        let _entered = runtime.enter();
         // SAFETY: `fd` is an `OwnedFd` that the `AsyncFd` owns: it stays open and refers to the
-        // same file description for the `AsyncFd`'s whole life.
+        // same file description for the `AsyncFd`'s whole life. (The runtime must have its IO
+        // driver enabled, as every runtime of ours does.)
         #[allow(unsafe_code)]
         let readable = unsafe { AsyncFd::register_with_interest(fd, Interest::READABLE) }
             .map_err(|e| ierr("registering the event descriptor of", key)(e.to_string()))?;
         let k = key.to_string();
+        let slot = ports.clone();
         let task = runtime.spawn(async move {
             loop {
-                drain();
+                if !drain_ports(&slot) {
+                    return;
+                }
                 let Ok(mut ready) = readable.readable().await else {
                     tracing::warn!(key = %k, "iceoryx2 event descriptor failed: subscriber stops");
                     return;
                 };
                 // Take the pending notifications; the readiness is cleared only when there were
                 // none (tokio keeps it if a new one arrived meanwhile), so no wake-up is lost.
-                let _ = ready.try_io(|_| match listener.try_wait(|_| {}) {
-                    Ok(0) => Err(std::io::ErrorKind::WouldBlock.into()),
-                    Ok(_) => Ok(()),
-                    Err(e) => {
-                        tracing::warn!(key = %k, error = ?e, "iceoryx2 event wait failed");
+                let _ = ready.try_io(|_| match take_notifications(&slot) {
+                    Some(Ok(n)) if n > 0 => Ok(()),
+                    Some(Err(e)) => {
+                        tracing::warn!(key = %k, error = %e, "iceoryx2 event wait failed");
                         Err(std::io::ErrorKind::WouldBlock.into())
                     }
+                    _ => Err(std::io::ErrorKind::WouldBlock.into()),
                 });
             }
         });
         Ok(IoxSubscription {
+            ports,
             stop: Arc::new(AtomicBool::new(false)),
             thread: None,
             task: Some(task),
         })
     }
 
-    fn spawn_spin_thread(
+    fn spawn_thread(
         key: &str,
-        drain: impl Fn() + Send + 'static,
+        ports: SharedPorts,
+        wake: IoxWake,
     ) -> Result<IoxSubscription, BusError> {
         let stop = Arc::new(AtomicBool::new(false));
         let stop_thread = stop.clone();
+        let slot = ports.clone();
+        let k = key.to_string();
         let thread = std::thread::Builder::new()
             .name(format!("iox-{}", key.rsplit('/').next().unwrap_or(key)))
             .spawn(move || {
-                while !stop_thread.load(Ordering::Relaxed) {
-                    drain();
-                    std::hint::spin_loop();
+                while !stop_thread.load(Ordering::Relaxed) && drain_ports(&slot) {
+                    match wake {
+                        IoxWake::Event => {
+                            let waited = lock(&slot)
+                                .as_ref()
+                                .map(|p| p.listener.timed_wait(|_| {}, STOP_CHECK));
+                            if let Some(Err(e)) = waited {
+                                tracing::warn!(key = %k, error = ?e, "iceoryx2 event wait failed");
+                                std::thread::sleep(STOP_CHECK);
+                            }
+                        }
+                        IoxWake::Spin => std::hint::spin_loop(),
+                    }
                 }
             })
             .map_err(|e| ierr("starting the subscriber thread for", key)(e.to_string()))?;
         Ok(IoxSubscription {
+            ports,
             stop,
             thread: Some(thread),
             task: None,
         })
     }
+}
+
+/// How long a subscriber thread blocks on its listener at most before checking whether it should
+/// stop.
+const STOP_CHECK: Duration = Duration::from_millis(50);
+
+/// A subscriber's ports: the drain (owning the iceoryx2 subscriber) and the event listener.
+struct Ports {
+    drain: Box<dyn Fn() + Send>,
+    listener: iceoryx2::port::listener::Listener<Svc>,
+}
+
+/// The ports, shared between the subscription and what runs the drain; `None` once dropped.
+type SharedPorts = Arc<Mutex<Option<Ports>>>;
+
+fn lock(ports: &SharedPorts) -> std::sync::MutexGuard<'_, Option<Ports>> {
+    ports.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Drains every sample; `false` once the subscription is dropped.
+fn drain_ports(ports: &SharedPorts) -> bool {
+    match lock(ports).as_ref() {
+        Some(p) => {
+            (p.drain)();
+            true
+        }
+        None => false,
+    }
+}
+
+/// Takes the pending notifications without waiting: how many, or `None` once dropped.
+fn take_notifications(ports: &SharedPorts) -> Option<Result<u64, String>> {
+    lock(ports)
+        .as_ref()
+        .map(|p| p.listener.try_wait(|_| {}).map_err(|e| format!("{e:?}")))
 }
 
 /// Publishes codec bytes into shared-memory slices.
@@ -358,9 +433,11 @@ pub(crate) enum FixedSendError {
     Transport(String),
 }
 
-/// Stops the subscriber when dropped: the spin thread is joined; the reactor task is aborted
-/// (its ports and its duplicated descriptor are released when the runtime drops it).
+/// Stops the subscriber when dropped: its ports are released at once (the slot is emptied), a
+/// thread is stopped and joined (at most one wait period, 50 ms), a reactor task aborted — so
+/// nothing is left in `/dev/shm` and the ports no longer count against the service's limits.
 pub(crate) struct IoxSubscription {
+    ports: SharedPorts,
     stop: Arc<AtomicBool>,
     thread: Option<std::thread::JoinHandle<()>>,
     task: Option<tokio::task::JoinHandle<()>>,
@@ -372,6 +449,7 @@ impl Drop for IoxSubscription {
         if let Some(task) = self.task.take() {
             task.abort();
         }
+        drop(lock(&self.ports).take());
         if let Some(t) = self.thread.take() {
             if t.join().is_err() {
                 tracing::error!("iceoryx2 subscriber thread panicked");

@@ -178,6 +178,18 @@ impl Npz {
 mod tests {
     use super::*;
 
+    #[test]
+    fn an_entry_is_read_up_to_its_declared_size_and_no_further() {
+        let bytes = vec![7u8; 100];
+        assert_eq!(read_entry(&mut &bytes[..], 100).expect("exact"), bytes);
+        let e = read_entry(&mut &bytes[..], 99).expect_err("holds more than it declares");
+        assert!(e.to_string().contains("99"), "{e}");
+        let e = read_entry(&mut &bytes[..], MAX_ENTRY_BYTES + 1).expect_err("too large");
+        assert!(e.to_string().contains("declares"), "{e}");
+        // Declaring more than it holds is fine: the npy parser checks the length it needs.
+        assert_eq!(read_entry(&mut &bytes[..], 1000).expect("short").len(), 100);
+    }
+
     fn npy(descr: &str, shape: &str, payload: &[u8]) -> Vec<u8> {
         let mut header =
             format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");

@@ -97,15 +97,33 @@ where
     }
 }
 
+/// A service binary's refusal of its settings: how it exited and what it said.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CheckRefusal {
+    /// Its exit code (2 when it refused a key or a file; `None` when killed by a signal or not run).
+    pub exit_code: Option<i32>,
+    /// Its standard error (which names the key or the file at fault), or why it could not run.
+    pub message: String,
+}
+
+impl std::fmt::Display for CheckRefusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.exit_code {
+            Some(c) => write!(f, "exit code {c}: {}", self.message),
+            None => write!(f, "{}", self.message),
+        }
+    }
+}
+
 /// Runs a service binary's settings check (`EXE --check [--config DEPLOY]`, with `env` added to its
-/// environment and `VANTAGE_CONFIG` removed) and waits for it: `Ok` when it accepts, else its own
-/// message (which names the key or the file at fault) or, if it printed none, how it ended. The
-/// supervisor runs this for every service before it starts any; each service's tests run it too.
+/// environment and `VANTAGE_CONFIG` removed) and waits for it: `Ok` when it accepts, else how it
+/// ended and its own message. The supervisor runs this for every service before it starts any;
+/// each service's tests run it too.
 pub fn check_service_binary(
     exe: &std::path::Path,
     deploy: Option<&std::path::Path>,
     env: &[(String, String)],
-) -> Result<(), String> {
+) -> Result<(), CheckRefusal> {
     let mut cmd = std::process::Command::new(exe);
     cmd.arg("--check")
         .env_remove("VANTAGE_CONFIG")
@@ -114,23 +132,27 @@ pub fn check_service_binary(
     if let Some(d) = deploy {
         cmd.arg("--config").arg(d);
     }
-    let out = cmd
-        .output()
-        .map_err(|e| format!("cannot run {}: {e}", exe.display()))?;
+    let out = cmd.output().map_err(|e| CheckRefusal {
+        exit_code: None,
+        message: format!("cannot run {}: {e}", exe.display()),
+    })?;
     if out.status.success() {
         return Ok(());
     }
     let why = String::from_utf8_lossy(&out.stderr).trim().to_string();
-    Err(if why.is_empty() {
-        format!("{} --check failed ({})", exe.display(), out.status)
-    } else {
-        why
+    Err(CheckRefusal {
+        exit_code: out.status.code(),
+        message: if why.is_empty() {
+            format!("{} --check failed ({})", exe.display(), out.status)
+        } else {
+            why
+        },
     })
 }
 
 /// [`check_service_binary`] on deploy-file text (written to a temporary file first): what a
 /// service's own tests use to show that it refuses a bad value of its section, naming the key.
-pub fn check_service_toml(exe: &std::path::Path, deploy_toml: &str) -> Result<(), String> {
+pub fn check_service_toml(exe: &std::path::Path, deploy_toml: &str) -> Result<(), CheckRefusal> {
     use std::sync::atomic::{AtomicU64, Ordering};
     static N: AtomicU64 = AtomicU64::new(0);
     let path = std::env::temp_dir().join(format!(
@@ -138,7 +160,10 @@ pub fn check_service_toml(exe: &std::path::Path, deploy_toml: &str) -> Result<()
         std::process::id(),
         N.fetch_add(1, Ordering::Relaxed)
     ));
-    std::fs::write(&path, deploy_toml).map_err(|e| format!("{}: {e}", path.display()))?;
+    std::fs::write(&path, deploy_toml).map_err(|e| CheckRefusal {
+        exit_code: None,
+        message: format!("{}: {e}", path.display()),
+    })?;
     let verdict = check_service_binary(exe, Some(&path), &[]);
     let _ = std::fs::remove_file(&path);
     verdict

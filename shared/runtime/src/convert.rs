@@ -91,29 +91,70 @@ pub fn known_cells(msg: &OccupancyGrid) -> usize {
 /// a plan is often the one of the plan before), so each version is converted once, not per plan.
 #[derive(Debug, Default)]
 pub struct GridCache {
-    /// (robot, seq, stamp bits, width, height) of the cached version.
-    key: Option<(String, u64, u64, u32, u32)>,
+    key: Option<MapVersion>,
     grid: Option<CoreGrid>,
 }
 
+/// What identifies a map version: who sent it, its seq and stamp, and its geometry. A mapper
+/// restarted without its snapshot counts from seq 0 again, but at a later stamp (or with another
+/// geometry, if its settings changed).
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct MapVersion {
+    robot_id: String,
+    seq: u64,
+    stamp_bits: u64,
+    width: u32,
+    height: u32,
+    resolution_bits: u64,
+    origin_bits: [u64; 3],
+    cells: usize,
+}
+
+impl MapVersion {
+    fn of(msg: &OccupancyGrid) -> Self {
+        let t = msg.info.map_from_grid.translation.vector;
+        Self {
+            robot_id: msg.header.robot_id.clone(),
+            seq: msg.header.seq,
+            stamp_bits: msg.header.stamp.time_s.to_bits(),
+            width: msg.info.width,
+            height: msg.info.height,
+            resolution_bits: msg.info.resolution_m.to_bits(),
+            origin_bits: [
+                t.x.to_bits(),
+                t.y.to_bits(),
+                msg.info.map_from_grid.rotation.angle().to_bits(),
+            ],
+            cells: msg.data.len(),
+        }
+    }
+
+    fn is(&self, msg: &OccupancyGrid) -> bool {
+        let t = msg.info.map_from_grid.translation.vector;
+        self.seq == msg.header.seq
+            && self.stamp_bits == msg.header.stamp.time_s.to_bits()
+            && self.width == msg.info.width
+            && self.height == msg.info.height
+            && self.resolution_bits == msg.info.resolution_m.to_bits()
+            && self.origin_bits
+                == [
+                    t.x.to_bits(),
+                    t.y.to_bits(),
+                    msg.info.map_from_grid.rotation.angle().to_bits(),
+                ]
+            && self.cells == msg.data.len()
+            && self.robot_id == msg.header.robot_id
+    }
+}
+
 impl GridCache {
-    /// The core grid of `msg`, converted only when `msg` is another version than the cached one
-    /// (robot, seq, stamp and size all identify it: a mapper restarted without its snapshot counts
-    /// from seq 0 again, at a later stamp).
+    /// The core grid of `msg`, converted only when `msg` is another version than the cached one.
     pub fn grid(&mut self, msg: &OccupancyGrid) -> Result<&CoreGrid, RuntimeError> {
-        let key = (
-            msg.header.robot_id.clone(),
-            msg.header.seq,
-            msg.header.stamp.time_s.to_bits(),
-            msg.info.width,
-            msg.info.height,
-        );
-        if self.key.as_ref() != Some(&key) || self.grid.is_none() {
-            self.grid = None;
+        let hit = self.key.as_ref().is_some_and(|k| k.is(msg)) && self.grid.is_some();
+        if !hit {
             self.key = None;
-            let g = grid_from_msg(msg)?;
-            self.grid = Some(g);
-            self.key = Some(key);
+            self.grid = Some(grid_from_msg(msg)?);
+            self.key = Some(MapVersion::of(msg));
         }
         self.grid
             .as_ref()

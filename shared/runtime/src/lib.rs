@@ -49,6 +49,14 @@ pub enum RuntimeError {
         /// What is wrong.
         reason: String,
     },
+    /// A service refused its settings (`--check`) before anything started.
+    #[error("service {service} refuses its settings: {reason}")]
+    ServiceRefused {
+        /// The service.
+        service: String,
+        /// Its own message (names the key at fault).
+        reason: String,
+    },
     /// A message is well-formed but does not fit this service (wrong geometry, ...).
     #[error("{0}")]
     BadMessage(String),

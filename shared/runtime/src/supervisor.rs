@@ -210,7 +210,7 @@ fn start_check(
     exe: &Path,
     deploy: &Path,
     env: Vec<(String, String)>,
-) -> tokio::task::JoinHandle<Result<(), String>> {
+) -> tokio::task::JoinHandle<Result<(), crate::cli::CheckRefusal>> {
     let (exe, deploy) = (exe.to_path_buf(), deploy.to_path_buf());
     tokio::task::spawn_blocking(move || crate::cli::check_service_binary(&exe, Some(&deploy), &env))
 }
@@ -219,22 +219,32 @@ fn start_check(
 /// without its own "refusing to start" prefix.
 async fn check_verdict(
     name: &str,
-    check: tokio::task::JoinHandle<Result<(), String>>,
+    check: tokio::task::JoinHandle<Result<(), crate::cli::CheckRefusal>>,
 ) -> Result<(), RuntimeError> {
-    let verdict = check
-        .await
-        .unwrap_or_else(|e| Err(format!("the check did not finish: {e}")));
-    verdict.map_err(|why| {
-        let last = why.lines().last().unwrap_or(&why);
-        let reason = last
-            .split_once(": refusing to start: ")
-            .map_or(last, |(_, r)| r)
-            .trim()
-            .to_string();
-        RuntimeError::config(
-            format!("[{}] of service {name}", name.replace('-', "_")),
+    let verdict = check.await.unwrap_or_else(|e| {
+        Err(crate::cli::CheckRefusal {
+            exit_code: None,
+            message: format!("the check did not finish: {e}"),
+        })
+    });
+    verdict.map_err(|refusal| {
+        // A service's own refusal is one line, `vantage-X: refusing to start: FILE: <reason>`;
+        // keep just the reason (the file is the deploy file `vantage up` names already). Anything
+        // else (a crash) is passed on whole.
+        let why = &refusal.message;
+        let reason = why
+            .lines()
+            .rev()
+            .find_map(|l| l.split_once(": refusing to start: ").map(|(_, r)| r))
+            .map(|r| {
+                r.split_once(": settings key ")
+                    .map_or(r.to_string(), |(_, k)| format!("settings key {k}"))
+            })
+            .unwrap_or_else(|| why.clone());
+        RuntimeError::ServiceRefused {
+            service: name.to_string(),
             reason,
-        )
+        }
     })
 }
 
