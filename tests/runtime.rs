@@ -682,8 +682,9 @@ fn fraction_at(progress: &[serde_json::Value], t: f64) -> f64 {
 }
 
 /// Tolerance of the runtime-vs-lab comparison: at every checked time the runtime's explored fraction
-/// lies within the band spanned by three lab seeds, widened by this much.
-const LAB_TOLERANCE: f64 = 0.15;
+/// lies within the band spanned by three lab seeds, widened by this much (0.15 until the services called the core's rules;
+/// the largest distance observed: 0.065, then 0.080 with this layout).
+const LAB_TOLERANCE: f64 = 0.13;
 
 #[test]
 fn runtime_and_lab_explore_comparably() {
