@@ -1,5 +1,5 @@
 //! The `vantage` command: explore a world with one planner, evaluate protocols of many runs, generate
-//! datasets and train models. (`vantage up`, for the runtime services, joins when they do.)
+//! datasets and train models, and bring up the runtime services of this host (`vantage up`).
 //!
 //! Everything here is thin: argument parsing, files, progress bars and pictures. The work is done by
 //! `vantage-core` and `vantage-learn`.

@@ -1,7 +1,7 @@
 //! ONNX export: layers held in memory → an ONNX `ModelProto` → a `.onnx` file.
 //!
 //! Everything that ships a model goes through here: the import of the authors' published weights and
-//! (later) the models trained in Rust. The graphs use a small, tract-supported operator set (opset
+//! the models trained in Rust (`vantage-train`). The graphs use a small, tract-supported operator set (opset
 //! [`OPSET_VERSION`]): `Gemm` (with `transB = 1`, so weights keep PyTorch's `out × in` layout), `Relu`,
 //! `BatchNormalization` (kept as its own node, in inference form with the running statistics — it can't be
 //! folded into the preceding `Gemm` because in these networks a ReLU sits between them), `Conv`
