@@ -128,29 +128,12 @@ impl MapVersion {
             cells: msg.data.len(),
         }
     }
-
-    fn is(&self, msg: &OccupancyGrid) -> bool {
-        let t = msg.info.map_from_grid.translation.vector;
-        self.seq == msg.header.seq
-            && self.stamp_bits == msg.header.stamp.time_s.to_bits()
-            && self.width == msg.info.width
-            && self.height == msg.info.height
-            && self.resolution_bits == msg.info.resolution_m.to_bits()
-            && self.origin_bits
-                == [
-                    t.x.to_bits(),
-                    t.y.to_bits(),
-                    msg.info.map_from_grid.rotation.angle().to_bits(),
-                ]
-            && self.cells == msg.data.len()
-            && self.robot_id == msg.header.robot_id
-    }
 }
 
 impl GridCache {
     /// The core grid of `msg`, converted only when `msg` is another version than the cached one.
     pub fn grid(&mut self, msg: &OccupancyGrid) -> Result<&CoreGrid, RuntimeError> {
-        let hit = self.key.as_ref().is_some_and(|k| k.is(msg)) && self.grid.is_some();
+        let hit = self.grid.is_some() && self.key.as_ref() == Some(&MapVersion::of(msg));
         if !hit {
             self.key = None;
             self.grid = Some(grid_from_msg(msg)?);
