@@ -1,4 +1,4 @@
-//! `vantage up DEPLOY.toml [--out DIR]`: brings up this host's runtime services.
+//! `vantage up DEPLOY.toml [--out DIR] [--resume]`: brings up this host's runtime services.
 //!
 //! The supervisor lives in `vantage-runtime` (the `vantage-up` binary next to this one, which needs
 //! the bus and an async runtime); this command replaces itself with it (`exec`), so signals sent to
@@ -10,7 +10,8 @@ use std::os::unix::process::CommandExt;
 use std::path::PathBuf;
 
 /// Start the services a deploy file assigns to this host, supervise them, stop them on Ctrl-C; on a
-/// single host, end when the exploration is complete (exit 0) or the time budget runs out (exit 3).
+/// single host, end when the exploration is complete (exit 0), the time budget runs out (exit 3) or
+/// nothing progresses for `up.watchdog_s` (exit 5). Every run starts afresh unless `--resume`.
 #[derive(Args, Debug)]
 pub struct UpArgs {
     /// Deploy file: deploy/single-host.toml, deploy/robot.toml, deploy/laptop.toml, ...
@@ -18,6 +19,10 @@ pub struct UpArgs {
     /// Result folder (metrics.json, map.yaml/.pgm); default: the deploy file's `up.out`.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Continue the run recorded in the result folder's run.json (the mapper restores that run's
+    /// map snapshot) instead of starting a new one.
+    #[arg(long)]
+    pub resume: bool,
 }
 
 /// Runs `vantage up`: execs `vantage-up` from the folder of this executable.
@@ -35,6 +40,9 @@ pub fn run(args: UpArgs) -> Result<()> {
     cmd.arg(&args.deploy);
     if let Some(out) = &args.out {
         cmd.arg("--out").arg(out);
+    }
+    if args.resume {
+        cmd.arg("--resume");
     }
     let err = cmd.exec();
     bail!("cannot run {}: {err}", supervisor.display())

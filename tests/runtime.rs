@@ -133,6 +133,18 @@ impl Up {
         netns: Option<&str>,
         env: &[(&str, String)],
     ) -> Self {
+        Self::start_with(deploy, out, log, netns, env, &[])
+    }
+
+    /// As [`Up::start`], with more arguments for `vantage up` (e.g. `--resume`).
+    fn start_with(
+        deploy: &Path,
+        out: &Path,
+        log: PathBuf,
+        netns: Option<&str>,
+        env: &[(&str, String)],
+        args: &[&str],
+    ) -> Self {
         let f = File::create(&log).expect("log");
         let vantage = PathBuf::from(env!("CARGO_BIN_EXE_vantage"));
         let mut cmd = match netns {
@@ -143,7 +155,7 @@ impl Up {
             }
             None => Command::new(&vantage),
         };
-        cmd.arg("up").arg(deploy).arg("--out").arg(out);
+        cmd.arg("up").arg(deploy).arg("--out").arg(out).args(args);
         for (k, v) in env {
             cmd.env(k, v);
         }
@@ -250,8 +262,16 @@ fn explored(m: &serde_json::Value) -> f64 {
 
 const EXPLORE_TIMEOUT: Duration = Duration::from_secs(300);
 
+/// The run id a metrics.json was written by.
+fn run_id(m: &serde_json::Value) -> String {
+    m["runtime"]["run_id"]
+        .as_str()
+        .unwrap_or_default()
+        .to_string()
+}
+
 #[test]
-fn single_host_seven_processes_explore_a_maze() {
+fn single_host_seven_processes_explore_a_maze_twice_from_one_deploy_file() {
     let _g = serial();
     bin_dir();
     let dir = scratch("single");
@@ -266,6 +286,47 @@ fn single_host_seven_processes_explore_a_maze() {
     assert_eq!(m["summary"]["end_reason"], "complete");
     assert!(explored(&m) >= 0.95, "explored {}", explored(&m));
     assert_eq!(m["summary"]["restarts"], 0, "{}", tail(&log));
+    // The same deploy file again (same result folder, same snapshot path): a new run, which must
+    // not inherit the finished run's map and must explore afresh.
+    let mut again = Up::start(&deploy, &out, dir.join("up2.log"), None, &[]);
+    let code2 = again.wait(EXPLORE_TIMEOUT);
+    let log2 = again.log();
+    assert_eq!(code2, 0, "second run:\n{}", tail(&log2));
+    let m2 = metrics(&out);
+    assert_ne!(
+        run_id(&m2),
+        run_id(&m),
+        "the second run has the first one's id"
+    );
+    assert!(
+        log2.contains("the snapshot belongs to another run"),
+        "the second run did not refuse the first run's snapshot:\n{}",
+        tail(&log2)
+    );
+    assert!(
+        !log2.contains("restored the map snapshot"),
+        "{}",
+        tail(&log2)
+    );
+    assert_eq!(m2["summary"]["end_reason"], "complete");
+    assert!(
+        explored(&m2) >= 0.95,
+        "second run explored {}",
+        explored(&m2)
+    );
+    let (d1, d2) = (
+        m["summary"]["distance_m"].as_f64().unwrap_or(0.0),
+        m2["summary"]["distance_m"].as_f64().unwrap_or(0.0),
+    );
+    assert!(
+        d2 > 0.5 * d1 && d2 > 5.0,
+        "second run drove {d2} m (first {d1} m)"
+    );
+    let first_fraction = m2["progress"][0][1].as_f64().unwrap_or(1.0);
+    assert!(
+        first_fraction < 0.5,
+        "the second run began with {first_fraction} explored"
+    );
     assert!(log.contains("over iceoryx2"), "no topic over iceoryx2");
     assert!(log.contains("over zenoh"), "no topic over zenoh");
     for s in [
@@ -444,6 +505,8 @@ fn services_stop_when_the_supervisor_is_killed() {
     ];
     let pids: Vec<(&str, u32)> = services.iter().map(|s| (*s, up.pid_of(s))).collect();
     assert!(pids.iter().all(|&(_, p)| running(p)), "{pids:?}");
+    // Let the robot map something first (≈ 40 simulated s), so the resumed run has a map to restore.
+    std::thread::sleep(Duration::from_secs(2));
     // SIGKILL cannot be forwarded: the services must notice on their own.
     up.child.kill().expect("kill -9 vantage up");
     let _ = up.child.wait();
@@ -460,6 +523,81 @@ fn services_stop_when_the_supervisor_is_killed() {
         "still running 30 s after the supervisor was killed: {orphans:?}\n{}",
         tail(&up.log())
     );
+    // The crashed run resumes with `--resume`: same run id, the map snapshot restored, completes.
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).expect("run.json"))
+            .expect("run record");
+    let mut resumed = Up::start_with(
+        &deploy,
+        &out,
+        dir.join("resumed.log"),
+        None,
+        &[],
+        &["--resume"],
+    );
+    let code = resumed.wait(EXPLORE_TIMEOUT);
+    let log = resumed.log();
+    assert_eq!(code, 0, "{}", tail(&log));
+    assert!(
+        log.contains("restored the map snapshot of this run"),
+        "the resumed run did not restore its map:\n{}",
+        tail(&log)
+    );
+    let m = metrics(&out);
+    assert_eq!(run_id(&m), record["run_id"].as_str().unwrap_or("?"));
+    assert_eq!(m["runtime"]["resumed"], 1);
+    assert!(explored(&m) >= 0.95, "explored {}", explored(&m));
+    let first_fraction = m["progress"][0][1].as_f64().unwrap_or(0.0);
+    assert!(
+        first_fraction > 0.0,
+        "the resumed run began with an empty map"
+    );
+}
+
+#[test]
+fn a_pipeline_that_stops_answering_ends_the_run_with_the_watchdog_code() {
+    let _g = serial();
+    bin_dir();
+    let dir = scratch("watchdog");
+    let (world, start) = write_world(&dir, 23);
+    let deploy = single_host(&dir, 17590, &world, start, "");
+    let out = dir.join("out");
+    let mut up = Up::start(
+        &deploy,
+        &out,
+        dir.join("up.log"),
+        None,
+        &[("VANTAGE_UP__WATCHDOG_S", "5".into())],
+    );
+    up.wait_log("the sim clock starts", 1, Duration::from_secs(60));
+    std::thread::sleep(Duration::from_millis(1500));
+    // The gain service hangs (stopped, not dead: the supervisor sees no crash to restart).
+    let gain = up.pid_of("gain");
+    let st = Command::new("kill")
+        .arg("-STOP")
+        .arg(gain.to_string())
+        .status()
+        .expect("kill -STOP");
+    assert!(st.success());
+    let stopped_at = Instant::now();
+    let code = up.wait(Duration::from_secs(60));
+    let ended_after = stopped_at.elapsed();
+    let log = up.log();
+    assert_eq!(code, 5, "not the watchdog's exit code:\n{}", tail(&log));
+    assert!(
+        log.contains("gain stopped answering"),
+        "the watchdog did not name the gain service:\n{}",
+        tail(&log)
+    );
+    // 5 s without progress, checked every 0.5 s, then the services stop (≤ grace + 1 s each).
+    assert!(
+        ended_after < Duration::from_secs(20),
+        "ended {ended_after:?} after the gain service stopped"
+    );
+    let m = metrics(&out);
+    assert_eq!(m["summary"]["end_reason"], "stalled");
+    assert_eq!(m["runtime"]["stall"]["stage"], "gain");
+    assert!(!running(gain), "the hung gain service was left behind");
 }
 
 #[test]

@@ -133,15 +133,15 @@ impl Service for Cropper {
                 o.map_from_robot,
                 !minimum,
             );
-            local_pub.publish(&msg)?;
+            local_pub.publish_or_count(&msg);
             tracing::debug!(plan = req.plan_seq, minimum, "local map published");
             if minimum {
-                req_pub.publish(&PlanRequest {
+                req_pub.publish_or_count(&PlanRequest {
                     header,
                     plan_seq: req.plan_seq,
                     reason: req.reason,
                     scope: PlanScope::Global,
-                })?;
+                });
             }
         }
         Ok(())

@@ -114,7 +114,7 @@ impl Service for Frontier {
                 tracing::info!(plan = req.plan_seq, reason = ?req.reason, waypoints = poses.len(), "frontier path");
             }
             answered = Some(req.plan_seq);
-            path_pub.publish(&Path {
+            path_pub.publish_or_count(&Path {
                 header: Header::new(
                     &robot,
                     req.plan_seq,
@@ -124,7 +124,7 @@ impl Service for Frontier {
                 plan_seq: req.plan_seq,
                 kind: PathKind::GlobalFrontier,
                 poses,
-            })?;
+            });
         }
         Ok(())
     }

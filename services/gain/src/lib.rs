@@ -6,9 +6,13 @@
 //! `Accepted { effective_from_plan_seq }` (every plan after the last one scored) or `Refused { reason }`
 //! when the model cannot be loaded; the previous evaluator then stays. A repeated request id gets
 //! the same answer again without loading anything.
+//!
+//! Swap requests come from the network, so a model they name is loaded only from inside
+//! `gain.models_dir` (after resolving links and `..`), and on a blocking thread: plans go on being
+//! scored by the active evaluator while a model loads.
 
 use std::collections::VecDeque;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use serde::Deserialize;
@@ -35,6 +39,47 @@ use vantage_runtime::RuntimeError;
 struct Raw {
     evaluator: String,
     model_path: String,
+    models_dir: String,
+}
+
+/// The model file `e` names, if any.
+fn model_path_of(e: &GainEvaluator) -> Option<&str> {
+    match e {
+        GainEvaluator::RayCast => None,
+        GainEvaluator::LearnedMlp { model_path } | GainEvaluator::LearnedCnn { model_path } => {
+            Some(model_path)
+        }
+    }
+}
+
+/// Refuses an evaluator whose model file is not inside `models_dir` (links and `..` resolved), so
+/// that a swap request cannot make the service open any other file of the host.
+pub fn check_model_permitted(models_dir: &Path, e: &GainEvaluator) -> Result<(), String> {
+    let Some(path) = model_path_of(e) else {
+        return Ok(());
+    };
+    let dir = std::fs::canonicalize(models_dir).map_err(|err| {
+        format!(
+            "model file {path} refused: the models folder {} (gain.models_dir) cannot be opened: {err}",
+            models_dir.display()
+        )
+    })?;
+    let file = std::fs::canonicalize(path).map_err(|_| format!("model file {path} not found"))?;
+    if !file.starts_with(&dir) {
+        return Err(format!(
+            "model file {path} is outside the models folder {} (gain.models_dir): refused",
+            dir.display()
+        ));
+    }
+    Ok(())
+}
+
+/// What to do with a swap request before anything is loaded.
+pub enum SwapStep {
+    /// Answer at once (a repeated request id, or a refusal).
+    Answer(GainSwapAck),
+    /// Load this evaluator (off the event loop), then [`GainService::finish_swap`].
+    Load(GainEvaluator),
 }
 
 /// Loads the evaluator a wire description names; the error says why it cannot be used.
@@ -68,6 +113,8 @@ pub struct GainService {
     last_swap: Option<(u64, GainSwapAck)>,
     /// The newest map version, converted once.
     maps: GridCache,
+    /// Swap requests load models only from inside this folder.
+    models_dir: PathBuf,
 }
 
 impl GainService {
@@ -85,6 +132,7 @@ impl GainService {
             last_plan: 0,
             last_swap: None,
             maps: GridCache::default(),
+            models_dir: PathBuf::from(r.models_dir),
         })
     }
 
@@ -93,14 +141,41 @@ impl GainService {
         &self.active_desc
     }
 
-    /// Answers a swap request (loading the model if needed).
+    /// Answers a swap request, loading the model on this thread (the service itself uses
+    /// [`GainService::begin_swap`] and loads on a blocking thread).
     pub fn swap(&mut self, req: &GainSwapRequest, robot: &str) -> GainSwapAck {
-        if let Some((id, ack)) = &self.last_swap {
-            if *id == req.request_id {
-                return ack.clone();
+        match self.begin_swap(req, robot) {
+            SwapStep::Answer(ack) => ack,
+            SwapStep::Load(desc) => {
+                let loaded = load_evaluator(&desc);
+                self.finish_swap(req, loaded, robot)
             }
         }
-        let outcome = match load_evaluator(&req.evaluator) {
+    }
+
+    /// The first half of a swap: a repeated request gets its answer again, a model outside the
+    /// models folder is refused; anything else is to be loaded.
+    pub fn begin_swap(&mut self, req: &GainSwapRequest, robot: &str) -> SwapStep {
+        if let Some((id, ack)) = &self.last_swap {
+            if *id == req.request_id {
+                return SwapStep::Answer(ack.clone());
+            }
+        }
+        match check_model_permitted(&self.models_dir, &req.evaluator) {
+            Ok(()) => SwapStep::Load(req.evaluator.clone()),
+            Err(reason) => SwapStep::Answer(self.finish_swap(req, Err(reason), robot)),
+        }
+    }
+
+    /// The second half: installs the loaded evaluator (or keeps the active one on `Err`) and
+    /// makes the answer.
+    pub fn finish_swap(
+        &mut self,
+        req: &GainSwapRequest,
+        loaded: Result<Box<dyn CoreGain>, String>,
+        robot: &str,
+    ) -> GainSwapAck {
+        let outcome = match loaded {
             Ok(e) => {
                 self.active = e;
                 self.active_desc = req.evaluator.clone();
@@ -215,8 +290,41 @@ impl Service for GainService {
         let mut recent: VecDeque<LocalMap> = VecDeque::new();
         let mut map: Option<vantage_msgs::OccupancyGrid> = None;
         let mut pending: Option<PoseArray> = None;
+        // The swap whose model is loading on a blocking thread, and the requests behind it.
+        type Loading = (
+            GainSwapRequest,
+            tokio::task::JoinHandle<Result<Box<dyn CoreGain>, String>>,
+        );
+        let mut loading: Option<Loading> = None;
+        let mut queued: VecDeque<GainSwapRequest> = VecDeque::new();
         loop {
+            if loading.is_none() {
+                while let Some(r) = queued.pop_front() {
+                    match self.begin_swap(&r, &robot) {
+                        SwapStep::Answer(ack) => {
+                            ack_pub.publish_or_count(&ack);
+                        }
+                        SwapStep::Load(desc) => {
+                            let job = tokio::task::spawn_blocking(move || load_evaluator(&desc));
+                            loading = Some((r, job));
+                            break;
+                        }
+                    }
+                }
+            }
             tokio::select! {
+                done = async {
+                    match loading.as_mut() {
+                        Some((_, job)) => job.await,
+                        None => std::future::pending().await,
+                    }
+                } => {
+                    if let Some((r, _)) = loading.take() {
+                        let loaded = done.unwrap_or_else(|e| Err(format!("the model load did not finish: {e}")));
+                        let ack = self.finish_swap(&r, loaded, &robot);
+                        ack_pub.publish_or_count(&ack);
+                    }
+                }
                 c = cands.recv() => match c { Some(c) => pending = Some(c), None => break },
                 l = locals.recv() => match l {
                     Some(l) => {
@@ -229,10 +337,8 @@ impl Service for GainService {
                 },
                 m = maps.recv() => match m { Some(m) => map = Some(m), None => break },
                 r = swaps.recv() => match r {
-                    Some(r) => {
-                        let ack = self.swap(&r, &robot);
-                        ack_pub.publish(&ack)?;
-                    }
+                    Some(r) if queued.len() < 16 => queued.push_back(r),
+                    Some(r) => tracing::warn!(request = r.request_id, "16 gain swaps already wait: request dropped"),
                     None => break,
                 },
                 _ = ctx.shutdown.wait() => break,
@@ -248,7 +354,9 @@ impl Service for GainService {
             let Some(c) = pending.take() else { continue };
             let l = l.clone();
             match self.choose(m, &l, &c, &robot) {
-                Ok(Some(nbv)) => nbv_pub.publish(&nbv)?,
+                Ok(Some(nbv)) => {
+                    nbv_pub.publish_or_count(&nbv);
+                }
                 Ok(None) => tracing::warn!(plan = c.plan_seq, "no candidates to score"),
                 Err(e) => tracing::warn!(plan = c.plan_seq, error = %e, "candidates dropped"),
             }
@@ -262,7 +370,11 @@ mod tests {
     use super::*;
 
     fn service() -> GainService {
-        let s = vantage_runtime::settings::from_toml("").expect("settings");
+        let s = vantage_runtime::settings::from_toml(&format!(
+            "[gain]\nmodels_dir = \"{}/../../models\"\n",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .expect("settings");
         GainService::from_settings(&s).expect("gain")
     }
 
@@ -332,6 +444,63 @@ mod tests {
             "{ack:?}"
         );
         assert_eq!(g.active(), &GainEvaluator::RayCast);
+    }
+
+    #[test]
+    fn a_swap_may_load_only_from_inside_the_models_folder() {
+        let mut g = service();
+        let dir = std::env::temp_dir().join(format!("vantage-gain-models-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("models")).expect("dir");
+        // A real model outside the folder, reached directly, through `..` and through a link.
+        let outside = dir.join("gain_estimator.onnx");
+        std::fs::copy(MODEL, &outside).expect("copy");
+        std::os::unix::fs::symlink(&outside, dir.join("models/link.onnx")).expect("link");
+        g.models_dir = dir.join("models");
+        for (id, path) in [
+            (10, outside.display().to_string()),
+            (
+                11,
+                format!("{}/models/../gain_estimator.onnx", dir.display()),
+            ),
+            (12, format!("{}/models/link.onnx", dir.display())),
+            (13, "/etc/passwd".to_string()),
+        ] {
+            let ack = g.swap(
+                &request(
+                    id,
+                    GainEvaluator::LearnedMlp {
+                        model_path: path.clone(),
+                    },
+                ),
+                "tb3",
+            );
+            match &ack.outcome {
+                SwapOutcome::Refused { reason } => assert!(
+                    reason.contains("outside the models folder") && reason.contains(&path),
+                    "{path}: {reason}"
+                ),
+                other => panic!("{path}: {other:?}"),
+            }
+            assert_eq!(g.active(), &GainEvaluator::RayCast);
+        }
+        // The same model inside the folder is accepted.
+        std::fs::copy(MODEL, dir.join("models/gain_estimator.onnx")).expect("copy");
+        std::fs::copy(
+            MODEL.replace(".onnx", ".card.json"),
+            dir.join("models/gain_estimator.card.json"),
+        )
+        .expect("copy the card");
+        let inside = GainEvaluator::LearnedMlp {
+            model_path: format!("{}/models/gain_estimator.onnx", dir.display()),
+        };
+        let ack = g.swap(&request(14, inside.clone()), "tb3");
+        assert!(
+            matches!(ack.outcome, SwapOutcome::Accepted { .. }),
+            "{ack:?}"
+        );
+        assert_eq!(g.active(), &inside);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     /// A 20 m map, known free from 2 m to 18 m, unknown around; the robot at its centre.

@@ -19,6 +19,7 @@ use vantage_core::{Cell, OccupancyGrid};
 use vantage_msgs::{decode, encode, topics, LaserScan};
 
 use vantage_runtime::convert::{grid_from_msg, grid_to_msg};
+use vantage_runtime::run::{frame_header, framed, unframe, FrameError};
 use vantage_runtime::settings::{positive, section};
 use vantage_runtime::RuntimeError;
 
@@ -72,10 +73,23 @@ impl MapperConfig {
                 "origin must be finite",
             ));
         }
+        let (width, height) = (
+            cells("mapper.width_m", r.width_m)?,
+            cells("mapper.height_m", r.height_m)?,
+        );
+        if width * height > vantage_msgs::MAX_GRID_CELLS {
+            return Err(RuntimeError::config(
+                "mapper.width_m",
+                format!(
+                    "{width}×{height} cells is more than the {} a map may have (vantage_msgs::MAX_GRID_CELLS: every map must fit the codec and the snapshot); use a coarser resolution_m or a smaller area",
+                    vantage_msgs::MAX_GRID_CELLS
+                ),
+            ));
+        }
         Ok(Self {
             resolution_m: res,
-            width: cells("mapper.width_m", r.width_m)?,
-            height: cells("mapper.height_m", r.height_m)?,
+            width,
+            height,
             origin_m: Point2::new(r.origin_x_m, r.origin_y_m),
             snapshot_path: (!r.snapshot_path.is_empty()).then(|| PathBuf::from(r.snapshot_path)),
             snapshot_period_s: positive("mapper.snapshot_period_s", r.snapshot_period_s)?,
@@ -103,6 +117,27 @@ pub struct MapStore {
     pub stamp_s: f64,
     snapshot: Option<PathBuf>,
     journal: Option<std::fs::File>,
+    run_id: String,
+}
+
+/// Largest snapshot read back: the encoded largest grid ([`vantage_msgs::MAX_GRID_CELLS`] cells) fits.
+const MAX_SNAPSHOT_BYTES: u64 = vantage_msgs::codec::MAX_BODY_BYTES as u64;
+
+/// Largest scan journal replayed (journals are emptied at every snapshot; at 5 Hz of 4096-ray scans
+/// this is hours of scans).
+const MAX_JOURNAL_BYTES: u64 = 1 << 30;
+
+/// Reads `path` whole if it is at most `limit` bytes; a larger file is refused with its size (it
+/// is not ours, and reading it could exhaust memory).
+fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, RuntimeError> {
+    let len = std::fs::metadata(path).map_err(io_err(path))?.len();
+    if len > limit {
+        return Err(RuntimeError::BadMessage(format!(
+            "{}: {len} bytes, more than the {limit} a mapper state file may have (remove it to start fresh)",
+            path.display()
+        )));
+    }
+    std::fs::read(path).map_err(io_err(path))
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RuntimeError + '_ {
@@ -119,14 +154,17 @@ fn journal_path(snapshot: &Path) -> PathBuf {
 }
 
 impl MapStore {
-    /// Opens the store: loads the snapshot and replays the journal if they exist.
-    pub fn open(cfg: &MapperConfig, robot_id: &str) -> Result<Self, RuntimeError> {
+    /// Opens the store of run `run_id` ([`vantage_runtime::run`]): loads the snapshot and replays
+    /// the journal if they exist and belong to this run; state of another run, or that does not
+    /// decode, is reported and left out (a fresh map), never an error.
+    pub fn open(cfg: &MapperConfig, run_id: &str) -> Result<Self, RuntimeError> {
         let mut store = Self {
             grid: cfg.empty_grid(),
             seq: 0,
             stamp_s: 0.0,
             snapshot: cfg.snapshot_path.clone(),
             journal: None,
+            run_id: run_id.to_string(),
         };
         let Some(snap) = cfg.snapshot_path.clone() else {
             return Ok(store);
@@ -135,64 +173,104 @@ impl MapStore {
             std::fs::create_dir_all(dir).map_err(io_err(dir))?;
         }
         if snap.exists() {
-            let bytes = std::fs::read(&snap).map_err(io_err(&snap))?;
-            match decode::<vantage_msgs::OccupancyGrid>(&bytes)
-                .map_err(|e| RuntimeError::BadMessage(e.to_string()))
-                .and_then(|m| grid_from_msg(&m).map(|g| (m, g)))
-            {
-                Ok((m, g))
-                    if g.size_x() == cfg.width
-                        && g.size_y() == cfg.height
-                        && (g.resolution_m() - cfg.resolution_m).abs() < 1e-9 =>
-                {
-                    store.grid = g;
-                    store.seq = m.header.seq;
-                    store.stamp_s = m.header.stamp.time_s;
-                    tracing::info!(path = %snap.display(), seq = store.seq, known = store.known(), "restored the map snapshot");
-                }
-                Ok(_) => {
-                    tracing::warn!(path = %snap.display(), "snapshot has another geometry than [mapper]: starting from an empty map")
-                }
-                Err(e) => {
-                    tracing::warn!(path = %snap.display(), error = %e, "snapshot unreadable: starting from an empty map")
-                }
-            }
+            store.restore_snapshot(cfg, &snap)?;
         }
         let jpath = journal_path(&snap);
-        if jpath.exists() {
-            let bytes = std::fs::read(&jpath).map_err(io_err(&jpath))?;
-            let (mut replayed, mut at) = (0usize, 0usize);
-            while at + 4 <= bytes.len() {
-                let len =
-                    u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]])
-                        as usize;
-                let Some(body) = bytes.get(at + 4..at + 4 + len) else {
-                    tracing::warn!(path = %jpath.display(), "journal ends in a truncated record: dropped");
-                    break;
-                };
-                match decode::<LaserScan>(body) {
-                    Ok(s) => {
-                        store.apply(&s);
-                        replayed += 1;
-                    }
-                    Err(e) => {
-                        tracing::warn!(path = %jpath.display(), error = %e, "bad journal record: replay stops here");
-                        break;
-                    }
-                }
-                at += 4 + len;
-            }
-            tracing::info!(path = %jpath.display(), replayed, seq = store.seq, known = store.known(), "replayed the scan journal");
+        let good = match jpath.exists() {
+            true => store.replay_journal(&jpath)?,
+            false => None,
+        };
+        let mut journal = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&jpath)
+            .map_err(io_err(&jpath))?;
+        if let Some(good) = good {
+            // Drop a torn last record, so that new records follow the last whole one.
+            journal.set_len(good).map_err(io_err(&jpath))?;
+        } else {
+            journal.set_len(0).map_err(io_err(&jpath))?;
+            journal
+                .write_all(&frame_header(run_id))
+                .map_err(io_err(&jpath))?;
         }
-        store.journal = Some(
-            std::fs::OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(&jpath)
-                .map_err(io_err(&jpath))?,
-        );
-        let _ = robot_id;
+        store.journal = Some(journal);
         Ok(store)
+    }
+
+    /// Loads the snapshot at `snap` if it is this run's and has `[mapper]`'s geometry.
+    fn restore_snapshot(&mut self, cfg: &MapperConfig, snap: &Path) -> Result<(), RuntimeError> {
+        let bytes = read_bounded(snap, MAX_SNAPSHOT_BYTES)?;
+        let body = match unframe(&bytes, &self.run_id) {
+            Ok(body) => body,
+            Err(FrameError::OtherRun { found, expected }) => {
+                tracing::warn!(path = %snap.display(), snapshot_run = %found, run = %expected, "the snapshot belongs to another run: starting from an empty map (vantage up --resume continues that run)");
+                return Ok(());
+            }
+            Err(e) => {
+                tracing::warn!(path = %snap.display(), error = %e, "snapshot unreadable: starting from an empty map");
+                return Ok(());
+            }
+        };
+        match decode::<vantage_msgs::OccupancyGrid>(body)
+            .map_err(|e| RuntimeError::BadMessage(e.to_string()))
+            .and_then(|m| grid_from_msg(&m).map(|g| (m, g)))
+        {
+            Ok((m, g))
+                if g.size_x() == cfg.width
+                    && g.size_y() == cfg.height
+                    && (g.resolution_m() - cfg.resolution_m).abs() < 1e-9 =>
+            {
+                self.grid = g;
+                self.seq = m.header.seq;
+                self.stamp_s = m.header.stamp.time_s;
+                tracing::info!(path = %snap.display(), seq = self.seq, known = self.known(), "restored the map snapshot of this run");
+            }
+            Ok(_) => {
+                tracing::warn!(path = %snap.display(), "snapshot has another geometry than [mapper]: starting from an empty map")
+            }
+            Err(e) => {
+                tracing::warn!(path = %snap.display(), error = %e, "snapshot unreadable: starting from an empty map")
+            }
+        }
+        Ok(())
+    }
+
+    /// Replays this run's scan journal at `jpath`; returns the length of its whole records (header
+    /// included), or `None` if the journal is not this run's (the caller then empties it).
+    fn replay_journal(&mut self, jpath: &Path) -> Result<Option<u64>, RuntimeError> {
+        let bytes = read_bounded(jpath, MAX_JOURNAL_BYTES)?;
+        let records = match unframe(&bytes, &self.run_id) {
+            Ok(r) => r,
+            Err(e) => {
+                if !bytes.is_empty() {
+                    tracing::warn!(path = %jpath.display(), error = %e, "scan journal not replayed");
+                }
+                return Ok(None);
+            }
+        };
+        let header_len = bytes.len() - records.len();
+        let (mut replayed, mut at) = (0usize, 0usize);
+        while let Some(len) = records.get(at..at + 4) {
+            let len = u32::from_le_bytes([len[0], len[1], len[2], len[3]]) as usize;
+            let Some(body) = records.get(at + 4..).and_then(|r| r.get(..len)) else {
+                tracing::warn!(path = %jpath.display(), "journal ends in a truncated record: dropped");
+                break;
+            };
+            match decode::<LaserScan>(body) {
+                Ok(s) => {
+                    self.apply(&s);
+                    replayed += 1;
+                }
+                Err(e) => {
+                    tracing::warn!(path = %jpath.display(), error = %e, "bad journal record: replay stops here");
+                    break;
+                }
+            }
+            at += 4 + len;
+        }
+        tracing::info!(path = %jpath.display(), replayed, seq = self.seq, known = self.known(), "replayed the scan journal of this run");
+        Ok(Some((header_len + at) as u64))
     }
 
     fn apply(&mut self, s: &LaserScan) -> usize {
@@ -212,15 +290,21 @@ impl MapStore {
         n
     }
 
-    /// Journals and fuses one scan; returns the newly known cells.
+    /// Journals and fuses one scan; returns the newly known cells. The scan is fused even when
+    /// the journal cannot be written (the error says so; the map is only less safe until the next
+    /// snapshot).
     pub fn fuse(&mut self, s: &LaserScan) -> Result<usize, RuntimeError> {
-        if let (Some(j), Some(snap)) = (self.journal.as_mut(), self.snapshot.as_ref()) {
-            let body = encode(s);
-            let mut rec = (body.len() as u32).to_le_bytes().to_vec();
-            rec.extend_from_slice(&body);
-            j.write_all(&rec).map_err(io_err(&journal_path(snap)))?;
-        }
-        Ok(self.apply(s))
+        let journaled = match (self.journal.as_mut(), self.snapshot.as_ref()) {
+            (Some(j), Some(snap)) => {
+                let body = encode(s);
+                let mut rec = (body.len() as u32).to_le_bytes().to_vec();
+                rec.extend_from_slice(&body);
+                j.write_all(&rec).map_err(io_err(&journal_path(snap)))
+            }
+            _ => Ok(()),
+        };
+        let n = self.apply(s);
+        journaled.map(|()| n)
     }
 
     /// Known (not unknown) cells.
@@ -241,10 +325,13 @@ impl MapStore {
         tmp.push(".tmp");
         let tmp = PathBuf::from(tmp);
         let msg = grid_to_msg(&self.grid, robot_id, self.seq, self.stamp_s);
-        std::fs::write(&tmp, encode(&msg)).map_err(io_err(&tmp))?;
+        std::fs::write(&tmp, framed(&self.run_id, &encode(&msg))).map_err(io_err(&tmp))?;
         std::fs::rename(&tmp, &snap).map_err(io_err(&snap))?;
         if let Some(j) = self.journal.as_mut() {
-            j.set_len(0).map_err(io_err(&journal_path(&snap)))?;
+            let jpath = journal_path(&snap);
+            j.set_len(0).map_err(io_err(&jpath))?;
+            j.write_all(&frame_header(&self.run_id))
+                .map_err(io_err(&jpath))?;
         }
         Ok(())
     }
@@ -286,14 +373,16 @@ impl Service for Mapper {
     async fn run(self, ctx: ServiceContext) -> Result<(), ServiceError> {
         let bus = &ctx.bus;
         let robot = bus.robot_id().to_string();
-        let mut store = MapStore::open(&self.cfg, &robot)?;
+        let run_id = vantage_runtime::run::current_run_id();
+        let mut store = MapStore::open(&self.cfg, &run_id)?;
         let map_pub = bus.publisher(topics::MAP).await?;
         let mut scans = bus.subscriber(topics::SCAN).await?;
         let period = Duration::from_secs_f64(self.cfg.snapshot_period_s);
         let mut last_snapshot = Instant::now();
         let mut tick = tokio::time::interval(period);
+        let mut journal_errors: u64 = 0;
         if store.seq > 0 {
-            map_pub.publish(&grid_to_msg(&store.grid, &robot, store.seq, store.stamp_s))?;
+            map_pub.publish_or_count(&grid_to_msg(&store.grid, &robot, store.seq, store.stamp_s));
         }
         loop {
             tokio::select! {
@@ -303,12 +392,19 @@ impl Service for Mapper {
                         tracing::warn!(seq = s.header.seq, "scan with an infinite range_max or too many rays dropped");
                         continue;
                     }
-                    store.fuse(&s)?;
-                    map_pub.publish(&grid_to_msg(&store.grid, &robot, store.seq, store.stamp_s))?;
+                    if let Err(e) = store.fuse(&s) {
+                        journal_errors += 1;
+                        if journal_errors.is_power_of_two() {
+                            tracing::error!(error = %e, failed = journal_errors, "scan fused but not journaled: a crash before the next snapshot would lose it");
+                        }
+                    }
+                    map_pub.publish_or_count(&grid_to_msg(&store.grid, &robot, store.seq, store.stamp_s));
                 }
                 _ = tick.tick() => {
                     if last_snapshot.elapsed() >= period {
-                        store.snapshot(&robot)?;
+                        if let Err(e) = store.snapshot(&robot) {
+                            tracing::error!(error = %e, "map snapshot not written: the journal keeps every scan since the last one");
+                        }
                         last_snapshot = Instant::now();
                     }
                 }
@@ -423,8 +519,52 @@ mod tests {
         let mut bytes = std::fs::read(&journal).expect("journal");
         bytes.truncate(bytes.len() - 3);
         std::fs::write(&journal, bytes).expect("write");
-        let c = MapStore::open(&cfg, "tb3").expect("reopen truncated");
+        let mut c = MapStore::open(&cfg, "tb3").expect("reopen truncated");
         assert_eq!(c.seq, 2);
+        // The torn record was cut off: a scan journaled after it replays too.
+        c.fuse(&scan(&truth, 1.0, 4)).expect("fuse");
+        drop(c);
+        let d = MapStore::open(&cfg, "tb3").expect("reopen after the torn record");
+        assert_eq!(d.seq, 3, "the scan after a torn record was lost");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn another_run_never_inherits_the_map_and_its_own_restart_does() {
+        let dir = std::env::temp_dir().join(format!("vantage-mapstore-run-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let cfg = config(Some(dir.join("snap.bin")));
+        let truth = world();
+        let mut a = MapStore::open(&cfg, "run-1").expect("open");
+        a.fuse(&scan(&truth, 0.0, 1)).expect("fuse");
+        a.snapshot("tb3").expect("snapshot");
+        a.fuse(&scan(&truth, 3.0, 2)).expect("fuse");
+        let known = a.known();
+        drop(a);
+        // A new run: neither the snapshot nor the journal of run-1 is restored.
+        let mut b = MapStore::open(&cfg, "run-2").expect("open run 2");
+        assert_eq!((b.seq, b.known()), (0, 0));
+        // Run 2 journals its own scans (the foreign journal was emptied, not appended to).
+        b.fuse(&scan(&truth, 1.0, 1)).expect("fuse");
+        drop(b);
+        let b2 = MapStore::open(&cfg, "run-2").expect("restart run 2");
+        assert_eq!(b2.seq, 1, "run 2's own journal was not replayed");
+        drop(b2);
+        // Run 1 resumed: its own snapshot is still there and comes back; its journal was taken
+        // over by run 2, so the scan journaled after the snapshot is gone — never run 2's scan.
+        let c = MapStore::open(&cfg, "run-1").expect("resume run 1");
+        assert_eq!(c.seq, 1);
+        assert!(
+            c.known() > 0 && c.known() < known,
+            "{} of {known}",
+            c.known()
+        );
+        drop(c);
+        // Garbage in place of the snapshot and the journal: a fresh map, not an error.
+        std::fs::write(dir.join("snap.bin"), b"not a snapshot").expect("write");
+        std::fs::write(journal_path(&dir.join("snap.bin")), [0xff; 64]).expect("write");
+        let g = MapStore::open(&cfg, "run-3").expect("garbage is not an error");
+        assert_eq!((g.seq, g.known()), (0, 0));
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

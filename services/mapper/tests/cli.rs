@@ -18,3 +18,25 @@ fn a_map_larger_than_8192_cells_is_refused() {
     assert_eq!(e.exit_code, Some(2), "{e}");
     assert!(e.message.contains("mapper.width_m"), "{e}");
 }
+
+#[test]
+fn a_map_that_would_not_fit_the_codec_is_refused_before_it_is_made() {
+    let exe = Path::new(env!("CARGO_BIN_EXE_vantage-mapper"));
+    // 8192 × 8192 cells of 0.05 m: each side is allowed, the whole (67 M cells, 64 MiB) is not.
+    let e = check_service_toml(
+        exe,
+        &format!("{BUS}[mapper]\nresolution_m = 0.05\nwidth_m = 409.6\nheight_m = 409.6\n"),
+    )
+    .expect_err("refused");
+    assert_eq!(e.exit_code, Some(2), "{e}");
+    assert!(
+        e.message.contains("mapper.width_m") && e.message.contains("MAX_GRID_CELLS"),
+        "{e}"
+    );
+    // The largest square that fits is accepted (5792² cells at 0.05 m = 289.6 m).
+    check_service_toml(
+        exe,
+        &format!("{BUS}[mapper]\nresolution_m = 0.05\nwidth_m = 289.6\nheight_m = 289.6\n"),
+    )
+    .expect("a map of MAX_GRID_CELLS or fewer is accepted");
+}

@@ -184,20 +184,20 @@ impl Service for SamplerService {
                         plan = plan_seq,
                         "no feasible sample: handing over to the frontier planner"
                     );
-                    req_pub.publish(&PlanRequest {
+                    req_pub.publish_or_count(&PlanRequest {
                         header,
                         plan_seq,
                         reason: PlanReason::GoalUnreachable,
                         scope: PlanScope::Global,
-                    })?;
+                    });
                 }
                 Ok(poses) => {
-                    cand_pub.publish(&PoseArray {
+                    cand_pub.publish_or_count(&PoseArray {
                         header,
                         plan_seq,
                         local_map_seq: l.header.seq,
                         poses,
-                    })?;
+                    });
                 }
                 Err(e) => tracing::warn!(plan = plan_seq, error = %e, "local map dropped"),
             }

@@ -242,9 +242,7 @@ impl Pubs {
             ranges_m: laser_ranges(truth, pose, angles, n, range_m),
         };
         self.scan_seq += 1;
-        if let Err(e) = self.scan.publish(&msg) {
-            tracing::warn!(error = %e, "scan not sent");
-        }
+        self.scan.publish_or_count(&msg);
     }
 
     fn odom(&mut self, k: &Kinematics, t: f64) {
@@ -256,9 +254,7 @@ impl Pubs {
             angular_radps: k.yaw_rate_radps,
         };
         self.odom_seq += 1;
-        if let Err(e) = self.odom.publish(&msg) {
-            tracing::warn!(error = %e, "odom not sent");
-        }
+        self.odom.publish_or_count(&msg);
     }
 
     fn clock(&mut self, t: f64, rtf: f64) {
@@ -273,9 +269,7 @@ impl Pubs {
             real_time_factor: rtf,
         };
         self.clock_seq += 1;
-        if let Err(e) = self.clock.publish(&msg) {
-            tracing::warn!(error = %e, "clock not sent");
-        }
+        self.clock.publish_or_count(&msg);
     }
 }
 

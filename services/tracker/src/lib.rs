@@ -181,23 +181,23 @@ impl Service for Tracker {
                             scope,
                             reason,
                         } => {
-                            req_pub.publish(&PlanRequest {
+                            req_pub.publish_or_count(&PlanRequest {
                                 header: Header::new(&robot, seqs.request, now, frames::MAP),
                                 plan_seq,
                                 reason,
                                 scope,
-                            })?;
+                            });
                             seqs.request += 1;
                         }
                         Command::Velocity {
                             linear_mps,
                             angular_radps,
                         } => {
-                            cmd_pub.publish(&Twist {
+                            cmd_pub.publish_or_count(&Twist {
                                 header: Header::new(&robot, seqs.cmd, now, frames::BASE_LINK),
                                 linear_mps,
                                 angular_radps,
-                            })?;
+                            });
                             seqs.cmd += 1;
                         }
                         Command::CheckServices => {
@@ -226,9 +226,7 @@ impl Service for Tracker {
                     stuck_moves,
                 };
                 seqs.status += 1;
-                if let Err(e) = status_pub.publish(&msg) {
-                    tracing::warn!(error = %e, "status not sent");
-                }
+                status_pub.publish_or_count(&msg);
             }
             let event = tokio::select! {
                 o = odoms.recv() => match o { Some(o) => Event::Odometry(o), None => break },
@@ -252,8 +250,9 @@ impl Service for Tracker {
             };
             pending.push(event);
         }
-        // Stopping: leave the robot at rest, not on its last command.
-        if let Err(e) = cmd_pub.publish(&Twist {
+        // Stopping: leave the robot at rest, not on its last command (asked again a few times if
+        // the transport refuses; the bridge's command timeout stops the robot in any case).
+        let rest = Twist {
             header: Header::new(
                 &robot,
                 seqs.cmd,
@@ -262,8 +261,15 @@ impl Service for Tracker {
             ),
             linear_mps: nalgebra::Vector2::zeros(),
             angular_radps: 0.0,
-        }) {
-            tracing::warn!(error = %e, "zero velocity on stop not sent");
+        };
+        for attempt in 1..=3 {
+            if cmd_pub.publish_or_count(&rest) {
+                break;
+            }
+            if attempt == 3 {
+                tracing::error!("zero velocity on stop not sent: the bridge's command timeout will stop the robot");
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
         }
         Ok(())
     }

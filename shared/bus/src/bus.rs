@@ -1,8 +1,9 @@
 //! The [`Bus`]: typed publishers and subscribers whose transport — Zenoh, iceoryx2 or the
 //! in-memory hub — is chosen per topic by the [`BusConfig`], so a service never names a transport.
 //!
-//! Every subscriber has a bounded queue (`bus.queue_capacity`): a message arriving at a full queue
-//! is dropped and counted. Bytes that do not decode are logged, counted and dropped; the
+//! Every subscriber has a queue with its topic's [`Delivery`] policy ([`crate::queue`]): events
+//! go through a bounded FIFO (`bus.queue_capacity`; a message arriving at a full queue is dropped
+//! and counted), state topics (map, odometry, clock, velocity) keep only the newest value. Bytes that do not decode are logged, counted and dropped; the
 //! subscriber keeps running.
 
 use std::any::Any;
@@ -11,7 +12,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use crate::fixed::FixedShape;
-use tokio::sync::mpsc;
+use crate::queue::{Delivery, Pushed, Queue};
 use vantage_msgs::topics::{liveliness_key, topic_key};
 use vantage_msgs::{decode, encode, DecodeError, Encoded, Topic, WireMessage, ZeroCopy};
 
@@ -28,6 +29,7 @@ struct Counters {
     received: AtomicU64,
     decode_errors: AtomicU64,
     dropped_full: AtomicU64,
+    publish_errors: AtomicU64,
 }
 
 impl Counters {
@@ -37,6 +39,7 @@ impl Counters {
             received: self.received.load(Ordering::Relaxed),
             decode_errors: self.decode_errors.load(Ordering::Relaxed),
             dropped_full: self.dropped_full.load(Ordering::Relaxed),
+            publish_errors: self.publish_errors.load(Ordering::Relaxed),
         }
     }
 }
@@ -52,6 +55,8 @@ pub struct Stats {
     pub decode_errors: u64,
     /// Messages dropped because the subscriber's queue was full.
     pub dropped_full: u64,
+    /// Publishes that failed (logged and counted by [`Publisher::publish_or_count`]).
+    pub publish_errors: u64,
 }
 
 /// Publish or subscribe.
@@ -97,7 +102,7 @@ impl std::fmt::Display for PortInfo {
 
 /// Hands received messages to a subscriber's bounded queue, counting and logging drops.
 struct Deliver<T> {
-    tx: mpsc::Sender<T>,
+    queue: Arc<Queue<T>>,
     port: Arc<Counters>,
     bus: Arc<Counters>,
     key: Arc<str>,
@@ -106,19 +111,19 @@ struct Deliver<T> {
 impl<T: WireMessage> Deliver<T> {
     fn result(&self, r: Result<T, DecodeError>) {
         match r {
-            Ok(msg) => match self.tx.try_send(msg) {
-                Ok(()) => {
+            Ok(msg) => match self.queue.push(msg) {
+                Pushed::Queued | Pushed::Replaced => {
                     self.port.received.fetch_add(1, Ordering::Relaxed);
                     self.bus.received.fetch_add(1, Ordering::Relaxed);
                 }
-                Err(mpsc::error::TrySendError::Full(_)) => {
+                Pushed::DroppedFull => {
                     let n = self.port.dropped_full.fetch_add(1, Ordering::Relaxed) + 1;
                     self.bus.dropped_full.fetch_add(1, Ordering::Relaxed);
                     if n.is_power_of_two() {
                         tracing::warn!(key = %self.key, dropped = n, "subscriber queue full: message dropped");
                     }
                 }
-                Err(mpsc::error::TrySendError::Closed(_)) => {}
+                Pushed::Closed => {}
             },
             Err(error) => {
                 self.port.decode_errors.fetch_add(1, Ordering::Relaxed);
@@ -130,6 +135,13 @@ impl<T: WireMessage> Deliver<T> {
 
     fn into_byte_callback(self) -> ByteCallback {
         Arc::new(move |bytes: &[u8]| self.result(decode::<T>(bytes)))
+    }
+}
+
+impl<T> Drop for Deliver<T> {
+    /// The transport dropped its side: the subscriber reads what is queued, then ends.
+    fn drop(&mut self) {
+        self.queue.close();
     }
 }
 
@@ -292,6 +304,24 @@ impl<T: WireMessage> Publisher<T> {
         Ok(())
     }
 
+    /// Publishes one message; a failure (a transport hiccup, a message too large for its
+    /// fixed-shape slot) is logged — the first, then at every power of two — and counted, and the
+    /// service goes on: state topics are republished with the next change, and every request of
+    /// the plan cycle is asked again when its answer does not come. Returns whether it was sent.
+    pub fn publish_or_count(&self, msg: &T) -> bool {
+        match self.publish(msg) {
+            Ok(()) => true,
+            Err(error) => {
+                let n = self.port.publish_errors.fetch_add(1, Ordering::Relaxed) + 1;
+                self.bus.publish_errors.fetch_add(1, Ordering::Relaxed);
+                if n.is_power_of_two() {
+                    tracing::warn!(key = %self.info.key, failed = n, %error, "publish failed: message dropped, the service goes on");
+                }
+                false
+            }
+        }
+    }
+
     /// What this port is.
     pub fn info(&self) -> &PortInfo {
         &self.info
@@ -303,9 +333,10 @@ impl<T: WireMessage> Publisher<T> {
     }
 }
 
-/// Receives messages of type `T` from one topic through a bounded queue.
+/// Receives messages of type `T` from one topic through a queue with the topic's [`Delivery`].
 pub struct Subscriber<T> {
-    rx: mpsc::Receiver<T>,
+    queue: Arc<Queue<T>>,
+    delivery: Delivery,
     info: PortInfo,
     port: Arc<Counters>,
     _guard: Box<dyn Any + Send + Sync>,
@@ -314,12 +345,12 @@ pub struct Subscriber<T> {
 impl<T: WireMessage> Subscriber<T> {
     /// The next message; `None` only if the transport went away.
     pub async fn recv(&mut self) -> Option<T> {
-        self.rx.recv().await
+        self.queue.pop().await
     }
 
     /// The next message if one arrives within `timeout`.
     pub async fn recv_timeout(&mut self, timeout: Duration) -> Option<T> {
-        tokio::time::timeout(timeout, self.rx.recv())
+        tokio::time::timeout(timeout, self.queue.pop())
             .await
             .ok()
             .flatten()
@@ -327,12 +358,17 @@ impl<T: WireMessage> Subscriber<T> {
 
     /// A queued message, without waiting.
     pub fn try_recv(&mut self) -> Option<T> {
-        self.rx.try_recv().ok()
+        self.queue.try_pop().ok().flatten()
     }
 
     /// Waits for the next message on a thread outside any async runtime.
     pub fn blocking_recv(&mut self) -> Option<T> {
-        self.rx.blocking_recv()
+        self.queue.blocking_pop()
+    }
+
+    /// How this subscriber queues its topic's messages.
+    pub fn delivery(&self) -> Delivery {
+        self.delivery
     }
 
     /// What this port is.
@@ -343,6 +379,13 @@ impl<T: WireMessage> Subscriber<T> {
     /// This port's counters (received, decode errors, queue-full drops).
     pub fn stats(&self) -> Stats {
         self.port.snapshot()
+    }
+}
+
+impl<T> Drop for Subscriber<T> {
+    /// Messages still arriving before the transport lets go are dropped at once.
+    fn drop(&mut self) {
+        self.queue.abandon();
     }
 }
 
@@ -566,10 +609,11 @@ impl Bus {
         topic: Topic<T, R>,
     ) -> Result<Subscriber<T>, BusError> {
         let info = self.port_info(topic, Direction::Subscribe);
-        let (tx, rx) = mpsc::channel(self.inner.config.queue_capacity);
+        let delivery = topic.delivery();
+        let queue = Arc::new(Queue::new(self.inner.config.queue_capacity, delivery));
         let port = Arc::<Counters>::default();
         let deliver = Deliver {
-            tx,
+            queue: queue.clone(),
             port: port.clone(),
             bus: self.inner.counters.clone(),
             key: info.key.as_str().into(),
@@ -594,7 +638,8 @@ impl Bus {
         };
         self.record(&info);
         Ok(Subscriber {
-            rx,
+            queue,
+            delivery,
             info,
             port,
             _guard: guard,

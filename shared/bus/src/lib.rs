@@ -34,6 +34,7 @@ pub mod error;
 pub mod fixed;
 mod iox;
 mod memory;
+pub mod queue;
 pub mod service;
 mod zenoh_transport;
 
@@ -47,6 +48,7 @@ pub use config::{
 pub use error::{BusError, PublishError};
 pub use fixed::{FixedLaserScan, FixedLocalMap, FixedShape, ToFixedError};
 pub use memory::MemoryHub;
+pub use queue::Delivery;
 pub use service::{
     run_service, shutdown_channel, shutdown_on_signals, Service, ServiceContext, ServiceError,
     ServicePorts, Shutdown, ShutdownTrigger, SUPERVISOR_PID_ENV,

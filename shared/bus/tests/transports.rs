@@ -304,16 +304,18 @@ async fn zenoh_liveliness_tokens_come_and_go() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn queues_are_bounded_and_count_drops() {
+async fn event_queues_are_bounded_and_state_queues_keep_the_newest() {
     let cfg =
         config("[bus]\nrobot_id = \"tb3\"\ndefault_transport = \"memory\"\nqueue_capacity = 4\n");
     let hub = MemoryHub::new();
     let bus = Bus::open_with_hub(cfg, "q", hub).await.expect("bus");
-    let mut sub = bus.subscriber(topics::ODOM).await.expect("sub");
-    let publisher = bus.publisher(topics::ODOM).await.expect("pub");
+    // Events (plan requests): every message in order until the queue is full, then dropped.
+    let mut sub = bus.subscriber(topics::PLAN_REQUEST).await.expect("sub");
+    assert_eq!(sub.delivery(), vantage_bus::Delivery::Every);
+    let publisher = bus.publisher(topics::PLAN_REQUEST).await.expect("pub");
     for seq in 0..10 {
         publisher
-            .publish(&fx::odometry("tb3", seq))
+            .publish(&fx::plan_request("tb3", seq))
             .expect("publish");
     }
     let s = sub.stats();
@@ -326,6 +328,31 @@ async fn queues_are_bounded_and_count_drops() {
         [0, 1, 2, 3],
         "the oldest are kept, later ones dropped"
     );
+    // State (odometry): a slow subscriber reads only the newest, nothing is counted as dropped.
+    let mut odom = bus.subscriber(topics::ODOM).await.expect("sub");
+    assert_eq!(odom.delivery(), vantage_bus::Delivery::Latest);
+    let odom_pub = bus.publisher(topics::ODOM).await.expect("pub");
+    for seq in 0..10 {
+        odom_pub
+            .publish(&fx::odometry("tb3", seq))
+            .expect("publish");
+    }
+    let seqs: Vec<u64> = std::iter::from_fn(|| odom.try_recv())
+        .map(|m| m.header.seq)
+        .collect();
+    assert_eq!(
+        seqs,
+        [9],
+        "a state subscriber must read the newest value only"
+    );
+    assert_eq!(odom.stats().dropped_full, 0);
+    // And it waits for the next one.
+    odom_pub.publish(&fx::odometry("tb3", 10)).expect("publish");
+    let next = odom
+        .recv_timeout(Duration::from_secs(5))
+        .await
+        .expect("next");
+    assert_eq!(next.header.seq, 10);
 }
 
 #[tokio::test(flavor = "current_thread")]

@@ -38,14 +38,14 @@ pub use control::{
 pub use header::{frames, Header, Stamp, TimeSource};
 pub use map::{
     CellChange, LocalMap, MapMetaData, OccupancyGrid, OccupancyGridDelta, LOCAL_FREE,
-    LOCAL_OCCUPIED, LOCAL_UNKNOWN, OCC_FREE, OCC_OCCUPIED, OCC_UNKNOWN,
+    LOCAL_OCCUPIED, LOCAL_UNKNOWN, MAX_GRID_CELLS, OCC_FREE, OCC_OCCUPIED, OCC_UNKNOWN,
 };
 pub use plan::{
     NextBestView, Path, PathKind, PlanReason, PlanRequest, PlanScope, PoseArray, TrackState,
     TrackerStatus,
 };
 pub use sensor::{Clock, LaserScan, Odometry, PoseStamped, Twist};
-pub use topics::{validate_robot_id, Encoded, Topic, ZeroCopy};
+pub use topics::{validate_robot_id, Delivery, Encoded, Topic, ZeroCopy};
 pub use validate::{InvalidField, MAX_NAME_LEN};
 
 /// Re-exported so users of the poses need not pin nalgebra themselves.

@@ -15,6 +15,12 @@ pub const OCC_FREE: i8 = 0;
 /// Occupancy value of an occupied cell.
 pub const OCC_OCCUPIED: i8 = 100;
 
+/// Most cells an [`OccupancyGrid`] may have (2²⁵ ≈ 33.5 M, e.g. 5792² cells: a 290 m square at
+/// 0.05 m). Chosen so that the encoded grid stays well inside the codec's
+/// [`crate::codec::MAX_BODY_BYTES`] (one byte a cell): whatever the mapper accepts, every subscriber
+/// and the mapper's snapshot can decode.
+pub const MAX_GRID_CELLS: usize = 1 << 25;
+
 /// Local-map cell value: free.
 pub const LOCAL_FREE: u8 = 0;
 /// Local-map cell value: occupied.
@@ -88,6 +94,15 @@ fn check_occupancy(field: &str, v: i8) -> Result<(), InvalidField> {
 impl OccupancyGrid {
     fn check(&self) -> Result<(), InvalidField> {
         let n = self.info.check("info")?;
+        if n > MAX_GRID_CELLS {
+            return Err(InvalidField::new(
+                "info.width",
+                format!(
+                    "{}×{} = {n} cells, more than the {MAX_GRID_CELLS} a map may have",
+                    self.info.width, self.info.height
+                ),
+            ));
+        }
         if self.data.len() != n {
             return Err(InvalidField::new(
                 "data",

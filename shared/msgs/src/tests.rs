@@ -225,3 +225,28 @@ fn a_huge_length_prefix_is_refused_without_allocating_it() {
         Err(DecodeError::Malformed { .. })
     ));
 }
+
+#[test]
+fn the_largest_grid_a_map_may_have_fits_the_codec_and_one_row_more_is_refused() {
+    use crate::map::{OccupancyGrid, MAX_GRID_CELLS};
+    let mut g: OccupancyGrid = fx::occupancy_grid("tb3", 1);
+    g.info.width = 8192;
+    g.info.height = (MAX_GRID_CELLS / 8192) as u32;
+    g.data = vec![-1; MAX_GRID_CELLS];
+    let bytes = encode(&g);
+    assert!(
+        bytes.len() <= crate::codec::MAX_BODY_BYTES,
+        "{}",
+        bytes.len()
+    );
+    assert_eq!(
+        decode::<OccupancyGrid>(&bytes).map(|m| m.data.len()),
+        Ok(MAX_GRID_CELLS)
+    );
+    g.info.height += 1;
+    g.data.resize(MAX_GRID_CELLS + 8192, -1);
+    let e = decode::<OccupancyGrid>(&encode(&g))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("info.width") && e.contains("cells"), "{e}");
+}

@@ -25,9 +25,22 @@ pub struct Encoded;
 #[derive(Debug, Clone, Copy)]
 pub struct ZeroCopy;
 
-/// A typed topic: its name (last key chunk), message type `T` and iceoryx2 representation `R`.
+/// How a subscriber's queue treats the messages of a topic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Delivery {
+    /// Events (scans, requests, answers): every message, in order, through a bounded queue; one
+    /// that finds the queue full is dropped and counted.
+    Every,
+    /// State (map, odometry, clock, status): only the newest value matters; a new message replaces
+    /// an unread older one, so a slow subscriber never works through stale state.
+    Latest,
+}
+
+/// A typed topic: its name (last key chunk), message type `T`, iceoryx2 representation `R` and
+/// how subscribers queue its messages.
 pub struct Topic<T, R = Encoded> {
     name: &'static str,
+    delivery: Delivery,
     _types: PhantomData<fn() -> (T, R)>,
 }
 
@@ -45,12 +58,27 @@ impl<T, R> std::fmt::Debug for Topic<T, R> {
 }
 
 impl<T, R> Topic<T, R> {
-    /// A topic with the given name (a key chunk: `[a-z0-9_]`).
+    /// An event topic ([`Delivery::Every`]) with the given name (a key chunk: `[a-z0-9_]`).
     pub const fn new(name: &'static str) -> Self {
         Self {
             name,
+            delivery: Delivery::Every,
             _types: PhantomData,
         }
+    }
+
+    /// A state topic ([`Delivery::Latest`]): subscribers keep only its newest message.
+    pub const fn state(name: &'static str) -> Self {
+        Self {
+            name,
+            delivery: Delivery::Latest,
+            _types: PhantomData,
+        }
+    }
+
+    /// How subscribers queue this topic's messages.
+    pub fn delivery(&self) -> Delivery {
+        self.delivery
     }
 
     /// The topic's name, e.g. `local_map`; the key in the deploy config's `[bus.topics]` table.
@@ -82,11 +110,11 @@ pub fn validate_robot_id(robot_id: &str) -> Result<(), InvalidField> {
 /// Scans from the sim bridge (or robot bridge) to the mapper.
 pub const SCAN: Topic<LaserScan, ZeroCopy> = Topic::new("scan");
 /// Robot pose + velocity.
-pub const ODOM: Topic<Odometry> = Topic::new("odom");
+pub const ODOM: Topic<Odometry> = Topic::state("odom");
 /// Simulated time.
-pub const CLOCK: Topic<Clock> = Topic::new("clock");
+pub const CLOCK: Topic<Clock> = Topic::state("clock");
 /// The full occupancy map.
-pub const MAP: Topic<OccupancyGrid> = Topic::new("map");
+pub const MAP: Topic<OccupancyGrid> = Topic::state("map");
 /// Map deltas between full maps.
 pub const MAP_DELTA: Topic<OccupancyGridDelta> = Topic::new("map_delta");
 /// The local map L_t, cropper → sampler / gain.
@@ -98,7 +126,7 @@ pub const NEXT_BEST_VIEW: Topic<NextBestView> = Topic::new("next_best_view");
 /// Frontier path, frontier planner → tracker.
 pub const GLOBAL_PATH: Topic<Path> = Topic::new("global_path");
 /// Velocity commands, tracker → bridge.
-pub const CMD_VEL: Topic<Twist> = Topic::new("cmd_vel");
+pub const CMD_VEL: Topic<Twist> = Topic::state("cmd_vel");
 /// Pose commands (teleport in the paper preset), tracker → bridge.
 pub const CMD_POSE: Topic<PoseStamped> = Topic::new("cmd_pose");
 /// Plan triggers, tracker / cropper → sampler, frontier.
@@ -108,7 +136,7 @@ pub const GAIN_SWAP_REQUEST: Topic<GainSwapRequest> = Topic::new("gain_swap_requ
 /// Gain evaluator swap answers, gain →.
 pub const GAIN_SWAP_ACK: Topic<GainSwapAck> = Topic::new("gain_swap_ack");
 /// Tracker progress.
-pub const TRACKER_STATUS: Topic<TrackerStatus> = Topic::new("tracker_status");
+pub const TRACKER_STATUS: Topic<TrackerStatus> = Topic::state("tracker_status");
 /// Heartbeats of every service.
 pub const HEALTH: Topic<Heartbeat> = Topic::new("health");
 
@@ -140,6 +168,27 @@ mod tests {
     fn keys_are_namespaced_per_robot() {
         assert_eq!(LOCAL_MAP.key("tb3_1"), "vantage/tb3_1/local_map");
         assert_eq!(liveliness_key("r", "mapper"), "vantage/r/alive/mapper");
+    }
+
+    #[test]
+    fn state_topics_keep_the_latest_value_and_events_every_message() {
+        for latest in [
+            MAP.delivery(),
+            ODOM.delivery(),
+            CLOCK.delivery(),
+            CMD_VEL.delivery(),
+        ] {
+            assert_eq!(latest, Delivery::Latest);
+        }
+        for every in [
+            SCAN.delivery(),
+            PLAN_REQUEST.delivery(),
+            NEXT_BEST_VIEW.delivery(),
+            MAP_DELTA.delivery(),
+            CMD_POSE.delivery(),
+        ] {
+            assert_eq!(every, Delivery::Every);
+        }
     }
 
     #[test]

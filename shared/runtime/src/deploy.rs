@@ -26,6 +26,7 @@ struct Raw {
     max_backoff_s: f64,
     max_restarts: u32,
     restart_window_s: f64,
+    watchdog_s: f64,
 }
 
 /// `[up]`, validated.
@@ -57,6 +58,9 @@ pub struct UpSpec {
     pub max_restarts: u32,
     /// Window of the crash count, seconds.
     pub restart_window_s: f64,
+    /// Wall seconds without progress (the robot moving, a plan answered) before the run is ended
+    /// as stalled (0: no watchdog). Only on the host that ends the run (`end_on_complete`).
+    pub watchdog_s: f64,
 }
 
 /// Index of a service in [`ALL_SERVICES`].
@@ -125,6 +129,12 @@ impl UpSpec {
                 "must be ≥ 0 (0: no budget)",
             ));
         }
+        if !(r.watchdog_s >= 0.0 && r.watchdog_s.is_finite()) {
+            return Err(RuntimeError::config(
+                "up.watchdog_s",
+                format!("{} must be ≥ 0 seconds (0: no watchdog)", r.watchdog_s),
+            ));
+        }
         Ok(Self {
             host: r.host,
             services: r.services,
@@ -139,6 +149,7 @@ impl UpSpec {
             max_backoff_s: positive("up.max_backoff_s", r.max_backoff_s)?,
             max_restarts: r.max_restarts,
             restart_window_s: positive("up.restart_window_s", r.restart_window_s)?,
+            watchdog_s: r.watchdog_s,
         })
     }
 

@@ -16,6 +16,8 @@
 //! * [`deploy`] — the `[up]` section: which services run on this host and the Zenoh endpoints each
 //!   gets. [`supervisor`] starts, checks, restarts and stops them; [`monitor`] watches the bus and
 //!   writes the result folder; [`ctl`] is `vantage-ctl` (gain swap, fault injection).
+//! * [`run`] — run identity: persisted state is restored only into the run that wrote it;
+//!   [`watchdog`] — when a run stopped progressing and which stage stopped answering.
 //!
 //! Plan cycle (one `plan_seq` per plan, chosen by the tracker): tracker → `plan_request` (local) →
 //! cropper (waits for a map at least as new as the request) → `local_map` (header.seq = plan_seq) →
@@ -33,9 +35,11 @@ pub mod convert;
 pub mod ctl;
 pub mod deploy;
 pub mod monitor;
+pub mod run;
 pub mod settings;
 pub mod situation;
 pub mod supervisor;
+pub mod watchdog;
 pub mod world;
 
 /// Errors of the runtime services.

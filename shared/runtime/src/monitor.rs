@@ -12,6 +12,7 @@ use vantage_bus::Bus;
 use vantage_msgs::{topics, OccupancyGrid};
 
 use crate::convert::{grid_from_msg, known_cells};
+use crate::watchdog::{Heard, Stall, Watchdog};
 use crate::RuntimeError;
 
 /// One restart check of the mapper.
@@ -52,6 +53,7 @@ struct State {
     checks: Vec<MapperRestartCheck>,
     restarts: Vec<RestartRecord>,
     swaps: Vec<String>,
+    watchdog: Option<Watchdog>,
 }
 
 /// The monitor: a background task on the bus and its shared state.
@@ -59,6 +61,8 @@ pub struct Monitor {
     state: Arc<Mutex<State>>,
     complete: watch::Receiver<bool>,
     started: Instant,
+    stop_pub: vantage_bus::Publisher<vantage_msgs::Twist>,
+    robot: String,
     _task: tokio::task::JoinHandle<()>,
 }
 
@@ -79,20 +83,45 @@ fn mask_lost(before: &OccupancyGrid, after: &OccupancyGrid) -> usize {
 }
 
 impl Monitor {
-    /// Subscribes on `bus` and starts watching.
-    pub async fn start(bus: Bus) -> Result<Self, vantage_bus::BusError> {
+    /// Subscribes on `bus` and starts watching; `watchdog_s` > 0 arms the progress watchdog
+    /// ([`Monitor::stalled`]) with that many wall seconds.
+    pub async fn start(bus: Bus, watchdog_s: f64) -> Result<Self, vantage_bus::BusError> {
+        let started = Instant::now();
+        let mut requests = bus.subscriber(topics::PLAN_REQUEST).await?;
+        let mut locals = bus.subscriber(topics::LOCAL_MAP).await?;
+        let mut cands = bus.subscriber(topics::CANDIDATES).await?;
+        let stop_pub = bus.publisher(topics::CMD_VEL).await?;
+        let robot = bus.robot_id().to_string();
         let mut maps = bus.subscriber(topics::MAP).await?;
         let mut odoms = bus.subscriber(topics::ODOM).await?;
         let mut paths = bus.subscriber(topics::GLOBAL_PATH).await?;
         let mut nbvs = bus.subscriber(topics::NEXT_BEST_VIEW).await?;
         let mut acks = bus.subscriber(topics::GAIN_SWAP_ACK).await?;
-        let state = Arc::new(Mutex::new(State::default()));
+        let state = Arc::new(Mutex::new(State {
+            watchdog: (watchdog_s > 0.0).then(|| Watchdog::new(watchdog_s, 0.0)),
+            ..State::default()
+        }));
         let (tx, rx) = watch::channel(false);
         let st = state.clone();
         let task = tokio::spawn(async move {
             let _bus = bus;
+            let now = || started.elapsed().as_secs_f64();
+            let heard = |st: &Mutex<State>, what: Heard| {
+                if let Some(w) = lock(st).watchdog.as_mut() {
+                    w.heard(what, now());
+                }
+            };
             loop {
                 tokio::select! {
+                    r = requests.recv() => {
+                        let Some(r) = r else { break };
+                        heard(&st, match r.scope {
+                            vantage_msgs::PlanScope::Local => Heard::LocalRequest,
+                            vantage_msgs::PlanScope::Global => Heard::GlobalRequest,
+                        });
+                    }
+                    l = locals.recv() => { if l.is_none() { break } heard(&st, Heard::LocalMap); }
+                    c = cands.recv() => { if c.is_none() { break } heard(&st, Heard::Candidates); }
                     m = maps.recv() => {
                         let Some(m) = m else { break };
                         let mut s = lock(&st);
@@ -102,6 +131,9 @@ impl Monitor {
                             s.series.push((t, k));
                         }
                         s.end_time_s = s.end_time_s.max(t);
+                        if let Some(w) = s.watchdog.as_mut() {
+                            w.heard(Heard::Map, now());
+                        }
                         if s.mapper_respawned {
                             if let Some(before) = s.mapper_before.take() {
                                 let check = MapperRestartCheck { known_before: known_cells(&before), known_after: k, lost: mask_lost(&before, &m) };
@@ -125,10 +157,16 @@ impl Monitor {
                         }
                         s.odom_last = Some((x, y));
                         s.end_time_s = s.end_time_s.max(o.header.stamp.time_s);
+                        if let Some(w) = s.watchdog.as_mut() {
+                            w.pose(x, y, o.map_from_robot.rotation.angle(), now());
+                        }
                     }
                     p = paths.recv() => {
                         let Some(p) = p else { break };
                         let mut s = lock(&st);
+                        if let Some(w) = s.watchdog.as_mut() {
+                            w.heard(Heard::GlobalPath, now());
+                        }
                         if p.poses.is_empty() {
                             s.complete = true;
                             let _ = tx.send(true);
@@ -139,6 +177,9 @@ impl Monitor {
                     n = nbvs.recv() => {
                         let Some(n) = n else { break };
                         let mut s = lock(&st);
+                        if let Some(w) = s.watchdog.as_mut() {
+                            w.heard(Heard::NextBestView, now());
+                        }
                         s.local_plans += 1;
                         s.plan_evaluators.push((n.plan_seq, format!("{:?}", n.evaluator)));
                     }
@@ -152,9 +193,32 @@ impl Monitor {
         Ok(Self {
             state,
             complete: rx,
-            started: Instant::now(),
+            started,
+            stop_pub,
+            robot,
             _task: task,
         })
+    }
+
+    /// The stall, if the watchdog is armed and nothing progressed for its timeout.
+    pub fn stalled(&self) -> Option<Stall> {
+        let now = self.started.elapsed().as_secs_f64();
+        lock(&self.state).watchdog.as_ref()?.check(now)
+    }
+
+    /// Commands zero velocity (the robot stops even if the tracker is the stage that hangs).
+    pub fn stop_robot(&self) {
+        let rest = vantage_msgs::Twist {
+            header: vantage_msgs::Header::new(
+                self.robot.as_str(),
+                0,
+                vantage_msgs::Stamp::sim(lock(&self.state).end_time_s),
+                vantage_msgs::frames::BASE_LINK,
+            ),
+            linear_mps: nalgebra::Vector2::zeros(),
+            angular_radps: 0.0,
+        };
+        self.stop_pub.publish_or_count(&rest);
     }
 
     /// Resolves when the exploration is complete.

@@ -29,6 +29,7 @@ restart_backoff_s = 0.5
 max_backoff_s = 8.0
 max_restarts = 5
 restart_window_s = 60.0
+watchdog_s = 30.0
 
 [robot]
 profile = "paper"
@@ -70,6 +71,7 @@ latent_scale = 1.0
 [gain]
 evaluator = "raycast"
 model_path = ""
+models_dir = "models"
 
 [frontier]
 min_frontier_cells = 3

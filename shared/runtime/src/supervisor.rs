@@ -2,7 +2,12 @@
 //! `vantage-<service>` binaries next to this executable), prefixes and streams their output,
 //! restarts a crashed one with exponential backoff (and gives up, saying so, when one keeps
 //! failing), and stops them all on SIGINT/SIGTERM, when the exploration is complete (exit 0, result
-//! folder written) or when the time budget runs out (exit 3, saying so).
+//! folder written), when the time budget runs out (exit 3, saying so) or when the progress
+//! watchdog finds that nothing progressed for `up.watchdog_s` (exit 5, naming the stage that
+//! stopped answering; the robot is commanded to rest first).
+//!
+//! Every run has an id ([`crate::run`]): fresh, or with `--resume` the one in `<out>/run.json`;
+//! each service gets it as `VANTAGE_RUN_ID`, so persisted state is restored only into its own run.
 //!
 //! Children run in their own process group, so a Ctrl-C reaches only the supervisor, which then
 //! sends each child SIGTERM and, after `bus.stop_grace_s` + 1 s, SIGKILL.
@@ -16,6 +21,7 @@ use tokio::sync::{mpsc, watch};
 
 use crate::deploy::{client_settings, UpSpec};
 use crate::monitor::Monitor;
+use crate::run::RunRecord;
 use crate::world::WorldSpec;
 use crate::RuntimeError;
 
@@ -25,6 +31,8 @@ pub const EXIT_BUDGET: u8 = 3;
 pub const EXIT_FAILED: u8 = 4;
 /// Exit code: the deploy file was refused.
 pub const EXIT_CONFIG: u8 = 2;
+/// Exit code: the watchdog found no progress for `up.watchdog_s`.
+pub const EXIT_STALLED: u8 = 5;
 
 fn say(msg: &str) {
     println!("[up] {msg}");
@@ -51,9 +59,13 @@ async fn stopped(rx: &mut watch::Receiver<bool>) {
     let _ = rx.wait_for(|s| *s).await;
 }
 
+/// Sends `sig` to child `pid`; never to pid 0 or below (which would signal a process group).
 fn signal_child(pid: u32, sig: nix::sys::signal::Signal) {
-    if let Ok(p) = i32::try_from(pid) {
-        let _ = nix::sys::signal::kill(nix::unistd::Pid::from_raw(p), sig);
+    match i32::try_from(pid) {
+        Ok(p) if p > 0 => {
+            let _ = nix::sys::signal::kill(nix::unistd::Pid::from_raw(p), sig);
+        }
+        _ => {}
     }
 }
 
@@ -98,8 +110,12 @@ async fn supervise(
                 return;
             }
         };
-        let pid = child.id().unwrap_or(0);
-        say(&format!("started {service} (pid {pid})"));
+        // `id()` is None only once the child has been reaped; then there is nothing to signal.
+        let pid = child.id();
+        say(&format!(
+            "started {service} (pid {})",
+            pid.map_or("gone".into(), |p| p.to_string())
+        ));
         if !first {
             let _ = events
                 .send(Event::Respawned {
@@ -142,7 +158,9 @@ async fn supervise(
         let status = tokio::select! {
             s = child.wait() => s,
             _ = stopped(&mut stop) => {
-                signal_child(pid, nix::sys::signal::Signal::SIGTERM);
+                if let Some(pid) = pid {
+                    signal_child(pid, nix::sys::signal::Signal::SIGTERM);
+                }
                 match tokio::time::timeout(grace, child.wait()).await {
                     Ok(_) => {}
                     Err(_) => {
@@ -249,17 +267,39 @@ async fn check_verdict(
 }
 
 /// Why `vantage up` ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 enum End {
     Complete,
     Budget,
     Signal,
     Failed,
+    Stalled(crate::watchdog::Stall),
 }
 
-/// Runs `vantage up DEPLOY [--out DIR]`.
-pub async fn run(deploy: &Path, out: Option<PathBuf>) -> ExitCode {
-    match run_inner(deploy, out).await {
+/// The run record of this start: a fresh run, or with `resume` the one recorded in `out`.
+fn start_run(out: &Path, deploy: &Path, resume: bool) -> Result<RunRecord, RuntimeError> {
+    let rec = if resume {
+        let mut rec = RunRecord::read(out)?;
+        rec.resumed += 1;
+        say(&format!(
+            "resuming run {} (resumed {} times)",
+            rec.run_id, rec.resumed
+        ));
+        rec
+    } else {
+        RunRecord {
+            run_id: crate::run::new_run_id(),
+            deploy: deploy.display().to_string(),
+            resumed: 0,
+        }
+    };
+    rec.write(out)?;
+    Ok(rec)
+}
+
+/// Runs `vantage up DEPLOY [--out DIR] [--resume]`.
+pub async fn run(deploy: &Path, out: Option<PathBuf>, resume: bool) -> ExitCode {
+    match run_inner(deploy, out, resume).await {
         Ok(code) => code,
         Err(e) => {
             eprintln!("vantage up: refusing to start: {}: {e}", deploy.display());
@@ -268,7 +308,11 @@ pub async fn run(deploy: &Path, out: Option<PathBuf>) -> ExitCode {
     }
 }
 
-async fn run_inner(deploy: &Path, out: Option<PathBuf>) -> Result<ExitCode, RuntimeError> {
+async fn run_inner(
+    deploy: &Path,
+    out: Option<PathBuf>,
+    resume: bool,
+) -> Result<ExitCode, RuntimeError> {
     let t0 = Instant::now();
     let settings = crate::settings::load(Some(deploy))?;
     let spec = UpSpec::from_settings(&settings)?;
@@ -305,6 +349,13 @@ async fn run_inner(deploy: &Path, out: Option<PathBuf>) -> Result<ExitCode, Runt
         check_verdict(s, check).await?;
     }
     let deploy_abs = std::fs::canonicalize(deploy).unwrap_or_else(|_| deploy.to_path_buf());
+    let dir = out.unwrap_or_else(|| PathBuf::from(&spec.out));
+    let run = start_run(&dir, deploy, resume)?;
+    say(&format!(
+        "run {} (record {})",
+        run.run_id,
+        crate::run::record_path(&dir).display()
+    ));
     say(&format!(
         "host {} ({}): starting {} from {}",
         spec.host,
@@ -326,7 +377,7 @@ async fn run_inner(deploy: &Path, out: Option<PathBuf>) -> Result<ExitCode, Runt
             .await
             .map_err(|e| RuntimeError::BadMessage(e.to_string()))?;
         monitor = Some(
-            Monitor::start(bus)
+            Monitor::start(bus, spec.watchdog_s)
                 .await
                 .map_err(|e| RuntimeError::BadMessage(e.to_string()))?,
         );
@@ -341,7 +392,10 @@ async fn run_inner(deploy: &Path, out: Option<PathBuf>) -> Result<ExitCode, Runt
             s.clone(),
             exe,
             deploy_abs.clone(),
-            spec.env_for(s),
+            spec.env_for(s)
+                .into_iter()
+                .chain([(crate::run::RUN_ID_ENV.to_string(), run.run_id.clone())])
+                .collect(),
             spec.clone(),
             grace,
             stop_rx.clone(),
@@ -366,6 +420,7 @@ async fn run_inner(deploy: &Path, out: Option<PathBuf>) -> Result<ExitCode, Runt
     };
     let deadline = tokio::time::sleep(budget);
     tokio::pin!(deadline);
+    let mut watchdog_tick = tokio::time::interval(Duration::from_millis(500));
     let end = loop {
         let complete = async {
             match monitor.as_mut() {
@@ -381,6 +436,18 @@ async fn run_inner(deploy: &Path, out: Option<PathBuf>) -> Result<ExitCode, Runt
             _ = &mut deadline => {
                 say(&format!("time budget of {:.0} s ran out before the exploration completed: stopping", spec.time_budget_s));
                 break End::Budget;
+            }
+            _ = watchdog_tick.tick() => {
+                if let Some(stall) = monitor.as_ref().and_then(Monitor::stalled) {
+                    say(&format!(
+                        "watchdog: no progress for {:.0} s: {} stopped answering ({}); stopping the robot and the services",
+                        stall.quiet_s, stall.stage, stall.why
+                    ));
+                    if let Some(m) = &monitor {
+                        m.stop_robot();
+                    }
+                    break End::Stalled(stall);
+                }
             }
             _ = sigint.recv() => { say("SIGINT: stopping the services"); break End::Signal; }
             _ = sigterm.recv() => { say("SIGTERM: stopping the services"); break End::Signal; }
@@ -401,14 +468,20 @@ async fn run_inner(deploy: &Path, out: Option<PathBuf>) -> Result<ExitCode, Runt
     }
     say("all services stopped");
     if let (Some(m), Some((world, explorable))) = (&monitor, &world_info) {
-        let dir = out.unwrap_or_else(|| PathBuf::from(&spec.out));
         let reason = match end {
             End::Complete => "complete",
             End::Budget => "time_budget",
             End::Signal => "stopped",
             End::Failed => "failed",
+            End::Stalled(_) => "stalled",
         };
-        let extra = serde_json::json!({ "host": spec.host, "services": spec.services, "deploy": deploy.display().to_string(), "up_wall_s": t0.elapsed().as_secs_f64() });
+        let stall = match &end {
+            End::Stalled(s) => {
+                serde_json::json!({ "stage": s.stage, "why": s.why, "quiet_s": s.quiet_s })
+            }
+            _ => serde_json::Value::Null,
+        };
+        let extra = serde_json::json!({ "host": spec.host, "services": spec.services, "deploy": deploy.display().to_string(), "up_wall_s": t0.elapsed().as_secs_f64(), "run_id": run.run_id, "resumed": run.resumed, "stall": stall });
         match m.write_results(&dir, world, *explorable, reason, extra) {
             Ok(summary) => say(&format!(
                 "wrote {}/metrics.json: {}",
@@ -422,5 +495,6 @@ async fn run_inner(deploy: &Path, out: Option<PathBuf>) -> Result<ExitCode, Runt
         End::Complete | End::Signal => ExitCode::SUCCESS,
         End::Budget => ExitCode::from(EXIT_BUDGET),
         End::Failed => ExitCode::from(EXIT_FAILED),
+        End::Stalled(_) => ExitCode::from(EXIT_STALLED),
     })
 }

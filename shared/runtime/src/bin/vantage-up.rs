@@ -1,4 +1,4 @@
-//! `vantage-up DEPLOY.toml [--out DIR]`: the supervisor behind `vantage up` (which execs it).
+//! `vantage-up DEPLOY.toml [--out DIR] [--resume]`: the supervisor behind `vantage up` (which execs it).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -14,6 +14,9 @@ struct Args {
     /// Result folder (metrics.json, map.yaml/.pgm); default: the deploy file's `up.out`.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Continue the run recorded in the result folder's run.json instead of starting a new one.
+    #[arg(long)]
+    resume: bool,
 }
 
 fn main() -> ExitCode {
@@ -24,7 +27,11 @@ fn main() -> ExitCode {
         .enable_all()
         .build()
     {
-        Ok(rt) => rt.block_on(vantage_runtime::supervisor::run(&args.deploy, args.out)),
+        Ok(rt) => rt.block_on(vantage_runtime::supervisor::run(
+            &args.deploy,
+            args.out,
+            args.resume,
+        )),
         Err(e) => {
             eprintln!("vantage up: cannot start the async runtime: {e}");
             ExitCode::FAILURE
