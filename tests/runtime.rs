@@ -527,6 +527,12 @@ fn services_stop_when_the_supervisor_is_killed() {
     let record: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).expect("run.json"))
             .expect("run record");
+    let snapshot = std::fs::read(out.join("mapper-snapshot.bin")).expect("the mapper's snapshot");
+    let body = vantage_runtime::run::unframe(&snapshot, record["run_id"].as_str().unwrap_or("?"))
+        .expect("the snapshot is the killed run's");
+    let left = vantage_msgs::decode::<vantage_msgs::OccupancyGrid>(body).expect("snapshot body");
+    let known_left = vantage_runtime::convert::known_cells(&left);
+    assert!(known_left > 0, "the killed run left an empty map");
     let mut resumed = Up::start_with(
         &deploy,
         &out,
@@ -547,10 +553,23 @@ fn services_stop_when_the_supervisor_is_killed() {
     assert_eq!(run_id(&m), record["run_id"].as_str().unwrap_or("?"));
     assert_eq!(m["runtime"]["resumed"], 1);
     assert!(explored(&m) >= 0.95, "explored {}", explored(&m));
+    // The resumed run's map starts from every cell the killed run left.
+    let restored_known: usize = log
+        .lines()
+        .find(|l| l.contains("restored the map snapshot of this run"))
+        .and_then(|l| l.split("known=").nth(1))
+        .and_then(|k| k.split_whitespace().next())
+        .and_then(|k| k.parse().ok())
+        .expect("known= in the restore line");
+    assert_eq!(
+        restored_known, known_left,
+        "the restored map is not the snapshot left behind"
+    );
+    let explorable = m["summary"]["explorable_cells"].as_f64().unwrap_or(1.0);
     let first_fraction = m["progress"][0][1].as_f64().unwrap_or(0.0);
     assert!(
-        first_fraction > 0.0,
-        "the resumed run began with an empty map"
+        first_fraction >= 0.99 * known_left as f64 / explorable,
+        "the resumed run began with {first_fraction} explored; the snapshot held {known_left} of {explorable} cells"
     );
 }
 

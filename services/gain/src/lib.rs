@@ -52,33 +52,49 @@ fn model_path_of(e: &GainEvaluator) -> Option<&str> {
     }
 }
 
-/// Refuses an evaluator whose model file is not inside `models_dir` (links and `..` resolved), so
-/// that a swap request cannot make the service open any other file of the host.
-pub fn check_model_permitted(models_dir: &Path, e: &GainEvaluator) -> Result<(), String> {
+/// The evaluator `e` with its model file resolved (links and `..`) and checked to lie, with its
+/// card, inside `models_dir` — so that a swap request cannot make the service open any other file
+/// of the host. Every refusal reads the same whether the file is missing or elsewhere (a request
+/// cannot probe which paths exist).
+pub fn permitted_model(models_dir: &Path, e: &GainEvaluator) -> Result<GainEvaluator, String> {
     let Some(path) = model_path_of(e) else {
-        return Ok(());
+        return Ok(e.clone());
     };
-    let dir = std::fs::canonicalize(models_dir).map_err(|err| {
+    let refused = || {
         format!(
-            "model file {path} refused: the models folder {} (gain.models_dir) cannot be opened: {err}",
+            "model file {path} is not a model inside the models folder {} (gain.models_dir): refused",
             models_dir.display()
         )
-    })?;
-    let file = std::fs::canonicalize(path).map_err(|_| format!("model file {path} not found"))?;
-    if !file.starts_with(&dir) {
-        return Err(format!(
-            "model file {path} is outside the models folder {} (gain.models_dir): refused",
-            dir.display()
-        ));
-    }
-    Ok(())
+    };
+    let dir = std::fs::canonicalize(models_dir).map_err(|_| refused())?;
+    let inside = |p: &Path| -> Result<PathBuf, String> {
+        let c = std::fs::canonicalize(p).map_err(|_| refused())?;
+        let regular = std::fs::metadata(&c).is_ok_and(|m| m.is_file());
+        if c.starts_with(&dir) && regular {
+            Ok(c)
+        } else {
+            Err(refused())
+        }
+    };
+    let file = inside(Path::new(path))?;
+    inside(&vantage_learn::card::card_path_for(&file))?;
+    let resolved = file.display().to_string();
+    Ok(match e {
+        GainEvaluator::LearnedCnn { .. } => GainEvaluator::LearnedCnn {
+            model_path: resolved,
+        },
+        _ => GainEvaluator::LearnedMlp {
+            model_path: resolved,
+        },
+    })
 }
 
 /// What to do with a swap request before anything is loaded.
 pub enum SwapStep {
     /// Answer at once (a repeated request id, or a refusal).
     Answer(GainSwapAck),
-    /// Load this evaluator (off the event loop), then [`GainService::finish_swap`].
+    /// Load this evaluator (its model path resolved inside the models folder) off the event loop,
+    /// then [`GainService::finish_swap`].
     Load(GainEvaluator),
 }
 
@@ -161,8 +177,8 @@ impl GainService {
                 return SwapStep::Answer(ack.clone());
             }
         }
-        match check_model_permitted(&self.models_dir, &req.evaluator) {
-            Ok(()) => SwapStep::Load(req.evaluator.clone()),
+        match permitted_model(&self.models_dir, &req.evaluator) {
+            Ok(resolved) => SwapStep::Load(resolved),
             Err(reason) => SwapStep::Answer(self.finish_swap(req, Err(reason), robot)),
         }
     }
@@ -337,6 +353,9 @@ impl Service for GainService {
                 },
                 m = maps.recv() => match m { Some(m) => map = Some(m), None => break },
                 r = swaps.recv() => match r {
+                    // `vantage-ctl` repeats a request until it is answered: one copy is enough.
+                    Some(r) if loading.as_ref().is_some_and(|(l, _)| l.request_id == r.request_id)
+                        || queued.iter().any(|q| q.request_id == r.request_id) => {}
                     Some(r) if queued.len() < 16 => queued.push_back(r),
                     Some(r) => tracing::warn!(request = r.request_id, "16 gain swaps already wait: request dropped"),
                     None => break,
@@ -477,7 +496,8 @@ mod tests {
             );
             match &ack.outcome {
                 SwapOutcome::Refused { reason } => assert!(
-                    reason.contains("outside the models folder") && reason.contains(&path),
+                    reason.contains("not a model inside the models folder")
+                        && reason.contains(&path),
                     "{path}: {reason}"
                 ),
                 other => panic!("{path}: {other:?}"),

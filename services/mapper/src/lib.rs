@@ -3,9 +3,16 @@
 //!
 //! Restart safety: every scan is appended to a journal (`<snapshot_path>.journal`) before the map that
 //! contains it is published; every `snapshot_period_s` (wall) and on stop the map is written to
-//! `snapshot_path` (write to a temporary file, then rename) and the journal is emptied. On start the
-//! snapshot is loaded and the journal replayed, so a restart — even after `kill -9` — loses no cell
-//! that any published map held. A truncated last journal record (killed mid-write) is dropped.
+//! `snapshot_path` (write to a temporary file, then rename) and a new journal is started (the same
+//! way). On start the snapshot is loaded and the journal replayed, so a restart within a run — even
+//! after `kill -9` — loses no cell that any published map held, as long as the journal could be
+//! written (a failed append is logged and cut back, the scan is then safe only from the next
+//! snapshot on). A truncated last journal record (killed mid-write) is dropped.
+//!
+//! Both files begin with the run id ([`vantage_runtime::run`]) and are restored only into that run:
+//! another run's state (or a file too large or not a Vantage file) is set aside as
+//! `<file>.previous` and the mapper starts with an empty map. Under `vantage up --resume` the mapper
+//! refuses to start unless its state is that run's.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -116,8 +123,59 @@ pub struct MapStore {
     /// Sim time of the newest fused scan.
     pub stamp_s: f64,
     snapshot: Option<PathBuf>,
-    journal: Option<std::fs::File>,
+    journal: Option<Journal>,
     run_id: String,
+}
+
+/// The open scan journal: the run header, then `u32` little-endian length + codec bytes per scan.
+struct Journal {
+    file: std::fs::File,
+    path: PathBuf,
+    /// Bytes of whole records (header included): a failed append is cut back to this.
+    len: u64,
+}
+
+impl Journal {
+    /// A journal holding only run `run_id`'s header, replacing whatever was at `path` (written to a
+    /// temporary file and renamed, so a failure leaves the old journal whole).
+    fn start(path: &Path, run_id: &str) -> Result<Self, RuntimeError> {
+        let header = frame_header(run_id);
+        let tmp = with_suffix(path, ".tmp");
+        std::fs::write(&tmp, &header).map_err(io_err(&tmp))?;
+        std::fs::rename(&tmp, path).map_err(io_err(path))?;
+        Self::reopen(path, header.len() as u64)
+    }
+
+    /// The journal at `path`, of which the first `len` bytes are whole records (a torn tail is cut).
+    fn reopen(path: &Path, len: u64) -> Result<Self, RuntimeError> {
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(io_err(path))?;
+        file.set_len(len).map_err(io_err(path))?;
+        Ok(Self {
+            file,
+            path: path.to_path_buf(),
+            len,
+        })
+    }
+
+    /// Appends one record; on failure cuts the file back to its whole records, so a later record
+    /// never follows half of one.
+    fn append(&mut self, body: &[u8]) -> Result<(), RuntimeError> {
+        let mut rec = (body.len() as u32).to_le_bytes().to_vec();
+        rec.extend_from_slice(body);
+        match self.file.write_all(&rec) {
+            Ok(()) => {
+                self.len += rec.len() as u64;
+                Ok(())
+            }
+            Err(e) => {
+                let _ = self.file.set_len(self.len);
+                Err(io_err(&self.path)(e))
+            }
+        }
+    }
 }
 
 /// Largest snapshot read back: the encoded largest grid ([`vantage_msgs::MAX_GRID_CELLS`] cells) fits.
@@ -127,17 +185,11 @@ const MAX_SNAPSHOT_BYTES: u64 = vantage_msgs::codec::MAX_BODY_BYTES as u64;
 /// this is hours of scans).
 const MAX_JOURNAL_BYTES: u64 = 1 << 30;
 
-/// Reads `path` whole if it is at most `limit` bytes; a larger file is refused with its size (it
-/// is not ours, and reading it could exhaust memory).
-fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, RuntimeError> {
-    let len = std::fs::metadata(path).map_err(io_err(path))?.len();
-    if len > limit {
-        return Err(RuntimeError::BadMessage(format!(
-            "{}: {len} bytes, more than the {limit} a mapper state file may have (remove it to start fresh)",
-            path.display()
-        )));
-    }
-    std::fs::read(path).map_err(io_err(path))
+/// `path` with `suffix` appended to its file name.
+fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
+    let mut s = path.as_os_str().to_owned();
+    s.push(suffix);
+    PathBuf::from(s)
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RuntimeError + '_ {
@@ -148,15 +200,65 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RuntimeError + '_ {
 }
 
 fn journal_path(snapshot: &Path) -> PathBuf {
-    let mut s = snapshot.as_os_str().to_owned();
-    s.push(".journal");
-    PathBuf::from(s)
+    with_suffix(snapshot, ".journal")
+}
+
+/// Moves a state file that is not this run's to `<path>.previous` (replacing an older one), so a
+/// new run never destroys what a crashed run left: `--resume` of that run can be done by moving it
+/// back. Failing that, the file is left in place (it is overwritten later).
+fn set_aside(path: &Path, why: &str) {
+    let aside = with_suffix(path, ".previous");
+    match std::fs::rename(path, &aside) {
+        Ok(()) => {
+            tracing::warn!(path = %path.display(), kept_as = %aside.display(), "{why}: starting from an empty map")
+        }
+        Err(e) => {
+            tracing::warn!(path = %path.display(), error = %e, "{why}: starting from an empty map (the file could not be set aside)")
+        }
+    }
+}
+
+/// Reads `path` whole if it is at most `limit` bytes (`None` if larger: it is not ours, and reading
+/// it could exhaust memory).
+fn read_bounded(path: &Path, limit: u64) -> Result<Option<Vec<u8>>, RuntimeError> {
+    let len = std::fs::metadata(path).map_err(io_err(path))?.len();
+    if len > limit {
+        return Ok(None);
+    }
+    std::fs::read(path).map(Some).map_err(io_err(path))
+}
+
+/// For `vantage up --resume`: the snapshot or the journal at `snapshot` must be run `run_id`'s,
+/// else the run cannot continue (a clear refusal instead of a resumed run with an empty map).
+pub fn check_resumable(snapshot: &Path, run_id: &str) -> Result<(), RuntimeError> {
+    let journal = journal_path(snapshot);
+    let found: Vec<String> = [snapshot, journal.as_path()]
+        .iter()
+        .filter_map(|p| vantage_runtime::run::run_of_file(p))
+        .collect();
+    if found.iter().any(|r| r == run_id) {
+        return Ok(());
+    }
+    Err(RuntimeError::config(
+        "mapper.snapshot_path",
+        format!(
+            "--resume: neither {} nor {} belongs to run {run_id} ({}); nothing to resume (start a new run without --resume)",
+            snapshot.display(),
+            journal.display(),
+            if found.is_empty() {
+                "no Vantage state there".to_string()
+            } else {
+                format!("found run {}", found.join(", "))
+            }
+        ),
+    ))
 }
 
 impl MapStore {
     /// Opens the store of run `run_id` ([`vantage_runtime::run`]): loads the snapshot and replays
-    /// the journal if they exist and belong to this run; state of another run, or that does not
-    /// decode, is reported and left out (a fresh map), never an error.
+    /// the journal if they exist and belong to this run. State of another run, too large, or that
+    /// does not decode is reported, set aside (`<file>.previous`) and left out — a fresh map, never
+    /// an error; only I/O failures on the snapshot folder are errors.
     pub fn open(cfg: &MapperConfig, run_id: &str) -> Result<Self, RuntimeError> {
         let mut store = Self {
             grid: cfg.empty_grid(),
@@ -180,35 +282,30 @@ impl MapStore {
             true => store.replay_journal(&jpath)?,
             false => None,
         };
-        let mut journal = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&jpath)
-            .map_err(io_err(&jpath))?;
-        if let Some(good) = good {
-            // Drop a torn last record, so that new records follow the last whole one.
-            journal.set_len(good).map_err(io_err(&jpath))?;
-        } else {
-            journal.set_len(0).map_err(io_err(&jpath))?;
-            journal
-                .write_all(&frame_header(run_id))
-                .map_err(io_err(&jpath))?;
-        }
-        store.journal = Some(journal);
+        store.journal = Some(match good {
+            Some(len) => Journal::reopen(&jpath, len)?,
+            None => Journal::start(&jpath, run_id)?,
+        });
         Ok(store)
     }
 
     /// Loads the snapshot at `snap` if it is this run's and has `[mapper]`'s geometry.
     fn restore_snapshot(&mut self, cfg: &MapperConfig, snap: &Path) -> Result<(), RuntimeError> {
-        let bytes = read_bounded(snap, MAX_SNAPSHOT_BYTES)?;
+        let Some(bytes) = read_bounded(snap, MAX_SNAPSHOT_BYTES)? else {
+            set_aside(snap, "snapshot larger than any map the codec carries");
+            return Ok(());
+        };
         let body = match unframe(&bytes, &self.run_id) {
             Ok(body) => body,
-            Err(FrameError::OtherRun { found, expected }) => {
-                tracing::warn!(path = %snap.display(), snapshot_run = %found, run = %expected, "the snapshot belongs to another run: starting from an empty map (vantage up --resume continues that run)");
+            Err(FrameError::OtherRun { found, .. }) => {
+                set_aside(
+                    snap,
+                    &format!("the snapshot belongs to another run ({found}; vantage up --resume continues that run)"),
+                );
                 return Ok(());
             }
             Err(e) => {
-                tracing::warn!(path = %snap.display(), error = %e, "snapshot unreadable: starting from an empty map");
+                set_aside(snap, &format!("snapshot unreadable ({e})"));
                 return Ok(());
             }
         };
@@ -226,31 +323,31 @@ impl MapStore {
                 self.stamp_s = m.header.stamp.time_s;
                 tracing::info!(path = %snap.display(), seq = self.seq, known = self.known(), "restored the map snapshot of this run");
             }
-            Ok(_) => {
-                tracing::warn!(path = %snap.display(), "snapshot has another geometry than [mapper]: starting from an empty map")
-            }
-            Err(e) => {
-                tracing::warn!(path = %snap.display(), error = %e, "snapshot unreadable: starting from an empty map")
-            }
+            Ok(_) => set_aside(snap, "snapshot has another geometry than [mapper]"),
+            Err(e) => set_aside(snap, &format!("snapshot unreadable ({e})")),
         }
         Ok(())
     }
 
     /// Replays this run's scan journal at `jpath`; returns the length of its whole records (header
-    /// included), or `None` if the journal is not this run's (the caller then empties it).
+    /// included), or `None` if the journal is not this run's (it is then set aside and a new one
+    /// started). A record that does not decode is skipped; a torn last record ends the replay.
     fn replay_journal(&mut self, jpath: &Path) -> Result<Option<u64>, RuntimeError> {
-        let bytes = read_bounded(jpath, MAX_JOURNAL_BYTES)?;
+        let Some(bytes) = read_bounded(jpath, MAX_JOURNAL_BYTES)? else {
+            set_aside(jpath, "scan journal larger than 1 GiB");
+            return Ok(None);
+        };
         let records = match unframe(&bytes, &self.run_id) {
             Ok(r) => r,
             Err(e) => {
                 if !bytes.is_empty() {
-                    tracing::warn!(path = %jpath.display(), error = %e, "scan journal not replayed");
+                    set_aside(jpath, &format!("scan journal not replayed ({e})"));
                 }
                 return Ok(None);
             }
         };
         let header_len = bytes.len() - records.len();
-        let (mut replayed, mut at) = (0usize, 0usize);
+        let (mut replayed, mut skipped, mut at) = (0usize, 0usize, 0usize);
         while let Some(len) = records.get(at..at + 4) {
             let len = u32::from_le_bytes([len[0], len[1], len[2], len[3]]) as usize;
             let Some(body) = records.get(at + 4..).and_then(|r| r.get(..len)) else {
@@ -263,13 +360,13 @@ impl MapStore {
                     replayed += 1;
                 }
                 Err(e) => {
-                    tracing::warn!(path = %jpath.display(), error = %e, "bad journal record: replay stops here");
-                    break;
+                    skipped += 1;
+                    tracing::warn!(path = %jpath.display(), error = %e, "journal record that does not decode: skipped");
                 }
             }
             at += 4 + len;
         }
-        tracing::info!(path = %jpath.display(), replayed, seq = self.seq, known = self.known(), "replayed the scan journal of this run");
+        tracing::info!(path = %jpath.display(), replayed, skipped, seq = self.seq, known = self.known(), "replayed the scan journal of this run");
         Ok(Some((header_len + at) as u64))
     }
 
@@ -286,22 +383,28 @@ impl MapStore {
             &s.ranges_m,
         );
         self.seq += 1;
-        self.stamp_s = self.stamp_s.max(s.header.stamp.time_s);
+        let t = s.header.stamp.time_s;
+        if t + 1.0 < self.stamp_s {
+            // A resumed run's bridge starts its clock again: stamps follow the new timeline.
+            tracing::info!(
+                from_s = self.stamp_s,
+                to_s = t,
+                "scan time went back: map stamps follow the new clock"
+            );
+            self.stamp_s = t;
+        } else {
+            self.stamp_s = self.stamp_s.max(t);
+        }
         n
     }
 
     /// Journals and fuses one scan; returns the newly known cells. The scan is fused even when
-    /// the journal cannot be written (the error says so; the map is only less safe until the next
-    /// snapshot).
+    /// the journal cannot be written (the error says so: that scan is safe only from the next
+    /// snapshot on, which also starts a new journal).
     pub fn fuse(&mut self, s: &LaserScan) -> Result<usize, RuntimeError> {
-        let journaled = match (self.journal.as_mut(), self.snapshot.as_ref()) {
-            (Some(j), Some(snap)) => {
-                let body = encode(s);
-                let mut rec = (body.len() as u32).to_le_bytes().to_vec();
-                rec.extend_from_slice(&body);
-                j.write_all(&rec).map_err(io_err(&journal_path(snap)))
-            }
-            _ => Ok(()),
+        let journaled = match self.journal.as_mut() {
+            Some(j) => j.append(&encode(s)),
+            None => Ok(()),
         };
         let n = self.apply(s);
         journaled.map(|()| n)
@@ -316,22 +419,18 @@ impl MapStore {
             .count()
     }
 
-    /// Writes the snapshot and empties the journal.
+    /// Writes the snapshot (a temporary file renamed into place), then starts a new journal (the
+    /// same way); if either fails, the old snapshot and the old journal stay whole.
     pub fn snapshot(&mut self, robot_id: &str) -> Result<(), RuntimeError> {
         let Some(snap) = self.snapshot.clone() else {
             return Ok(());
         };
-        let mut tmp = snap.as_os_str().to_owned();
-        tmp.push(".tmp");
-        let tmp = PathBuf::from(tmp);
+        let tmp = with_suffix(&snap, ".tmp");
         let msg = grid_to_msg(&self.grid, robot_id, self.seq, self.stamp_s);
         std::fs::write(&tmp, framed(&self.run_id, &encode(&msg))).map_err(io_err(&tmp))?;
         std::fs::rename(&tmp, &snap).map_err(io_err(&snap))?;
-        if let Some(j) = self.journal.as_mut() {
-            let jpath = journal_path(&snap);
-            j.set_len(0).map_err(io_err(&jpath))?;
-            j.write_all(&frame_header(&self.run_id))
-                .map_err(io_err(&jpath))?;
+        if self.journal.is_some() {
+            self.journal = Some(Journal::start(&journal_path(&snap), &self.run_id)?);
         }
         Ok(())
     }
@@ -349,8 +448,13 @@ impl Mapper {
     }
 
     /// From settings.
+    /// Under `vantage up --resume`, also checks that the persisted state is the resumed run's.
     pub fn from_settings(s: &Settings) -> Result<Self, RuntimeError> {
-        Ok(Self::new(MapperConfig::from_settings(s)?))
+        let cfg = MapperConfig::from_settings(s)?;
+        if let (true, Some(snap)) = (vantage_runtime::run::resuming(), &cfg.snapshot_path) {
+            check_resumable(snap, &vantage_runtime::run::current_run_id())?;
+        }
+        Ok(Self::new(cfg))
     }
 }
 
@@ -544,21 +648,34 @@ mod tests {
         // A new run: neither the snapshot nor the journal of run-1 is restored.
         let mut b = MapStore::open(&cfg, "run-2").expect("open run 2");
         assert_eq!((b.seq, b.known()), (0, 0));
-        // Run 2 journals its own scans (the foreign journal was emptied, not appended to).
+        // Run 2 journals its own scans (the foreign journal was set aside, not appended to).
         b.fuse(&scan(&truth, 1.0, 1)).expect("fuse");
         drop(b);
         let b2 = MapStore::open(&cfg, "run-2").expect("restart run 2");
         assert_eq!(b2.seq, 1, "run 2's own journal was not replayed");
         drop(b2);
-        // Run 1 resumed: its own snapshot is still there and comes back; its journal was taken
-        // over by run 2, so the scan journaled after the snapshot is gone — never run 2's scan.
-        let c = MapStore::open(&cfg, "run-1").expect("resume run 1");
-        assert_eq!(c.seq, 1);
-        assert!(
-            c.known() > 0 && c.known() < known,
-            "{} of {known}",
-            c.known()
+        // Run 2 set run 1's files aside instead of destroying them: put back, they resume run 1.
+        let snap = dir.join("snap.bin");
+        assert_eq!(
+            vantage_runtime::run::run_of_file(&with_suffix(&snap, ".previous")).as_deref(),
+            Some("run-1")
         );
+        check_resumable(&snap, "run-2").expect("run 2's journal is there");
+        let e = check_resumable(&snap, "run-1").unwrap_err().to_string();
+        assert!(
+            e.contains("mapper.snapshot_path") && e.contains("--resume") && e.contains("run-2"),
+            "{e}"
+        );
+        std::fs::rename(with_suffix(&snap, ".previous"), &snap).expect("put back");
+        std::fs::rename(
+            with_suffix(&journal_path(&snap), ".previous"),
+            journal_path(&snap),
+        )
+        .expect("put back");
+        check_resumable(&snap, "run-1").expect("run 1's state is back");
+        let c = MapStore::open(&cfg, "run-1").expect("resume run 1");
+        assert_eq!(c.seq, 2, "run 1's snapshot and journal, not run 2's scan");
+        assert_eq!(c.known(), known);
         drop(c);
         // Garbage in place of the snapshot and the journal: a fresh map, not an error.
         std::fs::write(dir.join("snap.bin"), b"not a snapshot").expect("write");

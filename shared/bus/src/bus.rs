@@ -3,7 +3,8 @@
 //!
 //! Every subscriber has a queue with its topic's [`Delivery`] policy ([`crate::queue`]): events
 //! go through a bounded FIFO (`bus.queue_capacity`; a message arriving at a full queue is dropped
-//! and counted), state topics (map, odometry, clock, velocity) keep only the newest value. Bytes that do not decode are logged, counted and dropped; the
+//! and counted), state topics (map, odometry, clock, velocity, tracker status) keep only the newest
+//! value. Bytes that do not decode are logged, counted and dropped; the
 //! subscriber keeps running.
 
 use std::any::Any;

@@ -3,7 +3,7 @@
 //!
 //! * [`Delivery::Every`] (events: scans, plan requests, answers): a bounded FIFO; a message that
 //!   finds it full is dropped (counted), so what the consumer sees keeps its order.
-//! * [`Delivery::Latest`] (state: the map, odometry, the clock, tracker status): one slot; a new
+//! * [`Delivery::Latest`] (state: the map, odometry, the clock, `cmd_vel`, tracker status): one slot; a new
 //!   message replaces an unread old one, so a slow consumer always reads the newest state and never
 //!   works through a backlog of stale ones.
 //!

@@ -177,6 +177,7 @@ mod tests {
             ODOM.delivery(),
             CLOCK.delivery(),
             CMD_VEL.delivery(),
+            TRACKER_STATUS.delivery(),
         ] {
             assert_eq!(latest, Delivery::Latest);
         }

@@ -84,8 +84,12 @@ fn mask_lost(before: &OccupancyGrid, after: &OccupancyGrid) -> usize {
 
 impl Monitor {
     /// Subscribes on `bus` and starts watching; `watchdog_s` > 0 arms the progress watchdog
-    /// ([`Monitor::stalled`]) with that many wall seconds.
-    pub async fn start(bus: Bus, watchdog_s: f64) -> Result<Self, vantage_bus::BusError> {
+    /// ([`Monitor::stalled`]) with that many wall seconds, `startup_s` before the first progress.
+    pub async fn start(
+        bus: Bus,
+        watchdog_s: f64,
+        startup_s: f64,
+    ) -> Result<Self, vantage_bus::BusError> {
         let started = Instant::now();
         let mut requests = bus.subscriber(topics::PLAN_REQUEST).await?;
         let mut locals = bus.subscriber(topics::LOCAL_MAP).await?;
@@ -98,7 +102,7 @@ impl Monitor {
         let mut nbvs = bus.subscriber(topics::NEXT_BEST_VIEW).await?;
         let mut acks = bus.subscriber(topics::GAIN_SWAP_ACK).await?;
         let state = Arc::new(Mutex::new(State {
-            watchdog: (watchdog_s > 0.0).then(|| Watchdog::new(watchdog_s, 0.0)),
+            watchdog: (watchdog_s > 0.0).then(|| Watchdog::new(watchdog_s, startup_s, 0.0)),
             ..State::default()
         }));
         let (tx, rx) = watch::channel(false);
@@ -206,7 +210,9 @@ impl Monitor {
         lock(&self.state).watchdog.as_ref()?.check(now)
     }
 
-    /// Commands zero velocity (the robot stops even if the tracker is the stage that hangs).
+    /// Commands zero velocity once, before the services are stopped: it holds if the tracker is the
+    /// stage that hangs; a running tracker's next command replaces it, and the tracker then sends
+    /// zero itself on stop. The bridge's `cmd_timeout_s` stops the robot whatever happens here.
     pub fn stop_robot(&self) {
         let rest = vantage_msgs::Twist {
             header: vantage_msgs::Header::new(
@@ -228,7 +234,11 @@ impl Monitor {
 
     /// Notes that `service` died and is being restarted.
     pub fn died(&self, service: &str, exit: String) {
+        let now = self.started.elapsed().as_secs_f64();
         let mut s = lock(&self.state);
+        if let Some(w) = s.watchdog.as_mut() {
+            w.grace(now);
+        }
         s.restarts.push(RestartRecord {
             service: service.into(),
             exit,
@@ -242,13 +252,18 @@ impl Monitor {
 
     /// Notes that `service` was started again.
     pub fn respawned(&self, service: &str) {
+        let now = self.started.elapsed().as_secs_f64();
+        let mut s = lock(&self.state);
+        if let Some(w) = s.watchdog.as_mut() {
+            w.grace(now);
+        }
         if service == "mapper" {
-            lock(&self.state).mapper_respawned = true;
+            s.mapper_respawned = true;
         }
     }
 
     /// Writes `metrics.json` (and the final map) into `dir`. `explorable` = explorable cells of the
-    /// world from the start; `end_reason`: `complete`, `time_budget`, `stopped` or `failed`.
+    /// world from the start; `end_reason`: `complete`, `time_budget`, `stopped`, `failed` or `stalled`.
     pub fn write_results(
         &self,
         dir: &Path,

@@ -17,8 +17,38 @@ use crate::RuntimeError;
 /// Environment variable that carries the run id from `vantage up` to its services.
 pub const RUN_ID_ENV: &str = "VANTAGE_RUN_ID";
 
-/// Longest accepted run id, bytes (ids are made here: 32 hex digits at most).
+/// Environment variable set to `1` by `vantage up --resume`: the run continues, so its services
+/// must find their own persisted state (and refuse to start without it).
+pub const RUN_RESUMED_ENV: &str = "VANTAGE_RUN_RESUMED";
+
+/// Longest accepted run id, bytes (ids made here are `<hex nanos>-<hex pid>`, ≤ 25 characters;
+/// longer ones are accepted from `run.json` up to this bound).
 pub const MAX_RUN_ID_LEN: usize = 64;
+
+/// Whether this process continues a resumed run ([`RUN_RESUMED_ENV`] = `1`).
+pub fn resuming() -> bool {
+    std::env::var(RUN_RESUMED_ENV).is_ok_and(|v| v == "1")
+}
+
+/// The run id in the header of the framed file at `path`, if it has one (reads the header only).
+pub fn run_of_file(path: &Path) -> Option<String> {
+    use std::io::Read;
+    let mut head = vec![0u8; MAGIC.len() + 1 + MAX_RUN_ID_LEN];
+    let mut f = std::fs::File::open(path).ok()?;
+    let mut n = 0;
+    while n < head.len() {
+        match f.read(&mut head[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(_) => return None,
+        }
+    }
+    head.truncate(n);
+    match unframe(&head, "") {
+        Err(FrameError::OtherRun { found, .. }) => Some(found),
+        _ => None,
+    }
+}
 
 /// First bytes of every framed file: magic, then format version 1.
 const MAGIC: &[u8; 8] = b"VNTGRUN1";
@@ -153,18 +183,22 @@ impl RunRecord {
         Ok(rec)
     }
 
-    /// Writes `<out>/run.json` (creating `out`).
+    /// Writes `<out>/run.json` (creating `out`; a temporary file renamed into place, so a crash
+    /// never leaves half a record).
     pub fn write(&self, out: &Path) -> Result<(), RuntimeError> {
         std::fs::create_dir_all(out).map_err(|source| RuntimeError::Io {
             path: out.display().to_string(),
             source,
         })?;
         let path = record_path(out);
+        let tmp = out.join("run.json.tmp");
         let text = serde_json::to_string_pretty(self).unwrap_or_default();
-        std::fs::write(&path, text).map_err(|source| RuntimeError::Io {
-            path: path.display().to_string(),
-            source,
-        })
+        std::fs::write(&tmp, text)
+            .and_then(|()| std::fs::rename(&tmp, &path))
+            .map_err(|source| RuntimeError::Io {
+                path: path.display().to_string(),
+                source,
+            })
     }
 }
 
@@ -197,6 +231,19 @@ mod tests {
         assert_eq!(unframe(&bad, "/un-a"), Err(FrameError::NoHeader));
         // The header of an empty body is the prefix of every framed body.
         assert!(bytes.starts_with(&frame_header("run-a")));
+    }
+
+    #[test]
+    fn the_run_of_a_file_is_read_from_its_header_alone() {
+        let dir = std::env::temp_dir().join(format!("vantage-runof-{}", std::process::id()));
+        let _ = std::fs::create_dir_all(&dir);
+        let f = dir.join("state.bin");
+        std::fs::write(&f, framed("run-7", &[0u8; 100_000])).expect("write");
+        assert_eq!(run_of_file(&f).as_deref(), Some("run-7"));
+        std::fs::write(&f, b"VNTGRUN1").expect("write");
+        assert_eq!(run_of_file(&f), None, "a header cut short");
+        assert_eq!(run_of_file(&dir.join("missing")), None);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

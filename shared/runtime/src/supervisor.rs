@@ -276,9 +276,10 @@ enum End {
     Stalled(crate::watchdog::Stall),
 }
 
-/// The run record of this start: a fresh run, or with `resume` the one recorded in `out`.
+/// The run record of this start: a fresh run, or with `resume` the one recorded in `out` (written
+/// back by the caller once every service accepted its settings).
 fn start_run(out: &Path, deploy: &Path, resume: bool) -> Result<RunRecord, RuntimeError> {
-    let rec = if resume {
+    Ok(if resume {
         let mut rec = RunRecord::read(out)?;
         rec.resumed += 1;
         say(&format!(
@@ -292,9 +293,34 @@ fn start_run(out: &Path, deploy: &Path, resume: bool) -> Result<RunRecord, Runti
             deploy: deploy.display().to_string(),
             resumed: 0,
         }
-    };
-    rec.write(out)?;
-    Ok(rec)
+    })
+}
+
+/// How long the watchdog waits for the first progress: the tracker's own wait for the services
+/// (`tracker.wait_for_timeout_s` + `tracker.startup_grace_s`) plus one watchdog period, so that a
+/// slow start is reported by the tracker, which names the missing service.
+fn startup_allowance_s(settings: &vantage_bus::Settings, watchdog_s: f64) -> f64 {
+    #[derive(serde::Deserialize)]
+    struct Waits {
+        wait_for_timeout_s: f64,
+        startup_grace_s: f64,
+    }
+    settings
+        .section::<Waits>("tracker")
+        .map_or(60.0, |w| w.wait_for_timeout_s + w.startup_grace_s)
+        .max(0.0)
+        + watchdog_s
+}
+
+/// What every service of run `run` gets besides its endpoints.
+fn run_env(run: &RunRecord) -> Vec<(String, String)> {
+    vec![
+        (crate::run::RUN_ID_ENV.to_string(), run.run_id.clone()),
+        (
+            crate::run::RUN_RESUMED_ENV.to_string(),
+            if run.resumed > 0 { "1" } else { "0" }.to_string(),
+        ),
+    ]
 }
 
 /// Runs `vantage up DEPLOY [--out DIR] [--resume]`.
@@ -337,20 +363,24 @@ async fn run_inner(
         }
         exes.push(exe);
     }
-    // Every service checks its own settings, all at once; the first refusal in the deploy file's
-    // order is reported.
+    let dir = out.unwrap_or_else(|| PathBuf::from(&spec.out));
+    let run = start_run(&dir, deploy, resume)?;
+    // Every service checks its own settings (and, resuming, that its state is this run's), all at
+    // once; the first refusal in the deploy file's order is reported.
+    let env_of = |s: &str| -> Vec<(String, String)> {
+        spec.env_for(s).into_iter().chain(run_env(&run)).collect()
+    };
     let checks: Vec<_> = spec
         .services
         .iter()
         .zip(&exes)
-        .map(|(s, exe)| start_check(exe, deploy, spec.env_for(s)))
+        .map(|(s, exe)| start_check(exe, deploy, env_of(s)))
         .collect();
     for (s, check) in spec.services.iter().zip(checks) {
         check_verdict(s, check).await?;
     }
+    run.write(&dir)?;
     let deploy_abs = std::fs::canonicalize(deploy).unwrap_or_else(|_| deploy.to_path_buf());
-    let dir = out.unwrap_or_else(|| PathBuf::from(&spec.out));
-    let run = start_run(&dir, deploy, resume)?;
     say(&format!(
         "run {} (record {})",
         run.run_id,
@@ -377,9 +407,13 @@ async fn run_inner(
             .await
             .map_err(|e| RuntimeError::BadMessage(e.to_string()))?;
         monitor = Some(
-            Monitor::start(bus, spec.watchdog_s)
-                .await
-                .map_err(|e| RuntimeError::BadMessage(e.to_string()))?,
+            Monitor::start(
+                bus,
+                spec.watchdog_s,
+                startup_allowance_s(&settings, spec.watchdog_s),
+            )
+            .await
+            .map_err(|e| RuntimeError::BadMessage(e.to_string()))?,
         );
     }
 
@@ -392,10 +426,7 @@ async fn run_inner(
             s.clone(),
             exe,
             deploy_abs.clone(),
-            spec.env_for(s)
-                .into_iter()
-                .chain([(crate::run::RUN_ID_ENV.to_string(), run.run_id.clone())])
-                .collect(),
+            env_of(s),
             spec.clone(),
             grace,
             stop_rx.clone(),

@@ -2,8 +2,10 @@
 //! heard, whether the exploration has stopped making progress and which stage stopped answering.
 //!
 //! Progress is the robot moving (≥ [`MOVED_M`] or ≥ [`TURNED_RAD`] since the last progress) or a
-//! plan answered (a next-best view or a global path). With none for `up.watchdog_s` wall seconds,
-//! the run is stalled; the stage named is the first, along the pipeline, that went quiet: the
+//! plan answered (a next-best view or a global path). With none for `up.watchdog_s` wall seconds
+//! (before the first progress: a longer start-up allowance, which covers the tracker's own wait
+//! for the services; after a service restart: the timeout again from the restart), the run is
+//! stalled; the stage named is the first, along the pipeline, that went quiet: the
 //! sim bridge (odometry), the mapper (map), the tracker (plan requests), then for the pending
 //! request the cropper (local map), the sampler (candidates) and the gain service (next-best view),
 //! or the frontier planner (global path). Pure: times are wall seconds given by the caller.
@@ -58,17 +60,21 @@ pub struct Stall {
 #[derive(Debug, Clone)]
 pub struct Watchdog {
     timeout_s: f64,
+    startup_s: f64,
+    progressed: bool,
     heard: [Option<f64>; STAGES],
     progress_s: f64,
     anchor: Option<(f64, f64, f64)>,
 }
 
 impl Watchdog {
-    /// A watchdog that calls a run stalled after `timeout_s` wall seconds without progress,
-    /// counting from `now_s` (the start).
-    pub fn new(timeout_s: f64, now_s: f64) -> Self {
+    /// A watchdog that calls a run stalled after `timeout_s` wall seconds without progress, and
+    /// before the first progress after `startup_s` (at least `timeout_s`) from `now_s` (the start).
+    pub fn new(timeout_s: f64, startup_s: f64, now_s: f64) -> Self {
         Self {
             timeout_s,
+            startup_s: startup_s.max(timeout_s),
+            progressed: false,
             heard: [None; STAGES],
             progress_s: now_s,
             anchor: None,
@@ -79,8 +85,18 @@ impl Watchdog {
     pub fn heard(&mut self, what: Heard, now_s: f64) {
         self.heard[what.index()] = Some(now_s);
         if matches!(what, Heard::NextBestView | Heard::GlobalPath) {
-            self.progress_s = now_s;
+            self.progressed(now_s);
         }
+    }
+
+    fn progressed(&mut self, now_s: f64) {
+        self.progress_s = now_s;
+        self.progressed = true;
+    }
+
+    /// A service was restarted (or died) at `now_s`: it gets a whole timeout to answer again.
+    pub fn grace(&mut self, now_s: f64) {
+        self.progress_s = self.progress_s.max(now_s);
     }
 
     /// Notes the robot's pose (map frame: x, y metres, yaw radians) at `now_s`; moving or turning
@@ -94,7 +110,7 @@ impl Watchdog {
                     - std::f64::consts::PI;
                 if (x - ax).hypot(y - ay) >= MOVED_M || turned.abs() >= TURNED_RAD {
                     self.anchor = Some((x, y, yaw));
-                    self.progress_s = now_s;
+                    self.progressed(now_s);
                 }
             }
         }
@@ -107,7 +123,12 @@ impl Watchdog {
     /// The stall at `now_s`, if nothing progressed for the timeout.
     pub fn check(&self, now_s: f64) -> Option<Stall> {
         let quiet_s = now_s - self.progress_s;
-        if quiet_s <= self.timeout_s {
+        let limit = if self.progressed {
+            self.timeout_s
+        } else {
+            self.startup_s
+        };
+        if quiet_s <= limit {
             return None;
         }
         let stall = |stage: &'static str, why: String| {
@@ -165,9 +186,11 @@ impl Watchdog {
                 }
             }
         }
+        // Unreachable in practice (an answer after the newest request would be progress within
+        // the timeout); kept so that a stall always names a stage.
         stall(
             "tracker",
-            format!("next-best views answered but the robot did not move for {quiet_s:.0} s"),
+            format!("no plan request answered for {quiet_s:.0} s"),
         )
     }
 }
@@ -178,7 +201,7 @@ mod tests {
 
     /// A watchdog of 10 s that heard the whole local chain once at t = 1 and the robot at rest.
     fn running() -> Watchdog {
-        let mut w = Watchdog::new(10.0, 0.0);
+        let mut w = Watchdog::new(10.0, 0.0, 0.0);
         w.pose(0.0, 0.0, 0.0, 1.0);
         for h in [
             Heard::Map,
@@ -239,7 +262,7 @@ mod tests {
 
     #[test]
     fn a_chain_not_visible_from_this_host_is_named_the_planner() {
-        let mut w = Watchdog::new(10.0, 0.0);
+        let mut w = Watchdog::new(10.0, 0.0, 0.0);
         w.pose(0.0, 0.0, 0.0, 19.0);
         w.heard(Heard::Map, 19.0);
         w.heard(Heard::LocalRequest, 18.0);
@@ -251,8 +274,26 @@ mod tests {
 
     #[test]
     fn nothing_is_stalled_before_the_timeout_even_at_startup() {
-        let w = Watchdog::new(10.0, 100.0);
+        let w = Watchdog::new(10.0, 0.0, 100.0);
         assert_eq!(w.check(109.9), None);
         assert_eq!(w.check(110.1).map(|s| s.stage), Some("sim-bridge"));
+        // A longer start-up allowance holds until the first progress, then the timeout applies.
+        let mut w = Watchdog::new(10.0, 60.0, 0.0);
+        assert_eq!(w.check(59.0), None);
+        assert!(w.check(61.0).is_some());
+        w.heard(Heard::NextBestView, 61.0);
+        assert_eq!(w.check(70.0), None);
+        assert!(w.check(71.5).is_some());
+    }
+
+    #[test]
+    fn a_restart_gets_a_whole_timeout() {
+        let mut w = running();
+        w.grace(8.0);
+        assert_eq!(w.check(17.0), None);
+        assert!(w.check(18.5).is_some());
+        // A grace in the past changes nothing.
+        w.grace(2.0);
+        assert!(w.check(18.5).is_some());
     }
 }
