@@ -226,18 +226,23 @@ pub fn parse_pgm(bytes: &[u8], path: &Path) -> Result<Pgm, MapFileError> {
             format!("PGM header: bad size {width}×{height} or maxval {maxval}"),
         ));
     }
-    let n = width
-        .checked_mul(height)
-        .ok_or_else(|| err(path, "PGM too large"))?;
+    // The header is outside data: the pixel count is checked against the bytes that are actually
+    // there before anything is allocated for it (a 35-byte file must not ask for 16 EB).
+    let n = width.checked_mul(height).ok_or_else(|| {
+        err(
+            path,
+            format!("PGM header: {width}×{height} pixels overflow the address space"),
+        )
+    })?;
     let scale = |v: usize| ((v.min(maxval) * 255 + maxval / 2) / maxval) as u8;
     let pixels = if magic == "P5" {
         let data = &bytes[(pos + 1).min(bytes.len())..];
         let bpp = if maxval > 255 { 2 } else { 1 };
-        if data.len() < n * bpp {
+        if n.checked_mul(bpp).is_none_or(|need| data.len() < need) {
             return Err(err(
                 path,
                 format!(
-                    "PGM data truncated: {} bytes for {width}×{height} pixels",
+                    "PGM data truncated: {} bytes for {width}×{height} pixels of {bpp} byte(s)",
                     data.len()
                 ),
             ));
@@ -253,6 +258,18 @@ pub fn parse_pgm(bytes: &[u8], path: &Path) -> Result<Pgm, MapFileError> {
             })
             .collect()
     } else {
+        // Every ASCII pixel takes at least one digit and a separator: a header that declares more
+        // pixels than the file could hold is refused before allocating.
+        let most = bytes.len().div_ceil(2);
+        if n > most {
+            return Err(err(
+                path,
+                format!(
+                    "PGM data truncated: the header declares {width}×{height} pixels, a {}-byte file holds at most {most}",
+                    bytes.len()
+                ),
+            ));
+        }
         let mut px = Vec::with_capacity(n);
         for i in 0..n {
             let v = token(bytes)
@@ -510,6 +527,58 @@ mod tests {
         assert!(e.to_string().contains("truncated"), "{e}");
         let e = parse_pgm(b"P6\n1 1\n255\n\x00\x00\x00", Path::new("c.pgm")).unwrap_err();
         assert!(e.to_string().contains("not a PGM"), "{e}");
+    }
+
+    #[test]
+    fn a_pgm_header_is_checked_against_the_bytes_before_allocating() {
+        // Issue 9: this 35-byte P2 file made `Vec::with_capacity` panic (capacity overflow).
+        let p2 = b"P2\n4000000000 4000000000\n255\n0 0 0\n";
+        assert_eq!(p2.len(), 35);
+        let e = parse_pgm(p2, Path::new("huge.pgm"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("huge.pgm") && e.contains("truncated"), "{e}");
+        assert!(e.contains("4000000000×4000000000"), "{e}");
+        // The same header in binary form, and one whose pixel count overflows usize.
+        let e = parse_pgm(
+            b"P5\n4000000000 4000000000\n65535\n\x00\x00",
+            Path::new("b.pgm"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("b.pgm") && e.contains("truncated"), "{e}");
+        let big = format!("P5\n{} 3\n255\n\x00", usize::MAX / 2);
+        let e = parse_pgm(big.as_bytes(), Path::new("o.pgm"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("overflow"), "{e}");
+        // 16-bit binary data: width × height × 2 bytes are needed, not width × height.
+        let e = parse_pgm(b"P5\n2 1\n65535\n\x00\x01", Path::new("w.pgm")).unwrap_err();
+        assert!(e.to_string().contains("2 byte"), "{e}");
+        let ok = parse_pgm(b"P5\n2 1\n65535\n\xff\xff\x00\x00", Path::new("w.pgm")).unwrap();
+        assert_eq!(ok.pixels, vec![255, 0]);
+        // The smallest ASCII image still parses.
+        assert_eq!(
+            parse_pgm(b"P2 1 1 255 7", Path::new("s.pgm"))
+                .unwrap()
+                .pixels,
+            vec![7]
+        );
+    }
+
+    #[test]
+    fn a_map_whose_image_is_bad_names_the_image_file() {
+        let dir = std::env::temp_dir().join(format!("vantage-mapfile-bad-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(
+            dir.join("m.pgm"),
+            b"P2\n4000000000 4000000000\n255\n0 0 0\n",
+        )
+        .unwrap();
+        std::fs::write(dir.join("m.yaml"), YAML).unwrap();
+        let e = load_map_yaml(&dir.join("m.yaml")).unwrap_err().to_string();
+        assert!(e.contains("m.pgm") && e.contains("truncated"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
