@@ -328,4 +328,45 @@ mod tests {
         assert!(e.contains("needs 8 data bytes"), "{e}");
         assert!(decode::<u8>(b"hello world").is_err());
     }
+
+    /// An `.npy` of `descr` and `shape` (as written in the header) followed by `payload`.
+    fn raw(descr: &str, shape: &str, payload: &[u8]) -> Vec<u8> {
+        let dict = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}\n");
+        let mut out = MAGIC.to_vec();
+        out.extend_from_slice(&[1, 0]);
+        out.extend_from_slice(&u16::try_from(dict.len()).expect("short").to_le_bytes());
+        out.extend_from_slice(dict.as_bytes());
+        out.extend_from_slice(payload);
+        out
+    }
+
+    #[test]
+    fn shapes_from_the_header_are_checked_before_anything_is_allocated() {
+        // The product of the dimensions overflows usize.
+        let e = parse_npy(&raw("<f4", "(4294967296, 4294967296)", &[])).expect_err("overflow");
+        assert!(e.contains("shape overflows"), "{e}");
+        // The element count fits, its byte size does not.
+        let e = parse_npy(&raw("<f8", &format!("({},)", usize::MAX / 4), &[])).expect_err("bytes");
+        assert!(e.contains("shape overflows"), "{e}");
+        // A huge but representable shape is compared with the bytes present, not allocated.
+        let e = parse_npy(&raw("<f4", "(1000000000, 1000)", &[0; 16])).expect_err("short");
+        assert!(
+            e.contains("needs 4000000000000 data bytes, the entry has 16"),
+            "{e}"
+        );
+        // A zero dimension holds nothing, whatever the others say.
+        let a = parse_npy(&raw("<f4", "(0, 18446744073709551615)", &[])).expect("empty");
+        assert_eq!(a.to_f32(), Vec::<f32>::new());
+        // Header lengths past the end of the file, and versions 2/3 with their 4-byte length.
+        let mut cut = raw("<f4", "(1,)", &[0; 4]);
+        cut[8] = 0xff;
+        cut[9] = 0xff;
+        assert!(parse_npy(&cut).expect_err("cut").contains("truncated"));
+        let mut v2 = b"\x93NUMPY\x02\x00\xff\xff\xff\xff".to_vec();
+        v2.extend_from_slice(b"{}");
+        assert!(parse_npy(&v2).expect_err("v2").contains("truncated"));
+        assert!(parse_npy(b"\x93NUMPY\x02\x00\x00").is_err());
+        // A dimension that is not a number, or negative.
+        assert!(parse_npy(&raw("<f4", "(-1,)", &[])).is_err());
+    }
 }

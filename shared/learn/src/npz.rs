@@ -8,7 +8,7 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::Read;
+use std::io::{Read, Seek};
 use std::path::{Path, PathBuf};
 
 pub use crate::npy::{parse_npy, NpyArray, NpyData};
@@ -109,7 +109,16 @@ impl Npz {
             path: path.to_path_buf(),
             source,
         })?;
-        let mut archive = zip::ZipArchive::new(file).map_err(|source| NpzError::Zip {
+        Self::from_reader(std::io::BufReader::new(file), path)
+    }
+
+    /// Reads every array of an archive held in memory; `path` only names it in errors.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, NpzError> {
+        Self::from_reader(std::io::Cursor::new(bytes), path)
+    }
+
+    fn from_reader(reader: impl Read + Seek, path: &Path) -> Result<Self, NpzError> {
+        let mut archive = zip::ZipArchive::new(reader).map_err(|source| NpzError::Zip {
             path: path.to_path_buf(),
             source,
         })?;
@@ -188,6 +197,69 @@ mod tests {
         assert!(e.to_string().contains("declares"), "{e}");
         // Declaring more than it holds is fine: the npy parser checks the length it needs.
         assert_eq!(read_entry(&mut &bytes[..], 1000).expect("short").len(), 100);
+    }
+
+    /// Sets the uncompressed size that the central directory declares for every entry (a 4-byte
+    /// edit per entry of an otherwise valid archive).
+    pub(crate) fn forge_declared_sizes(zip: &mut [u8], size: u32) -> usize {
+        let mut edited = 0;
+        let mut i = 0;
+        while i + 46 <= zip.len() {
+            if zip[i..i + 4] == *b"PK\x01\x02" {
+                zip[i + 24..i + 28].copy_from_slice(&size.to_le_bytes());
+                edited += 1;
+                i += 46;
+            } else {
+                i += 1;
+            }
+        }
+        edited
+    }
+
+    #[test]
+    fn a_published_archive_with_forged_entry_sizes_is_an_error_not_an_abort() {
+        // Issue 9: a 4-byte edit of a published .npz made import-published allocate 4 GB.
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../tests/fixtures/reference/published_weights/gain_estimator.npz");
+        let good = std::fs::read(&path).expect("fixture");
+        let keys: Vec<String> = Npz::from_bytes(&good, &path)
+            .expect("the fixture reads")
+            .keys()
+            .map(String::from)
+            .collect();
+        assert!(!keys.is_empty());
+        // Declaring 4 GiB per entry reserves at most 64 MiB and reads only the bytes that are
+        // there: the arrays come out as they are.
+        let mut huge = good.clone();
+        assert!(forge_declared_sizes(&mut huge, 0xFFFF_FFF0) >= keys.len());
+        let read = Npz::from_bytes(&huge, Path::new("forged.npz")).map_err(|e| e.to_string());
+        let read_keys: Vec<String> = read
+            .expect("bounded read")
+            .keys()
+            .map(String::from)
+            .collect();
+        assert_eq!(read_keys, keys);
+        // Declaring less than the entry holds is an error naming the archive and the entry.
+        let mut small = good.clone();
+        forge_declared_sizes(&mut small, 3);
+        match Npz::from_bytes(&small, Path::new("forged.npz")) {
+            Ok(_) => panic!("an entry larger than it declares was read"),
+            Err(e) => {
+                let e = e.to_string();
+                assert!(e.contains("forged.npz") && e.contains("entry"), "{e}");
+            }
+        }
+        // Declared beyond what read_entry takes at all.
+        let e = read_entry(&mut &good[..], u64::MAX).expect_err("too large");
+        assert!(e.to_string().contains("declares"), "{e}");
+    }
+
+    #[test]
+    fn arbitrary_bytes_are_not_an_archive() {
+        for bytes in [&b""[..], b"PK\x05\x06", b"PK\x03\x04\x00\x00", &[0xff; 64]] {
+            let e = Npz::from_bytes(bytes, Path::new("x.npz")).expect_err("not a zip");
+            assert!(e.to_string().starts_with("x.npz"), "{e}");
+        }
     }
 
     fn npy(descr: &str, shape: &str, payload: &[u8]) -> Vec<u8> {
