@@ -130,7 +130,7 @@ pub enum RunError {
         found: usize,
     },
     /// An input slice whose length is not `batch × per-sample length`.
-    #[error("model {model}: input `{input}` has {found} values, batch {batch} × {per_sample} needs {}", batch * per_sample)]
+    #[error("model {model}: input `{input}` has {found} values, batch {batch} × {per_sample} needs {}", batch.saturating_mul(*per_sample))]
     InputLength {
         /// The model's name.
         model: String,
@@ -180,18 +180,31 @@ impl LearnedModel {
     }
 
     fn load_inner(onnx_path: &Path, expected: Option<ModelKind>) -> Result<Self, ModelLoadError> {
-        let path = onnx_path.to_path_buf();
         let card_path = card_path_for(onnx_path);
         let card_text =
             std::fs::read_to_string(&card_path).map_err(|source| ModelLoadError::ReadCard {
                 path: card_path.clone(),
                 source,
             })?;
-        let card: ModelCard =
-            serde_json::from_str(&card_text).map_err(|source| ModelLoadError::ParseCard {
-                path: card_path.clone(),
-                source,
-            })?;
+        let card = parse_card(&card_text, &card_path)?;
+        let bytes = std::fs::read(onnx_path).map_err(|source| ModelLoadError::ReadModel {
+            path: onnx_path.to_path_buf(),
+            source,
+        })?;
+        Self::from_parts(card, &card_path, &bytes, onnx_path, expected)
+    }
+
+    /// Checks and prepares a model from a parsed card and the model bytes held in memory (what
+    /// [`LearnedModel::load`] does after reading the two files); the paths only name them in errors.
+    pub fn from_parts(
+        card: ModelCard,
+        card_path: &Path,
+        bytes: &[u8],
+        onnx_path: &Path,
+        expected: Option<ModelKind>,
+    ) -> Result<Self, ModelLoadError> {
+        let path = onnx_path.to_path_buf();
+        let card_path = card_path.to_path_buf();
         if card.format != CARD_FORMAT {
             return Err(ModelLoadError::CardFormat {
                 path: card_path,
@@ -215,10 +228,6 @@ impl LearnedModel {
         let input_dims = spec_dims(&card.inputs, "input").map_err(mismatch)?;
         let output_dims = spec_dims(&card.outputs, "output").map_err(mismatch)?;
 
-        let bytes = std::fs::read(onnx_path).map_err(|source| ModelLoadError::ReadModel {
-            path: path.clone(),
-            source,
-        })?;
         let checksum = |problem: String| ModelLoadError::Checksum {
             path: path.clone(),
             card: card_path.clone(),
@@ -231,7 +240,7 @@ impl LearnedModel {
                 card.model_bytes
             )));
         }
-        let sha = sha256_hex(&bytes);
+        let sha = sha256_hex(bytes);
         if sha != card.model_sha256 {
             return Err(checksum(format!(
                 "SHA-256 is {sha}, the card says {}",
@@ -239,11 +248,10 @@ impl LearnedModel {
             )));
         }
 
-        let proto =
-            pb::ModelProto::decode(bytes.as_slice()).map_err(|e| ModelLoadError::Decode {
-                path: path.clone(),
-                reason: e.to_string(),
-            })?;
+        let proto = pb::ModelProto::decode(bytes).map_err(|e| ModelLoadError::Decode {
+            path: path.clone(),
+            reason: e.to_string(),
+        })?;
         check_proto_against_card(&proto, &card).map_err(mismatch)?;
 
         let tract_err = |e: TractError| ModelLoadError::Tract {
@@ -331,7 +339,7 @@ impl LearnedModel {
         }
         for ((data, dims), spec) in inputs.iter().zip(&self.input_dims).zip(&self.card.inputs) {
             let per_sample: usize = dims.iter().product();
-            if data.len() != batch * per_sample {
+            if batch.checked_mul(per_sample) != Some(data.len()) {
                 return Err(RunError::InputLength {
                     model: name.clone(),
                     input: spec.name.clone(),
@@ -373,7 +381,20 @@ impl LearnedModel {
     }
 }
 
-/// Per-sample dims of the card's tensors; each must be `["N", fixed...]`.
+/// Parses a card's JSON text; `card_path` only names it in errors.
+pub fn parse_card(text: &str, card_path: &Path) -> Result<ModelCard, ModelLoadError> {
+    serde_json::from_str(text).map_err(|source| ModelLoadError::ParseCard {
+        path: card_path.to_path_buf(),
+        source,
+    })
+}
+
+/// Most values one sample of a tensor may hold (a card is outside data: its shapes are checked
+/// before the smoke run allocates a sample of each input). The largest shipped input is 625 × 4.
+pub const MAX_SAMPLE_VALUES: usize = 1 << 24;
+
+/// Per-sample dims of the card's tensors; each must be `["N", fixed...]` with at most
+/// [`MAX_SAMPLE_VALUES`] values per sample.
 fn spec_dims(specs: &[TensorSpec], what: &str) -> Result<Vec<Vec<usize>>, String> {
     if specs.is_empty() {
         return Err(format!("the card lists no {what}s"));
@@ -396,12 +417,23 @@ fn spec_dims(specs: &[TensorSpec], what: &str) -> Result<Vec<Vec<usize>>, String
                     ))
                 }
             }
-            s.per_sample_dims().ok_or_else(|| {
+            let dims = s.per_sample_dims().ok_or_else(|| {
                 format!(
                     "{what} `{}`: only the first dimension may be symbolic",
                     s.name
                 )
-            })
+            })?;
+            dims.iter()
+                .try_fold(1usize, |acc, &d| acc.checked_mul(d))
+                .filter(|&n| n <= MAX_SAMPLE_VALUES)
+                .ok_or_else(|| {
+                    format!(
+                        "{what} `{}`: shape {} holds more than {MAX_SAMPLE_VALUES} values per sample",
+                        s.name,
+                        shape_text(&s.shape)
+                    )
+                })?;
+            Ok(dims)
         })
         .collect()
 }
@@ -465,6 +497,13 @@ fn check_facts(model: &TypedModel, card: &ModelCard) -> Result<(), String> {
     ];
     for (what, outlets, specs) in sides {
         let outlets = outlets.map_err(|e| tract_reason(&e))?;
+        if outlets.len() != specs.len() {
+            return Err(format!(
+                "the graph has {} {what}s, the card lists {}",
+                outlets.len(),
+                specs.len()
+            ));
+        }
         for (outlet, spec) in outlets.iter().zip(specs.iter()) {
             let fact = model.outlet_fact(*outlet).map_err(|e| tract_reason(&e))?;
             if fact.datum_type != f32::datum_type() {

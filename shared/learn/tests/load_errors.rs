@@ -331,3 +331,36 @@ fn run_refuses_wrong_inputs() {
         other => panic!("expected InputCount, got {other:?}"),
     }
 }
+
+#[test]
+fn a_card_whose_shapes_overflow_or_are_huge_is_refused_before_any_allocation() {
+    let (_dir, path) = setup();
+    let bytes = std::fs::read(&path).expect("model");
+    let card_path = card_path_for(&path);
+    for dims in [
+        vec![Dim::Fixed(usize::MAX), Dim::Fixed(2)],
+        vec![Dim::Fixed(1 << 20), Dim::Fixed(1 << 20)],
+    ] {
+        let mut card = read_card(&path);
+        card.inputs[0].shape.truncate(1);
+        card.inputs[0].shape.extend(dims);
+        let err =
+            LearnedModel::from_parts(card, &card_path, &bytes, &path, None).expect_err("too large");
+        assert!(
+            matches!(err, ModelLoadError::CardMismatch { .. }),
+            "{err:?}"
+        );
+        assert_names(&err, &path, &["values per sample"]);
+    }
+    // The in-memory entry point is the loader itself: the same files load through it.
+    let card = vantage_learn::model::parse_card(
+        &std::fs::read_to_string(&card_path).expect("card"),
+        &card_path,
+    )
+    .expect("parses");
+    let model = LearnedModel::from_parts(card, &card_path, &bytes, &path, Some(ModelKind::GainMlp))
+        .expect("loads");
+    assert_eq!(model.input_lens(), vec![3]);
+    let err = vantage_learn::model::parse_card("{\"format\": 1", &card_path).expect_err("cut");
+    assert_names(&err, &card_path, &["not a valid card"]);
+}
