@@ -80,6 +80,7 @@ fn check_models_in(dir: &Path) {
     );
     let poses = poses(&golden);
     let n = poses.len();
+    assert!(n > 0, "golden.json has no poses");
 
     // G: all poses in one batched call.
     let g =
@@ -87,6 +88,7 @@ fn check_models_in(dir: &Path) {
     let mut rows = Vec::new();
     for p in &poses {
         let ours = coord_transform(p.dx, p.dy, p.yaw);
+        assert_eq!(ours.len(), p.coord.len(), "golden coord of another length");
         for (a, b) in ours.iter().zip(&p.coord) {
             assert!(
                 (a - b).abs() < 1e-9,
@@ -100,6 +102,7 @@ fn check_models_in(dir: &Path) {
         push_gain_mlp_row(&mut rows, p.dx, p.dy, p.yaw, &cond);
     }
     let out = g.run(n, &[&rows]).expect("G runs");
+    assert_eq!(out[0].len(), n, "G: one output per golden pose");
     for (p, v) in poses.iter().zip(&out[0]) {
         assert_close(
             f64::from(*v),
@@ -117,6 +120,7 @@ fn check_models_in(dir: &Path) {
         .flat_map(|p| cnn_pose_features(p.dx, p.dy, p.yaw))
         .collect();
     let out = cnn.run(n, &[&maps, &pose_rows]).expect("CNN runs");
+    assert_eq!(out[0].len(), n, "CNN: one output per golden pose");
     for (p, v) in poses.iter().zip(&out[0]) {
         assert_close(
             f64::from(*v),

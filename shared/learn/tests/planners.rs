@@ -61,6 +61,7 @@ fn gain_adapters_reproduce_the_published_outputs_in_one_batch() {
     };
     let g = golden();
     let poses = g["poses"].as_array().unwrap();
+    assert!(!poses.is_empty(), "golden.json has no poses");
     let candidates: Vec<Candidate> = poses
         .iter()
         .map(|p| {
@@ -83,6 +84,11 @@ fn gain_adapters_reproduce_the_published_outputs_in_one_batch() {
         let mut gain = ModelGain::new(file, model).unwrap();
         let mut out = Vec::new();
         gain.evaluate(&ctx, &candidates, &mut out).unwrap();
+        assert_eq!(
+            (out.len(), candidates.len()),
+            (poses.len(), poses.len()),
+            "{file}: one gain per golden pose"
+        );
         for (p, got) in poses.iter().zip(&out) {
             let want = p[key].as_f64().unwrap();
             assert!(
