@@ -9,7 +9,7 @@
 use crate::encoding::LocalMap;
 use crate::frontier::{is_local_minimum, ReachableFrom};
 use crate::global::{plan_drive, plan_teleport, GlobalParams};
-use crate::grid::{GridPose, OccupancyGrid};
+use crate::grid::{Cell, GridPose, OccupancyGrid};
 use crate::motion::{MotionModel, RobotProfile};
 use crate::planner::{LocalPlan, LocalPlanner, PlanContext, RaycastGain};
 use crate::sensor::{Sensor, SensorModel};
@@ -210,7 +210,8 @@ pub enum EndReason {
 pub struct ProgressPoint {
     /// Simulated time (s).
     pub time_s: f64,
-    /// Known cells (the authors' "explored area").
+    /// Known cells of the explorable area (the authors' "explored area" counts known cells
+    /// anywhere; here cells outside the explorable area do not count, so the fraction is ≤ 1).
     pub known_cells: usize,
 }
 
@@ -261,7 +262,7 @@ pub struct EpisodeResult {
 }
 
 impl EpisodeResult {
-    /// Explored fraction (known / explorable; may slightly exceed 1, as in the original) at the end.
+    /// Explored fraction at the end: known cells of the explorable area / its size (never above 1).
     pub fn explored_fraction(&self) -> f64 {
         self.series.last().map_or(0.0, |p| {
             p.known_cells as f64 / self.explorable_cells.max(1) as f64
@@ -362,7 +363,20 @@ pub fn run_episode(
         config.segment_check,
         config.startup_scan_m,
     );
-    let explorable = world.explorable_area(&start);
+    // The explored count is the known cells *of the explorable area*: the authors count every
+    // known cell, so wall corners seen diagonally (outside the dilated free component) pushed
+    // their fraction past 100 % (100.06 % on the demo maze, docs/original-code.md §1.5).
+    let mask = world.explorable_mask(&start);
+    let explorable = mask.iter().filter(|b| **b).count();
+    let explored = |robot: &Robot| -> usize {
+        robot
+            .observed
+            .cells()
+            .iter()
+            .zip(&mask)
+            .filter(|(c, m)| **m && **c != Cell::Unknown)
+            .count()
+    };
     let mut state = Runner {
         series: Vec::new(),
         time_s: 0.0,
@@ -384,13 +398,14 @@ pub fn run_episode(
     let mut iterations = 0;
     let end_reason = loop {
         iterations += 1;
+        let known = explored(&robot);
         state.series.push(ProgressPoint {
             time_s: state.time_s,
-            known_cells: robot.known_cells(),
+            known_cells: known,
         });
         observe(Progress {
             time_s: state.time_s,
-            fraction: robot.known_cells() as f64 / explorable.max(1) as f64,
+            fraction: known as f64 / explorable.max(1) as f64,
         });
         if state.time_s > state.max_time_s {
             break EndReason::TimeLimit;
@@ -450,7 +465,7 @@ pub fn run_episode(
     };
     state.series.push(ProgressPoint {
         time_s: state.time_s,
-        known_cells: robot.known_cells(),
+        known_cells: explored(&robot),
     });
     Ok(EpisodeResult {
         method: planner.name(),

@@ -325,17 +325,20 @@ impl World {
     /// Explorable area (cells): the 4-connected free component containing the start (floored, as the
     /// authors do), dilated once with the 4-neighbour cross so that bounding walls count.
     pub fn explorable_area(&self, start: &GridPose) -> usize {
+        self.explorable_mask(start).iter().filter(|b| **b).count()
+    }
+
+    /// The cells of [`World::explorable_area`], x-major like the grid (all false when the start is
+    /// not on a free cell).
+    pub fn explorable_mask(&self, start: &GridPose) -> Vec<bool> {
         let g = &self.truth;
         let (sx, sy) = (start.position.x as i64, start.position.y as i64);
         if g.get_checked(sx, sy) != Some(Cell::Free) {
-            return 0;
+            return vec![false; g.cells().len()];
         }
         let free: Vec<bool> = g.cells().iter().map(|c| *c == Cell::Free).collect();
         let comp = component_4(&free, g.size_x(), g.size_y(), (sx as usize, sy as usize));
         dilate_cross(&comp, g.size_x(), g.size_y())
-            .iter()
-            .filter(|b| **b)
-            .count()
     }
 }
 
