@@ -10,6 +10,7 @@
 //! (metres, seconds, radians) at interfaces; inside, positions are grid coordinates in voxels (see
 //! [`grid`]).
 
+pub mod audit;
 pub mod builtin;
 pub mod encoding;
 pub mod episode;

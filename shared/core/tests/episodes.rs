@@ -3,11 +3,11 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use vantage_core::audit::audit_trajectory;
 use vantage_core::builtin::{demo_maze, generated};
 use vantage_core::planner::nbvp::NbvpPlanner;
 use vantage_core::planner::{LocalPlanner, SamplingPlanner};
-use vantage_core::sim::segment_all;
-use vantage_core::{run_episode, Cell, EndReason, EpisodeConfig, EpisodeResult, Preset};
+use vantage_core::{run_episode, EndReason, EpisodeConfig, EpisodeResult, Preset};
 
 fn run(
     world_start: (vantage_core::World, vantage_core::GridPose),
@@ -30,16 +30,29 @@ fn run(
     r
 }
 
+/// The run's own bookkeeping, and an audit of the driven trajectory against the ground truth that
+/// shares no code with the simulator's move checks (`vantage_core::audit`): a collision the
+/// simulator let through would show here.
 fn check_consistent(r: &EpisodeResult, truth: &vantage_core::OccupancyGrid) {
-    for w in r.trajectory.windows(2) {
-        if !w[1].teleported {
-            let (a, b) = (w[0].pose.position, w[1].pose.position);
-            assert!(
-                segment_all(truth, a, b - a, r.config.segment_check, |c| c == Cell::Free),
-                "driven segment {a:?} -> {b:?} crosses an obstacle"
-            );
-        }
-    }
+    let audit = audit_trajectory(truth, r);
+    assert!(
+        audit.violations.is_empty(),
+        "{}: the driven trajectory hits the ground truth: {:?}",
+        r.method,
+        &audit.violations[..audit.violations.len().min(5)]
+    );
+    assert!(audit.segments > 0, "nothing was driven");
+    assert!(
+        (audit.driven_vox - r.distance_vox).abs() <= 1e-6 * r.distance_vox.max(1.0),
+        "reported distance {} vox, the trajectory is {} vox long",
+        r.distance_vox,
+        audit.driven_vox
+    );
+    assert!(
+        r.explored_fraction() <= 1.0,
+        "explored {} of the explorable area",
+        r.explored_fraction()
+    );
     assert_eq!(r.collisions, 0, "{}: no collision in any episode", r.method);
     assert_eq!(
         r.plan_ms.len(),
@@ -126,5 +139,8 @@ fn nbvp_completes_a_generated_maze() {
         r.end_time_s / 60.0,
         r.explored_fraction()
     );
-    assert!(r.explored_fraction() > 0.5);
+    // RH-NBVP completes this maze like the Uniform planner does (the paper's Table II has it
+    // complete every world, slower): the whole explorable area, not half of it.
+    assert_eq!(r.end_reason, EndReason::Complete);
+    assert!(r.explored_fraction() > 0.99, "{}", r.explored_fraction());
 }

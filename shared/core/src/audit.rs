@@ -1,0 +1,212 @@
+//! An after-the-fact audit of a driven trajectory against the ground truth, independent of the
+//! simulator: it shares no code with the move-acceptance checks of [`crate::sim`] (no
+//! `segment_all`, no `traverse_cells`), only the grid's cell convention (cell centres at integers,
+//! round half to even).
+//!
+//! Every pose must lie on a free cell; every driven segment is sampled every 1/64 voxel and each
+//! sample's cell must be free, and where two samples in a row change cell diagonally at least one
+//! of the two cells beside the corner must be free (a point robot cannot squeeze between two
+//! obstacles that touch at a corner). Teleports (the paper preset's global moves) are not driven:
+//! only their target pose is checked. The audit also adds up the driven length, which must equal
+//! the distance the episode reports.
+
+use crate::episode::EpisodeResult;
+use crate::grid::{Cell, OccupancyGrid};
+use nalgebra::Point2;
+
+/// Samples per voxel along a driven segment.
+pub const SAMPLES_PER_VOXEL: f64 = 64.0;
+
+/// What the audit found wrong with one trajectory point or segment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Violation {
+    /// Index of the trajectory point (the segment's end for a segment).
+    pub index: usize,
+    /// What is wrong, with the cell and the positions (grid coordinates).
+    pub problem: String,
+}
+
+/// The audit of one episode.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Audit {
+    /// Driven (non-teleport) segments checked.
+    pub segments: usize,
+    /// Their total length (voxels).
+    pub driven_vox: f64,
+    /// Everything that went through or onto an obstacle (empty for a clean run).
+    pub violations: Vec<Violation>,
+}
+
+fn cell_of(p: Point2<f64>) -> (i64, i64) {
+    (p.x.round_ties_even() as i64, p.y.round_ties_even() as i64)
+}
+
+fn free(truth: &OccupancyGrid, (x, y): (i64, i64)) -> bool {
+    truth.get_checked(x, y) == Some(Cell::Free)
+}
+
+/// Audits `result.trajectory` against `truth` (see the module doc).
+pub fn audit_trajectory(truth: &OccupancyGrid, result: &EpisodeResult) -> Audit {
+    let mut audit = Audit::default();
+    let traj = &result.trajectory;
+    for (i, p) in traj.iter().enumerate() {
+        let q = p.pose.position;
+        if !(q.x.is_finite() && q.y.is_finite() && p.pose.yaw_rad.is_finite()) {
+            audit.violations.push(Violation {
+                index: i,
+                problem: format!("pose {:?} is not finite", p.pose),
+            });
+        } else if !free(truth, cell_of(q)) {
+            audit.violations.push(Violation {
+                index: i,
+                problem: format!(
+                    "pose ({:.3}, {:.3}) is on cell {:?}, which is not free",
+                    q.x,
+                    q.y,
+                    cell_of(q)
+                ),
+            });
+        }
+    }
+    for (i, w) in traj.windows(2).enumerate() {
+        if w[1].teleported {
+            continue;
+        }
+        let (a, b) = (w[0].pose.position, w[1].pose.position);
+        let d = b - a;
+        let len = d.norm();
+        if !len.is_finite() {
+            continue; // reported above
+        }
+        audit.segments += 1;
+        audit.driven_vox += len;
+        let n = (len * SAMPLES_PER_VOXEL).ceil().max(1.0) as usize;
+        let mut prev = cell_of(a);
+        for k in 1..=n {
+            let c = cell_of(a + d * (k as f64 / n as f64));
+            let problem = if !free(truth, c) {
+                Some(format!("passes through cell {c:?}, which is not free"))
+            } else if c.0 != prev.0
+                && c.1 != prev.1
+                && !free(truth, (prev.0, c.1))
+                && !free(truth, (c.0, prev.1))
+            {
+                Some(format!(
+                    "squeezes between the obstacles at {:?} and {:?}",
+                    (prev.0, c.1),
+                    (c.0, prev.1)
+                ))
+            } else {
+                None
+            };
+            if let Some(problem) = problem {
+                audit.violations.push(Violation {
+                    index: i + 1,
+                    problem: format!(
+                        "segment ({:.3}, {:.3}) -> ({:.3}, {:.3}) {problem}",
+                        a.x, a.y, b.x, b.y
+                    ),
+                });
+                break;
+            }
+            prev = c;
+        }
+    }
+    audit
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::episode::{EndReason, EpisodeConfig, Preset, TrajectoryPoint};
+    use crate::grid::GridPose;
+    use crate::mapfile::parse_text_grid;
+    use std::path::Path;
+
+    fn result(truth: &OccupancyGrid, points: &[(f64, f64, bool)]) -> EpisodeResult {
+        EpisodeResult {
+            method: "test".into(),
+            world: "test".into(),
+            config: EpisodeConfig::preset(Preset::Default, truth.resolution_m()),
+            explorable_cells: 1,
+            series: Vec::new(),
+            end_reason: EndReason::Complete,
+            end_time_s: 0.0,
+            distance_vox: 0.0,
+            local_steps: 0,
+            global_calls: Default::default(),
+            plan_ms: Vec::new(),
+            true_utility: Vec::new(),
+            collisions: 0,
+            trajectory: points
+                .iter()
+                .map(|&(x, y, teleported)| TrajectoryPoint {
+                    pose: GridPose::new(Point2::new(x, y), 0.0),
+                    teleported,
+                })
+                .collect(),
+            last_plan: None,
+            final_map: truth.clone(),
+        }
+    }
+
+    #[test]
+    fn the_audit_finds_walls_corners_and_bad_poses_and_passes_clean_paths() {
+        // x = line, y = column: a wall at x = 2 with doors at y = 3 and y = 5; the obstacles
+        // (4, 2) and (5, 3) touch at a corner.
+        let truth = parse_text_grid(
+            "#######\n#.....#\n###.#.#\n#.....#\n#.#...#\n#..#..#\n#.....#\n#######\n",
+            0.1,
+            Path::new("audit.txt"),
+        )
+        .expect("grid");
+        let a = audit_trajectory(
+            &truth,
+            &result(&truth, &[(1.0, 1.0, false), (1.0, 5.0, false)]),
+        );
+        assert!(a.violations.is_empty(), "{:?}", a.violations);
+        assert_eq!(a.segments, 1);
+        assert!((a.driven_vox - 4.0).abs() < 1e-12);
+        // Straight through the wall at x = 2.
+        let a = audit_trajectory(
+            &truth,
+            &result(&truth, &[(1.0, 1.0, false), (3.0, 1.0, false)]),
+        );
+        assert_eq!(a.violations.len(), 1, "{:?}", a.violations);
+        assert!(
+            a.violations[0].problem.contains("(2, 1)"),
+            "{:?}",
+            a.violations
+        );
+        // Through the door: clean.
+        let a = audit_trajectory(
+            &truth,
+            &result(&truth, &[(1.0, 3.0, false), (3.0, 3.0, false)]),
+        );
+        assert!(a.violations.is_empty(), "{:?}", a.violations);
+        // (4, 3) -> (5, 2) runs through the corner that (4, 2) and (5, 3) share: both ends free,
+        // every sample on a free cell, yet no robot fits through.
+        let a = audit_trajectory(
+            &truth,
+            &result(&truth, &[(4.0, 3.0, false), (5.0, 2.0, false)]),
+        );
+        assert!(
+            a.violations.iter().any(|v| v.problem.contains("squeezes")),
+            "{:?}",
+            a.violations
+        );
+        // A teleport through the wall is not driven; its target must still be free.
+        let a = audit_trajectory(
+            &truth,
+            &result(&truth, &[(1.0, 1.0, false), (3.0, 1.0, true)]),
+        );
+        assert!(a.violations.is_empty() && a.segments == 0, "{a:?}");
+        let a = audit_trajectory(
+            &truth,
+            &result(&truth, &[(1.0, 1.0, false), (2.0, 1.0, true)]),
+        );
+        assert!(a.violations[0].problem.contains("not free"), "{a:?}");
+        let a = audit_trajectory(&truth, &result(&truth, &[(f64::NAN, 1.0, false)]));
+        assert!(a.violations[0].problem.contains("not finite"), "{a:?}");
+    }
+}
