@@ -133,6 +133,18 @@ fn allowed() -> BTreeMap<String, BTreeSet<&'static str>> {
         "vantage",
         &["vantage-core", "vantage-learn", "vantage-train"],
     );
+    // The fuzz targets' bodies: every decoder of outside data, from the map files to the runtime's
+    // deploy files (so it reaches the transports through the runtime; no binary links it).
+    set(
+        "vantage-fuzz",
+        &[
+            "vantage-core",
+            "vantage-learn",
+            "vantage-msgs",
+            "vantage-bus",
+            "vantage-runtime",
+        ],
+    );
     for s in SERVICES {
         let base: &[&'static str] = &[
             "vantage-runtime",
@@ -196,6 +208,7 @@ fn only_training_reaches_burn_and_only_the_runtime_reaches_a_transport() {
         );
         let transports = name == "vantage-bus"
             || name == "vantage-runtime"
+            || name == "vantage-fuzz"
             || name
                 .strip_prefix("vantage-")
                 .is_some_and(|s| SERVICES.contains(&s));
