@@ -10,6 +10,7 @@ mod learning;
 mod methods;
 mod plot;
 mod render;
+mod soak;
 mod up;
 mod worlds;
 
@@ -39,6 +40,9 @@ enum Command {
     Train(learning::TrainArgs),
     /// Import the authors' published weights (*.npz) as ONNX + card.
     ImportPublished(learning::ImportArgs),
+    /// Run many seeded episodes over mazes, cluttered worlds and map files; fail on any panic,
+    /// collision (audited against the ground truth) or inconsistent metric.
+    Soak(soak::SoakArgs),
     /// Start the runtime services that a deploy file assigns to this host, and supervise them.
     Up(up::UpArgs),
 }
@@ -63,6 +67,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::DatasetMerge(args) => learning::run_merge(args),
         Command::Train(args) => learning::run_train(args),
         Command::ImportPublished(args) => learning::run_import(args),
+        Command::Soak(args) => soak::run(args),
         Command::Up(args) => up::run(args),
     }
 }
