@@ -254,20 +254,38 @@ impl LearnedModel {
         })?;
         check_proto_against_card(&proto, &card).map_err(mismatch)?;
 
+        check_graph_names(&proto).map_err(|reason| ModelLoadError::Decode {
+            path: path.clone(),
+            reason,
+        })?;
+
         let tract_err = |e: TractError| ModelLoadError::Tract {
             path: path.clone(),
             reason: tract_reason(&e),
         };
-        let typed = tract_onnx::onnx()
-            .model_for_proto_model(&proto)
-            .map_err(tract_err)?;
-        let typed = typed.into_typed().map_err(tract_err)?;
-        check_facts(&typed, &card).map_err(mismatch)?;
-        let plan = typed
-            .into_optimized()
-            .map_err(tract_err)?
-            .into_runnable()
-            .map_err(tract_err)?;
+        // tract is a dependency that indexes maps by name and asserts on graphs it does not
+        // expect (found by the `onnx` fuzz target): a panic inside it is a bad file, not a crash.
+        let prepared = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let typed = tract_onnx::onnx()
+                .model_for_proto_model(&proto)
+                .map_err(tract_err)?;
+            let typed = typed.into_typed().map_err(tract_err)?;
+            check_facts(&typed, &card).map_err(mismatch)?;
+            typed
+                .into_optimized()
+                .map_err(tract_err)?
+                .into_runnable()
+                .map_err(tract_err)
+        }));
+        let plan = match prepared {
+            Ok(plan) => plan?,
+            Err(panic) => {
+                return Err(ModelLoadError::Tract {
+                    path: path.clone(),
+                    reason: format!("tract panicked: {}", panic_text(&panic)),
+                })
+            }
+        };
 
         let model = Self {
             plan,
@@ -379,6 +397,55 @@ impl LearnedModel {
             })
             .collect()
     }
+}
+
+fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
+    panic
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_else(|| "(no message)".into())
+}
+
+/// Every value a node reads or the graph outputs is a graph input, an initializer or some node's
+/// output (tract panics on a dangling graph output name).
+fn check_graph_names(proto: &pb::ModelProto) -> Result<(), String> {
+    let graph = proto.graph.as_ref().ok_or("the ONNX file has no graph")?;
+    let known: std::collections::HashSet<&str> = graph
+        .input
+        .iter()
+        .map(|v| v.name.as_str())
+        .chain(graph.initializer.iter().map(|t| t.name.as_str()))
+        .chain(
+            graph
+                .node
+                .iter()
+                .flat_map(|n| n.output.iter().map(String::as_str)),
+        )
+        .collect();
+    for node in &graph.node {
+        if let Some(bad) = node
+            .input
+            .iter()
+            .find(|i| !i.is_empty() && !known.contains(i.as_str()))
+        {
+            return Err(format!(
+                "node `{}` reads `{bad}`, which nothing produces",
+                node.name
+            ));
+        }
+    }
+    if let Some(bad) = graph
+        .output
+        .iter()
+        .find(|o| !known.contains(o.name.as_str()))
+    {
+        return Err(format!(
+            "graph output `{}` is produced by no node",
+            bad.name
+        ));
+    }
+    Ok(())
 }
 
 /// Parses a card's JSON text; `card_path` only names it in errors.

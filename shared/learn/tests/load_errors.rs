@@ -364,3 +364,21 @@ fn a_card_whose_shapes_overflow_or_are_huge_is_refused_before_any_allocation() {
     let err = vantage_learn::model::parse_card("{\"format\": 1", &card_path).expect_err("cut");
     assert_names(&err, &card_path, &["not a valid card"]);
 }
+
+#[test]
+fn a_graph_output_that_nothing_produces_is_a_decode_error_not_a_tract_panic() {
+    // Found by the `onnx` fuzz target: tract indexed its name map with the output's name.
+    use prost::Message;
+    let (_dir, path) = setup();
+    let bytes = std::fs::read(&path).expect("model");
+    let mut proto = vantage_learn::pb::ModelProto::decode(bytes.as_slice()).expect("decodes");
+    proto.graph.as_mut().expect("graph").output[0].name = "nowhere".into();
+    let bytes = proto.encode_to_vec();
+    let mut card = read_card(&path);
+    card.outputs[0].name = "nowhere".into();
+    card.stamp(&bytes);
+    let err = LearnedModel::from_parts(card, &card_path_for(&path), &bytes, &path, None)
+        .expect_err("dangling output");
+    assert!(matches!(err, ModelLoadError::Decode { .. }), "{err:?}");
+    assert_names(&err, &path, &["nowhere", "produced by no node"]);
+}
