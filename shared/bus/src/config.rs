@@ -30,6 +30,7 @@ listen = []
 connect = []
 multicast_scouting = false
 gossip_scouting = false
+lease_s = 10.0
 
 [bus.iceoryx2]
 domain = "vantage"
@@ -145,7 +146,7 @@ pub struct TlsSettings {
 }
 
 /// `[bus.zenoh]`.
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ZenohSettings {
     /// Endpoints to listen on, e.g. `tcp/0.0.0.0:7447`.
@@ -156,9 +157,36 @@ pub struct ZenohSettings {
     pub multicast_scouting: bool,
     /// Gossip scouting over established links (off unless a deploy turns it on).
     pub gossip_scouting: bool,
+    /// A link silent this long (seconds) is declared dead and re-dialled (Zenoh's
+    /// `transport/link/tx/lease`; keep-alives go out four times per lease).
+    pub lease_s: f64,
     /// TLS files, needed for `tls/` endpoints.
     #[serde(default)]
     pub tls: Option<TlsSettings>,
+    /// Zenoh access control of this process's session. Never read from a file: the runtime
+    /// derives it from the deploy file's `[up]` section (`vantage_runtime::deploy`), so the rules
+    /// follow which service publishes what.
+    #[serde(skip)]
+    pub access: Option<AccessPolicy>,
+}
+
+/// Who may do what on a Zenoh session of a host that other hosts can reach (mapped onto Zenoh's
+/// `access_control`, default deny): peers on `local_interfaces` (this host's own services, over
+/// loopback) may do everything; peers whose TLS certificate names one of `remote_common_names`
+/// may subscribe to, query and receive anything under `key_space`, but put only on
+/// `remote_put_keys` and declare liveliness only on `remote_token_keys`; anybody else nothing.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct AccessPolicy {
+    /// Network interfaces of this host's own peers, e.g. `lo`.
+    pub local_interfaces: Vec<String>,
+    /// Certificate common names (CN) of the other host's peers.
+    pub remote_common_names: Vec<String>,
+    /// Everything the hosts share, e.g. `vantage/tb3/**`.
+    pub key_space: String,
+    /// Keys the other host may put on (the topics its services publish).
+    pub remote_put_keys: Vec<String>,
+    /// Keys the other host may declare liveliness tokens on (its services' tokens).
+    pub remote_token_keys: Vec<String>,
 }
 
 /// `[bus.iceoryx2]` (raw form, validated into [`IoxSettings`]).
@@ -281,6 +309,7 @@ impl BusConfig {
         for (key, v) in [
             ("bus.health_period_s", raw.health_period_s),
             ("bus.stop_grace_s", raw.stop_grace_s),
+            ("bus.zenoh.lease_s", raw.zenoh.lease_s),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ConfigError::invalid(
@@ -297,6 +326,9 @@ impl BusConfig {
                 check_endpoint(ep, raw.zenoh.tls.is_some())
                     .map_err(|r| ConfigError::invalid(format!("bus.zenoh.{list}[{i}]"), r))?;
             }
+        }
+        if let Some(tls) = &raw.zenoh.tls {
+            check_tls_files(tls)?;
         }
         let iox = validate_iox(raw.iceoryx2)?;
         let cfg = Self {
@@ -366,6 +398,28 @@ fn validate_iox(raw: RawIox) -> Result<IoxSettings, ConfigError> {
         max_nodes: raw.max_nodes,
         initial_slice_len: raw.initial_slice_len,
     })
+}
+
+/// Every file named in `[bus.zenoh.tls]` must be readable now: a missing certificate is reported
+/// with its key at start-up, not as a failed handshake later.
+fn check_tls_files(tls: &TlsSettings) -> Result<(), ConfigError> {
+    for (key, path) in [
+        ("root_ca_certificate", &tls.root_ca_certificate),
+        ("listen_certificate", &tls.listen_certificate),
+        ("listen_private_key", &tls.listen_private_key),
+        ("connect_certificate", &tls.connect_certificate),
+        ("connect_private_key", &tls.connect_private_key),
+    ] {
+        if let Some(p) = path {
+            std::fs::File::open(p).map_err(|e| {
+                ConfigError::invalid(
+                    format!("bus.zenoh.tls.{key}"),
+                    format!("{}: {e}", p.display()),
+                )
+            })?;
+        }
+    }
+    Ok(())
 }
 
 /// `tcp/HOST:PORT`, `udp/HOST:PORT` or `tls/HOST:PORT` (tls only with `[bus.zenoh.tls]`).

@@ -41,8 +41,8 @@ pub use bus::{
     AliveToken, Bus, Carrier, Direction, PortInfo, Publisher, RawPublisher, Stats, Subscriber,
 };
 pub use config::{
-    BusConfig, ConfigError, IoxSettings, IoxWake, Settings, SettingsBuilder, TransportKind,
-    ZenohSettings,
+    AccessPolicy, BusConfig, ConfigError, IoxSettings, IoxWake, Settings, SettingsBuilder,
+    TransportKind, ZenohSettings,
 };
 pub use error::{BusError, PublishError};
 pub use fixed::{FixedLaserScan, FixedLocalMap, FixedShape, ToFixedError};

@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use zenoh::Wait;
 
-use crate::config::{TlsSettings, ZenohSettings};
+use crate::config::{AccessPolicy, TlsSettings, ZenohSettings};
 use crate::error::BusError;
 use crate::memory::ByteCallback;
 
@@ -32,6 +32,10 @@ pub fn zenoh_config(s: &ZenohSettings) -> Result<zenoh::Config, BusError> {
         json(&s.multicast_scouting.into()),
     )?;
     set("scouting/gossip/enabled", json(&s.gossip_scouting.into()))?;
+    set(
+        "transport/link/tx/lease",
+        json(&((s.lease_s * 1000.0).round() as u64).into()),
+    )?;
     if let Some(TlsSettings {
         root_ca_certificate,
         listen_certificate,
@@ -75,7 +79,72 @@ pub fn zenoh_config(s: &ZenohSettings) -> Result<zenoh::Config, BusError> {
             json(&(*enable_mtls).into()),
         )?;
     }
+    if let Some(access) = &s.access {
+        set("access_control", access_control(access).to_string())?;
+    }
     Ok(c)
+}
+
+/// Every message kind of Zenoh's access control.
+const ALL_ACL_MESSAGES: [&str; 9] = [
+    "put",
+    "delete",
+    "declare_subscriber",
+    "query",
+    "declare_queryable",
+    "reply",
+    "liveliness_token",
+    "declare_liveliness_subscriber",
+    "liveliness_query",
+];
+
+/// The `access_control` section of the Zenoh config for `a` (Zenoh 1.x: rules, subjects,
+/// policies; default deny, a deny never needed: what is not allowed is refused).
+pub fn access_control(a: &AccessPolicy) -> serde_json::Value {
+    use serde_json::json;
+    let mut rules = vec![
+        json!({"id": "local-all", "permission": "allow", "flows": ["ingress", "egress"],
+               "messages": ALL_ACL_MESSAGES, "key_exprs": ["**"]}),
+        // The other host receives whatever it subscribed to, and answers to its queries.
+        json!({"id": "remote-out", "permission": "allow", "flows": ["egress"],
+               "messages": ALL_ACL_MESSAGES, "key_exprs": [a.key_space]}),
+        // It may subscribe and ask who is alive.
+        json!({"id": "remote-in-interest", "permission": "allow", "flows": ["ingress"],
+               "messages": ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
+               "key_exprs": [a.key_space]}),
+    ];
+    let mut remote_rules = vec!["remote-out", "remote-in-interest"];
+    if !a.remote_put_keys.is_empty() {
+        rules.push(
+            json!({"id": "remote-in-put", "permission": "allow", "flows": ["ingress"],
+                          "messages": ["put"], "key_exprs": a.remote_put_keys}),
+        );
+        remote_rules.push("remote-in-put");
+    }
+    if !a.remote_token_keys.is_empty() {
+        rules.push(json!({"id": "remote-in-alive", "permission": "allow", "flows": ["ingress"],
+                          "messages": ["liveliness_token", "reply"], "key_exprs": a.remote_token_keys}));
+        remote_rules.push("remote-in-alive");
+    }
+    let mut subjects = Vec::new();
+    let mut policies = Vec::new();
+    if !a.local_interfaces.is_empty() {
+        subjects.push(json!({"id": "this-host", "interfaces": a.local_interfaces}));
+        policies
+            .push(json!({"id": "this-host", "rules": ["local-all"], "subjects": ["this-host"]}));
+    }
+    if !a.remote_common_names.is_empty() {
+        subjects.push(json!({"id": "other-host", "cert_common_names": a.remote_common_names}));
+        policies
+            .push(json!({"id": "other-host", "rules": remote_rules, "subjects": ["other-host"]}));
+    }
+    json!({
+        "enabled": true,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": subjects,
+        "policies": policies,
+    })
 }
 
 pub(crate) async fn open(s: &ZenohSettings) -> Result<zenoh::Session, BusError> {

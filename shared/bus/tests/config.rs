@@ -205,14 +205,58 @@ fn a_missing_or_broken_deploy_file_names_the_file() {
 
 #[test]
 fn tls_settings_enable_tls_endpoints_and_reach_zenoh() {
-    let bus = bus_from(
-        "[bus.zenoh]\nconnect = [\"tls/robot.local:7447\"]\n[bus.zenoh.tls]\nroot_ca_certificate = \"/etc/vantage/ca.pem\"\n",
-    )
+    let dir = std::env::temp_dir().join(format!("vantage-bus-tls-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp dir");
+    let ca = dir.join("ca.pem");
+    std::fs::write(&ca, "not checked here, only opened").expect("write");
+    let bus = bus_from(&format!(
+        "[bus.zenoh]\nconnect = [\"tls/robot.local:7447\"]\n[bus.zenoh.tls]\nroot_ca_certificate = {:?}\n",
+        ca.display().to_string()
+    ))
     .expect("tls config");
     let z = vantage_bus::zenoh_config(&bus.zenoh).expect("zenoh config");
     let json = format!("{z}");
     assert!(
-        json.contains("/etc/vantage/ca.pem") && json.contains("\"peer\""),
+        json.contains(&ca.display().to_string()) && json.contains("\"peer\""),
         "{json}"
     );
+    // A file that is not there is refused at start-up, naming the key and the file.
+    let err = error_naming(
+        "[bus.zenoh]\nconnect = [\"tls/robot.local:7447\"]\n[bus.zenoh.tls]\nroot_ca_certificate = \"/nonexistent/ca.pem\"\n",
+        "bus.zenoh.tls.root_ca_certificate",
+    );
+    assert!(err.contains("/nonexistent/ca.pem"), "{err}");
+    std::fs::remove_dir_all(&dir).expect("cleanup");
+}
+
+#[test]
+fn an_access_policy_becomes_a_zenoh_acl_that_zenoh_accepts() {
+    let mut bus = bus_from(BASE).expect("config");
+    bus.zenoh.listen = vec![];
+    bus.zenoh.access = Some(vantage_bus::AccessPolicy {
+        local_interfaces: vec!["lo".into()],
+        remote_common_names: vec!["laptop".into()],
+        key_space: "vantage/tb3/**".into(),
+        remote_put_keys: vec!["vantage/tb3/next_best_view".into()],
+        remote_token_keys: vec!["vantage/tb3/alive/gain".into()],
+    });
+    let z = vantage_bus::zenoh_config(&bus.zenoh).expect("zenoh config");
+    let json = format!("{z}");
+    for needle in [
+        "\"default_permission\":\"deny\"",
+        "\"cert_common_names\":[\"laptop\"]",
+        "vantage/tb3/next_best_view",
+    ] {
+        assert!(json.contains(needle), "no {needle} in {json}");
+    }
+    // Zenoh itself checks the rules when the session opens (unknown rule ids, empty lists, ...).
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .expect("runtime");
+    rt.block_on(async {
+        let session = zenoh::open(z).await.expect("zenoh accepts the ACL");
+        session.close().await.expect("close");
+    });
 }
