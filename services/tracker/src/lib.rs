@@ -8,7 +8,9 @@
 //!   out as `plan_request` / `cmd_vel`, a status report every `status_period_s`.
 //!
 //! Before the first request it waits until the services in `wait_for` are alive (liveliness tokens),
-//! then `startup_grace_s`, so no request is lost to a subscriber that is not there yet.
+//! then `startup_grace_s`, so no request is lost to a subscriber that is not there yet. Afterwards
+//! it listens to their heartbeats and holds the robot still while one is silent for
+//! `heartbeat_timeout_s` (the machine's watchdog).
 
 pub mod control;
 pub mod machine;
@@ -37,6 +39,7 @@ struct Raw {
     wait_for_timeout_s: f64,
     startup_grace_s: f64,
     status_period_s: f64,
+    heartbeat_timeout_s: f64,
 }
 
 /// `[tracker]`, validated.
@@ -60,6 +63,9 @@ pub struct TrackerConfig {
     pub startup_grace_s: f64,
     /// Wall seconds between status reports.
     pub status_period_s: f64,
+    /// Wall seconds without a heartbeat from a service of `wait_for` before the robot is halted
+    /// (0: never).
+    pub heartbeat_timeout_s: f64,
     /// Limits.
     pub profile: RobotProfile,
 }
@@ -91,6 +97,14 @@ impl TrackerConfig {
                 "must be ≥ 0",
             ));
         }
+        let health_period_s: f64 = section(s, "bus.health_period_s")?;
+        let t = r.heartbeat_timeout_s;
+        if !(t.is_finite() && (t == 0.0 || t > 2.0 * health_period_s)) {
+            return Err(RuntimeError::config(
+                "tracker.heartbeat_timeout_s",
+                format!("{t} must be 0 (no watchdog) or more than twice bus.health_period_s ({health_period_s} s)"),
+            ));
+        }
         Ok(Self {
             goal_tolerance_m: positive("tracker.goal_tolerance_m", r.goal_tolerance_m)?,
             yaw_tolerance_rad: positive("tracker.yaw_tolerance_rad", r.yaw_tolerance_rad)?,
@@ -101,6 +115,7 @@ impl TrackerConfig {
             wait_for_timeout_s: positive("tracker.wait_for_timeout_s", r.wait_for_timeout_s)?,
             startup_grace_s: r.startup_grace_s,
             status_period_s: positive("tracker.status_period_s", r.status_period_s)?,
+            heartbeat_timeout_s: t,
             profile: robot_profile(s)?,
         })
     }
@@ -143,6 +158,7 @@ impl Service for Tracker {
                 topics::MAP.name(),
                 topics::NEXT_BEST_VIEW.name(),
                 topics::GLOBAL_PATH.name(),
+                topics::HEALTH.name(),
             ],
             publishes: vec![
                 topics::PLAN_REQUEST.name(),
@@ -161,6 +177,7 @@ impl Service for Tracker {
         let mut maps = bus.subscriber(topics::MAP).await?;
         let mut nbvs = bus.subscriber(topics::NEXT_BEST_VIEW).await?;
         let mut paths = bus.subscriber(topics::GLOBAL_PATH).await?;
+        let mut beats = bus.subscriber(topics::HEALTH).await?;
         let req_pub = bus.publisher(topics::PLAN_REQUEST).await?;
         let cmd_pub = bus.publisher(topics::CMD_VEL).await?;
         let status_pub = bus.publisher(topics::TRACKER_STATUS).await?;
@@ -245,6 +262,10 @@ impl Service for Tracker {
                 },
                 g = paths.recv() => match g {
                     Some(g) => Event::GlobalPath { plan_seq: g.plan_seq, kind: g.kind, poses: g.poses },
+                    None => break,
+                },
+                h = beats.recv() => match h {
+                    Some(h) => Event::Heartbeat { service: h.service },
                     None => break,
                 },
                 _ = tick.tick() => Event::Tick,

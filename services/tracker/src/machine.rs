@@ -11,6 +11,13 @@
 //! `move_timeout_factor` × its ramp time (+ 2 s, simulated) counts as unreachable; an unanswered
 //! request is repeated after `plan_timeout_s` (wall) with a new seq. An empty global path ends the
 //! exploration.
+//!
+//! Watchdog: once the services are up, a service of `wait_for` that sends no heartbeat for
+//! `heartbeat_timeout_s` (wall; a planner on a laptop whose link is gone, a crashed mapper) halts
+//! the robot: zero velocity at once and every [`HALT_STOP_PERIOD_S`] while halted, the plan given
+//! up. When every one is heard again the cycle restarts with a new local plan.
+
+use std::collections::BTreeMap;
 
 use nalgebra::{Isometry2, Vector2};
 use vantage_core::episode::StuckCounter;
@@ -22,6 +29,12 @@ use crate::TrackerConfig;
 
 /// Wall seconds between two liveliness checks while waiting for the services.
 const ALIVE_CHECK_PERIOD_S: f64 = 0.25;
+
+/// Wall seconds between two zero-velocity commands while halted.
+pub const HALT_STOP_PERIOD_S: f64 = 0.05;
+
+/// Wall seconds between two "still halted" warnings.
+const HALT_LOG_PERIOD_S: f64 = 5.0;
 
 /// Below these speeds the robot counts as at rest (m/s, rad/s).
 const AT_REST_MPS: f64 = 0.05;
@@ -57,6 +70,11 @@ pub enum Event {
     },
     /// The answer to [`Command::CheckServices`]: the services alive now.
     ServicesAlive(Vec<String>),
+    /// A heartbeat of `service` arrived.
+    Heartbeat {
+        /// Its name.
+        service: String,
+    },
     /// A timer tick (the control period).
     Tick,
 }
@@ -147,6 +165,13 @@ pub enum Phase {
         /// Whether the goal was reached (else it was unreachable in time).
         reached: bool,
     },
+    /// A service of `wait_for` fell silent at wall second `since_s`: the robot is held still.
+    Halted {
+        /// Wall seconds.
+        since_s: f64,
+        /// The silent services.
+        silent: Vec<String>,
+    },
     /// No frontier left: exploration complete.
     Complete,
 }
@@ -165,6 +190,12 @@ pub struct TrackerMachine {
     map_stamp_s: f64,
     have_map: bool,
     last_alive_check_s: f64,
+    /// Wall second of the last heartbeat of each service.
+    last_heard_s: BTreeMap<String, f64>,
+    /// Wall second the watchdog started (the services were up).
+    watch_since_s: Option<f64>,
+    last_halt_stop_s: f64,
+    last_halt_log_s: f64,
 }
 
 impl TrackerMachine {
@@ -182,6 +213,10 @@ impl TrackerMachine {
             map_stamp_s: f64::NEG_INFINITY,
             have_map: false,
             last_alive_check_s: f64::NEG_INFINITY,
+            last_heard_s: BTreeMap::new(),
+            watch_since_s: None,
+            last_halt_stop_s: f64::NEG_INFINITY,
+            last_halt_log_s: f64::NEG_INFINITY,
         }
     }
 
@@ -234,6 +269,7 @@ impl TrackerMachine {
     pub fn step(&mut self, event: Event, now_s: f64) -> Vec<Command> {
         let mut out = Vec::new();
         self.absorb(event, now_s, &mut out);
+        self.watch(now_s, &mut out);
         self.progress(now_s, &mut out);
         out
     }
@@ -301,10 +337,70 @@ impl TrackerMachine {
                         self.phase = Phase::Grace {
                             until_s: now_s + self.cfg.startup_grace_s,
                         };
+                        self.watch_since_s = Some(now_s);
                     }
                 }
             }
+            Event::Heartbeat { service } => {
+                self.last_heard_s.insert(service, now_s);
+            }
             Event::Tick => {}
+        }
+    }
+
+    /// The services of `wait_for` not heard for `heartbeat_timeout_s` at wall second `now_s`.
+    fn silent(&self, now_s: f64, since_s: f64) -> Vec<String> {
+        self.cfg
+            .wait_for
+            .iter()
+            .filter(|w| {
+                let heard = self.last_heard_s.get(*w).copied().unwrap_or(since_s);
+                now_s - heard.max(since_s) > self.cfg.heartbeat_timeout_s
+            })
+            .cloned()
+            .collect()
+    }
+
+    /// The watchdog: halts when a service falls silent, resumes when all are heard again.
+    fn watch(&mut self, now_s: f64, out: &mut Vec<Command>) {
+        let Some(since_s) = self.watch_since_s else {
+            return;
+        };
+        if self.cfg.heartbeat_timeout_s <= 0.0 {
+            return;
+        }
+        let silent = self.silent(now_s, since_s);
+        match &self.phase {
+            Phase::Complete | Phase::WaitServices { .. } => {}
+            Phase::Halted { since_s: at, .. } if silent.is_empty() => {
+                tracing::info!(
+                    halted_s = now_s - at,
+                    "every service is heard again: resuming with a new plan"
+                );
+                self.phase = Phase::Grace { until_s: now_s };
+            }
+            Phase::Halted { since_s: at, .. } => {
+                if now_s - self.last_halt_log_s >= HALT_LOG_PERIOD_S {
+                    self.last_halt_log_s = now_s;
+                    tracing::warn!(?silent, halted_s = now_s - at, "still halted: no heartbeat");
+                }
+            }
+            _ if !silent.is_empty() => {
+                tracing::warn!(
+                    ?silent,
+                    timeout_s = self.cfg.heartbeat_timeout_s,
+                    sim_time_s = self.sim_time_s(),
+                    "no heartbeat: stopping the robot until they are back"
+                );
+                out.push(Command::stop());
+                self.last_halt_stop_s = now_s;
+                self.last_halt_log_s = now_s;
+                self.phase = Phase::Halted {
+                    since_s: now_s,
+                    silent,
+                };
+            }
+            _ => {}
         }
     }
 
@@ -356,6 +452,12 @@ impl TrackerMachine {
             } => {
                 if self.map_stamp_s >= since_s {
                     self.after_move(seq, kind, reached, now_s, out);
+                }
+            }
+            Phase::Halted { .. } => {
+                if now_s - self.last_halt_stop_s >= HALT_STOP_PERIOD_S {
+                    self.last_halt_stop_s = now_s;
+                    out.push(Command::stop());
                 }
             }
             Phase::Complete => {}
@@ -534,6 +636,7 @@ mod tests {
             wait_for_timeout_s: 60.0,
             startup_grace_s: 1.0,
             status_period_s: 0.5,
+            heartbeat_timeout_s: 0.0,
             profile: RobotProfile::paper(),
         }
     }
@@ -860,5 +963,81 @@ mod tests {
         let (seq, state, d, _) = m.status();
         assert_eq!((seq, state), (1, TrackState::Following));
         assert!((d - 5.0).abs() < 1e-9, "{d}");
+    }
+
+    fn moving(cmds: &[Command]) -> bool {
+        cmds.iter().any(|c| {
+            matches!(c, Command::Velocity { linear_mps, angular_radps }
+                if linear_mps.norm() > 0.0 || angular_radps.abs() > 0.0)
+        })
+    }
+
+    #[test]
+    fn a_silent_service_halts_the_robot_until_it_is_heard_again() {
+        let mut c = cfg();
+        c.heartbeat_timeout_s = 1.0;
+        let mut m = TrackerMachine::new(c, 0.0);
+        m.step(Event::Tick, 0.0);
+        m.step(
+            Event::ServicesAlive(vec!["mapper".into(), "gain".into()]),
+            0.5,
+        );
+        let beat = |m: &mut TrackerMachine, s: &str, t: f64| {
+            m.step(
+                Event::Heartbeat {
+                    service: s.to_string(),
+                },
+                t,
+            )
+        };
+        beat(&mut m, "mapper", 1.5);
+        beat(&mut m, "gain", 1.5);
+        m.step(odom(1.0, 1.0, 0.0, 0.0, false), 1.6);
+        let cmds = m.step(map(100, 0.0), 1.6);
+        assert_eq!(
+            requests(&cmds),
+            vec![(1, PlanScope::Local, PlanReason::Start)]
+        );
+        m.step(
+            Event::NextBestView {
+                plan_seq: 1,
+                map_from_goal: Isometry2::new(Vector2::new(3.0, 1.0), 0.0),
+            },
+            1.7,
+        );
+        assert!(moving(&m.step(odom(1.2, 1.0, 0.0, 0.5, true), 1.8)));
+        // The mapper keeps beating, the gain service (a planner) falls silent after 1.5.
+        beat(&mut m, "mapper", 2.4);
+        assert!(moving(&m.step(odom(1.3, 1.0, 0.0, 0.6, true), 2.45)));
+        let cmds = m.step(odom(1.4, 1.0, 0.0, 0.7, true), 2.6);
+        assert_eq!(cmds, vec![Command::stop()], "halt at once");
+        assert_eq!(
+            m.phase(),
+            &Phase::Halted {
+                since_s: 2.6,
+                silent: vec!["gain".into()]
+            }
+        );
+        // Held still while halted: zero velocity every HALT_STOP_PERIOD_S, nothing else.
+        assert!(m.step(Event::Tick, 2.62).is_empty());
+        assert_eq!(m.step(Event::Tick, 2.7), vec![Command::stop()]);
+        let cmds = m.step(odom(1.45, 1.0, 0.0, 0.8, true), 2.8);
+        assert_eq!(cmds, vec![Command::stop()]);
+        // A late answer to the given-up plan does not move it.
+        let cmds = m.step(
+            Event::NextBestView {
+                plan_seq: 1,
+                map_from_goal: Isometry2::new(Vector2::new(3.0, 1.0), 0.0),
+            },
+            2.81,
+        );
+        assert!(!moving(&cmds));
+        // Heard again: a new local plan.
+        beat(&mut m, "mapper", 2.9);
+        let cmds = beat(&mut m, "gain", 3.0);
+        assert_eq!(
+            requests(&cmds),
+            vec![(2, PlanScope::Local, PlanReason::Start)]
+        );
     }
 }

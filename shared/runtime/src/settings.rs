@@ -84,6 +84,7 @@ wait_for = ["sim-bridge", "mapper", "cropper", "sampler", "gain", "frontier"]
 wait_for_timeout_s = 60.0
 startup_grace_s = 1.0
 status_period_s = 0.5
+heartbeat_timeout_s = 3.0
 "#;
 
 /// Loads defaults → `deploy_file` → environment.
