@@ -1,9 +1,11 @@
 //! The `vantage` command: explore a world with one planner, evaluate protocols of many runs, generate
-//! datasets and train models, and bring up the runtime services of this host (`vantage up`).
+//! datasets and train models, bring up the runtime services of this host (`vantage up`) and make
+//! the certificates for mutual TLS between hosts (`vantage certs`).
 //!
 //! Everything here is thin: argument parsing, files, progress bars and pictures. The work is done by
 //! `vantage-core` and `vantage-learn`.
 
+mod certs;
 mod eval;
 mod explore;
 mod learning;
@@ -41,6 +43,8 @@ enum Command {
     ImportPublished(learning::ImportArgs),
     /// Start the runtime services that a deploy file assigns to this host, and supervise them.
     Up(up::UpArgs),
+    /// Make the CA and host certificates for mutual TLS between a robot and a laptop.
+    Certs(certs::CertsArgs),
 }
 
 fn main() -> ExitCode {
@@ -64,5 +68,6 @@ fn run(cli: Cli) -> Result<()> {
         Command::Train(args) => learning::run_train(args),
         Command::ImportPublished(args) => learning::run_import(args),
         Command::Up(args) => up::run(args),
+        Command::Certs(args) => certs::run(args),
     }
 }

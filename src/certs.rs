@@ -1,0 +1,226 @@
+//! `vantage certs --out DIR --host robot=10.42.0.1 --host laptop=10.42.0.2`: the certificates of a
+//! robot/laptop pair for Zenoh's mutual TLS (docs/security.md).
+//!
+//! Writes a deployment CA (`ca.pem`, `ca.key`) and, per host, `<name>.pem` + `<name>.key`: an
+//! ECDSA P-256 certificate signed by the CA whose common name is the host's name (what
+//! `up.remote_common_names` of the other host lists) and whose subject alternative names are the
+//! addresses the other host dials (an IP or a DNS name each; Zenoh checks them). A folder that
+//! already holds `ca.pem` + `ca.key` made by this command keeps its CA, so a host can be added or
+//! its certificate renewed later. Private keys are written readable by their owner only.
+
+use std::io::Write;
+use std::os::unix::fs::OpenOptionsExt;
+use std::path::{Path, PathBuf};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use rcgen::{
+    BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair,
+    KeyUsagePurpose,
+};
+
+/// The common name of every CA this command makes (a CA found in `--out` is rebuilt from its key
+/// and this name, so it must be one of ours).
+const CA_NAME: &str = "Vantage deployment CA";
+
+/// Make the CA and the host certificates of a deployment (mutual TLS between robot and laptop).
+#[derive(Args, Debug)]
+pub struct CertsArgs {
+    /// Folder to write ca.pem, ca.key and NAME.pem / NAME.key into (an existing ca.pem + ca.key
+    /// there is reused).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// A host: NAME=ADDR[,ADDR...], e.g. robot=10.42.0.1,robot.local. NAME becomes the
+    /// certificate's common name; each ADDR (IP or DNS name) is one the other host dials.
+    #[arg(long = "host", required = true, value_name = "NAME=ADDR,...")]
+    pub hosts: Vec<String>,
+    /// Validity of the host certificates, days.
+    #[arg(long, default_value_t = 825)]
+    pub days: u32,
+}
+
+/// A host to certify.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct HostSpec {
+    name: String,
+    addrs: Vec<String>,
+}
+
+fn parse_host(arg: &str) -> Result<HostSpec> {
+    let (name, addrs) = arg
+        .split_once('=')
+        .with_context(|| format!("--host {arg:?}: expected NAME=ADDR[,ADDR...]"))?;
+    let ok = |c: char| c.is_ascii_alphanumeric() || c == '-' || c == '_';
+    if name.is_empty() || !name.chars().all(ok) {
+        bail!("--host {arg:?}: the name {name:?} must be A-Z a-z 0-9 - _ (it names the files)");
+    }
+    let addrs: Vec<String> = addrs
+        .split(',')
+        .map(str::trim)
+        .filter(|a| !a.is_empty())
+        .map(String::from)
+        .collect();
+    if addrs.is_empty() {
+        bail!("--host {arg:?}: no address (the IP or DNS name the other host dials)");
+    }
+    Ok(HostSpec {
+        name: name.to_string(),
+        addrs,
+    })
+}
+
+/// Sets the validity of `p`: from yesterday (clocks differ a little) for `days` days.
+fn set_validity(p: &mut CertificateParams, days: i64) {
+    let today = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs() as i64)
+        .div_euclid(86_400);
+    let at = |day: i64| {
+        let (y, m, d) = civil_from_days(day);
+        rcgen::date_time_ymd(y, m, d)
+    };
+    p.not_before = at(today - 1);
+    p.not_after = at(today + days);
+}
+
+/// Year, month, day of day `z` since 1970-01-01 (Howard Hinnant's `civil_from_days`).
+fn civil_from_days(z: i64) -> (i32, u8, u8) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u8;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u8;
+    let y = (yoe + era * 400 + i64::from(m <= 2)) as i32;
+    (y, m, d)
+}
+
+fn ca_params() -> Result<CertificateParams> {
+    let mut p = CertificateParams::new(Vec::<String>::new())?;
+    p.distinguished_name.push(DnType::CommonName, CA_NAME);
+    p.is_ca = IsCa::Ca(BasicConstraints::Constrained(0));
+    p.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign];
+    set_validity(&mut p, 3650);
+    Ok(p)
+}
+
+/// Writes `text` to `path`, refusing to replace a file; `private` files are mode 0600.
+fn write_new(path: &Path, text: &str, private: bool) -> Result<()> {
+    let mut o = std::fs::OpenOptions::new();
+    o.write(true).create_new(true);
+    if private {
+        o.mode(0o600);
+    }
+    let mut f = o.open(path).with_context(|| {
+        format!(
+            "{}: cannot create it (already there? remove it to renew)",
+            path.display()
+        )
+    })?;
+    f.write_all(text.as_bytes())
+        .with_context(|| format!("{}: write", path.display()))
+}
+
+/// Runs `vantage certs`.
+pub fn run(args: CertsArgs) -> Result<()> {
+    let hosts: Vec<HostSpec> = args
+        .hosts
+        .iter()
+        .map(|h| parse_host(h))
+        .collect::<Result<_>>()?;
+    for (i, h) in hosts.iter().enumerate() {
+        if hosts[..i].iter().any(|o| o.name == h.name) {
+            bail!("--host {}: named twice", h.name);
+        }
+    }
+    if args.days == 0 {
+        bail!("--days must be at least 1");
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("{}: cannot create the folder", args.out.display()))?;
+    let (ca_pem, ca_key) = (args.out.join("ca.pem"), args.out.join("ca.key"));
+    let ca_params = ca_params()?;
+    let ca_keypair = if ca_key.is_file() && ca_pem.is_file() {
+        let pem = std::fs::read_to_string(&ca_key)
+            .with_context(|| format!("{}: read", ca_key.display()))?;
+        println!("reusing the CA in {}", ca_pem.display());
+        KeyPair::from_pem(&pem)
+            .with_context(|| format!("{}: not a private key", ca_key.display()))?
+    } else {
+        let key = KeyPair::generate()?;
+        let cert = ca_params.self_signed(&key)?;
+        write_new(&ca_pem, &cert.pem(), false)?;
+        write_new(&ca_key, &key.serialize_pem(), true)?;
+        println!(
+            "wrote the CA: {} (give it to every host), {} (keep it off the robot)",
+            ca_pem.display(),
+            ca_key.display()
+        );
+        key
+    };
+    let issuer = Issuer::from_params(&ca_params, &ca_keypair);
+    for h in &hosts {
+        let mut p = CertificateParams::new(h.addrs.clone()).with_context(|| {
+            format!(
+                "--host {}: an address is neither an IP nor a DNS name",
+                h.name
+            )
+        })?;
+        p.distinguished_name
+            .push(DnType::CommonName, h.name.as_str());
+        p.key_usages = vec![KeyUsagePurpose::DigitalSignature];
+        // Each host is a TLS server (it listens) and a client (it dials).
+        p.extended_key_usages = vec![
+            ExtendedKeyUsagePurpose::ServerAuth,
+            ExtendedKeyUsagePurpose::ClientAuth,
+        ];
+        p.use_authority_key_identifier_extension = true;
+        set_validity(&mut p, i64::from(args.days));
+        let key = KeyPair::generate()?;
+        let cert = p.signed_by(&key, &issuer)?;
+        let (pem, keyf) = (
+            args.out.join(format!("{}.pem", h.name)),
+            args.out.join(format!("{}.key", h.name)),
+        );
+        write_new(&pem, &cert.pem(), false)?;
+        write_new(&keyf, &key.serialize_pem(), true)?;
+        println!(
+            "wrote {} and {}: CN {}, addresses {}, valid {} days",
+            pem.display(),
+            keyf.display(),
+            h.name,
+            h.addrs.join(", "),
+            args.days
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn civil_dates() {
+        assert_eq!(civil_from_days(0), (1970, 1, 1));
+        assert_eq!(civil_from_days(19_723), (2024, 1, 1));
+        assert_eq!(civil_from_days(19_782), (2024, 2, 29));
+    }
+
+    #[test]
+    fn hosts_are_name_equals_addresses() {
+        assert_eq!(
+            parse_host("robot=10.42.0.1, robot.local").expect("ok"),
+            HostSpec {
+                name: "robot".into(),
+                addrs: vec!["10.42.0.1".into(), "robot.local".into()]
+            }
+        );
+        for bad in ["robot", "=10.0.0.1", "ro/bot=10.0.0.1", "robot="] {
+            assert!(parse_host(bad).is_err(), "{bad}");
+        }
+    }
+}
