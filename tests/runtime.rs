@@ -595,79 +595,6 @@ impl Drop for Netns {
     }
 }
 
-#[test]
-fn robot_and_laptop_split_across_network_namespaces() {
-    let _g = serial();
-    bin_dir();
-    let dir = scratch("split");
-    let (world, start) = write_world(&dir, 15);
-    let ns = Netns::create();
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let id = std::process::id();
-    let common = |domain: String| {
-        vec![
-            ("VANTAGE_BUS__ICEORYX2__DOMAIN", domain),
-            ("VANTAGE_SIM_BRIDGE__WORLD", world.display().to_string()),
-            ("VANTAGE_SIM_BRIDGE__REAL_TIME_FACTOR", "20".to_string()),
-            ("VANTAGE_MAPPER__WIDTH_M", "20".to_string()),
-            ("VANTAGE_MAPPER__HEIGHT_M", "20".to_string()),
-            (
-                "VANTAGE_MAPPER__SNAPSHOT_PATH",
-                dir.join("robot-out/snapshot.bin").display().to_string(),
-            ),
-            ("VANTAGE_UP__TIME_BUDGET_S", "240".to_string()),
-        ]
-    };
-    let _ = start;
-    let robot_out = dir.join("robot-out");
-    let mut laptop = Up::start(
-        &root.join("deploy/laptop.toml"),
-        &dir.join("laptop-out"),
-        dir.join("laptop.log"),
-        Some(&ns.names[1]),
-        &common(format!("vtlaptop{id}")),
-    );
-    let mut robot = Up::start(
-        &root.join("deploy/robot.toml"),
-        &robot_out,
-        dir.join("robot.log"),
-        Some(&ns.names[0]),
-        &common(format!("vtrobot{id}")),
-    );
-    let code = robot.wait(EXPLORE_TIMEOUT);
-    assert_eq!(
-        code,
-        0,
-        "robot:\n{}\nlaptop:\n{}",
-        tail(&robot.log()),
-        tail(&laptop.log())
-    );
-    laptop.terminate();
-    assert_eq!(
-        laptop.wait(Duration::from_secs(30)),
-        0,
-        "{}",
-        tail(&laptop.log())
-    );
-    let m = metrics(&robot_out);
-    assert!(explored(&m) >= 0.95, "explored {}", explored(&m));
-    let rlog = robot.log();
-    let llog = laptop.log();
-    assert!(
-        rlog.contains("tcp/10.42.0.2:7454"),
-        "the robot does not dial the laptop"
-    );
-    assert!(
-        llog.contains("[gain]") && llog.contains("over iceoryx2"),
-        "laptop: no iceoryx2 inside the host"
-    );
-    assert!(
-        rlog.contains("over iceoryx2"),
-        "robot: no iceoryx2 inside the host"
-    );
-    drop(ns);
-}
-
 /// The lab runner's explored fraction at `t` (held after the end) from a metrics.json progress list.
 fn fraction_at(progress: &[serde_json::Value], t: f64) -> f64 {
     let mut f = 0.0;
@@ -750,4 +677,449 @@ fn runtime_and_lab_explore_comparably() {
         report.join("\n")
     );
     assert!(explored(&rt) >= 0.95);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Security and faults of a real link (issue 9): mutual TLS and access control between the robot
+// and laptop namespaces, a lossy, delayed link with a partition mid-run.
+// ---------------------------------------------------------------------------------------------
+
+impl Netns {
+    /// The number in this pair's names (`vtrobot<id>`).
+    fn id(&self) -> String {
+        self.names[0].trim_start_matches("vtrobot").to_string()
+    }
+}
+
+/// The link with faults of the namespace tests (`tests/support/faulty_link.rs`).
+#[path = "support/faulty_link.rs"]
+mod faulty_link;
+
+/// Certificates as a user makes them, with `vantage certs`: the pair's CA with the robot
+/// (10.42.0.1), the laptop (10.42.0.2) and an `intruder` (valid, but a name no host accepts), and
+/// a foreign CA with its own `laptop`.
+fn make_certs(dir: &Path) -> (PathBuf, PathBuf) {
+    let vantage = PathBuf::from(env!("CARGO_BIN_EXE_vantage"));
+    let (pair, foreign) = (dir.join("certs"), dir.join("foreign"));
+    for (out, hosts) in [
+        (
+            &pair,
+            &["robot=10.42.0.1", "laptop=10.42.0.2", "intruder=10.42.0.2"][..],
+        ),
+        (&foreign, &["laptop=10.42.0.2"][..]),
+    ] {
+        let mut cmd = Command::new(&vantage);
+        cmd.arg("certs").arg("--out").arg(out);
+        for h in hosts {
+            cmd.arg("--host").arg(h);
+        }
+        let o = cmd.output().expect("vantage certs");
+        assert!(
+            o.status.success(),
+            "vantage certs: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    // Keys are the owner's only.
+    use std::os::unix::fs::PermissionsExt;
+    let mode = std::fs::metadata(pair.join("robot.key"))
+        .expect("robot.key")
+        .permissions()
+        .mode();
+    assert_eq!(mode & 0o077, 0, "robot.key is readable by others: {mode:o}");
+    (pair, foreign)
+}
+
+/// `VANTAGE_BUS__ZENOH__TLS__…` overrides naming host `name`'s files in `certs`.
+fn tls_env(certs: &Path, name: &str) -> Vec<(&'static str, String)> {
+    let f = |file: String| certs.join(file).display().to_string();
+    vec![
+        (
+            "VANTAGE_BUS__ZENOH__TLS__ROOT_CA_CERTIFICATE",
+            f("ca.pem".into()),
+        ),
+        (
+            "VANTAGE_BUS__ZENOH__TLS__LISTEN_CERTIFICATE",
+            f(format!("{name}.pem")),
+        ),
+        (
+            "VANTAGE_BUS__ZENOH__TLS__LISTEN_PRIVATE_KEY",
+            f(format!("{name}.key")),
+        ),
+        (
+            "VANTAGE_BUS__ZENOH__TLS__CONNECT_CERTIFICATE",
+            f(format!("{name}.pem")),
+        ),
+        (
+            "VANTAGE_BUS__ZENOH__TLS__CONNECT_PRIVATE_KEY",
+            f(format!("{name}.key")),
+        ),
+    ]
+}
+
+/// The robot's endpoints for the laptop (deploy/robot.toml: `tls/10.42.0.1:7460 + k`).
+const ROBOT_TLS: [&str; 4] = [
+    "tls/10.42.0.1:7460",
+    "tls/10.42.0.1:7461",
+    "tls/10.42.0.1:7462",
+    "tls/10.42.0.1:7466",
+];
+
+/// Test peers (`tests/support/peer.rs`).
+#[path = "support/peer.rs"]
+mod peer;
+use peer::{as_peer, run_peer, spawn_peer, PeerRole};
+
+const SECURITY_TEST: &str =
+    "peers_without_the_right_certificate_or_permission_cannot_move_the_robot";
+
+#[test]
+fn peers_without_the_right_certificate_or_permission_cannot_move_the_robot() {
+    if as_peer() {
+        return;
+    }
+    let _g = serial();
+    bin_dir();
+    let dir = scratch("sec");
+    let (world, _start) = write_world(&dir, 21);
+    let (pair, foreign) = make_certs(&dir);
+    let ns = Netns::create();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut env = vec![
+        (
+            "VANTAGE_BUS__ICEORYX2__DOMAIN",
+            format!("vtsec{}", std::process::id()),
+        ),
+        ("VANTAGE_SIM_BRIDGE__WORLD", world.display().to_string()),
+        ("VANTAGE_MAPPER__WIDTH_M", "20".to_string()),
+        ("VANTAGE_MAPPER__HEIGHT_M", "20".to_string()),
+        (
+            "VANTAGE_MAPPER__SNAPSHOT_PATH",
+            dir.join("robot-out/snapshot.bin").display().to_string(),
+        ),
+        // Only the robot runs: its tracker waits for the planners (and never drives) meanwhile.
+        ("VANTAGE_TRACKER__WAIT_FOR_TIMEOUT_S", "600".to_string()),
+    ];
+    env.extend(tls_env(&pair, "robot"));
+    let mut robot = Up::start(
+        &root.join("deploy/robot.toml"),
+        &dir.join("robot-out"),
+        dir.join("robot.log"),
+        Some(&ns.names[0]),
+        &env,
+    );
+    for s in ["sim-bridge", "mapper", "cropper", "tracker"] {
+        robot.wait_log(
+            &format!("[up] started {s} (pid "),
+            1,
+            Duration::from_secs(60),
+        );
+    }
+    robot.wait_log("zenoh peer", 4, Duration::from_secs(60));
+    std::thread::sleep(Duration::from_secs(1));
+    let peer_role = |tls: Option<(&Path, &str)>, connect: Vec<String>, name: &str| PeerRole {
+        connect,
+        tls: tls.map(|(d, n)| {
+            [
+                d.join("ca.pem").display().to_string(),
+                d.join(format!("{n}.pem")).display().to_string(),
+                d.join(format!("{n}.key")).display().to_string(),
+            ]
+        }),
+        seconds: 3.0,
+        drive: true,
+        probe: false,
+        stop_file: None,
+        report: dir.join(format!("{name}.json")).display().to_string(),
+    };
+    let remote: Vec<String> = ROBOT_TLS.iter().map(|s| s.to_string()).collect();
+    let laptop_ns = &ns.names[1];
+    // A "laptop" certificate from another CA: no TLS session, nothing either way.
+    let foreign_r = run_peer(
+        laptop_ns,
+        SECURITY_TEST,
+        &peer_role(Some((&foreign, "laptop")), remote.clone(), "foreign"),
+    );
+    // A certificate of the right CA whose name the robot does not accept: connected, denied all.
+    let intruder = run_peer(
+        laptop_ns,
+        SECURITY_TEST,
+        &peer_role(Some((&pair, "intruder")), remote.clone(), "intruder"),
+    );
+    // The laptop itself: it may subscribe (it receives odometry) but not put cmd_vel / cmd_pose.
+    let laptop = run_peer(
+        laptop_ns,
+        SECURITY_TEST,
+        &peer_role(Some((&pair, "laptop")), remote.clone(), "laptop"),
+    );
+    // The same puts from the robot itself (loopback): they do move it.
+    let local = run_peer(
+        &ns.names[0],
+        SECURITY_TEST,
+        &peer_role(None, vec!["tcp/127.0.0.1:7450".into()], "local"),
+    );
+    robot.terminate();
+    let _ = robot.wait(Duration::from_secs(30));
+    let report = format!(
+        "foreign {foreign_r}\nintruder {intruder}\nlaptop {laptop}\nlocal {local}\nrobot:\n{}",
+        tail(&robot.log())
+    );
+    println!("{report}");
+    assert_eq!(foreign_r["odom"], 0, "{report}");
+    assert_eq!(intruder["odom"], 0, "{report}");
+    assert!(
+        laptop["odom"].as_u64() > Some(20),
+        "the laptop's certificate was not accepted: {report}"
+    );
+    assert_eq!(
+        laptop["max_stamp_s"], 0.0,
+        "a command from off the robot started the sim clock: {report}"
+    );
+    assert!(
+        laptop["moved_m"].as_f64() == Some(0.0) && laptop["turned_rad"].as_f64() == Some(0.0),
+        "the laptop moved the robot: {report}"
+    );
+    assert!(
+        local["moved_m"].as_f64() > Some(0.05) || local["turned_rad"].as_f64() > Some(0.2),
+        "the control failed: cmd_vel from the robot itself did not move it: {report}"
+    );
+    drop(ns);
+}
+
+/// How long after the link to the laptop is cut the robot must be commanded to zero and at rest
+/// (wall seconds): the tracker's `heartbeat_timeout_s` in deploy/robot.toml (2.0) + 0.5.
+const STOP_BOUND_S: f64 = 2.5;
+
+const FAULTS_TEST: &str = "robot_and_laptop_over_mutual_tls_through_a_lossy_link_with_a_partition";
+
+#[test]
+fn robot_and_laptop_over_mutual_tls_through_a_lossy_link_with_a_partition() {
+    if as_peer() {
+        return;
+    }
+    let _g = serial();
+    bin_dir();
+    let t_test = Instant::now();
+    let dir = scratch("faults");
+    let (world, _start) = write_world(&dir, 15);
+    let (pair, _) = make_certs(&dir);
+    let ns = Netns::create();
+    let link = faulty_link::FaultyLink::between(&ns, 0.05, Duration::from_millis(50), 9);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let id = std::process::id();
+    let common = |domain: String, host: &str| {
+        let mut v = vec![
+            ("VANTAGE_BUS__ICEORYX2__DOMAIN", domain),
+            ("VANTAGE_SIM_BRIDGE__WORLD", world.display().to_string()),
+            ("VANTAGE_SIM_BRIDGE__REAL_TIME_FACTOR", "20".to_string()),
+            ("VANTAGE_MAPPER__WIDTH_M", "20".to_string()),
+            ("VANTAGE_MAPPER__HEIGHT_M", "20".to_string()),
+            (
+                "VANTAGE_MAPPER__SNAPSHOT_PATH",
+                dir.join("robot-out/snapshot.bin").display().to_string(),
+            ),
+            ("VANTAGE_UP__TIME_BUDGET_S", "240".to_string()),
+        ];
+        v.extend(tls_env(&pair, host));
+        v
+    };
+    let robot_out = dir.join("robot-out");
+    let mut laptop = Up::start(
+        &root.join("deploy/laptop.toml"),
+        &dir.join("laptop-out"),
+        dir.join("laptop.log"),
+        Some(&ns.names[1]),
+        &common(format!("vtlaptop{id}"), "laptop"),
+    );
+    let mut robot = Up::start(
+        &root.join("deploy/robot.toml"),
+        &robot_out,
+        dir.join("robot.log"),
+        Some(&ns.names[0]),
+        &common(format!("vtrobot{id}"), "robot"),
+    );
+    // A probe on the robot (loopback): every velocity command, odometry and map, wall-stamped.
+    let probe_file = dir.join("probe.jsonl");
+    let stop_file = dir.join("probe.stop");
+    let mut probe = spawn_peer(
+        &ns.names[0],
+        FAULTS_TEST,
+        &PeerRole {
+            connect: vec![
+                "tcp/127.0.0.1:7450".into(),
+                "tcp/127.0.0.1:7451".into(),
+                "tcp/127.0.0.1:7456".into(),
+            ],
+            tls: None,
+            seconds: 400.0,
+            drive: false,
+            probe: true,
+            stop_file: Some(stop_file.display().to_string()),
+            report: probe_file.display().to_string(),
+        },
+    );
+    let wall = || {
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64())
+    };
+    // The probe's lines (the last `tail_bytes` of them), whole lines only.
+    let probe_lines = |tail_bytes: usize| -> Vec<serde_json::Value> {
+        let bytes = std::fs::read(&probe_file).unwrap_or_default();
+        String::from_utf8_lossy(&bytes[bytes.len().saturating_sub(tail_bytes)..])
+            .lines()
+            .filter_map(|l| serde_json::from_str(l).ok())
+            .collect()
+    };
+    robot.wait_log("the sim clock starts", 1, Duration::from_secs(120));
+    // Cut the link mid-run while the robot drives: 3 s into the run, at a moving command.
+    let started = Instant::now();
+    let t_cut = loop {
+        let now = wall();
+        // Driving: a clear velocity command in the last 50 ms and the robot moving.
+        let recent = probe_lines(1 << 16);
+        let last = |k: &str| recent.iter().rev().find(|l| l["k"] == k);
+        let driving = last("cmd")
+            .is_some_and(|l| l["v"].as_f64() > Some(0.05) && l["t"].as_f64() > Some(now - 0.05))
+            && last("odom").is_some_and(|l| l["v"].as_f64() > Some(0.05));
+        if started.elapsed() > Duration::from_secs(3) && driving {
+            break now;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "the robot never drove:\n{}",
+            tail(&robot.log())
+        );
+        if let Ok(Some(s)) = robot.child.try_wait() {
+            panic!(
+                "the run ended ({s}) before the partition:\n{}",
+                tail(&robot.log())
+            );
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    link.partition(true);
+    std::thread::sleep(Duration::from_secs(10));
+    link.partition(false);
+    let t_heal = wall();
+    let code = robot.wait(EXPLORE_TIMEOUT);
+    std::fs::write(&stop_file, "").expect("stop the probe");
+    let _ = probe.wait();
+    laptop.terminate();
+    let laptop_code = laptop.wait(Duration::from_secs(30));
+    let (rlog, llog) = (robot.log(), laptop.log());
+    assert_eq!(code, 0, "robot:\n{}\nlaptop:\n{}", tail(&rlog), tail(&llog));
+    assert_eq!(laptop_code, 0, "{}", tail(&llog));
+    let m = metrics(&robot_out);
+    assert!(explored(&m) >= 0.95, "explored {}", explored(&m));
+    // Between the hosts: mutual TLS on the robot's tls/ endpoints, nothing plain.
+    assert!(
+        rlog.contains("tls/10.42.0.1:7466") && rlog.contains("tls/10.42.0.2:7464"),
+        "the robot does not listen for / dial the laptop over TLS:\n{}",
+        tail(&rlog)
+    );
+    assert!(!rlog.contains("tcp/10.42.0.") && !llog.contains("tcp/10.42.0."));
+    assert!(
+        llog.contains("[gain]") && llog.contains("over iceoryx2"),
+        "laptop: no iceoryx2 inside the host"
+    );
+    // The stop: the velocity commands and the robot after the cut.
+    let lines = probe_lines(usize::MAX);
+    let during = |k: &str, from: f64, to: f64| -> Vec<(f64, f64)> {
+        lines
+            .iter()
+            .filter(|l| l["k"] == k)
+            .filter_map(|l| Some((l["t"].as_f64()?, l["v"].as_f64()?)))
+            .filter(|(t, _)| *t > from && *t < to)
+            .collect()
+    };
+    let cmds = during("cmd", t_cut, t_heal);
+    let last_moving_cmd = cmds
+        .iter()
+        .filter(|(_, v)| *v > 0.0)
+        .map(|(t, _)| t - t_cut)
+        .fold(0.0, f64::max);
+    let odoms = during("odom", t_cut, t_heal);
+    let rest_from = odoms
+        .iter()
+        .filter(|(_, v)| *v > 0.02)
+        .map(|(t, _)| t - t_cut)
+        .fold(0.0, f64::max);
+    let zeros: Vec<f64> = cmds
+        .iter()
+        .filter(|(_, v)| *v == 0.0)
+        .map(|(t, _)| t - t_cut)
+        .collect();
+    // The watchdog's halt: the first of a stream of zero commands, one at least in each 100 ms
+    // for 0.5 s (a leg's end is a burst of zeros within a few milliseconds, then silence).
+    let halt_at = zeros
+        .iter()
+        .copied()
+        .find(|&t| {
+            (0..5).all(|slot| {
+                zeros.iter().any(|&u| {
+                    let d = u - t;
+                    d >= 0.1 * slot as f64 && d < 0.1 * (slot + 1) as f64
+                })
+            })
+        })
+        .unwrap_or(f64::INFINITY);
+    let halt_zeros = zeros.len();
+    let resumed = during("cmd", t_heal, f64::INFINITY)
+        .iter()
+        .any(|(_, v)| *v > 0.0);
+    let maps: Vec<&serde_json::Value> = lines.iter().filter(|l| l["k"] == "map").collect();
+    let lost = maps
+        .iter()
+        .map(|l| l["lost"].as_u64().unwrap_or(u64::MAX))
+        .max()
+        .unwrap_or(u64::MAX);
+    let faults = &link.faults;
+    let (passed, dropped) = (
+        faults.passed.load(std::sync::atomic::Ordering::Relaxed),
+        faults.dropped.load(std::sync::atomic::Ordering::Relaxed),
+    );
+    let summary = format!(
+        "link: {passed} packets passed, {dropped} dropped; after the cut: last moving command {last_moving_cmd:.2} s, \
+         at rest from {rest_from:.2} s, halted (watchdog) at {halt_at:.2} s, {halt_zeros} zero commands from the halt, {} odometries during the partition; \
+         resumed {resumed}; {} maps, lost {lost}; test {:.1} s, run {:.1} s",
+        odoms.len(),
+        maps.len(),
+        t_test.elapsed().as_secs_f64(),
+        m["summary"]["wall_s"].as_f64().unwrap_or(-1.0),
+    );
+    println!("{summary}");
+    assert!(
+        dropped > 100 && passed > 1000,
+        "the link lost nothing: {summary}"
+    );
+    assert!(
+        odoms.len() > 50,
+        "no odometry seen during the partition: {summary}"
+    );
+    assert!(
+        last_moving_cmd <= STOP_BOUND_S && rest_from <= STOP_BOUND_S && halt_at <= STOP_BOUND_S,
+        "the robot did not stop within {STOP_BOUND_S} s of losing the laptop: {summary}\n{}",
+        tail(&rlog)
+    );
+    assert!(
+        rlog.contains("no heartbeat: stopping the robot")
+            && rlog.contains("every service is heard again"),
+        "the tracker's watchdog did not halt and resume: {summary}\n{}",
+        tail(&rlog)
+    );
+    assert!(
+        halt_zeros > 10,
+        "the halted tracker does not command zero velocity: {summary}"
+    );
+    assert!(
+        resumed,
+        "the robot did not drive again after the partition: {summary}"
+    );
+    assert!(
+        maps.len() > 10 && lost == 0,
+        "the map lost known cells: {summary}"
+    );
+    drop(link);
+    drop(ns);
 }

@@ -113,3 +113,64 @@ async fn seven_services_explore_a_small_maze_in_memory() {
         assert!(!t.is_finished(), "a service stopped");
     }
 }
+
+/// The ownership table the access control is derived from (`vantage_runtime::SERVICE_PUBLISHES`)
+/// says what each service really publishes: a service that starts publishing a new topic, with the
+/// table not updated, would have it refused from the other host.
+#[test]
+fn the_access_control_table_lists_what_each_service_publishes() {
+    use vantage_bus::Service;
+    let s = test_settings("");
+    let ports = [
+        (
+            "sim-bridge",
+            sim_bridge::SimBridge::from_settings(&s)
+                .expect("sim")
+                .ports(),
+        ),
+        (
+            "mapper",
+            mapper::Mapper::from_settings(&s).expect("mapper").ports(),
+        ),
+        (
+            "cropper",
+            cropper::Cropper::from_settings(&s)
+                .expect("cropper")
+                .ports(),
+        ),
+        (
+            "sampler",
+            sampler::SamplerService::from_settings(&s)
+                .expect("sampler")
+                .ports(),
+        ),
+        (
+            "gain",
+            gain::GainService::from_settings(&s).expect("gain").ports(),
+        ),
+        (
+            "frontier",
+            frontier::Frontier::from_settings(&s)
+                .expect("frontier")
+                .ports(),
+        ),
+        (
+            "tracker",
+            tracker::Tracker::from_settings(&s)
+                .expect("tracker")
+                .ports(),
+        ),
+    ];
+    assert_eq!(
+        vantage_runtime::SERVICE_PUBLISHES.map(|(s, _)| s),
+        vantage_runtime::ALL_SERVICES
+    );
+    for ((name, p), (table_name, table)) in ports.iter().zip(vantage_runtime::SERVICE_PUBLISHES) {
+        assert_eq!(*name, table_name);
+        let mut real = p.publishes.clone();
+        let mut listed = table.to_vec();
+        real.sort_unstable();
+        listed.sort_unstable();
+        assert_eq!(real, listed, "{name}: publishes ≠ SERVICE_PUBLISHES");
+    }
+}

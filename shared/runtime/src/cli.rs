@@ -55,7 +55,7 @@ where
     let path = args.config;
     init_logging();
     let prepared = crate::settings::load(path.as_deref()).and_then(|s| {
-        let bus = s.bus()?;
+        let bus = crate::access::host_bus(&s)?;
         let svc = build(&s)?;
         Ok((bus, svc))
     });

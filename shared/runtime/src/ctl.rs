@@ -19,7 +19,7 @@ use crate::settings::parse_evaluator;
 /// Opens a client bus for `deploy`.
 pub async fn client_bus(deploy: &Path, node: &str) -> anyhow::Result<Bus> {
     let (s, _) = client_settings(deploy)?;
-    Ok(Bus::open(s.bus()?, node).await?)
+    Ok(Bus::open(crate::access::host_bus(&s)?, node).await?)
 }
 
 /// Sends a swap request until it is answered (or `timeout`); the answer.

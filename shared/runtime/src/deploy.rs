@@ -3,6 +3,13 @@
 //! dials every other service of this host (`tcp/<dial_host>:<port>`) plus `remote_peers` (the other
 //! host's services), so peers meet through listed endpoints with scouting off. `vantage up` hands
 //! each child its endpoints as `VANTAGE_BUS__ZENOH__LISTEN` / `…__CONNECT` overrides.
+//!
+//! Secure by default: `listen_host` must be a loopback address, so plain TCP never leaves the
+//! host. Another host reaches this one on `tls/<remote_listen_host>:<remote_base_port + k>` with
+//! mutual TLS (`[bus.zenoh.tls]`, `enable_mtls = true`), and this host dials the other one only
+//! over `tls/`; [`crate::access`] then limits what the other host may publish. Only
+//! `insecure_plain_tcp = true` lifts these rules (plain TCP to and from anyone, no access control).
+//! The rules are checked by [`crate::access::host_bus`], which every process of the host calls.
 
 use serde::Deserialize;
 use vantage_bus::Settings;
@@ -18,7 +25,11 @@ struct Raw {
     listen_host: String,
     dial_host: String,
     base_port: u16,
+    remote_listen_host: String,
+    remote_base_port: u16,
     remote_peers: Vec<String>,
+    remote_common_names: Vec<String>,
+    insecure_plain_tcp: bool,
     time_budget_s: f64,
     end_on_complete: bool,
     out: String,
@@ -35,14 +46,25 @@ pub struct UpSpec {
     pub host: String,
     /// Services started here, in start order.
     pub services: Vec<String>,
-    /// Address this host's services listen on.
+    /// Address this host's services listen on for each other (plain TCP; loopback unless
+    /// `insecure_plain_tcp`).
     pub listen_host: String,
     /// Address this host's services dial each other on.
     pub dial_host: String,
     /// Port of the first service; service k listens on `base_port + k`.
     pub base_port: u16,
-    /// Endpoints of the other hosts' services.
+    /// Address other hosts reach this host's services on (`""`: none), over mutual TLS.
+    pub remote_listen_host: String,
+    /// Port of the first service on `remote_listen_host`; service k listens on
+    /// `remote_base_port + k`.
+    pub remote_base_port: u16,
+    /// Endpoints of the other hosts' services (`tls/HOST:PORT`).
     pub remote_peers: Vec<String>,
+    /// Certificate common names of the other host's peers: the only peers off this host that are
+    /// accepted, and only on the keys that host's services publish.
+    pub remote_common_names: Vec<String>,
+    /// Plain TCP to and from other hosts, no access control (a lab network, a debugging session).
+    pub insecure_plain_tcp: bool,
     /// Wall-clock budget, seconds (0: none).
     pub time_budget_s: f64,
     /// End when the exploration is complete (the host that runs the tracker).
@@ -101,7 +123,11 @@ impl UpSpec {
         for (key, h) in [
             ("up.listen_host", &r.listen_host),
             ("up.dial_host", &r.dial_host),
+            ("up.remote_listen_host", &r.remote_listen_host),
         ] {
+            if key == "up.remote_listen_host" && h.is_empty() {
+                continue;
+            }
             if h.is_empty() || h.contains('/') || h.contains(' ') {
                 return Err(RuntimeError::config(
                     key,
@@ -119,6 +145,26 @@ impl UpSpec {
                 ));
             }
         }
+        if !r.remote_listen_host.is_empty() {
+            let (lo, hi) = (
+                r.base_port.min(r.remote_base_port),
+                r.base_port.max(r.remote_base_port),
+            );
+            if usize::from(r.remote_base_port) + ALL_SERVICES.len() > 65_535
+                || r.remote_base_port == 0
+                || usize::from(hi - lo) < ALL_SERVICES.len()
+            {
+                return Err(RuntimeError::config(
+                    "up.remote_base_port",
+                    format!(
+                        "{} must leave room for {} ports that do not overlap up.base_port ({})",
+                        r.remote_base_port,
+                        ALL_SERVICES.len(),
+                        r.base_port
+                    ),
+                ));
+            }
+        }
         if !(r.time_budget_s >= 0.0 && r.time_budget_s.is_finite()) {
             return Err(RuntimeError::config(
                 "up.time_budget_s",
@@ -131,7 +177,11 @@ impl UpSpec {
             listen_host: r.listen_host,
             dial_host: r.dial_host,
             base_port: r.base_port,
+            remote_listen_host: r.remote_listen_host,
+            remote_base_port: r.remote_base_port,
             remote_peers: r.remote_peers,
+            remote_common_names: r.remote_common_names,
+            insecure_plain_tcp: r.insecure_plain_tcp,
             time_budget_s: r.time_budget_s,
             end_on_complete: r.end_on_complete,
             out: r.out,
@@ -146,9 +196,34 @@ impl UpSpec {
         self.base_port + service_index(service).unwrap_or(0) as u16
     }
 
-    /// The endpoint `service` listens on.
+    /// The endpoint `service` listens on for this host's peers.
     pub fn listen_endpoint(&self, service: &str) -> String {
         format!("tcp/{}:{}", self.listen_host, self.port(service))
+    }
+
+    /// Protocol of the endpoints between hosts: `tls`, or `tcp` with `insecure_plain_tcp`.
+    pub fn remote_protocol(&self) -> &'static str {
+        if self.insecure_plain_tcp {
+            "tcp"
+        } else {
+            "tls"
+        }
+    }
+
+    /// Every endpoint `service` listens on: this host's, then the one for the other host (if
+    /// `remote_listen_host` is set).
+    pub fn listen_endpoints(&self, service: &str) -> Vec<String> {
+        let mut eps = vec![self.listen_endpoint(service)];
+        if !self.remote_listen_host.is_empty() {
+            let k = service_index(service).unwrap_or(0) as u16;
+            eps.push(format!(
+                "{}/{}:{}",
+                self.remote_protocol(),
+                self.remote_listen_host,
+                self.remote_base_port + k
+            ));
+        }
+        eps
     }
 
     /// The endpoints a process on this host dials: every local service but `except`, and the
@@ -167,7 +242,7 @@ impl UpSpec {
         vec![
             (
                 "VANTAGE_BUS__ZENOH__LISTEN".into(),
-                self.listen_endpoint(service),
+                self.listen_endpoints(service).join(","),
             ),
             (
                 "VANTAGE_BUS__ZENOH__CONNECT".into(),
@@ -195,7 +270,10 @@ pub fn client_settings(deploy: &std::path::Path) -> Result<(Settings, UpSpec), R
         .env_vars(
             std::env::vars()
                 .filter(|(k, _)| {
-                    k.starts_with("VANTAGE_") && !k.starts_with("VANTAGE_BUS__ZENOH__")
+                    // Its own endpoints replace a service's; TLS files and the rest still apply.
+                    k.starts_with("VANTAGE_")
+                        && k != "VANTAGE_BUS__ZENOH__LISTEN"
+                        && k != "VANTAGE_BUS__ZENOH__CONNECT"
                 })
                 .collect(),
         )
@@ -210,7 +288,7 @@ mod tests {
     #[test]
     fn every_service_gets_its_port_and_dials_the_others() {
         let s = crate::settings::from_toml(
-            "[up]\nservices = [\"mapper\", \"gain\"]\nremote_peers = [\"tcp/10.0.0.2:7450\"]\n",
+            "[up]\nservices = [\"mapper\", \"gain\"]\nremote_peers = [\"tcp/10.0.0.2:7450\"]\ninsecure_plain_tcp = true\n",
         )
         .expect("settings");
         let spec = UpSpec::from_settings(&s).expect("spec");

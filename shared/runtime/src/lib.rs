@@ -14,7 +14,8 @@
 //! * [`world`] — the `[sim_bridge]` world keys (the sim bridge explores it, the supervisor reports
 //!   against it).
 //! * [`deploy`] — the `[up]` section: which services run on this host and the Zenoh endpoints each
-//!   gets. [`supervisor`] starts, checks, restarts and stops them; [`monitor`] watches the bus and
+//!   gets; [`access`] — what another host may do on this host's sessions (mutual TLS, Zenoh access
+//!   control derived from [`SERVICE_PUBLISHES`]). [`supervisor`] starts, checks, restarts and stops them; [`monitor`] watches the bus and
 //!   writes the result folder; [`ctl`] is `vantage-ctl` (gain swap, fault injection).
 //!
 //! Plan cycle (one `plan_seq` per plan, chosen by the tracker): tracker → `plan_request` (local) →
@@ -28,6 +29,7 @@
 //! warning, never a panic; every random draw comes from a seeded RNG; every rule of exploration is
 //! the core's (this crate and the services call it, they do not re-implement it).
 
+pub mod access;
 pub mod cli;
 pub mod convert;
 pub mod ctl;
@@ -101,4 +103,17 @@ pub const ALL_SERVICES: [&str; 7] = [
     "gain",
     "frontier",
     "tracker",
+];
+
+/// The topics each service publishes (its heartbeats on `health` aside), in [`ALL_SERVICES`] order.
+/// The access control lets another host put exactly the topics of the services it runs
+/// ([`access`]); `tests/services.rs` checks the table against every service's own ports.
+pub const SERVICE_PUBLISHES: [(&str, &[&str]); 7] = [
+    ("sim-bridge", &["scan", "odom", "clock"]),
+    ("mapper", &["map"]),
+    ("cropper", &["local_map", "plan_request"]),
+    ("sampler", &["candidates", "plan_request"]),
+    ("gain", &["next_best_view", "gain_swap_ack"]),
+    ("frontier", &["global_path"]),
+    ("tracker", &["plan_request", "cmd_vel", "tracker_status"]),
 ];

@@ -274,7 +274,7 @@ async fn run_inner(deploy: &Path, out: Option<PathBuf>) -> Result<ExitCode, Runt
     let spec = UpSpec::from_settings(&settings)?;
     // The [bus] section as a child sees it (endpoints from [up]).
     let (client, _) = client_settings(deploy)?;
-    let bus_cfg = client.bus()?;
+    let bus_cfg = crate::access::host_bus(&client)?;
     let bin_dir = std::env::current_exe()
         .ok()
         .and_then(|p| p.parent().map(Path::to_path_buf))
@@ -313,7 +313,10 @@ async fn run_inner(deploy: &Path, out: Option<PathBuf>) -> Result<ExitCode, Runt
         deploy.display()
     ));
     for s in &spec.services {
-        say(&format!("{s} listens on {}", spec.listen_endpoint(s)));
+        say(&format!(
+            "{s} listens on {}",
+            spec.listen_endpoints(s).join(", ")
+        ));
     }
 
     // The monitor (and the world it explores) on the host that ends the run.
