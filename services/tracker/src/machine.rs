@@ -379,12 +379,13 @@ impl TrackerMachine {
                 );
                 self.phase = Phase::Grace { until_s: now_s };
             }
-            Phase::Halted { since_s: at, .. } => {
-                if now_s - self.last_halt_log_s >= HALT_LOG_PERIOD_S {
-                    self.last_halt_log_s = now_s;
-                    tracing::warn!(?silent, halted_s = now_s - at, "still halted: no heartbeat");
-                }
+            Phase::Halted { since_s: at, .. }
+                if now_s - self.last_halt_log_s >= HALT_LOG_PERIOD_S =>
+            {
+                tracing::warn!(?silent, halted_s = now_s - at, "still halted: no heartbeat");
+                self.last_halt_log_s = now_s;
             }
+            Phase::Halted { .. } => {}
             _ if !silent.is_empty() => {
                 tracing::warn!(
                     ?silent,
