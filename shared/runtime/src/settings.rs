@@ -21,7 +21,11 @@ services = ["sim-bridge", "mapper", "cropper", "sampler", "gain", "frontier", "t
 listen_host = "127.0.0.1"
 dial_host = "127.0.0.1"
 base_port = 7450
+remote_listen_host = ""
+remote_base_port = 7460
 remote_peers = []
+remote_common_names = []
+insecure_plain_tcp = false
 time_budget_s = 600.0
 end_on_complete = true
 out = "out/up"
@@ -86,6 +90,7 @@ wait_for = ["sim-bridge", "mapper", "cropper", "sampler", "gain", "frontier"]
 wait_for_timeout_s = 60.0
 startup_grace_s = 1.0
 status_period_s = 0.5
+heartbeat_timeout_s = 3.0
 "#;
 
 /// Loads defaults → `deploy_file` → environment.
