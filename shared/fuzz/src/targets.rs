@@ -47,9 +47,12 @@ pub fn wire(bytes: &[u8]) {
     wire_one::<Heartbeat>(bytes);
 }
 
-/// The mapper snapshot's body: an encoded `OccupancyGrid` turned into a core grid.
+/// A mapper snapshot: the run header (`vantage_runtime::run::unframe`, for the run `fuzz`), then an
+/// encoded `OccupancyGrid` turned into a core grid. Bytes without a header of run `fuzz` are taken
+/// as a body alone, so body-only seeds reach the decoder too.
 pub fn snapshot(bytes: &[u8]) {
-    if let Ok(msg) = vantage_msgs::decode::<vantage_msgs::OccupancyGrid>(bytes) {
+    let body = vantage_runtime::run::unframe(bytes, "fuzz").unwrap_or(bytes);
+    if let Ok(msg) = vantage_msgs::decode::<vantage_msgs::OccupancyGrid>(body) {
         if let Ok(grid) = vantage_runtime::convert::grid_from_msg(&msg) {
             assert_eq!(
                 (grid.size_x(), grid.size_y()),

@@ -94,6 +94,7 @@ impl Monitor {
         let mut requests = bus.subscriber(topics::PLAN_REQUEST).await?;
         let mut locals = bus.subscriber(topics::LOCAL_MAP).await?;
         let mut cands = bus.subscriber(topics::CANDIDATES).await?;
+        let mut health = bus.subscriber(topics::HEALTH).await?;
         let stop_pub = bus.publisher(topics::CMD_VEL).await?;
         let robot = bus.robot_id().to_string();
         let mut maps = bus.subscriber(topics::MAP).await?;
@@ -126,6 +127,12 @@ impl Monitor {
                     }
                     l = locals.recv() => { if l.is_none() { break } heard(&st, Heard::LocalMap); }
                     c = cands.recv() => { if c.is_none() { break } heard(&st, Heard::Candidates); }
+                    h = health.recv() => {
+                        let Some(h) = h else { break };
+                        if let Some(w) = lock(&st).watchdog.as_mut() {
+                            w.heartbeat(&h.service, now());
+                        }
+                    }
                     m = maps.recv() => {
                         let Some(m) = m else { break };
                         let mut s = lock(&st);

@@ -8,7 +8,10 @@
 //! stalled; the stage named is the first, along the pipeline, that went quiet: the
 //! sim bridge (odometry), the mapper (map), the tracker (plan requests), then for the pending
 //! request the cropper (local map), the sampler (candidates) and the gain service (next-best view),
-//! or the frontier planner (global path). Pure: times are wall seconds given by the caller.
+//! or the frontier planner (global path). A service whose heartbeat stopped (hung, or cut off) is
+//! named before all of these: the tracker halts the robot when a service it waits for goes silent,
+//! so the pipeline rule alone would blame the tracker. Pure: times are wall seconds given by the
+//! caller.
 
 /// Motion that counts as progress, metres.
 pub const MOVED_M: f64 = 0.05;
@@ -65,6 +68,7 @@ pub struct Watchdog {
     heard: [Option<f64>; STAGES],
     progress_s: f64,
     anchor: Option<(f64, f64, f64)>,
+    heartbeats: Vec<(String, f64)>,
 }
 
 impl Watchdog {
@@ -78,6 +82,16 @@ impl Watchdog {
             heard: [None; STAGES],
             progress_s: now_s,
             anchor: None,
+            heartbeats: Vec::new(),
+        }
+    }
+
+    /// Notes a heartbeat of `service` at `now_s`.
+    pub fn heartbeat(&mut self, service: &str, now_s: f64) {
+        if let Some((_, t)) = self.heartbeats.iter_mut().find(|(s, _)| s == service) {
+            *t = now_s;
+        } else if self.heartbeats.len() < 64 {
+            self.heartbeats.push((service.to_string(), now_s));
         }
     }
 
@@ -140,6 +154,32 @@ impl Watchdog {
         };
         let silent = |what: Heard| self.last(what).is_none_or(|t| now_s - t > self.timeout_s);
         let t = self.timeout_s;
+        // A service heard once whose heartbeat stopped, first along the pipeline.
+        let order = |s: &str| {
+            crate::ALL_SERVICES
+                .iter()
+                .position(|x| *x == s)
+                .unwrap_or(usize::MAX)
+        };
+        if let Some((service, last)) = self
+            .heartbeats
+            .iter()
+            .filter(|(_, last)| now_s - last > t)
+            .min_by_key(|(s, _)| order(s))
+        {
+            let stage = crate::ALL_SERVICES
+                .iter()
+                .find(|x| **x == service.as_str())
+                .copied()
+                .unwrap_or("planner");
+            return stall(
+                stage,
+                format!(
+                    "{service} sent no heartbeat for {:.0} s (hung, or cut off)",
+                    now_s - last
+                ),
+            );
+        }
         if silent(Heard::Odometry) {
             return stall("sim-bridge", format!("no odometry for {t:.0} s"));
         }
@@ -258,6 +298,28 @@ mod tests {
         // A global request after the local one: the frontier planner.
         w.heard(Heard::GlobalRequest, 16.0);
         assert_eq!(stage(&w, 20.0), Some("frontier"));
+    }
+
+    #[test]
+    fn a_service_whose_heartbeat_stopped_is_named_first() {
+        let mut w = running();
+        for s in ["sim-bridge", "mapper", "gain", "tracker"] {
+            w.heartbeat(s, 1.0);
+        }
+        // The tracker halted (no requests) because the gain service went silent: gain is named.
+        for s in ["sim-bridge", "mapper", "tracker"] {
+            w.heartbeat(s, 19.0);
+        }
+        w.pose(0.0, 0.0, 0.0, 19.0);
+        w.heard(Heard::Map, 19.0);
+        let s = w.check(20.0).expect("stalled");
+        assert_eq!(s.stage, "gain");
+        assert!(s.why.contains("heartbeat"), "{}", s.why);
+        // Two silent: the first along the pipeline.
+        w.heartbeat("tracker", 1.0);
+        assert_eq!(w.check(20.0).map(|s| s.stage), Some("gain"));
+        w.heartbeat("mapper", 1.0);
+        assert_eq!(w.check(20.0).map(|s| s.stage), Some("mapper"));
     }
 
     #[test]
