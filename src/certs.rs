@@ -136,8 +136,8 @@ pub fn run(args: CertsArgs) -> Result<()> {
             bail!("--host {}: named twice", h.name);
         }
     }
-    if args.days == 0 {
-        bail!("--days must be at least 1");
+    if !(1..=36_500).contains(&args.days) {
+        bail!("--days {}: must be 1..=36500 (100 years)", args.days);
     }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create the folder", args.out.display()))?;

@@ -306,10 +306,15 @@ impl BusConfig {
                 format!("{} not in 1..=65536", raw.queue_capacity),
             ));
         }
+        if !(0.1..=3600.0).contains(&raw.zenoh.lease_s) {
+            return Err(ConfigError::invalid(
+                "bus.zenoh.lease_s",
+                format!("{} s not in 0.1..=3600", raw.zenoh.lease_s),
+            ));
+        }
         for (key, v) in [
             ("bus.health_period_s", raw.health_period_s),
             ("bus.stop_grace_s", raw.stop_grace_s),
-            ("bus.zenoh.lease_s", raw.zenoh.lease_s),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ConfigError::invalid(

@@ -4,7 +4,8 @@
 //! round half to even).
 //!
 //! Every pose must lie on a free cell; every driven segment is sampled every 1/64 voxel and each
-//! sample's cell must be free, and where two samples in a row change cell diagonally at least one
+//! sample's cell must be free (a sample exactly on a cell boundary or corner may take any free cell
+//! it touches: grazing a wall is not entering it), and where two samples in a row change cell diagonally at least one
 //! of the two cells beside the corner must be free (a point robot cannot squeeze between two
 //! obstacles that touch at a corner). Teleports (the paper preset's global moves) are not driven:
 //! only their target pose is checked. The audit also adds up the driven length, which must equal
@@ -45,6 +46,33 @@ fn free(truth: &OccupancyGrid, (x, y): (i64, i64)) -> bool {
     truth.get_checked(x, y) == Some(Cell::Free)
 }
 
+/// Within this of a cell boundary (grid units) a point touches the cells on both sides.
+const ON_BOUNDARY: f64 = 1e-9;
+
+/// The cell indices along one axis that a coordinate touches: its own, and the neighbour when it
+/// lies on the boundary between them.
+fn touched_indices(v: f64) -> ([i64; 2], usize) {
+    let own = v.round_ties_even() as i64;
+    if ((v - v.floor()) - 0.5).abs() < ON_BOUNDARY {
+        let lo = v.floor() as i64;
+        ([own, if own == lo { lo + 1 } else { lo }], 2)
+    } else {
+        ([own, own], 1)
+    }
+}
+
+/// The cell a point occupies for the audit: its own cell if free, else — when it lies exactly on a
+/// cell boundary or corner — a free cell it touches (grazing a wall is not entering it); `None` if
+/// every cell it touches is not free.
+fn free_cell_at(truth: &OccupancyGrid, p: Point2<f64>) -> Option<(i64, i64)> {
+    let (xs, nx) = touched_indices(p.x);
+    let (ys, ny) = touched_indices(p.y);
+    xs[..nx]
+        .iter()
+        .flat_map(|&x| ys[..ny].iter().map(move |&y| (x, y)))
+        .find(|&c| free(truth, c))
+}
+
 /// Audits `result.trajectory` against `truth` (see the module doc).
 pub fn audit_trajectory(truth: &OccupancyGrid, result: &EpisodeResult) -> Audit {
     let mut audit = Audit::default();
@@ -56,7 +84,7 @@ pub fn audit_trajectory(truth: &OccupancyGrid, result: &EpisodeResult) -> Audit 
                 index: i,
                 problem: format!("pose {:?} is not finite", p.pose),
             });
-        } else if !free(truth, cell_of(q)) {
+        } else if free_cell_at(truth, q).is_none() {
             audit.violations.push(Violation {
                 index: i,
                 problem: format!(
@@ -81,11 +109,21 @@ pub fn audit_trajectory(truth: &OccupancyGrid, result: &EpisodeResult) -> Audit 
         audit.segments += 1;
         audit.driven_vox += len;
         let n = (len * SAMPLES_PER_VOXEL).ceil().max(1.0) as usize;
-        let mut prev = cell_of(a);
+        let mut prev = free_cell_at(truth, a).unwrap_or_else(|| cell_of(a));
         for k in 1..=n {
-            let c = cell_of(a + d * (k as f64 / n as f64));
-            let problem = if !free(truth, c) {
-                Some(format!("passes through cell {c:?}, which is not free"))
+            let sample = a + d * (k as f64 / n as f64);
+            let (c, problem) = match free_cell_at(truth, sample) {
+                None => (
+                    cell_of(sample),
+                    Some(format!(
+                        "passes through cell {:?}, which is not free",
+                        cell_of(sample)
+                    )),
+                ),
+                Some(c) => (c, None),
+            };
+            let problem = if problem.is_some() {
+                problem
             } else if c.0 != prev.0
                 && c.1 != prev.1
                 && !free(truth, (prev.0, c.1))
@@ -208,5 +246,40 @@ mod tests {
         assert!(a.violations[0].problem.contains("not free"), "{a:?}");
         let a = audit_trajectory(&truth, &result(&truth, &[(f64::NAN, 1.0, false)]));
         assert!(a.violations[0].problem.contains("not finite"), "{a:?}");
+    }
+
+    #[test]
+    fn grazing_an_obstacle_edge_is_not_entering_it_and_crossing_it_still_is() {
+        // One occupied cell (2, 2) in a free room (x = line, y = column): it spans [1.5, 2.5]².
+        let truth = parse_text_grid(
+            "#######\n#.....#\n#.#...#\n#.....#\n#.....#\n#.....#\n#######\n",
+            0.1,
+            Path::new("edge.txt"),
+        )
+        .expect("grid");
+        assert_eq!(truth.get(2, 2), Cell::Occupied);
+        // Along its edge x = 1.5: every sample touches (1, y) and (2, y); round half to even alone
+        // would put the samples beside the obstacle onto it.
+        let a = audit_trajectory(
+            &truth,
+            &result(&truth, &[(1.5, 1.0, false), (1.5, 3.0, false)]),
+        );
+        assert!(a.violations.is_empty(), "{:?}", a.violations);
+        // Straight through it is still caught.
+        let a = audit_trajectory(
+            &truth,
+            &result(&truth, &[(2.0, 1.0, false), (2.0, 3.0, false)]),
+        );
+        assert!(
+            a.violations.iter().any(|v| v.problem.contains("(2, 2)")),
+            "{:?}",
+            a.violations
+        );
+        // Just inside the edge (x = 1.6) is inside.
+        let a = audit_trajectory(
+            &truth,
+            &result(&truth, &[(1.6, 1.0, false), (1.6, 3.0, false)]),
+        );
+        assert!(!a.violations.is_empty(), "1.6 is inside the obstacle");
     }
 }

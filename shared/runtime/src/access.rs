@@ -8,8 +8,9 @@
 //! everything; a peer whose certificate names one of `up.remote_common_names` may subscribe to
 //! anything of this robot, but put only the topics that the services of the *other* host publish
 //! ([`crate::SERVICE_PUBLISHES`], plus their heartbeats) and declare only their liveliness tokens.
-//! With the shipped split (tracker on the robot) nothing off the robot may put `cmd_vel` or
-//! `cmd_pose`. `up.insecure_plain_tcp = true` turns all of this off, on purpose and by name.
+//! The actuator topics `cmd_vel` and `cmd_pose` are never accepted from another host, whichever
+//! services it runs (a deploy that leaves the tracker out of the robot's list cannot open the
+//! robot's motors to the network by accident; the tracker belongs on the robot). `up.insecure_plain_tcp = true` turns all of this off, on purpose and by name.
 
 use std::net::IpAddr;
 
@@ -57,6 +58,24 @@ pub fn check_exposure(spec: &UpSpec, bus: &BusConfig) -> Result<(), RuntimeError
             ));
         }
     }
+    // The endpoints this process will really use (after `[up]`, the deploy file's `[bus.zenoh]` and
+    // the environment): plain TCP/UDP only on loopback.
+    for (list, eps) in [
+        ("listen", &bus.zenoh.listen),
+        ("connect", &bus.zenoh.connect),
+    ] {
+        for (i, ep) in eps.iter().enumerate() {
+            let ep = ep.split('#').next().unwrap_or(ep);
+            let (proto, rest) = ep.split_once('/').unwrap_or(("", ep));
+            let host = rest.rsplit_once(':').map_or(rest, |(h, _)| h);
+            if proto != "tls" && !is_loopback(host) {
+                return Err(RuntimeError::config(
+                    format!("bus.zenoh.{list}[{i}]"),
+                    format!("{ep:?} is plain {proto} off this host: use tls/ with [bus.zenoh.tls] (or up.remote_listen_host / up.remote_peers), or {INSECURE_HINT}"),
+                ));
+            }
+        }
+    }
     let listens = !spec.remote_listen_host.is_empty();
     let dials = spec.remote_peers.iter().any(|p| p.starts_with("tls/"));
     if !(listens || dials) {
@@ -102,6 +121,10 @@ pub fn check_exposure(spec: &UpSpec, bus: &BusConfig) -> Result<(), RuntimeError
     Ok(())
 }
 
+/// Topics that move the robot: never accepted from another host.
+/// (`vantage_msgs::topics::CMD_VEL` and `CMD_POSE`; a test checks the names.)
+pub const ACTUATOR_TOPICS: [&str; 2] = ["cmd_vel", "cmd_pose"];
+
 /// The services that run on the other host: those this host does not run.
 pub fn remote_services(spec: &UpSpec) -> Vec<&'static str> {
     ALL_SERVICES
@@ -128,6 +151,7 @@ pub fn access_policy(spec: &UpSpec, robot_id: &str) -> Option<AccessPolicy> {
     if !remote.is_empty() {
         topics.push(HEALTH.name());
     }
+    topics.retain(|t| !ACTUATOR_TOPICS.contains(t));
     topics.sort_unstable();
     topics.dedup();
     Some(AccessPolicy {
@@ -228,6 +252,66 @@ mod tests {
         );
         let overlap = ok.replacen("[up]\n", "[up]\nremote_base_port = 7453\n", 1);
         refusal(&overlap, "up.remote_base_port");
+    }
+
+    #[test]
+    fn plain_endpoints_off_this_host_are_refused_wherever_they_come_from() {
+        for (toml, key) in [
+            ("[bus.zenoh]\nlisten = [\"tcp/0.0.0.0:7450\"]\n", "bus.zenoh.listen[0]"),
+            (
+                "[bus.zenoh]\nlisten = [\"tcp/127.0.0.1:7450\"]\nconnect = [\"tcp/127.0.0.1:7451\", \"udp/10.0.0.9:7452\"]\n",
+                "bus.zenoh.connect[1]",
+            ),
+        ] {
+            let s = crate::settings::from_toml(toml).expect("settings");
+            let e = host_bus(&s).expect_err(toml).to_string();
+            assert!(e.contains(&format!("`{key}`")), "{key}: {e}");
+        }
+        // Loopback (v4, v6, by name) is fine, and so is everything with the explicit opt-in.
+        let s = crate::settings::from_toml(
+            "[bus.zenoh]\nlisten = [\"tcp/[::1]:7450\"]\nconnect = [\"tcp/localhost:7451\"]\n",
+        )
+        .expect("settings");
+        host_bus(&s).expect("loopback");
+        let s = crate::settings::from_toml(
+            "[up]\ninsecure_plain_tcp = true\n[bus.zenoh]\nlisten = [\"tcp/0.0.0.0:7450\"]\n",
+        )
+        .expect("settings");
+        host_bus(&s).expect("opted in");
+    }
+
+    #[test]
+    fn actuator_topics_are_never_accepted_from_another_host() {
+        assert_eq!(
+            ACTUATOR_TOPICS,
+            [
+                vantage_msgs::topics::CMD_VEL.name(),
+                vantage_msgs::topics::CMD_POSE.name()
+            ]
+        );
+        // A robot host that leaves the tracker (the cmd_vel publisher) to the other host.
+        let toml = format!(
+            "[up]\nservices = [\"sim-bridge\", \"mapper\", \"cropper\"]\n\
+             remote_listen_host = \"10.42.0.1\"\nremote_peers = [\"tls/10.42.0.2:7463\"]\n\
+             remote_common_names = [\"laptop\"]\n{}",
+            tls_section(true)
+        );
+        let spec = spec_of(&toml).expect("spec");
+        assert!(remote_services(&spec).contains(&"tracker"));
+        let p = access_policy(&spec, "tb3").expect("policy");
+        assert!(
+            p.remote_put_keys
+                .contains(&"vantage/tb3/plan_request".to_string()),
+            "{:?}",
+            p.remote_put_keys
+        );
+        for actuator in ACTUATOR_TOPICS {
+            assert!(
+                !p.remote_put_keys
+                    .contains(&format!("vantage/tb3/{actuator}")),
+                "{actuator} accepted from another host"
+            );
+        }
     }
 
     #[test]
