@@ -144,11 +144,7 @@ fn run_one(i: usize, base: u64, maps: &[(String, World)]) -> EpisodeReport {
     }));
     match outcome {
         Err(p) => {
-            let msg = p
-                .downcast_ref::<String>()
-                .cloned()
-                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                .unwrap_or_default();
+            let msg = vantage_core::panic_message(&*p).unwrap_or_default();
             report.problems.push(format!("panicked: {msg}"));
         }
         Ok(Err(e)) => report.problems.push(format!("error: {e:#}")),

@@ -55,3 +55,12 @@ pub enum CoreError {
     #[error(transparent)]
     Planner(#[from] planner::PlannerError),
 }
+
+/// The message of a caught panic (the payload `std::panic::catch_unwind` returns), if it carried
+/// one: a `String` or a `&str`.
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> Option<String> {
+    payload
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
+}

@@ -137,11 +137,7 @@ pub fn replay(
         match std::panic::catch_unwind(|| (target.run)(input)) {
             Ok(()) => Ok(()),
             Err(p) => {
-                let msg = p
-                    .downcast_ref::<String>()
-                    .cloned()
-                    .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                    .unwrap_or_default();
+                let msg = vantage_core::panic_message(&*p).unwrap_or_default();
                 let mut report = format!("{}: {} panicked: {msg}", target.name, what());
                 if let Some(dir) = failure_dir {
                     let file = dir.join(format!("crash-{}-{seed}", target.name));

@@ -280,16 +280,9 @@ pub fn deploy_toml(bytes: &[u8]) {
     }
     // Each service's own table, as the generic reader sees it (their typed readers live in the
     // service crates, checked by each service's `--check` tests).
-    for key in [
-        "sim_bridge",
-        "mapper",
-        "cropper",
-        "sampler",
-        "gain",
-        "frontier",
-        "tracker",
-    ] {
-        let _ = settings::section::<std::collections::BTreeMap<String, TomlLike>>(&s, key);
+    for service in vantage_runtime::ALL_SERVICES {
+        let key = service.replace('-', "_");
+        let _ = settings::section::<std::collections::BTreeMap<String, TomlLike>>(&s, &key);
     }
 }
 

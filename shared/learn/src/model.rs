@@ -282,7 +282,11 @@ impl LearnedModel {
             Err(panic) => {
                 return Err(ModelLoadError::Tract {
                     path: path.clone(),
-                    reason: format!("tract panicked: {}", panic_text(&panic)),
+                    reason: format!(
+                        "tract panicked: {}",
+                        vantage_core::panic_message(&*panic)
+                            .unwrap_or_else(|| "(no message)".into())
+                    ),
                 })
             }
         };
@@ -397,14 +401,6 @@ impl LearnedModel {
             })
             .collect()
     }
-}
-
-fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
-    panic
-        .downcast_ref::<String>()
-        .cloned()
-        .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
-        .unwrap_or_else(|| "(no message)".into())
 }
 
 /// Every value a node reads or the graph outputs is a graph input, an initializer or some node's
