@@ -1,0 +1,308 @@
+//! A peer that reconnects while its old TLS link to us is still closing gets a fresh Zenoh
+//! transport, and its messages arrive again on the right keys.
+//!
+//! The scene of `third_party/zenoh-transport/VANTAGE_PATCH.md`, made deterministic: `a` listens
+//! on TLS, `b` dials it through a relay on loopback. `a` streams large local maps to `b`. The
+//! relay then stalls the connection (stops reading both ways, keeps both sockets open), as a cut
+//! Wi-Fi link does: `a`'s socket fills, both leases expire, and `a`'s close of the link blocks in
+//! the TLS flush for as long as the relay holds it (here: until the test ends). `b` redials at
+//! once and the relay passes the new connection through. Upstream Zenoh 1.10.2 adds that new
+//! link to the dying transport (stale sequence numbers: `b`'s messages are dropped); with the
+//! patch `b` gets a new transport and its odometry reaches `a` again.
+
+use std::io::{Read, Write};
+use std::net::{Shutdown, TcpListener, TcpStream};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use vantage_bus::{Bus, BusConfig, Settings, Subscriber};
+use vantage_msgs::{fixtures as fx, topics, Odometry};
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .expect("bind")
+        .local_addr()
+        .expect("addr")
+        .port()
+}
+
+/// A CA and one certificate for 127.0.0.1, as PEM files in `dir`: (ca, cert, key).
+fn certificates(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
+    use rcgen::{
+        BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer,
+        KeyPair, KeyUsagePurpose,
+    };
+    std::fs::create_dir_all(dir).expect("certificate folder");
+    let mut ca = CertificateParams::new(Vec::<String>::new()).expect("ca params");
+    ca.distinguished_name.push(DnType::CommonName, "test CA");
+    ca.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
+    ca.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign];
+    let ca_key = KeyPair::generate().expect("ca key");
+    let ca_cert = ca.self_signed(&ca_key).expect("ca cert");
+    let issuer = Issuer::from_params(&ca, &ca_key);
+    let mut host = CertificateParams::new(vec!["127.0.0.1".to_string()]).expect("host params");
+    host.distinguished_name.push(DnType::CommonName, "node");
+    host.extended_key_usages = vec![
+        ExtendedKeyUsagePurpose::ServerAuth,
+        ExtendedKeyUsagePurpose::ClientAuth,
+    ];
+    let host_key = KeyPair::generate().expect("host key");
+    let host_cert = host.signed_by(&host_key, &issuer).expect("host cert");
+    let files = (
+        dir.join("ca.pem"),
+        dir.join("node.pem"),
+        dir.join("node.key"),
+    );
+    std::fs::write(&files.0, ca_cert.pem()).expect("write ca");
+    std::fs::write(&files.1, host_cert.pem()).expect("write cert");
+    std::fs::write(&files.2, host_key.serialize_pem()).expect("write key");
+    (files.0, files.1, files.2)
+}
+
+/// A bus on TLS with `zenoh` endpoint lines and lease `lease_s` (the time the *other* side waits
+/// for this one before it drops the link: Zenoh expires a link on the peer's lease).
+fn config(zenoh: &str, lease_s: f64, ca: &Path, cert: &Path, key: &Path) -> BusConfig {
+    let toml = format!(
+        "[bus]\nrobot_id = \"tb3\"\ndefault_transport = \"zenoh\"\n[bus.zenoh]\n{zenoh}\nlease_s = {lease_s}\n\
+         [bus.zenoh.tls]\nroot_ca_certificate = {ca:?}\nlisten_certificate = {cert:?}\n\
+         listen_private_key = {key:?}\nconnect_certificate = {cert:?}\nconnect_private_key = {key:?}\n"
+    );
+    Settings::builder()
+        .toml(&toml)
+        .without_env()
+        .build()
+        .expect("settings")
+        .bus()
+        .expect("bus config")
+}
+
+/// A TCP relay on loopback: each connection it accepts is passed on to `upstream`, until
+/// [`Relay::stall`] — then the connections open at that moment stop moving bytes either way
+/// (sockets kept open, nothing read), while later connections pass as before.
+struct Relay {
+    port: u16,
+    /// Connections numbered below this one are stalled.
+    stall_below: Arc<AtomicU64>,
+    accepted: Arc<AtomicU64>,
+    stop: Arc<AtomicBool>,
+}
+
+impl Relay {
+    fn start(upstream: u16) -> Self {
+        let listener = TcpListener::bind("127.0.0.1:0").expect("relay bind");
+        let port = listener.local_addr().expect("addr").port();
+        listener.set_nonblocking(true).expect("nonblocking");
+        let stall_below = Arc::new(AtomicU64::new(0));
+        let accepted = Arc::new(AtomicU64::new(0));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (s, a, st) = (stall_below.clone(), accepted.clone(), stop.clone());
+        std::thread::spawn(move || {
+            while !st.load(Ordering::Relaxed) {
+                match listener.accept() {
+                    Ok((down, _)) => {
+                        let n = a.fetch_add(1, Ordering::Relaxed);
+                        let Ok(up) = TcpStream::connect(("127.0.0.1", upstream)) else {
+                            continue;
+                        };
+                        for (from, to) in [
+                            (
+                                down.try_clone().expect("clone"),
+                                up.try_clone().expect("clone"),
+                            ),
+                            (up, down),
+                        ] {
+                            let (s, st) = (s.clone(), st.clone());
+                            std::thread::spawn(move || pump(from, to, n, &s, &st));
+                        }
+                    }
+                    Err(_) => std::thread::sleep(Duration::from_millis(5)),
+                }
+            }
+        });
+        Self {
+            port,
+            stall_below,
+            accepted,
+            stop,
+        }
+    }
+
+    /// Stalls every connection accepted so far.
+    fn stall(&self) {
+        self.stall_below
+            .store(self.accepted.load(Ordering::Relaxed), Ordering::Relaxed);
+    }
+}
+
+impl Drop for Relay {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+}
+
+/// Copies `from` → `to` while connection `n` is not stalled; once stalled, holds both sockets
+/// without reading until the relay stops.
+fn pump(
+    mut from: TcpStream,
+    mut to: TcpStream,
+    n: u64,
+    stall_below: &AtomicU64,
+    stop: &AtomicBool,
+) {
+    from.set_read_timeout(Some(Duration::from_millis(20)))
+        .expect("timeout");
+    let mut buf = vec![0u8; 64 * 1024];
+    while !stop.load(Ordering::Relaxed) {
+        if n < stall_below.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(20));
+            continue;
+        }
+        match from.read(&mut buf) {
+            Ok(0) => break,
+            Ok(k) => {
+                if to.write_all(&buf[..k]).is_err() {
+                    break;
+                }
+            }
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) => {}
+            Err(_) => break,
+        }
+    }
+    let _ = to.shutdown(Shutdown::Both);
+}
+
+/// Receives up to `want` messages within `timeout`: how many, and the last one's sequence number.
+async fn hear(
+    sub: &mut Subscriber<Odometry>,
+    want: usize,
+    timeout: Duration,
+) -> (usize, Option<u64>) {
+    let until = Instant::now() + timeout;
+    let (mut n, mut last) = (0, None);
+    while n < want && Instant::now() < until {
+        if let Some(o) = sub.recv_timeout(Duration::from_millis(100)).await {
+            n += 1;
+            last = Some(o.header.seq);
+        }
+    }
+    (n, last)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_peer_redialling_while_the_old_link_still_closes_is_heard_again() {
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .try_init();
+    let dir = std::env::temp_dir().join(format!("vantage-reconnect-{}", std::process::id()));
+    let (ca, cert, key) = certificates(&dir);
+    let a_port = free_port();
+    let relay = Relay::start(a_port);
+    let a = Bus::open(
+        config(
+            &format!("listen = [\"tls/127.0.0.1:{a_port}\"]"),
+            1.5,
+            &ca,
+            &cert,
+            &key,
+        ),
+        "a",
+    )
+    .await
+    .expect("a listens");
+    let b = Bus::open(
+        config(
+            &format!("connect = [\"tls/127.0.0.1:{}\"]", relay.port),
+            0.5,
+            &ca,
+            &cert,
+            &key,
+        ),
+        "b",
+    )
+    .await
+    .expect("b dials through the relay");
+
+    // a → b: 1 MB local maps, as fast as they go (they fill the stalled socket).
+    let maps_out = a.publisher(topics::LOCAL_MAP).await.expect("pub");
+    let _maps_in = b.subscriber(topics::LOCAL_MAP).await.expect("sub");
+    // b → a: odometry, numbered.
+    let odom_out = b.publisher(topics::ODOM).await.expect("pub");
+    let mut odom_in = a.subscriber(topics::ODOM).await.expect("sub");
+    let odom_on = Arc::new(AtomicBool::new(true));
+    let odom_task = {
+        let on = odom_on.clone();
+        tokio::spawn(async move {
+            let mut seq = 0;
+            while on.load(Ordering::Relaxed) {
+                odom_out.publish_or_count(&fx::odometry("tb3", seq));
+                seq += 1;
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+        })
+    };
+    // Odometry flows (the TLS handshake is long done) before any map is sent.
+    let (n, before) = hear(&mut odom_in, 20, Duration::from_secs(10)).await;
+    assert_eq!(n, 20, "no odometry before the cut");
+    let maps_on = Arc::new(AtomicBool::new(true));
+    let map_task = {
+        let on = maps_on.clone();
+        tokio::spawn(async move {
+            let map = fx::local_map("tb3", 0, 1000, 1000);
+            while on.load(Ordering::Relaxed) {
+                maps_out.publish_or_count(&map);
+                tokio::time::sleep(Duration::from_millis(10)).await;
+            }
+        })
+    };
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    relay.stall();
+    // a's maps fill the stalled connection. a drops the link first (after b's lease, 0.5 s) and
+    // its close blocks in the flush; then a stops sending maps, so that b's next link carries
+    // only odometry; b drops the link after a's lease (1.5 s) and redials.
+    let t_stall = Instant::now();
+    tokio::time::sleep(Duration::from_millis(800)).await;
+    maps_on.store(false, Ordering::Relaxed);
+    let _ = map_task.await;
+    while odom_in.try_recv().is_some() {}
+    // The first odometry after b's redial (a fresh one: numbered after the last before the cut).
+    let first_after = loop {
+        match odom_in.recv_timeout(Duration::from_secs(20)).await {
+            Some(o) if o.header.seq > before.unwrap_or(0) + 1 => break Some(o.header.seq),
+            Some(_) => continue,
+            None => break None,
+        }
+    };
+    let heard_after_s = t_stall.elapsed().as_secs_f64();
+    let dials_when_heard = relay.accepted.load(Ordering::Relaxed);
+    let (n, after) = hear(&mut odom_in, 19, Duration::from_secs(10)).await;
+    odom_on.store(false, Ordering::Relaxed);
+    let _ = odom_task.await;
+    assert!(
+        first_after.is_some(),
+        "a never heard b again ({dials_when_heard} relay connections)"
+    );
+    // b's first redial is connection 2. Upstream Zenoh adds it to a's dying transport, where b's
+    // messages are lost until that link fails too and a third connection gets a new transport.
+    assert_eq!(
+        dials_when_heard, 2,
+        "a heard b again {heard_after_s:.1} s after the cut, on relay connection \
+         {dials_when_heard}: b's first redial joined a's dying transport"
+    );
+    assert_eq!(n, 19, "odometry stopped again after the redial");
+    assert!(after > first_after, "old messages, not new ones");
+    assert_eq!(
+        odom_in.stats().decode_errors,
+        0,
+        "messages on the wrong key"
+    );
+    println!(
+        "a heard b again {heard_after_s:.2} s after the cut, on b's first redial (lease 0.5 s / 1.5 s)"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
