@@ -107,21 +107,66 @@ fn ca_params() -> Result<CertificateParams> {
     Ok(p)
 }
 
-/// Writes `text` to `path`, refusing to replace a file; `private` files are mode 0600.
+/// Writes `text` to `path` whole or not at all, refusing to replace a file: the text goes to a
+/// temporary file beside it, which is then linked to `path` (fails if `path` exists) and removed.
+/// `private` files are mode 0600.
 fn write_new(path: &Path, text: &str, private: bool) -> Result<()> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    // A temporary file left by a run that died half-way holds nothing anyone uses.
+    let _ = std::fs::remove_file(&tmp);
     let mut o = std::fs::OpenOptions::new();
     o.write(true).create_new(true);
     if private {
         o.mode(0o600);
     }
-    let mut f = o.open(path).with_context(|| {
-        format!(
-            "{}: cannot create it (already there? remove it to renew)",
-            path.display()
-        )
-    })?;
-    f.write_all(text.as_bytes())
-        .with_context(|| format!("{}: write", path.display()))
+    let written = o
+        .open(&tmp)
+        .and_then(|mut f| f.write_all(text.as_bytes()).and_then(|()| f.sync_all()))
+        .with_context(|| format!("{}: cannot write it", tmp.display()));
+    let linked = written.and_then(|()| {
+        std::fs::hard_link(&tmp, path).with_context(|| {
+            format!(
+                "{}: cannot create it (already there? remove it to renew)",
+                path.display()
+            )
+        })
+    });
+    let _ = std::fs::remove_file(&tmp);
+    linked
+}
+
+/// What is already in the folder for one certificate + key pair.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PairOnDisk {
+    /// Neither file: the pair is made.
+    Absent,
+    /// Both files.
+    Complete,
+}
+
+/// Looks at `cert` and `key`: both or neither may exist; one without the other is an error that
+/// names both (a half-written or half-deleted pair is never completed with a new half).
+fn pair_on_disk(cert: &Path, key: &Path) -> Result<PairOnDisk> {
+    match (cert.exists(), key.exists()) {
+        (false, false) => Ok(PairOnDisk::Absent),
+        (true, true) => Ok(PairOnDisk::Complete),
+        (true, false) => bail!(
+            "{} is there but {} is not: restore the key, or remove {} to make a new pair",
+            cert.display(),
+            key.display(),
+            cert.display()
+        ),
+        (false, true) => bail!(
+            "{} is there but {} is not: restore the certificate, or remove {} to make a new pair",
+            key.display(),
+            cert.display(),
+            key.display()
+        ),
+    }
 }
 
 /// Runs `vantage certs`.
@@ -142,8 +187,27 @@ pub fn run(args: CertsArgs) -> Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create the folder", args.out.display()))?;
     let (ca_pem, ca_key) = (args.out.join("ca.pem"), args.out.join("ca.key"));
+    let host_files = |h: &HostSpec| {
+        (
+            args.out.join(format!("{}.pem", h.name)),
+            args.out.join(format!("{}.key", h.name)),
+        )
+    };
+    // Every refusal before the first file is written: a failed run leaves the folder as it was.
+    let ca_state = pair_on_disk(&ca_pem, &ca_key)?;
+    for h in &hosts {
+        let (pem, keyf) = host_files(h);
+        if pair_on_disk(&pem, &keyf)? == PairOnDisk::Complete {
+            bail!(
+                "{} and {} are already there: remove both to renew the certificate of {}",
+                pem.display(),
+                keyf.display(),
+                h.name
+            );
+        }
+    }
     let ca_params = ca_params()?;
-    let ca_keypair = if ca_key.is_file() && ca_pem.is_file() {
+    let ca_keypair = if ca_state == PairOnDisk::Complete {
         let pem = std::fs::read_to_string(&ca_key)
             .with_context(|| format!("{}: read", ca_key.display()))?;
         println!("reusing the CA in {}", ca_pem.display());
@@ -152,8 +216,8 @@ pub fn run(args: CertsArgs) -> Result<()> {
     } else {
         let key = KeyPair::generate()?;
         let cert = ca_params.self_signed(&key)?;
-        write_new(&ca_pem, &cert.pem(), false)?;
         write_new(&ca_key, &key.serialize_pem(), true)?;
+        write_new(&ca_pem, &cert.pem(), false)?;
         println!(
             "wrote the CA: {} (give it to every host), {} (keep it off the robot)",
             ca_pem.display(),
@@ -181,12 +245,11 @@ pub fn run(args: CertsArgs) -> Result<()> {
         set_validity(&mut p, i64::from(args.days));
         let key = KeyPair::generate()?;
         let cert = p.signed_by(&key, &issuer)?;
-        let (pem, keyf) = (
-            args.out.join(format!("{}.pem", h.name)),
-            args.out.join(format!("{}.key", h.name)),
-        );
-        write_new(&pem, &cert.pem(), false)?;
+        let (pem, keyf) = host_files(h);
+        // The key first: a run cut between the two leaves a key without a certificate, which the
+        // next run names (never a certificate whose key is lost).
         write_new(&keyf, &key.serialize_pem(), true)?;
+        write_new(&pem, &cert.pem(), false)?;
         println!(
             "wrote {} and {}: CN {}, addresses {}, valid {} days",
             pem.display(),
@@ -202,6 +265,87 @@ pub fn run(args: CertsArgs) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::os::unix::fs::PermissionsExt;
+
+    fn args(out: &Path, hosts: &[&str]) -> CertsArgs {
+        CertsArgs {
+            out: out.to_path_buf(),
+            hosts: hosts.iter().map(|h| h.to_string()).collect(),
+            days: 30,
+        }
+    }
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("vantage-certs-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    fn listing(dir: &Path) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(dir)
+            .expect("folder")
+            .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn a_half_pair_is_refused_before_anything_is_written() {
+        let d = scratch("half");
+        run(args(&d, &["robot=10.42.0.1"])).expect("first run");
+        // The CA's key is lost: a new CA would not match the hosts' certificates.
+        std::fs::remove_file(d.join("ca.key")).expect("rm");
+        let before = listing(&d);
+        let e = run(args(&d, &["laptop=10.42.0.2"])).expect_err("refused");
+        assert!(e.to_string().contains("ca.key is not"), "{e:#}");
+        assert_eq!(listing(&d), before, "nothing written");
+        // A host key without its certificate.
+        let d = scratch("half-host");
+        run(args(&d, &["robot=10.42.0.1"])).expect("first run");
+        std::fs::remove_file(d.join("robot.pem")).expect("rm");
+        let e = run(args(&d, &["robot=10.42.0.1"])).expect_err("refused");
+        assert!(e.to_string().contains("robot.pem is not"), "{e:#}");
+        assert!(!d.join("robot.pem").exists());
+    }
+
+    #[test]
+    fn an_existing_pair_is_never_replaced_and_the_ca_is_reused() {
+        let d = scratch("renew");
+        run(args(&d, &["robot=10.42.0.1"])).expect("first run");
+        let (ca, robot) = (
+            std::fs::read(d.join("ca.pem")).expect("ca"),
+            std::fs::read(d.join("robot.key")).expect("key"),
+        );
+        // laptop is new, robot exists: refused as a whole, the laptop pair is not made either.
+        let e = run(args(&d, &["laptop=10.42.0.2", "robot=10.42.0.1"])).expect_err("refused");
+        assert!(e.to_string().contains("remove both to renew"), "{e:#}");
+        assert!(!d.join("laptop.pem").exists() && !d.join("laptop.key").exists());
+        run(args(&d, &["laptop=10.42.0.2"])).expect("second host");
+        assert_eq!(
+            std::fs::read(d.join("ca.pem")).expect("ca"),
+            ca,
+            "CA reused"
+        );
+        assert_eq!(std::fs::read(d.join("robot.key")).expect("key"), robot);
+        assert_eq!(
+            listing(&d),
+            [
+                "ca.key",
+                "ca.pem",
+                "laptop.key",
+                "laptop.pem",
+                "robot.key",
+                "robot.pem"
+            ],
+            "no temporary files left"
+        );
+        let mode = std::fs::metadata(d.join("laptop.key"))
+            .expect("meta")
+            .permissions()
+            .mode();
+        assert_eq!(mode & 0o777, 0o600, "private key mode");
+    }
 
     #[test]
     fn civil_dates() {
