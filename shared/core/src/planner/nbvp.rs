@@ -86,7 +86,7 @@ impl NbvpPlanner {
             return false;
         }
         let from = self.nodes[parent].position;
-        if !edge_is_safe(ctx.observed, from, p) {
+        if !edge_is_feasible(ctx, from, p) {
             return false;
         }
         let yaw = rng.gen_range(0.0..1.0) * TAU;
@@ -142,6 +142,16 @@ impl NbvpPlanner {
         }
         self.chosen = None;
     }
+}
+
+/// An edge the tree may grow: the original's sampled check *and* the segment rule the simulator
+/// executes moves with (`ctx.segment_check`, on the observed map; the parent may be any node, so
+/// not [`PlanContext::is_feasible`], which starts at the robot). The sampled check alone cuts
+/// corners — a diagonal edge through a cell corner never looks at the two cells beside it — and
+/// the simulator refused such moves as collisions (91 of 1000 soak episodes).
+fn edge_is_feasible(ctx: &PlanContext<'_>, from: Point2<f64>, to: Point2<f64>) -> bool {
+    edge_is_safe(ctx.observed, from, to)
+        && crate::sim::is_safe(ctx.observed, from, to - from, ctx.segment_check)
 }
 
 /// The original's vector-mode edge check: `max(1, ceil(len / 0.1))` points from `from` to `to`, both
@@ -295,5 +305,53 @@ mod tests {
         planner.after_move(&ctx2, &plan);
         assert_eq!(planner.nodes[0].position, moved.position);
         assert!(!planner.nodes.is_empty() && planner.nodes.len() < 6);
+    }
+
+    #[test]
+    fn no_edge_slips_between_two_occupied_corners() {
+        // A checkerboard: every diagonal step passes exactly between two occupied cells.
+        let mut map = OccupancyGrid::new(100, 100, 0.2, Point2::origin(), Cell::Unknown);
+        for x in 40..61 {
+            for y in 40..61 {
+                let free = (x + y) % 2 == 0;
+                map.set(x, y, if free { Cell::Free } else { Cell::Occupied });
+            }
+        }
+        let p = RobotProfile::paper();
+        let motion = MotionModel::for_resolution(&p, 0.2);
+        let pose = GridPose::new(Point2::new(50.0, 50.0), 0.0);
+        let local = LocalMap::crop(&map, &pose, 50);
+        for model in [SensorModel::ExactTraversal, SensorModel::PaperSampled] {
+            let sensor = Sensor::new(p.fov_deg, p.range_m, 0.2, model);
+            let segment_check = match model {
+                SensorModel::ExactTraversal => SegmentCheck::ExactTraversal,
+                SensorModel::PaperSampled => SegmentCheck::PaperSampled,
+            };
+            let ctx = PlanContext {
+                observed: &map,
+                local: &local,
+                pose,
+                sensor: &sensor,
+                motion: &motion,
+                segment_check,
+                half_extent_vox: 25,
+            };
+            for seed in 0..20 {
+                let mut planner = NbvpPlanner::new(5);
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                // Every edge of the tree, not only the chosen one, must be one the simulator runs.
+                let _ = planner.plan(&ctx, &mut rng).expect("plan");
+                for n in &planner.nodes {
+                    for &c in &n.children {
+                        let to = planner.nodes[c].position;
+                        assert!(
+                            crate::sim::is_safe(&map, n.position, to - n.position, segment_check),
+                            "{segment_check:?} seed {seed}: edge {:?} -> {to:?} crosses an occupied corner",
+                            n.position
+                        );
+                    }
+                }
+            }
+        }
     }
 }
