@@ -55,6 +55,11 @@ fn parse_host(arg: &str) -> Result<HostSpec> {
     if name.is_empty() || !name.chars().all(ok) {
         bail!("--host {arg:?}: the name {name:?} must be A-Z a-z 0-9 - _ (it names the files)");
     }
+    if name == "ca" {
+        bail!(
+            "--host {arg:?}: \"ca\" names the CA's own files (ca.pem, ca.key); choose another name"
+        );
+    }
     let addrs: Vec<String> = addrs
         .split(',')
         .map(str::trim)
@@ -207,25 +212,22 @@ pub fn run(args: CertsArgs) -> Result<()> {
         }
     }
     let ca_params = ca_params()?;
-    let ca_keypair = if ca_state == PairOnDisk::Complete {
+    // Every key and certificate is made in memory first (a refusal of an address, say), so that a
+    // failed run writes nothing; then the files, CA first.
+    let (ca_keypair, new_ca) = if ca_state == PairOnDisk::Complete {
         let pem = std::fs::read_to_string(&ca_key)
             .with_context(|| format!("{}: read", ca_key.display()))?;
-        println!("reusing the CA in {}", ca_pem.display());
-        KeyPair::from_pem(&pem)
-            .with_context(|| format!("{}: not a private key", ca_key.display()))?
+        let key = KeyPair::from_pem(&pem)
+            .with_context(|| format!("{}: not a private key", ca_key.display()))?;
+        (key, None)
     } else {
         let key = KeyPair::generate()?;
         let cert = ca_params.self_signed(&key)?;
-        write_new(&ca_key, &key.serialize_pem(), true)?;
-        write_new(&ca_pem, &cert.pem(), false)?;
-        println!(
-            "wrote the CA: {} (give it to every host), {} (keep it off the robot)",
-            ca_pem.display(),
-            ca_key.display()
-        );
-        key
+        let files = (key.serialize_pem(), cert.pem());
+        (key, Some(files))
     };
     let issuer = Issuer::from_params(&ca_params, &ca_keypair);
+    let mut made = Vec::with_capacity(hosts.len());
     for h in &hosts {
         let mut p = CertificateParams::new(h.addrs.clone()).with_context(|| {
             format!(
@@ -245,11 +247,26 @@ pub fn run(args: CertsArgs) -> Result<()> {
         set_validity(&mut p, i64::from(args.days));
         let key = KeyPair::generate()?;
         let cert = p.signed_by(&key, &issuer)?;
+        made.push((h, key.serialize_pem(), cert.pem()));
+    }
+    match new_ca {
+        None => println!("reusing the CA in {}", ca_pem.display()),
+        Some((key, cert)) => {
+            write_new(&ca_key, &key, true)?;
+            write_new(&ca_pem, &cert, false)?;
+            println!(
+                "wrote the CA: {} (give it to every host), {} (keep it off the robot)",
+                ca_pem.display(),
+                ca_key.display()
+            );
+        }
+    }
+    for (h, key, cert) in made {
         let (pem, keyf) = host_files(h);
         // The key first: a run cut between the two leaves a key without a certificate, which the
         // next run names (never a certificate whose key is lost).
-        write_new(&keyf, &key.serialize_pem(), true)?;
-        write_new(&pem, &cert.pem(), false)?;
+        write_new(&keyf, &key, true)?;
+        write_new(&pem, &cert, false)?;
         println!(
             "wrote {} and {}: CN {}, addresses {}, valid {} days",
             pem.display(),
@@ -307,6 +324,12 @@ mod tests {
         let e = run(args(&d, &["robot=10.42.0.1"])).expect_err("refused");
         assert!(e.to_string().contains("robot.pem is not"), "{e:#}");
         assert!(!d.join("robot.pem").exists());
+        // An address rcgen refuses (not ASCII), after a good host: nothing of either host, nor a CA, written.
+        let d = scratch("bad-addr");
+        std::fs::create_dir_all(&d).expect("mkdir");
+        let e = run(args(&d, &["robot=10.42.0.1", "laptop=lä.ptop"])).expect_err("refused");
+        assert!(e.to_string().contains("--host laptop"), "{e:#}");
+        assert!(listing(&d).is_empty(), "written: {:?}", listing(&d));
     }
 
     #[test]
@@ -363,7 +386,13 @@ mod tests {
                 addrs: vec!["10.42.0.1".into(), "robot.local".into()]
             }
         );
-        for bad in ["robot", "=10.0.0.1", "ro/bot=10.0.0.1", "robot="] {
+        for bad in [
+            "robot",
+            "=10.0.0.1",
+            "ro/bot=10.0.0.1",
+            "robot=",
+            "ca=10.0.0.1",
+        ] {
             assert!(parse_host(bad).is_err(), "{bad}");
         }
     }

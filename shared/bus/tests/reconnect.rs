@@ -1,14 +1,18 @@
-//! A peer that reconnects while its old TLS link to us is still closing gets a fresh Zenoh
-//! transport, and its messages arrive again on the right keys.
+//! A peer that reconnects while its old TLS link to us is still closing is heard again on its
+//! first redial, on the right keys — the scene of the two Zenoh patches in `third_party/`.
 //!
-//! The scene of `third_party/zenoh-transport/VANTAGE_PATCH.md`, made deterministic: `a` listens
-//! on TLS, `b` dials it through a relay on loopback. `a` streams large local maps to `b`. The
-//! relay then stalls the connection (stops reading both ways, keeps both sockets open), as a cut
-//! Wi-Fi link does: `a`'s socket fills, both leases expire, and `a`'s close of the link blocks in
-//! the TLS flush for as long as the relay holds it (here: until the test ends). `b` redials at
-//! once and the relay passes the new connection through. Upstream Zenoh 1.10.2 adds that new
-//! link to the dying transport (stale sequence numbers: `b`'s messages are dropped); with the
-//! patch `b` gets a new transport and its odometry reaches `a` again.
+//! `a` listens on TLS, `b` dials it through a relay on loopback; `a` streams large local maps to
+//! `b`, `b` streams odometry to `a`. The relay then stalls the connection (stops reading both ways,
+//! keeps both sockets open), as a cut Wi-Fi link does: `a`'s socket fills, its lease expires first
+//! and its close blocks in the TLS flush for as long as the relay holds it (here: until the test
+//! ends); `b`'s lease expires later and it redials through a new relay connection.
+//!
+//! What it catches: upstream `zenoh-link-tls` dropped links under this two-way traffic (3–7 relay
+//! connections per run, "handshake not complete"). What it does not: without the
+//! `zenoh-transport` patch `b`'s first redial still gets through, about 1 s later and with
+//! "Unknown subscriber" routing errors in `a`'s log (`b`'s link joined the dying transport and
+//! recovered when that failed); the evidence for that patch is the robot/laptop partition test
+//! (`tests/runtime.rs`), see `third_party/zenoh-transport/VANTAGE_PATCH.md`.
 
 use std::io::{Read, Write};
 use std::net::{Shutdown, TcpListener, TcpStream};
@@ -206,7 +210,7 @@ async fn a_peer_redialling_while_the_old_link_still_closes_is_heard_again() {
     let a = Bus::open(
         config(
             &format!("listen = [\"tls/127.0.0.1:{a_port}\"]"),
-            1.5,
+            3.0,
             &ca,
             &cert,
             &key,
@@ -218,7 +222,7 @@ async fn a_peer_redialling_while_the_old_link_still_closes_is_heard_again() {
     let b = Bus::open(
         config(
             &format!("connect = [\"tls/127.0.0.1:{}\"]", relay.port),
-            0.5,
+            1.0,
             &ca,
             &cert,
             &key,
@@ -256,24 +260,32 @@ async fn a_peer_redialling_while_the_old_link_still_closes_is_heard_again() {
             let map = fx::local_map("tb3", 0, 1000, 1000);
             while on.load(Ordering::Relaxed) {
                 maps_out.publish_or_count(&map);
-                tokio::time::sleep(Duration::from_millis(10)).await;
+                tokio::time::sleep(Duration::from_millis(50)).await;
             }
         })
     };
     tokio::time::sleep(Duration::from_millis(500)).await;
+    let dials_before = relay.accepted.load(Ordering::Relaxed);
+    assert_eq!(dials_before, 1, "the link dropped before the cut");
     relay.stall();
-    // a's maps fill the stalled connection. a drops the link first (after b's lease, 0.5 s) and
-    // its close blocks in the flush; then a stops sending maps, so that b's next link carries
-    // only odometry; b drops the link after a's lease (1.5 s) and redials.
     let t_stall = Instant::now();
-    tokio::time::sleep(Duration::from_millis(800)).await;
+    // The newest odometry that got through before the cut (what was in flight lands within a few
+    // milliseconds; a's lease is 1 s).
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let mut last_before = before.unwrap_or(0);
+    while let Some(o) = odom_in.try_recv() {
+        last_before = last_before.max(o.header.seq);
+    }
+    // a's maps (20 MB/s) fill the stalled connection. a drops the link first (after b's lease,
+    // 1 s) and its close blocks in the flush; then a stops sending maps, so that b's next link
+    // carries only odometry; b drops the link after a's lease (3 s) and redials.
+    tokio::time::sleep(Duration::from_millis(1200)).await;
     maps_on.store(false, Ordering::Relaxed);
     let _ = map_task.await;
-    while odom_in.try_recv().is_some() {}
-    // The first odometry after b's redial (a fresh one: numbered after the last before the cut).
+    // The first odometry sent after the cut.
     let first_after = loop {
         match odom_in.recv_timeout(Duration::from_secs(20)).await {
-            Some(o) if o.header.seq > before.unwrap_or(0) + 1 => break Some(o.header.seq),
+            Some(o) if o.header.seq > last_before => break Some(o.header.seq),
             Some(_) => continue,
             None => break None,
         }
@@ -287,12 +299,13 @@ async fn a_peer_redialling_while_the_old_link_still_closes_is_heard_again() {
         first_after.is_some(),
         "a never heard b again ({dials_when_heard} relay connections)"
     );
-    // b's first redial is connection 2. Upstream Zenoh adds it to a's dying transport, where b's
-    // messages are lost until that link fails too and a third connection gets a new transport.
+    // b is heard on its first redial: no link dropped on the way (upstream's TLS link raced its
+    // reader against its writer and dropped links under this traffic, 3–7 dials per run).
     assert_eq!(
-        dials_when_heard, 2,
+        dials_when_heard,
+        dials_before + 1,
         "a heard b again {heard_after_s:.1} s after the cut, on relay connection \
-         {dials_when_heard}: b's first redial joined a's dying transport"
+         {dials_when_heard}: links dropped and were redialled"
     );
     assert_eq!(n, 19, "odometry stopped again after the redial");
     assert!(after > first_after, "old messages, not new ones");
@@ -302,7 +315,7 @@ async fn a_peer_redialling_while_the_old_link_still_closes_is_heard_again() {
         "messages on the wrong key"
     );
     println!(
-        "a heard b again {heard_after_s:.2} s after the cut, on b's first redial (lease 0.5 s / 1.5 s)"
+        "a heard b again {heard_after_s:.2} s after the cut, on b's first redial (leases 1 s / 3 s)"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
