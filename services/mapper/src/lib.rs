@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 use nalgebra::Point2;
 use serde::Deserialize;
 use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
-use vantage_core::scan::{fuse_scan, ScanAngles};
+use vantage_core::scan::{FusionRule, LogOddsModel, RangeLimits, RangeScan, ScanAngles, ScanFuser};
 use vantage_core::{Cell, OccupancyGrid};
 use vantage_msgs::{decode, encode, topics, LaserScan};
 
@@ -40,6 +40,12 @@ struct Raw {
     origin_y_m: f64,
     snapshot_path: String,
     snapshot_period_s: f64,
+    fusion: String,
+    hit_log_odds: f32,
+    miss_log_odds: f32,
+    min_log_odds: f32,
+    max_log_odds: f32,
+    no_return_clear_m: f64,
 }
 
 /// `[mapper]`, validated.
@@ -57,6 +63,37 @@ pub struct MapperConfig {
     pub snapshot_path: Option<PathBuf>,
     /// Wall seconds between snapshots.
     pub snapshot_period_s: f64,
+    /// How scans become cells (`fusion = "exact" | "log_odds"` and the `*_log_odds` evidence).
+    pub fusion: FusionRule,
+}
+
+/// `mapper.fusion` and its evidence keys: `"log_odds"` (a real lidar, the default) or `"exact"`
+/// (the paper's rule, for the simulator's ranges that end on cell boundaries).
+fn fusion_rule(r: &Raw) -> Result<FusionRule, RuntimeError> {
+    match r.fusion.as_str() {
+        "exact" => Ok(FusionRule::Exact),
+        "log_odds" => {
+            let model = LogOddsModel {
+                hit: r.hit_log_odds,
+                miss: r.miss_log_odds,
+                min: r.min_log_odds,
+                max: r.max_log_odds,
+                no_return_clear_m: r.no_return_clear_m,
+            };
+            model.check().map_err(|(field, why)| {
+                let key = match field {
+                    "no_return_clear_m" => "mapper.no_return_clear_m".to_string(),
+                    f => format!("mapper.{f}_log_odds"),
+                };
+                RuntimeError::config(&key, why)
+            })?;
+            Ok(FusionRule::LogOdds(model))
+        }
+        other => Err(RuntimeError::config(
+            "mapper.fusion",
+            format!("`{other}` is not a fusion rule (log_odds for a real lidar, exact for the simulator's ranges)"),
+        )),
+    }
 }
 
 impl MapperConfig {
@@ -93,7 +130,9 @@ impl MapperConfig {
                 ),
             ));
         }
+        let fusion = fusion_rule(&r)?;
         Ok(Self {
+            fusion,
             resolution_m: res,
             width,
             height,
@@ -114,10 +153,13 @@ impl MapperConfig {
     }
 }
 
-/// The map with its version and stamp, and its persistence.
+/// The map with its version and stamp, its fusion evidence, and its persistence.
 pub struct MapStore {
     /// The grid.
     pub grid: OccupancyGrid,
+    /// The fusion rule and its per-cell evidence (rebuilt from the grid on restore: each known
+    /// cell then counts as one observation).
+    fuser: ScanFuser,
     /// Version (fused scans so far, across restarts).
     pub seq: u64,
     /// Sim time of the newest fused scan.
@@ -260,8 +302,10 @@ impl MapStore {
     /// does not decode is reported, set aside (`<file>.previous`) and left out — a fresh map, never
     /// an error; only I/O failures on the snapshot folder are errors.
     pub fn open(cfg: &MapperConfig, run_id: &str) -> Result<Self, RuntimeError> {
+        let grid = cfg.empty_grid();
         let mut store = Self {
-            grid: cfg.empty_grid(),
+            fuser: ScanFuser::new(cfg.fusion, &grid),
+            grid,
             seq: 0,
             stamp_s: 0.0,
             snapshot: cfg.snapshot_path.clone(),
@@ -318,6 +362,7 @@ impl MapStore {
                     && g.size_y() == cfg.height
                     && (g.resolution_m() - cfg.resolution_m).abs() < 1e-9 =>
             {
+                self.fuser = ScanFuser::new(self.fuser.rule(), &g);
                 self.grid = g;
                 self.seq = m.header.seq;
                 self.stamp_s = m.header.stamp.time_s;
@@ -371,17 +416,19 @@ impl MapStore {
     }
 
     fn apply(&mut self, s: &LaserScan) -> usize {
-        let angles = ScanAngles {
-            angle_min_rad: s.angle_min_rad,
-            angle_increment_rad: s.angle_increment_rad,
+        let scan = RangeScan {
+            map_from_sensor: s.map_from_sensor,
+            angles: ScanAngles {
+                angle_min_rad: s.angle_min_rad,
+                angle_increment_rad: s.angle_increment_rad,
+            },
+            limits: RangeLimits {
+                range_min_m: f64::from(s.range_min_m),
+                range_max_m: f64::from(s.range_max_m),
+            },
+            ranges_m: &s.ranges_m,
         };
-        let n = fuse_scan(
-            &mut self.grid,
-            &s.map_from_sensor,
-            angles,
-            f64::from(s.range_max_m),
-            &s.ranges_m,
-        );
+        let n = self.fuser.fuse(&mut self.grid, &scan).newly_known;
         self.seq += 1;
         let t = s.header.stamp.time_s;
         if t + 1.0 < self.stamp_s {
@@ -568,33 +615,81 @@ mod tests {
             origin_m: Point2::origin(),
             snapshot_path: snapshot,
             snapshot_period_s: 5.0,
+            fusion: FusionRule::Exact,
         }
     }
 
     #[test]
     fn a_fused_scan_marks_the_wall_it_hit_and_frees_the_way_there() {
         let truth = world();
-        let mut store = MapStore::open(&config(None), "tb3").expect("open");
-        let newly = store.fuse(&scan(&truth, 0.0, 1)).expect("fuse");
-        assert_eq!(newly, store.known());
-        assert_eq!((store.seq, store.stamp_s), (1, 1.0));
-        // Straight ahead: free from the robot's cell (30) to the wall at x = 45, which is occupied.
-        for x in 30..45 {
-            assert_eq!(store.grid.get(x, 30), Cell::Free, "x = {x}");
+        for fusion in [
+            FusionRule::Exact,
+            FusionRule::LogOdds(LogOddsModel::default()),
+        ] {
+            let mut store = MapStore::open(
+                &MapperConfig {
+                    fusion,
+                    ..config(None)
+                },
+                "tb3",
+            )
+            .expect("open");
+            let newly = store.fuse(&scan(&truth, 0.0, 1)).expect("fuse");
+            assert_eq!(newly, store.known(), "{fusion:?}");
+            assert_eq!((store.seq, store.stamp_s), (1, 1.0));
+            // Straight ahead: free from the robot's cell (30) to the wall at x = 45, which is occupied.
+            for x in 30..45 {
+                assert_eq!(store.grid.get(x, 30), Cell::Free, "x = {x}, {fusion:?}");
+            }
+            assert_eq!(store.grid.get(45, 30), Cell::Occupied, "{fusion:?}");
+            assert_eq!(
+                store.grid.get(46, 30),
+                Cell::Unknown,
+                "nothing behind the wall ({fusion:?})"
+            );
+            // Every known cell agrees with the truth.
+            for i in 0..truth.cells().len() {
+                let c = store.grid.at(i);
+                assert!(
+                    c == Cell::Unknown || c == truth.at(i),
+                    "cell {i}, {fusion:?}"
+                );
+            }
+            // The same scan again reveals nothing new.
+            assert_eq!(store.fuse(&scan(&truth, 0.0, 2)).expect("fuse"), 0);
         }
+    }
+
+    #[test]
+    fn a_scan_with_nan_zero_and_infinite_ranges_is_fused_not_dropped() {
+        let truth = world();
+        let mut store = MapStore::open(
+            &MapperConfig {
+                fusion: FusionRule::LogOdds(LogOddsModel::default()),
+                ..config(None)
+            },
+            "tb3",
+        )
+        .expect("open");
+        let mut s = scan(&truth, 0.0, 1);
+        s.range_min_m = 0.12;
+        // The middle ray (straight ahead, the wall 3 m away) keeps its return; the others read
+        // what a real lidar sends when it sees nothing usable.
+        for (i, r) in s.ranges_m.iter_mut().enumerate() {
+            if i != 29 {
+                *r = [f32::NAN, 0.0, f32::INFINITY, 0.05][i % 4];
+            }
+        }
+        store.fuse(&s).expect("fuse");
         assert_eq!(store.grid.get(45, 30), Cell::Occupied);
-        assert_eq!(
-            store.grid.get(46, 30),
-            Cell::Unknown,
-            "nothing behind the wall"
-        );
-        // Every known cell agrees with the truth.
-        for i in 0..truth.cells().len() {
-            let c = store.grid.at(i);
-            assert!(c == Cell::Unknown || c == truth.at(i), "cell {i}");
-        }
-        // The same scan again reveals nothing new.
-        assert_eq!(store.fuse(&scan(&truth, 0.0, 2)).expect("fuse"), 0);
+        assert_eq!(store.grid.get(30, 30), Cell::Free, "the robot's own cell");
+        let occupied = store
+            .grid
+            .cells()
+            .iter()
+            .filter(|c| **c == Cell::Occupied)
+            .count();
+        assert_eq!(occupied, 1, "only the one return marks a wall");
     }
 
     #[test]

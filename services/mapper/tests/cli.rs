@@ -40,3 +40,21 @@ fn a_map_that_would_not_fit_the_codec_is_refused_before_it_is_made() {
     )
     .expect("a map of MAX_GRID_CELLS or fewer is accepted");
 }
+
+#[test]
+fn a_bad_fusion_rule_or_evidence_value_is_refused_by_name() {
+    let exe = Path::new(env!("CARGO_BIN_EXE_vantage-mapper"));
+    check_service_toml(exe, &format!("{BUS}[mapper]\nfusion = \"exact\"\n"))
+        .expect("the exact rule is accepted");
+    for (line, key) in [
+        ("fusion = \"bayes\"", "mapper.fusion"),
+        ("hit_log_odds = -0.5", "mapper.hit_log_odds"),
+        ("miss_log_odds = 0.4", "mapper.miss_log_odds"),
+        ("max_log_odds = 0.0", "mapper.max_log_odds"),
+        ("no_return_clear_m = -1.0", "mapper.no_return_clear_m"),
+    ] {
+        let e = check_service_toml(exe, &format!("{BUS}[mapper]\n{line}\n")).expect_err(line);
+        assert_eq!(e.exit_code, Some(2), "{line}: {e}");
+        assert!(e.message.contains(key), "{line}: {e}");
+    }
+}

@@ -3,9 +3,20 @@
 //!
 //! Both walk every cell a ray passes through with the exact traversal ([`traverse_cells`], the
 //! `default` preset's sensor model). A ray's range is the distance along it to where it *enters* the
-//! first occupied cell (a laser's range), or `+inf` for no return within range; fusing marks the
-//! cells before that point free and the cell entered there occupied, so a fused scan reproduces what
-//! [`crate::sensor::Sensor::measure`] copies from the truth.
+//! first occupied cell (a laser's range), or `+inf` for no return within range.
+//!
+//! Every range is first classified ([`classify_range`], REP 117's conventions plus the LDS-01's
+//! `0` for "no return"): a hit within `[range_min, range_max]`, no return (clears free space, marks
+//! nothing), or invalid (NaN, `-inf`, too close: ignored). Two rules then fuse it ([`FusionRule`]):
+//!
+//! - **exact** ([`fuse_scan`]) — the paper's simulator rule: the cells before the return become free
+//!   and the cell *entered* at the return occupied. Only ranges that end on a cell boundary (the
+//!   simulator's) mark anything occupied, so a fused simulated scan reproduces what
+//!   [`crate::sensor::Sensor::measure`] copies from the truth.
+//! - **log-odds** ([`ScanFuser`] with [`LogOddsModel`]) — what robot mappers do with real ranges that
+//!   end anywhere in a cell: the cell holding the end point is a hit, the cells before it misses,
+//!   each cell updated at most once per scan (a hit wins over a miss), log-odds evidence summed and
+//!   clamped, so one noisy return does not flip a cell that many scans agreed on.
 //!
 //! Poses here are metric (`map_from_sensor`, metres and radians in the map frame); ranges are metres.
 
@@ -124,24 +135,69 @@ pub fn laser_ranges(
         .collect()
 }
 
-/// Fuses the ranges of one scan taken from `map_from_sensor` into `map`: the cells a ray passes
-/// before its return become free, the cell it enters there occupied; a ray with no finite range
-/// clears up to `range_max_m`. Returns the cells that were unknown before and are known now.
+/// What one range of a scan says, after [`classify_range`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Beam {
+    /// A return at this distance (metres, within `[range_min, range_max]`).
+    Hit(f64),
+    /// No return within range (`+inf`, a finite range beyond `range_max`, or the LDS-01's `0`):
+    /// free space up to the clearing distance, nothing occupied.
+    NoReturn,
+    /// Nothing usable (NaN = an erroneous reading, `-inf` or `0 < r < range_min` = too close to
+    /// measure): the beam marks nothing.
+    Invalid,
+}
+
+/// The valid interval of a scanner's ranges, metres (`sensor_msgs/LaserScan` `range_min`/`range_max`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RangeLimits {
+    /// Shortest range the scanner measures, metres (`≥ 0`).
+    pub range_min_m: f64,
+    /// Longest range the scanner measures, metres (`> 0`).
+    pub range_max_m: f64,
+}
+
+/// Classifies one range (metres) under REP 117's conventions: `+inf` and finite ranges beyond
+/// `range_max` are no return, `-inf` and NaN are invalid; a `0` is no return (what the TurtleBot3's
+/// LDS-01/LDS-02 report for a beam that saw nothing), any other range below `range_min` invalid.
+/// The limits are compared in `f32`, the precision ranges and `LaserScan` limits travel in, so a
+/// range equal to `range_min` as sent is a hit whether the limit was given as `f32` or `f64`.
+pub fn classify_range(r: f32, limits: RangeLimits) -> Beam {
+    if r.is_nan() || r == f32::NEG_INFINITY || r < 0.0 {
+        Beam::Invalid
+    } else if r == 0.0 || r > limits.range_max_m as f32 {
+        // +inf is > range_max too.
+        Beam::NoReturn
+    } else if r < limits.range_min_m as f32 {
+        Beam::Invalid
+    } else {
+        Beam::Hit(f64::from(r))
+    }
+}
+
+/// Fuses the ranges of one scan taken from `map_from_sensor` into `map` by the paper's exact rule
+/// (module docs): the cells a ray passes before its return become free, the cell it enters there
+/// occupied; a no-return beam clears up to `range_max`, an invalid one marks nothing. Returns the
+/// cells that were unknown before and are known now.
 pub fn fuse_scan(
     map: &mut OccupancyGrid,
     map_from_sensor: &Isometry2<f64>,
     angles: ScanAngles,
-    range_max_m: f64,
+    limits: RangeLimits,
     ranges_m: &[f32],
 ) -> usize {
     let res = map.resolution_m();
     let rays = Rays::new(map, map_from_sensor, angles);
-    let max_vox = range_max_m / res;
+    let max_vox = limits.range_max_m / res;
     let mut newly = 0;
     let mut cells = Vec::new();
     for (i, r) in ranges_m.iter().enumerate() {
+        let hit_vox = match classify_range(*r, limits) {
+            Beam::Hit(m) => Some(m / res),
+            Beam::NoReturn => None,
+            Beam::Invalid => continue,
+        };
         let (dx, dy) = rays.dir(i);
-        let hit_vox = r.is_finite().then(|| f64::from(*r) / res);
         let length = hit_vox.map_or(max_vox, |h| h + RANGE_EPS_VOX);
         cells.clear();
         traverse_cells(map, rays.ox, rays.oy, dx, dy, length, |x, y| {
@@ -160,12 +216,567 @@ pub fn fuse_scan(
     newly
 }
 
+/// The evidence model of log-odds fusion: what one hit and one miss add to a cell's log-odds
+/// `ln(p / (1 − p))`, its clamping, and how far a no-return beam clears.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LogOddsModel {
+    /// Log-odds added by a hit (`> 0`; 0.85 ≈ p 0.7, OctoMap's default).
+    pub hit: f32,
+    /// Log-odds added by a miss (`< 0`; −0.4 ≈ p 0.4, OctoMap's default).
+    pub miss: f32,
+    /// Lower clamp (`< 0`; −2.0 ≈ p 0.12): how certain "free" may become.
+    pub min: f32,
+    /// Upper clamp (`> 0`; 3.5 ≈ p 0.97): how certain "occupied" may become.
+    pub max: f32,
+    /// Metres a no-return beam clears (capped by the scan's `range_max`; 0 = clears nothing).
+    pub no_return_clear_m: f64,
+}
+
+impl Default for LogOddsModel {
+    /// OctoMap's hit/miss/clamp values; no-return beams clear up to 3.5 m (the LDS-01's range).
+    fn default() -> Self {
+        Self {
+            hit: 0.85,
+            miss: -0.4,
+            min: -2.0,
+            max: 3.5,
+            no_return_clear_m: 3.5,
+        }
+    }
+}
+
+impl LogOddsModel {
+    /// Checks the signs and order of the values; the error names the field at fault.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        let bad = |field: &'static str, why: &str, v: f64| Err((field, format!("{v} {why}")));
+        if !(self.hit.is_finite() && self.hit > 0.0) {
+            return bad("hit", "must be a positive number", self.hit.into());
+        }
+        if !(self.miss.is_finite() && self.miss < 0.0) {
+            return bad("miss", "must be a negative number", self.miss.into());
+        }
+        if !(self.min.is_finite() && self.min < 0.0) {
+            return bad("min", "must be a negative number", self.min.into());
+        }
+        if !(self.max.is_finite() && self.max > 0.0) {
+            return bad("max", "must be a positive number", self.max.into());
+        }
+        if !(self.no_return_clear_m.is_finite() && self.no_return_clear_m >= 0.0) {
+            return bad(
+                "no_return_clear_m",
+                "must be a distance ≥ 0 (metres)",
+                self.no_return_clear_m,
+            );
+        }
+        Ok(())
+    }
+}
+
+/// How a mapper turns ranges into cells (module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FusionRule {
+    /// The paper's simulator rule ([`fuse_scan`]): for ranges that end on cell boundaries.
+    Exact,
+    /// Hit/miss evidence for real ranges that end anywhere in a cell.
+    LogOdds(LogOddsModel),
+}
+
+/// What fusing one scan did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FuseReport {
+    /// Cells that were unknown before and are known now.
+    pub newly_known: usize,
+    /// Beams with a return.
+    pub hits: usize,
+    /// Beams with no return (cleared free space only).
+    pub no_return: usize,
+    /// Beams that marked nothing (NaN, `-inf`, too close).
+    pub invalid: usize,
+}
+
+/// One scan as a mapper receives it: where it was taken, its ray angles, its valid range interval
+/// and its ranges (metres, one per ray).
+#[derive(Clone, Copy, Debug)]
+pub struct RangeScan<'a> {
+    /// Sensor pose in the map frame when the scan was taken (metres, radians).
+    pub map_from_sensor: Isometry2<f64>,
+    /// The rays' angles in the sensor frame.
+    pub angles: ScanAngles,
+    /// The scanner's valid range interval.
+    pub limits: RangeLimits,
+    /// Range per ray, metres.
+    pub ranges_m: &'a [f32],
+}
+
+/// A mapper's fusion: the rule, and for log-odds the evidence of every cell (one `f32` a cell, 0 =
+/// no evidence) with the per-scan scratch lists. Owned beside the grid it updates.
+#[derive(Clone, Debug)]
+pub struct ScanFuser {
+    rule: FusionRule,
+    evidence: Vec<f32>,
+    hits: Vec<usize>,
+    misses: Vec<usize>,
+    walk: Vec<(usize, usize)>,
+}
+
+impl ScanFuser {
+    /// A fuser for `map`, whose known cells count as one observation each (a hit for an occupied
+    /// cell, a miss for a free one): a map restored from a snapshot keeps its cells, but a few
+    /// scans that disagree can still correct them.
+    pub fn new(rule: FusionRule, map: &OccupancyGrid) -> Self {
+        let evidence = match rule {
+            FusionRule::Exact => Vec::new(),
+            FusionRule::LogOdds(m) => map
+                .cells()
+                .iter()
+                .map(|c| match c {
+                    Cell::Occupied => m.hit.min(m.max),
+                    Cell::Free => m.miss.max(m.min),
+                    Cell::Unknown => 0.0,
+                })
+                .collect(),
+        };
+        Self {
+            rule,
+            evidence,
+            hits: Vec::new(),
+            misses: Vec::new(),
+            walk: Vec::new(),
+        }
+    }
+
+    /// The rule this fuser applies.
+    pub fn rule(&self) -> FusionRule {
+        self.rule
+    }
+
+    /// The log-odds evidence of flat cell `index` (0 under the exact rule or with no evidence).
+    pub fn log_odds(&self, index: usize) -> f32 {
+        self.evidence.get(index).copied().unwrap_or(0.0)
+    }
+
+    /// Fuses one scan into `map` (the grid this fuser was made for: same size).
+    pub fn fuse(&mut self, map: &mut OccupancyGrid, scan: &RangeScan<'_>) -> FuseReport {
+        let mut report = FuseReport::default();
+        for r in scan.ranges_m {
+            match classify_range(*r, scan.limits) {
+                Beam::Hit(_) => report.hits += 1,
+                Beam::NoReturn => report.no_return += 1,
+                Beam::Invalid => report.invalid += 1,
+            }
+        }
+        report.newly_known = match self.rule {
+            FusionRule::Exact => fuse_scan(
+                map,
+                &scan.map_from_sensor,
+                scan.angles,
+                scan.limits,
+                scan.ranges_m,
+            ),
+            FusionRule::LogOdds(model) => self.fuse_log_odds(map, &model, scan),
+        };
+        report
+    }
+
+    /// Collects each cell a beam hits or passes once, then updates each once (module docs).
+    fn fuse_log_odds(
+        &mut self,
+        map: &mut OccupancyGrid,
+        model: &LogOddsModel,
+        scan: &RangeScan<'_>,
+    ) -> usize {
+        if self.evidence.len() != map.cells().len() {
+            // A fuser always belongs to one grid; a resized grid starts its evidence afresh.
+            *self = Self::new(self.rule, map);
+        }
+        let res = map.resolution_m();
+        let rays = Rays::new(map, &scan.map_from_sensor, scan.angles);
+        let clear_vox = model.no_return_clear_m.min(scan.limits.range_max_m) / res;
+        self.hits.clear();
+        self.misses.clear();
+        for (i, r) in scan.ranges_m.iter().enumerate() {
+            let (dx, dy) = rays.dir(i);
+            let (length, end) = match classify_range(*r, scan.limits) {
+                Beam::Invalid => continue,
+                Beam::NoReturn => (clear_vox, None),
+                Beam::Hit(m) => {
+                    // Nudged along the ray so that a range ending exactly where the ray enters a
+                    // cell (the simulator's) counts that cell as the hit.
+                    let h = m / res + RANGE_EPS_VOX;
+                    let cell = (
+                        (rays.ox + h * dx + 0.5).floor(),
+                        (rays.oy + h * dy + 0.5).floor(),
+                    );
+                    (h, Some(cell))
+                }
+            };
+            if length <= 0.0 && end.is_none() {
+                continue;
+            }
+            self.walk.clear();
+            let walk = &mut self.walk;
+            traverse_cells(map, rays.ox, rays.oy, dx, dy, length, |x, y| {
+                walk.push((x, y));
+                true
+            });
+            // The end point's cell is the hit if the walk reached it inside the grid; never the
+            // cell the sensor is in (a return closer than the cell's edge: the robot stands
+            // there, so that cell stays a pass).
+            let hit = end.and_then(|(ex, ey)| {
+                let last = *self.walk.last()?;
+                (self.walk.len() > 1 && last.0 as f64 == ex && last.1 as f64 == ey)
+                    .then_some(last)
+            });
+            let passed = if hit.is_some() {
+                &self.walk[..self.walk.len() - 1]
+            } else {
+                &self.walk[..]
+            };
+            self.misses
+                .extend(passed.iter().map(|&(x, y)| map.index(x, y)));
+            if let Some((x, y)) = hit {
+                self.hits.push(map.index(x, y));
+            }
+        }
+        self.hits.sort_unstable();
+        self.hits.dedup();
+        self.misses.sort_unstable();
+        self.misses.dedup();
+        let mut newly = 0;
+        let (hits, misses) = (
+            std::mem::take(&mut self.hits),
+            std::mem::take(&mut self.misses),
+        );
+        for &i in &hits {
+            newly += self.update(map, model, i, model.hit);
+        }
+        for &i in &misses {
+            if hits.binary_search(&i).is_err() {
+                newly += self.update(map, model, i, model.miss);
+            }
+        }
+        (self.hits, self.misses) = (hits, misses);
+        newly
+    }
+
+    /// Adds `delta` to cell `i`'s clamped log-odds and sets its state by the sign (a cell whose
+    /// evidence sums to exactly 0 keeps its state); returns 1 if it was unknown and is known now.
+    fn update(
+        &mut self,
+        map: &mut OccupancyGrid,
+        model: &LogOddsModel,
+        i: usize,
+        delta: f32,
+    ) -> usize {
+        let l = (self.evidence[i] + delta).clamp(model.min, model.max);
+        self.evidence[i] = l;
+        let before = map.at(i);
+        let after = if l > 0.0 {
+            Cell::Occupied
+        } else if l < 0.0 {
+            Cell::Free
+        } else {
+            before
+        };
+        map.set_at(i, after);
+        usize::from(before == Cell::Unknown && after != Cell::Unknown)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::grid::GridPose;
     use crate::sensor::{Sensor, SensorModel};
     use nalgebra::Vector2;
+    use rand::{Rng, SeedableRng};
+
+    /// A simulated scanner: no minimum, 5 m.
+    const LIMITS: RangeLimits = RangeLimits {
+        range_min_m: 0.0,
+        range_max_m: 5.0,
+    };
+
+    /// The LDS-01's interval (TurtleBot3).
+    const LDS01: RangeLimits = RangeLimits {
+        range_min_m: 0.12,
+        range_max_m: 3.5,
+    };
+
+    /// A `size`-cell square room of `res`-metre cells with a wall two cells thick round it and one
+    /// across it at x = `size` · 3/4: its ground truth.
+    fn room(size: usize, res: f64) -> OccupancyGrid {
+        let mut g = OccupancyGrid::new(size, size, res, Point2::origin(), Cell::Free);
+        let wall = size * 3 / 4;
+        for i in 0..size {
+            for t in 0..2 {
+                for (x, y) in [
+                    (i, t),
+                    (i, size - 1 - t),
+                    (t, i),
+                    (size - 1 - t, i),
+                    (wall + t, i),
+                ] {
+                    g.set(x, y, Cell::Occupied);
+                }
+            }
+        }
+        g
+    }
+
+    /// Known cells of `map` that disagree with `truth`, and known cells.
+    fn disagreement(map: &OccupancyGrid, truth: &OccupancyGrid) -> (usize, usize) {
+        let known = (0..map.cells().len())
+            .filter(|&i| map.at(i) != Cell::Unknown)
+            .count();
+        let wrong = (0..map.cells().len())
+            .filter(|&i| map.at(i) != Cell::Unknown && map.at(i) != truth.at(i))
+            .count();
+        (wrong, known)
+    }
+
+    fn log_odds() -> FusionRule {
+        FusionRule::LogOdds(LogOddsModel::default())
+    }
+
+    #[test]
+    fn ranges_are_classified_as_rep_117_and_the_lds01_say() {
+        let c = |r: f32| classify_range(r, LDS01);
+        assert_eq!(c(1.0), Beam::Hit(1.0));
+        assert_eq!(c(0.12), Beam::Hit(f64::from(0.12f32)));
+        assert_eq!(c(3.5), Beam::Hit(3.5));
+        assert_eq!(c(0.0), Beam::NoReturn, "the LDS-01 reports 0 for no return");
+        assert_eq!(c(f32::INFINITY), Beam::NoReturn);
+        assert_eq!(c(8.0), Beam::NoReturn, "beyond range_max");
+        assert_eq!(c(0.05), Beam::Invalid, "too close to measure");
+        assert_eq!(c(f32::NAN), Beam::Invalid);
+        assert_eq!(c(f32::NEG_INFINITY), Beam::Invalid);
+        assert_eq!(c(-1.0), Beam::Invalid);
+    }
+
+    #[test]
+    fn log_odds_on_simulated_ranges_builds_the_same_map_as_the_exact_rule() {
+        let (world, _) = crate::builtin::demo_maze().expect("demo maze");
+        let truth = &world.truth;
+        let angles = ScanAngles::spread(std::f64::consts::TAU, 360);
+        let mut exact = truth.like(Cell::Unknown);
+        let mut lo = truth.like(Cell::Unknown);
+        let mut fuser = ScanFuser::new(log_odds(), &lo);
+        let mut scans = 0;
+        for (x, y) in [
+            (87.3f64, 31.1f64),
+            (120.0, 120.0),
+            (40.5, 200.25),
+            (200.0, 60.0),
+        ] {
+            if truth.get(x.round() as usize, y.round() as usize) != Cell::Free {
+                continue;
+            }
+            scans += 1;
+            let iso = truth.map_pose_from_grid(&GridPose::new(Point2::new(x, y), 0.3));
+            let ranges = laser_ranges(truth, &iso, angles, 360, 3.5);
+            let limits = RangeLimits {
+                range_min_m: 0.0,
+                range_max_m: 3.5,
+            };
+            fuse_scan(&mut exact, &iso, angles, limits, &ranges);
+            let scan = RangeScan {
+                map_from_sensor: iso,
+                angles,
+                limits,
+                ranges_m: &ranges,
+            };
+            fuser.fuse(&mut lo, &scan);
+        }
+        assert!(scans >= 3, "only {scans} poses were on free cells");
+        let differ = (0..lo.cells().len())
+            .filter(|&i| lo.at(i) != exact.at(i))
+            .count();
+        let (wrong, known) = disagreement(&lo, truth);
+        assert!(known > 500, "only {known} cells fused");
+        assert!(differ <= known / 200, "{differ} of {known} cells differ");
+        assert!(
+            wrong <= known / 200,
+            "{wrong} of {known} cells disagree with the truth"
+        );
+    }
+
+    #[test]
+    fn ranges_that_end_anywhere_in_a_cell_with_noise_build_the_right_map() {
+        // 0.05 m cells, a real lidar's 360 beams: each range ends somewhere inside the wall cell
+        // it hit (20–80 % into it along the ray), with ±0.5 cm noise (so 10–90 % in all) — never on the boundary the simulator
+        // reports.
+        let truth = room(120, 0.05);
+        let angles = ScanAngles::spread(std::f64::consts::TAU, 360);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut lo = truth.like(Cell::Unknown);
+        let mut exact = truth.like(Cell::Unknown);
+        let mut fuser = ScanFuser::new(log_odds(), &lo);
+        for k in 0..12 {
+            let (x, y) = (1.0 + 0.3 * (k % 4) as f64, 1.5 + 0.5 * (k / 4) as f64);
+            let iso = Isometry2::new(Vector2::new(x, y), 0.1 * k as f64);
+            let ranges: Vec<f32> = laser_ranges(&truth, &iso, angles, 360, 3.5)
+                .into_iter()
+                .map(|r| {
+                    if r.is_finite() {
+                        r + (0.05 * rng.gen_range(0.2..0.8) + rng.gen_range(-0.005..0.005)) as f32
+                    } else {
+                        r
+                    }
+                })
+                .collect();
+            let scan = RangeScan {
+                map_from_sensor: iso,
+                angles,
+                limits: LDS01,
+                ranges_m: &ranges,
+            };
+            fuser.fuse(&mut lo, &scan);
+            fuse_scan(&mut exact, &iso, angles, LDS01, &ranges);
+        }
+        let occupied =
+            |g: &OccupancyGrid| g.cells().iter().filter(|c| **c == Cell::Occupied).count();
+        let (wrong, known) = disagreement(&lo, &truth);
+        assert!(known > 5000, "only {known} cells fused");
+        assert!(
+            wrong <= known / 100,
+            "{wrong} of {known} known cells disagree with the truth"
+        );
+        assert!(
+            occupied(&lo) > 300,
+            "only {} wall cells found",
+            occupied(&lo)
+        );
+        // The paper's rule finds walls only on cell boundaries: on these ranges it sees almost none.
+        assert!(
+            occupied(&exact) * 10 < occupied(&lo),
+            "exact rule: {} occupied, log-odds {}",
+            occupied(&exact),
+            occupied(&lo)
+        );
+    }
+
+    #[test]
+    fn one_noisy_return_does_not_flip_a_cell_that_scans_agreed_on() {
+        let truth = room(120, 0.05);
+        let angles = ScanAngles::spread(std::f64::consts::TAU, 360);
+        let iso = Isometry2::new(Vector2::new(1.0, 3.01), 0.0);
+        let clean = laser_ranges(&truth, &iso, angles, 360, 3.5);
+        let mut map = truth.like(Cell::Unknown);
+        let mut fuser = ScanFuser::new(log_odds(), &map);
+        let scan = |ranges: &'static [f32]| RangeScan {
+            map_from_sensor: iso,
+            angles,
+            limits: LDS01,
+            ranges_m: ranges,
+        };
+        let clean: &'static [f32] = clean.leak();
+        for _ in 0..5 {
+            fuser.fuse(&mut map, &scan(clean));
+        }
+        // Ray 180 points along +x (angle 0): 1.025 m ahead of the robot (grid x 40.0) is open floor.
+        let (cx, cy) = (40, (3.01f64 / 0.05).floor() as usize);
+        assert_eq!(map.get(cx, cy), Cell::Free);
+        let mut noisy = clean.to_vec();
+        noisy[180] = 1.025;
+        let noisy: &'static [f32] = noisy.leak();
+        fuser.fuse(&mut map, &scan(noisy));
+        assert_eq!(
+            map.get(cx, cy),
+            Cell::Free,
+            "one return flipped a free cell"
+        );
+        assert!(fuser.log_odds(map.index(cx, cy)) < 0.0);
+        // A new cell is decided by its first observation: an obstacle that appears there is
+        // occupied after a few scans agree on it.
+        for _ in 0..4 {
+            fuser.fuse(&mut map, &scan(noisy));
+        }
+        assert_eq!(
+            map.get(cx, cy),
+            Cell::Occupied,
+            "an obstacle never appeared"
+        );
+    }
+
+    #[test]
+    fn zero_inf_nan_and_out_of_range_beams_mark_nothing_occupied() {
+        let truth = room(120, 0.05);
+        let iso = Isometry2::new(Vector2::new(1.0, 3.01), 0.0);
+        let one = ScanAngles {
+            angle_min_rad: 0.0,
+            angle_increment_rad: 0.01,
+        };
+        let model = LogOddsModel {
+            no_return_clear_m: 1.0,
+            ..LogOddsModel::default()
+        };
+        let fuse = |r: f32| {
+            let mut map = truth.like(Cell::Unknown);
+            let mut fuser = ScanFuser::new(FusionRule::LogOdds(model), &map);
+            let ranges = [r];
+            let report = fuser.fuse(
+                &mut map,
+                &RangeScan {
+                    map_from_sensor: iso,
+                    angles: one,
+                    limits: LDS01,
+                    ranges_m: &ranges,
+                },
+            );
+            let occ = map.cells().iter().filter(|c| **c == Cell::Occupied).count();
+            let free = map.cells().iter().filter(|c| **c == Cell::Free).count();
+            (occ, free, report)
+        };
+        // 0 (the LDS-01's no return) and beyond range_max: free up to the clearing distance
+        // (1 m = 20 cells, plus the cell the robot is in), never the robot's own cell occupied.
+        for r in [0.0, f32::INFINITY, 8.0] {
+            let (occ, free, report) = fuse(r);
+            assert_eq!(occ, 0, "range {r} marked a cell occupied");
+            assert!((20..=22).contains(&free), "range {r} cleared {free} cells");
+            assert_eq!(report.no_return, 1);
+        }
+        for r in [f32::NAN, f32::NEG_INFINITY, 0.05] {
+            let (occ, free, report) = fuse(r);
+            assert_eq!((occ, free), (0, 0), "range {r} marked cells");
+            assert_eq!(report.invalid, 1);
+        }
+        // A valid return 2 m ahead: one hit at its end, free before it.
+        let (occ, free, report) = fuse(2.0 + 0.031);
+        assert_eq!((occ, report.hits), (1, 1));
+        assert!(
+            (40..=42).contains(&free),
+            "{free} free cells before a 2 m return"
+        );
+        // A return just past range_min at 0.05 m ends a few cells ahead: a hit.
+        let (occ, _, report) = fuse(0.13);
+        assert_eq!((occ, report.hits), (1, 1), "0.13 m ends in a cell ahead");
+        // A return inside the sensor's own cell (0.13 m from a sensor 0.02 m past the edge of a
+        // 0.2 m cell: grid x 4.6 → 5.25) never marks the cell the robot stands in.
+        let coarse = room(30, 0.2);
+        let mut map = coarse.like(Cell::Unknown);
+        let mut fuser = ScanFuser::new(log_odds(), &map);
+        let ranges = [0.13f32];
+        fuser.fuse(
+            &mut map,
+            &RangeScan {
+                map_from_sensor: Isometry2::new(Vector2::new(1.02, 3.1), 0.0),
+                angles: one,
+                limits: LDS01,
+                ranges_m: &ranges,
+            },
+        );
+        let own = map.index(5, 15);
+        assert_eq!((map.at(own), map.cells().iter().filter(|c| **c == Cell::Occupied).count()), (Cell::Free, 0));
+        // The exact rule clears no farther than range_max for a finite range beyond it.
+        let mut map = truth.like(Cell::Unknown);
+        fuse_scan(&mut map, &iso, one, LDS01, &[8.0]);
+        let free = map.cells().iter().filter(|c| **c == Cell::Free).count();
+        assert!(
+            free <= 72,
+            "an 8 m reading on a 3.5 m scanner cleared {free} cells"
+        );
+    }
 
     #[test]
     fn a_fused_scan_matches_the_camera_measurement() {
@@ -192,7 +803,7 @@ mod tests {
             let angles = ScanAngles::spread(sensor.fov_rad, sensor.n_rays);
             let ranges = laser_ranges(truth, &iso, angles, sensor.n_rays, 5.0);
             let mut fused = truth.like(Cell::Unknown);
-            let newly = fuse_scan(&mut fused, &iso, angles, 5.0, &ranges);
+            let newly = fuse_scan(&mut fused, &iso, angles, LIMITS, &ranges);
             assert!(newly > 50, "pose ({x}, {y}): only {newly} cells fused");
             let differ = (0..lab.cells().len())
                 .filter(|&i| lab.at(i) != fused.at(i))

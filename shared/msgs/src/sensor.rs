@@ -52,7 +52,8 @@ pub struct LaserScan {
     pub range_min_m: f32,
     /// Longest valid range, metres; a ray that hit nothing reads `f32::INFINITY`.
     pub range_max_m: f32,
-    /// Measured range per ray, metres (`>= 0`, or `+inf` for no return).
+    /// Measured range per ray, metres (`>= 0`; `+inf` = no return, `-inf` = too close, NaN =
+    /// erroneous, as REP 117 says; the LDS-01 sends `0` for no return).
     pub ranges_m: Vec<f32>,
 }
 
@@ -81,11 +82,14 @@ impl LaserScan {
                 ));
             }
         }
-        match self.ranges_m.iter().position(|r| r.is_nan() || *r < 0.0) {
+        // NaN (an erroneous reading) and ±inf (no return / too close) are what REP 117 lets a
+        // scanner send: the mapper classifies them (`vantage_core::scan::classify_range`). Only a
+        // finite negative distance is malformed.
+        match self.ranges_m.iter().position(|r| r.is_finite() && *r < 0.0) {
             None => Ok(()),
             Some(i) => Err(InvalidField::new(
                 format!("ranges_m[{i}]"),
-                format!("{} is NaN or negative", self.ranges_m[i]),
+                format!("{} is a negative distance", self.ranges_m[i]),
             )),
         }
     }

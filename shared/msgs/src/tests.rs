@@ -195,11 +195,17 @@ fn invalid_fields_are_named() {
         "map_from_sensor.rotation"
     );
     let mut s = fx::laser_scan("r", 0, 8);
-    s.ranges_m[3] = f32::NAN;
+    s.ranges_m[3] = -0.5;
     assert_eq!(
-        field_of(decode::<LaserScan>(&encode(&s)).expect_err("nan")),
+        field_of(decode::<LaserScan>(&encode(&s)).expect_err("negative")),
         "ranges_m[3]"
     );
+    // What REP 117 lets a scanner send (NaN, ±inf, 0) is carried: the mapper classifies it.
+    let mut s = fx::laser_scan("r", 0, 8);
+    s.ranges_m[..4].copy_from_slice(&[f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 0.0]);
+    let back = decode::<LaserScan>(&encode(&s)).expect("REP 117 ranges");
+    assert!(back.ranges_m[0].is_nan());
+    assert_eq!(back.ranges_m[1..4], s.ranges_m[1..4]);
     let mut g = fx::occupancy_grid("r", 0);
     g.data[10] = 101;
     assert_eq!(

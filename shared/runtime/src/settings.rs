@@ -59,6 +59,12 @@ origin_x_m = 0.0
 origin_y_m = 0.0
 snapshot_path = "out/mapper-snapshot.bin"
 snapshot_period_s = 5.0
+fusion = "log_odds"
+hit_log_odds = 0.85
+miss_log_odds = -0.4
+min_log_odds = -2.0
+max_log_odds = 3.5
+no_return_clear_m = 3.5
 
 [cropper]
 local_map_cells = 0
