@@ -184,7 +184,7 @@ const DT_S: f64 = 15.0;
 
 fn run_job(p: &Protocol, job: &Job, store: &ModelStore) -> Result<(EpisodeResult, f64)> {
     // Generated worlds in a protocol are named with their seed; the world seed never depends on the run.
-    let (world, start) = worlds::resolve(&job.world, 0, None)?;
+    let (world, start) = worlds::resolve(&job.world, 0, None, None)?;
     let cfg = episode_config(
         p.preset,
         &p.robot,

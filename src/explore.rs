@@ -36,6 +36,11 @@ pub struct ExploreArgs {
     /// Robot profile: paper (1 m/s, 90°, 5 m) or turtlebot3 (0.08 m/s, 87°, 2.5 m).
     #[arg(long, default_value = "paper")]
     pub robot: String,
+    /// Planning resolution of a map-file world, metres a cell: a whole multiple of the map's own
+    /// (e.g. 0.2 for a 0.05 m SLAM map); each planning cell is occupied if any of its map cells is.
+    /// Default: the map's own resolution.
+    #[arg(long, allow_negative_numbers = true)]
+    pub resolution: Option<f64>,
     /// Start pose X,Y,YAW in the map frame (metres, metres, radians).
     #[arg(long, value_parser = worlds::parse_start, allow_hyphen_values = true)]
     pub start: Option<[f64; 3]>,
@@ -155,7 +160,7 @@ pub fn episode_config(
 
 /// Runs `vantage explore`.
 pub fn run(args: ExploreArgs) -> Result<()> {
-    let (world, start) = worlds::resolve(&args.world, args.seed, args.start)?;
+    let (world, start) = worlds::resolve(&args.world, args.seed, args.start, args.resolution)?;
     let cfg = episode_config(
         args.preset,
         &args.robot,

@@ -9,15 +9,30 @@ use std::path::Path;
 use vantage_core::builtin::{demo_maze, generated};
 use vantage_core::{GridPose, World};
 
-/// Resolves a world spec. Generators without `:SEED` use `default_seed`. The start is `start_m`
-/// (map frame, metres and radians) if given, else the world's own (demo_maze, generators), else drawn
-/// with a 2 m free margin from `default_seed`.
+/// Resolves a world spec. Generators without `:SEED` use `default_seed`. A map-file world is
+/// planned at `resolution_m` (metres a cell) if given: a whole multiple of the map's own, each
+/// coarse cell occupied if any of its cells is ([`vantage_core::OccupancyGrid::coarsened`]). The
+/// start is `start_m` (map frame, metres and radians) if given, else the world's own (demo_maze,
+/// generators), else drawn with a 2 m free margin from `default_seed`.
 pub fn resolve(
     spec: &str,
     default_seed: u64,
     start_m: Option<[f64; 3]>,
+    resolution_m: Option<f64>,
 ) -> Result<(World, GridPose)> {
-    let (world, own_start) = load(spec, default_seed)?;
+    let (mut world, own_start) = load(spec, default_seed)?;
+    if let Some(r) = resolution_m {
+        let factor = coarsening_factor(r, world.truth.resolution_m())
+            .with_context(|| format!("--resolution for world `{}`", world.name))?;
+        if factor > 1 && own_start.is_some() {
+            bail!(
+                "--resolution {r}: only a map-file world can be planned at another resolution (world `{}` is {} m a cell)",
+                world.name,
+                world.truth.resolution_m()
+            );
+        }
+        world.truth = world.truth.coarsened(factor);
+    }
     let start = match start_m {
         Some([x, y, yaw]) => {
             if !(x.is_finite() && y.is_finite() && yaw.is_finite()) {
@@ -69,6 +84,25 @@ fn load(spec: &str, default_seed: u64) -> Result<(World, Option<GridPose>)> {
     Ok((World::from_map_file(path)?, None))
 }
 
+/// How many map cells make one planning cell on each axis: `planning_m / map_m`, a whole number ≥ 1.
+fn coarsening_factor(planning_m: f64, map_m: f64) -> Result<usize> {
+    if !(planning_m.is_finite() && planning_m > 0.0) {
+        bail!("{planning_m} is not a resolution (metres a cell, > 0)");
+    }
+    let ratio = planning_m / map_m;
+    let factor = ratio.round();
+    if factor < 1.0 || (ratio - factor).abs() > 1e-6 * ratio.max(1.0) {
+        bail!(
+            "{planning_m} m is not a whole multiple of the map's {map_m} m cells (try {} m)",
+            map_m * factor.max(1.0)
+        );
+    }
+    if factor > 64.0 {
+        bail!("{planning_m} m is {factor} map cells a side; at most 64");
+    }
+    Ok(factor as usize)
+}
+
 fn sample_start(world: &World, seed: u64) -> Result<GridPose> {
     world
         .draw_start(&mut ChaCha8Rng::seed_from_u64(seed))
@@ -100,23 +134,46 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_planning_resolution_is_a_whole_multiple_of_the_map_s() {
+        assert_eq!(coarsening_factor(0.2, 0.05).unwrap(), 4);
+        assert_eq!(coarsening_factor(0.05, 0.05).unwrap(), 1);
+        assert_eq!(coarsening_factor(0.15, 0.05).unwrap(), 3);
+        for (r, why) in [
+            (0.13, "whole multiple"),
+            (0.01, "whole multiple"),
+            (f64::NAN, "not a resolution"),
+            (-0.2, "not a resolution"),
+            (10.0, "at most 64"),
+        ] {
+            let e = coarsening_factor(r, 0.05).unwrap_err().to_string();
+            assert!(e.contains(why), "{r}: {e}");
+        }
+        // The demo maze has its own start pose: it is not coarsened, but its own resolution is fine.
+        let e = resolve("demo_maze", 0, None, Some(0.4))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("only a map-file world"), "{e}");
+        assert!(resolve("demo_maze", 0, None, Some(0.2)).is_ok());
+    }
+
+    #[test]
     fn specs_resolve_and_bad_ones_say_why() {
-        let (w, s) = resolve("demo_maze", 0, None).unwrap();
+        let (w, s) = resolve("demo_maze", 0, None, None).unwrap();
         assert_eq!(w.name, "demo_maze");
         assert_eq!((s.position.x, s.position.y), (87.0, 31.0));
-        let (w, _) = resolve("maze:4", 0, None).unwrap();
+        let (w, _) = resolve("maze:4", 0, None, None).unwrap();
         assert_eq!(w.name, "maze-4");
-        let e = resolve("maze:x", 0, None).unwrap_err().to_string();
+        let e = resolve("maze:x", 0, None, None).unwrap_err().to_string();
         assert!(e.contains("seed `x`"), "{e}");
-        let e = resolve("atlantis", 0, None).unwrap_err().to_string();
+        let e = resolve("atlantis", 0, None, None).unwrap_err().to_string();
         assert!(e.contains("unknown world"), "{e}");
         let e = format!(
             "{:#}",
-            resolve("demo_maze", 0, Some([0.1, 0.1, 0.0])).unwrap_err()
+            resolve("demo_maze", 0, Some([0.1, 0.1, 0.0]), None).unwrap_err()
         );
         assert!(e.contains("not free"), "{e}");
         // (87, 31) cell centre in metres.
-        let (_, s) = resolve("demo_maze", 0, Some([17.5, 6.3, 1.0])).unwrap();
+        let (_, s) = resolve("demo_maze", 0, Some([17.5, 6.3, 1.0]), None).unwrap();
         assert!((s.position.x - 87.0).abs() < 1e-9 && (s.position.y - 31.0).abs() < 1e-9);
     }
 

@@ -101,6 +101,62 @@ fn a_map_file_world_with_a_metric_start_explores() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["end_reason"], "complete");
     assert_eq!(v["world"], "room");
+    // The same room as a grey + alpha PNG (what map editors save), read in scale mode: the same
+    // grid, so the same run.
+    let pgm = image::load_from_memory(&std::fs::read(dir.join("room.pgm")).unwrap()).unwrap();
+    image::DynamicImage::ImageLumaA8(pgm.to_luma_alpha8())
+        .save_with_format(dir.join("room.png"), image::ImageFormat::Png)
+        .unwrap();
+    std::fs::write(dir.join("room_png.yaml"), "image: room.png\nmode: scale\nresolution: 0.1\norigin: [-1.0, -1.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n").unwrap();
+    let png_yaml = dir.join("room_png.yaml");
+    let o = vantage(&[
+        "explore",
+        "--world",
+        png_yaml.to_str().unwrap(),
+        "--start",
+        "0.0,0.5,0.0",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let p: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(p["world"], "room_png");
+    for key in [
+        "end_reason",
+        "distance_vox",
+        "end_time_s",
+        "explored_fraction",
+    ] {
+        assert_eq!(p[key], v[key], "`{key}`: PNG run vs PGM run");
+    }
+    // Planned at 0.2 m (2 × 2 map cells a planning cell): still explores, on a quarter of the cells.
+    let coarse = vantage(&[
+        "explore",
+        "--world",
+        yaml.to_str().unwrap(),
+        "--resolution",
+        "0.2",
+        "--start",
+        "0.0,0.5,0.0",
+        "--json",
+    ]);
+    assert!(coarse.status.success(), "{}", stderr(&coarse));
+    let c: serde_json::Value = serde_json::from_slice(&coarse.stdout).unwrap();
+    assert_eq!(c["end_reason"], "complete", "{c}");
+    assert!(
+        c["explorable_cells"].as_u64().unwrap() * 3 < v["explorable_cells"].as_u64().unwrap(),
+        "{} planning cells at 0.2 m vs {} at 0.1 m",
+        c["explorable_cells"],
+        v["explorable_cells"]
+    );
+    let bad = vantage(&[
+        "explore",
+        "--world",
+        yaml.to_str().unwrap(),
+        "--resolution",
+        "0.15",
+    ]);
+    assert!(!bad.status.success());
+    assert!(stderr(&bad).contains("whole multiple"), "{}", stderr(&bad));
 }
 
 #[test]

@@ -1,4 +1,4 @@
-//! Fuzz target `pgm`: see `vantage_fuzz::pgm`.
+//! Fuzz target `map_image`: see `vantage_fuzz::map_image`.
 #![no_main]
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| vantage_fuzz::pgm(data));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| vantage_fuzz::map_image(data));

@@ -1,6 +1,8 @@
 //! Criterion benchmarks of the hot paths, on the authors' demo maze at its start state (paper preset):
-//! one ray-cast gain, one Uniform planning step at N = 1, 10, 50, and one whole Uniform N = 10 episode.
-//! Run with `cargo bench -p vantage-core --bench core`; numbers are reported in docs/performance.md.
+//! one ray-cast gain, one Uniform planning step at N = 1, 10, 50, one whole Uniform N = 10 episode;
+//! and the mapper's work per scan: fusing one 360-beam LDS-01 scan (3.5 m) by the exact rule and by
+//! log-odds, at 0.2 m and on the same maze at 0.05 m (1000² cells), and coarsening that 0.05 m map
+//! to 0.2 m. Run with `cargo bench --workspace --bench core`; numbers are in docs/performance.md.
 
 // criterion's macros generate undocumented items.
 #![allow(missing_docs)]
@@ -12,9 +14,14 @@ use vantage_core::builtin::demo_maze;
 use vantage_core::encoding::LocalMap;
 use vantage_core::motion::{MotionModel, RobotProfile};
 use vantage_core::planner::{Candidate, LocalPlanner, PlanContext, RaycastGain, SamplingPlanner};
+use vantage_core::scan::{
+    fuse_scan, laser_ranges, FusionRule, LogOddsModel, RangeLimits, RangeScan, ScanAngles,
+    ScanFuser,
+};
 use vantage_core::sensor::{Sensor, SensorModel};
 use vantage_core::sim::{Robot, SegmentCheck};
 use vantage_core::{run_episode, EpisodeConfig, Preset};
+use vantage_core::{Cell, OccupancyGrid};
 
 fn start_state() -> Robot {
     let (world, start) = demo_maze().expect("demo maze");
@@ -75,6 +82,60 @@ fn benches(c: &mut Criterion) {
         })
     });
     group.finish();
+    fusion(c);
+}
+
+/// `g` at `factor` times finer cells (each cell copied into factor × factor), same origin.
+fn refined(g: &OccupancyGrid, factor: usize) -> OccupancyGrid {
+    let mut out = OccupancyGrid::new(
+        g.size_x() * factor,
+        g.size_y() * factor,
+        g.resolution_m() / factor as f64,
+        g.origin_m(),
+        Cell::Free,
+    );
+    for x in 0..out.size_x() {
+        for y in 0..out.size_y() {
+            out.set(x, y, g.get(x / factor, y / factor));
+        }
+    }
+    out
+}
+
+fn fusion(c: &mut Criterion) {
+    let (world, start) = demo_maze().expect("demo maze");
+    let limits = RangeLimits {
+        range_min_m: 0.12,
+        range_max_m: 3.5,
+    };
+    let angles = ScanAngles::spread(std::f64::consts::TAU, 360);
+    let mut group = c.benchmark_group("fuse_lds01_scan");
+    for (name, truth) in [
+        ("0.2m", world.truth.clone()),
+        ("0.05m", refined(&world.truth, 4)),
+    ] {
+        let pose = world.truth.map_pose_from_grid(&start);
+        let ranges = laser_ranges(&truth, &pose, angles, 360, 3.5);
+        let scan = RangeScan {
+            map_from_sensor: pose,
+            angles,
+            limits,
+            ranges_m: &ranges,
+        };
+        let mut map = truth.like(Cell::Unknown);
+        group.bench_function(format!("exact/{name}"), |b| {
+            b.iter(|| fuse_scan(&mut map, &pose, angles, limits, black_box(&ranges)))
+        });
+        let mut fuser = ScanFuser::new(FusionRule::LogOdds(LogOddsModel::default()), &map);
+        group.bench_function(format!("log_odds/{name}"), |b| {
+            b.iter(|| fuser.fuse(&mut map, black_box(&scan)))
+        });
+    }
+    group.finish();
+    let fine = refined(&world.truth, 4);
+    c.bench_function("coarsen_1000x1000_to_0.2m", |b| {
+        b.iter(|| black_box(&fine).coarsened(4))
+    });
 }
 
 criterion_group!(core, benches);

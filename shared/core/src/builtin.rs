@@ -2,7 +2,7 @@
 //! `worlds/README.md`) and seeded generated worlds by name.
 
 use crate::grid::GridPose;
-use crate::mapfile::{grid_from_image, parse_map_yaml, parse_pgm};
+use crate::mapfile::{grid_from_image, parse_map_image, parse_map_yaml};
 use crate::world::{ClutteredParams, MazeParams, World};
 use crate::CoreError;
 use nalgebra::Point2;
@@ -19,7 +19,7 @@ pub const DEMO_MAZE_START: (f64, f64, f64) = (87.0, 31.0, 3.397994350994747);
 /// The authors' demo world with its start pose (grid coordinates).
 pub fn demo_maze() -> Result<(World, GridPose), CoreError> {
     let meta = parse_map_yaml(DEMO_MAZE_YAML, Path::new("<builtin>/demo_maze.yaml"))?;
-    let img = parse_pgm(DEMO_MAZE_PGM, Path::new("<builtin>/demo_maze.pgm"))?;
+    let img = parse_map_image(DEMO_MAZE_PGM, Path::new("<builtin>/demo_maze.pgm"))?;
     let world = World {
         name: "demo_maze".into(),
         truth: grid_from_image(&meta, &img),

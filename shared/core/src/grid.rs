@@ -151,6 +151,37 @@ impl OccupancyGrid {
         c
     }
 
+    /// The same area at `factor` times coarser cells (planning resolution): coarse cell `(i, j)`
+    /// covers fine cells `factor·i … factor·i + factor − 1` on each axis (the last row and column
+    /// may cover fewer) and is conservative: occupied if any of them is, else unknown if any is,
+    /// else free. Same origin; `factor` 0 or 1 gives a copy.
+    pub fn coarsened(&self, factor: usize) -> Self {
+        if factor <= 1 {
+            return self.clone();
+        }
+        let (cx, cy) = (self.size_x.div_ceil(factor), self.size_y.div_ceil(factor));
+        let mut out = Self::new(
+            cx,
+            cy,
+            self.resolution_m * factor as f64,
+            self.origin_m,
+            Cell::Free,
+        );
+        for x in 0..self.size_x {
+            for y in 0..self.size_y {
+                let c = self.cells[x * self.size_y + y];
+                let i = (x / factor) * cy + y / factor;
+                let merged = match (out.cells[i], c) {
+                    (Cell::Occupied, _) | (_, Cell::Occupied) => Cell::Occupied,
+                    (Cell::Unknown, _) | (_, Cell::Unknown) => Cell::Unknown,
+                    _ => Cell::Free,
+                };
+                out.cells[i] = merged;
+            }
+        }
+        out
+    }
+
     /// A grid of the same shape and placement with every cell set to `fill`.
     pub fn like(&self, fill: Cell) -> Self {
         Self::new(
@@ -257,6 +288,31 @@ impl GridPose {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_coarser_grid_keeps_every_obstacle_and_unknown_wins_over_free() {
+        // 5 × 3 fine cells of 0.05 m → 3 × 2 coarse cells of 0.1 m (last column and row partial).
+        let mut g = OccupancyGrid::new(5, 3, 0.05, Point2::new(1.0, -2.0), Cell::Free);
+        g.set(1, 1, Cell::Occupied); // coarse (0, 0)
+        g.set(2, 0, Cell::Unknown); // coarse (1, 0)
+        g.set(3, 1, Cell::Occupied); // coarse (1, 0): occupied wins over unknown
+        g.set(4, 2, Cell::Unknown); // coarse (2, 1), a partial cell
+        g.set(0, 2, Cell::Occupied); // coarse (0, 1): a one-cell gap in a wall stays closed
+        let c = g.coarsened(2);
+        assert_eq!((c.size_x(), c.size_y(), c.resolution_m()), (3, 2, 0.1));
+        assert_eq!(c.origin_m(), g.origin_m());
+        use Cell::{Free as F, Occupied as O, Unknown as U};
+        let cells: Vec<Cell> = [(0, 0), (1, 0), (2, 0), (0, 1), (1, 1), (2, 1)]
+            .iter()
+            .map(|&(x, y)| c.get(x, y))
+            .collect();
+        assert_eq!(cells, [O, O, F, O, F, U]);
+        // A coarse cell's centre covers the same metres as the fine cells it merges.
+        let fine = g.map_from_grid(Point2::new(0.5, 0.5));
+        let coarse = c.map_from_grid(Point2::new(0.0, 0.0));
+        assert!((fine - coarse).norm() < 1e-12, "{fine} vs {coarse}");
+        assert_eq!(g.coarsened(1), g);
+    }
 
     #[test]
     fn metric_and_grid_coordinates_round_trip() {

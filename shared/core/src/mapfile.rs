@@ -1,12 +1,19 @@
-//! Map files: ROS map_server maps (a YAML file naming a PGM image) and the authors' text grids.
+//! Map files: ROS map_server maps (a YAML file naming a PGM, PNG or BMP image) and the authors'
+//! text grids.
 //!
-//! map_server semantics (`image`, `resolution`, `origin: [x, y, yaw]`, `negate`, `occupied_thresh`,
-//! `free_thresh`, `mode: trinary | scale | raw`): pixel column = x index, pixel row = `height − 1 − y`
-//! index; `p = (255 − v) / 255` (or `v / 255` when negated); `p > occupied_thresh` occupied,
-//! `p < free_thresh` free, otherwise unknown. Text grids: line i = x index i, character j = y index j,
-//! `.` free, `#` occupied, `?` unknown.
+//! map_server semantics, as nav2_map_server's `map_io.cpp` implements them (`image`, `resolution`,
+//! `origin: [x, y, yaw]`, `negate`, `occupied_thresh`, `free_thresh`, `mode: trinary | scale | raw`):
+//! pixel column = x index, pixel row = `height − 1 − y` index; `shade` = the mean of the pixel's
+//! colour channels in `0..=1` (in trinary mode the alpha channel, where there is one, is averaged in
+//! as a fourth channel); occupancy `p = 1 − shade` (`shade` when negated); `p > occupied_thresh`
+//! occupied, `p < free_thresh` free, otherwise unknown. Scale mode: a pixel that is not fully opaque
+//! is unknown, and the intermediate probabilities map_server would keep are unknown in our
+//! three-state grid. Raw mode: the value `round(255 · shade)` is the occupancy in percent (`0..=100`,
+//! negate ignored, as map_io does), read against the same thresholds; other values are unknown.
+//! Maps are saved as trinary PGM only. Text grids: line i = x index i, character j = y index j, `.`
+//! free, `#` occupied, `?` unknown.
 //!
-//! Parsing works on bytes and strings ([`parse_map_yaml`], [`parse_pgm`], [`parse_text_grid`]) so that
+//! Parsing works on bytes and strings ([`parse_map_yaml`], [`parse_map_image`], [`parse_text_grid`]) so that
 //! maps can be embedded; the `load_*`/`save_*` functions add the file handling and name the file in
 //! every error.
 
@@ -172,155 +179,184 @@ pub fn parse_map_yaml(text: &str, path: &Path) -> Result<MapYaml, MapFileError> 
     })
 }
 
-/// A greyscale image: width × height 8-bit values, row 0 at the top.
+/// A decoded map image (any format [`parse_map_image`] reads), row 0 at the top.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Pgm {
+pub struct MapImage {
+    image: image::DynamicImage,
+}
+
+/// Largest map image decoded, bytes of decoded pixels (a 16-bit RGBA image of 134 M pixels, an
+/// 8-bit greyscale one of 1 G): a header asking for more is refused before anything is allocated.
+pub const MAX_MAP_IMAGE_BYTES: u64 = 1 << 30;
+
+/// Largest side of a map image, pixels (a 0.05 m map of 3.2 km).
+pub const MAX_MAP_IMAGE_SIDE: u32 = 1 << 16;
+
+impl MapImage {
     /// Pixels per row.
-    pub width: usize,
+    pub fn width(&self) -> usize {
+        self.image.width() as usize
+    }
+
     /// Rows.
-    pub height: usize,
-    /// Row-major pixels, scaled to 0…255.
-    pub pixels: Vec<u8>,
+    pub fn height(&self) -> usize {
+        self.image.height() as usize
+    }
+
+    /// The decoded pixels, as the `image` crate holds them (greyscale, grey + alpha, RGB or RGBA,
+    /// 8 or 16 bits a channel).
+    pub fn image(&self) -> &image::DynamicImage {
+        &self.image
+    }
 }
 
-/// Parses a binary (P5) or ASCII (P2) PGM with maxval ≤ 65535 (scaled to 8 bits).
-pub fn parse_pgm(bytes: &[u8], path: &Path) -> Result<Pgm, MapFileError> {
-    let mut pos = 0;
-    let mut token = |bytes: &[u8]| -> Option<String> {
-        loop {
-            while pos < bytes.len() && bytes[pos].is_ascii_whitespace() {
-                pos += 1;
-            }
-            if pos < bytes.len() && bytes[pos] == b'#' {
-                while pos < bytes.len() && bytes[pos] != b'\n' {
-                    pos += 1;
-                }
-                continue;
-            }
-            break;
-        }
-        let start = pos;
-        while pos < bytes.len() && !bytes[pos].is_ascii_whitespace() {
-            pos += 1;
-        }
-        (pos > start).then(|| String::from_utf8_lossy(&bytes[start..pos]).into_owned())
+/// Decodes a map image as map_server reads it in practice: PGM/PNM (binary or ASCII, 8 or 16
+/// bits), PNG (greyscale, grey + alpha, RGB, RGBA, palette) or BMP, told apart by their content
+/// (the file name does not matter). The header is checked before the pixels are allocated: at most
+/// [`MAX_MAP_IMAGE_SIDE`] a side and [`MAX_MAP_IMAGE_BYTES`] decoded, and a PNM's pixel count
+/// must fit the bytes that are there. `path` only names the source in errors.
+pub fn parse_map_image(bytes: &[u8], path: &Path) -> Result<MapImage, MapFileError> {
+    use image::ImageFormat;
+    if bytes.is_empty() {
+        return Err(err(path, "empty file"));
+    }
+    let format = image::guess_format(bytes)
+        .ok()
+        .filter(|f| matches!(f, ImageFormat::Pnm | ImageFormat::Png | ImageFormat::Bmp))
+        .ok_or_else(|| {
+            let magic = String::from_utf8_lossy(&bytes[..bytes.len().min(4)]).into_owned();
+            err(
+                path,
+                format!("not an image map_server reads (PGM, PNG or BMP; the file starts with {magic:?})"),
+            )
+        })?;
+    let reader = |bytes| {
+        let mut r = image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
+        let mut limits = image::Limits::default();
+        limits.max_image_width = Some(MAX_MAP_IMAGE_SIDE);
+        limits.max_image_height = Some(MAX_MAP_IMAGE_SIDE);
+        limits.max_alloc = Some(MAX_MAP_IMAGE_BYTES);
+        r.limits(limits);
+        r
     };
-    let magic = token(bytes).ok_or_else(|| err(path, "empty file"))?;
-    if magic != "P5" && magic != "P2" {
+    let decode_err = |e: image::ImageError| {
+        match e {
+        image::ImageError::Limits(l) => err(
+            path,
+            format!("{format:?} image larger than a map image may be ({MAX_MAP_IMAGE_SIDE} pixels a side, {MAX_MAP_IMAGE_BYTES} bytes decoded): {l}"),
+        ),
+        e => err(path, format!("{format:?} image that does not decode: {e}")),
+    }
+    };
+    let (width, height) = reader(bytes).into_dimensions().map_err(decode_err)?;
+    let pixels = u64::from(width) * u64::from(height);
+    if width == 0 || height == 0 {
+        return Err(err(path, format!("image of {width}×{height} pixels")));
+    }
+    // A PNM stores every pixel uncompressed (a PBM 8 to a byte at best): a header that declares
+    // more pixels than the file can hold is truncated, whatever the limits allow.
+    if format == ImageFormat::Pnm && pixels > 8 * bytes.len() as u64 {
         return Err(err(
             path,
-            format!("not a PGM image (magic `{magic}`, expected P5 or P2)"),
+            format!(
+                "PNM data truncated: the header declares {width}×{height} pixels, a {}-byte file holds at most {}",
+                bytes.len(),
+                8 * bytes.len()
+            ),
         ));
     }
-    let mut header_number = |what: &str| -> Result<usize, MapFileError> {
-        token(bytes)
-            .and_then(|t| t.parse::<usize>().ok())
-            .ok_or_else(|| err(path, format!("PGM header: missing or bad {what}")))
-    };
-    let width = header_number("width")?;
-    let height = header_number("height")?;
-    let maxval = header_number("maxval")?;
-    if width == 0 || height == 0 || maxval == 0 || maxval > 65535 {
-        return Err(err(
+    let image = reader(bytes).decode().map_err(|e| match e {
+        image::ImageError::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => err(
             path,
-            format!("PGM header: bad size {width}×{height} or maxval {maxval}"),
-        ));
-    }
-    // The header is outside data: the pixel count is checked against the bytes that are actually
-    // there before anything is allocated for it (a 35-byte file must not ask for 16 EB).
-    let n = width.checked_mul(height).ok_or_else(|| {
-        err(
-            path,
-            format!("PGM header: {width}×{height} pixels overflow the address space"),
-        )
+            format!("{format:?} data truncated: the header declares {width}×{height} pixels, the {}-byte file ends before the last of them", bytes.len()),
+        ),
+        e => decode_err(e),
     })?;
-    let scale = |v: usize| ((v.min(maxval) * 255 + maxval / 2) / maxval) as u8;
-    let pixels = if magic == "P5" {
-        let data = &bytes[(pos + 1).min(bytes.len())..];
-        let bpp = if maxval > 255 { 2 } else { 1 };
-        if n.checked_mul(bpp).is_none_or(|need| data.len() < need) {
-            return Err(err(
-                path,
-                format!(
-                    "PGM data truncated: {} bytes for {width}×{height} pixels of {bpp} byte(s)",
-                    data.len()
-                ),
-            ));
-        }
-        (0..n)
-            .map(|i| {
-                let v = if bpp == 2 {
-                    (data[2 * i] as usize) << 8 | data[2 * i + 1] as usize
-                } else {
-                    data[i] as usize
-                };
-                scale(v)
-            })
-            .collect()
-    } else {
-        // Every ASCII pixel takes at least one digit and a separator: a header that declares more
-        // pixels than the file could hold is refused before allocating.
-        let most = bytes.len().div_ceil(2);
-        if n > most {
-            return Err(err(
-                path,
-                format!(
-                    "PGM data truncated: the header declares {width}×{height} pixels, a {}-byte file holds at most {most}",
-                    bytes.len()
-                ),
-            ));
-        }
-        let mut px = Vec::with_capacity(n);
-        for i in 0..n {
-            let v = token(bytes)
-                .and_then(|t| t.parse::<usize>().ok())
-                .ok_or_else(|| err(path, format!("PGM data: pixel {i} missing or not a number")))?;
-            px.push(scale(v));
-        }
-        px
-    };
-    Ok(Pgm {
-        width,
-        height,
-        pixels,
-    })
+    Ok(MapImage { image })
 }
 
-/// Builds the occupancy grid of an image under map_server semantics.
-pub fn grid_from_image(meta: &MapYaml, img: &Pgm) -> OccupancyGrid {
+/// The cell of one pixel under nav2_map_server's `map_io` rules (module docs): `colour` is the mean
+/// of the pixel's colour channels and `alpha` its opacity, both in `0..=1` (alpha `None` for an
+/// image without one).
+fn cell_of_pixel(meta: &MapYaml, colour: f64, alpha: Option<f64>) -> Cell {
+    let by_thresholds = |occ: f64| {
+        if occ > meta.occupied_thresh {
+            Cell::Occupied
+        } else if occ < meta.free_thresh {
+            Cell::Free
+        } else {
+            Cell::Unknown
+        }
+    };
+    let occupancy = |shade: f64| if meta.negate { shade } else { 1.0 - shade };
+    match meta.mode {
+        MapMode::Raw => {
+            // The value itself is the occupancy in percent (negate does not apply, as in map_io).
+            let v = (colour * 255.0).round();
+            if (0.0..=100.0).contains(&v) {
+                by_thresholds(v / 100.0)
+            } else {
+                Cell::Unknown
+            }
+        }
+        // map_io averages the alpha channel in with the colour channels in trinary mode.
+        MapMode::Trinary => by_thresholds(occupancy(match alpha {
+            Some(a) => (3.0 * colour + a) / 4.0,
+            None => colour,
+        })),
+        MapMode::Scale if alpha.is_some_and(|a| a < 1.0) => Cell::Unknown,
+        MapMode::Scale => by_thresholds(occupancy(colour)),
+    }
+}
+
+/// Fills `g` from `img`'s pixels (pixel column = x, row = `height − 1 − y`).
+fn fill_from_pixels<P>(
+    g: &mut OccupancyGrid,
+    meta: &MapYaml,
+    img: &image::ImageBuffer<P, Vec<P::Subpixel>>,
+) where
+    P: image::Pixel,
+    P::Subpixel: num_traits::ToPrimitive,
+{
+    use num_traits::ToPrimitive;
+    let max = <P::Subpixel as image::Primitive>::DEFAULT_MAX_VALUE
+        .to_f64()
+        .unwrap_or(1.0);
+    let colours = usize::from(P::CHANNEL_COUNT) - usize::from(P::HAS_ALPHA);
+    let height = img.height() as usize;
+    for (col, row, p) in img.enumerate_pixels() {
+        let ch = p.channels();
+        let value = |c: &P::Subpixel| c.to_f64().unwrap_or(0.0) / max;
+        let colour = ch[..colours].iter().map(value).sum::<f64>() / colours as f64;
+        let alpha = P::HAS_ALPHA.then(|| value(&ch[colours]));
+        g.set(
+            col as usize,
+            height - 1 - row as usize,
+            cell_of_pixel(meta, colour, alpha),
+        );
+    }
+}
+
+/// Builds the occupancy grid of a map image under map_server semantics (module docs).
+pub fn grid_from_image(meta: &MapYaml, img: &MapImage) -> OccupancyGrid {
+    use image::DynamicImage as D;
     let mut g = OccupancyGrid::new(
-        img.width,
-        img.height,
+        img.width(),
+        img.height(),
         meta.resolution_m,
         Point2::new(meta.origin[0], meta.origin[1]),
         Cell::Unknown,
     );
-    for row in 0..img.height {
-        for col in 0..img.width {
-            let v = img.pixels[row * img.width + col];
-            let cell = match meta.mode {
-                MapMode::Raw => match v {
-                    0..=100 if f64::from(v) / 100.0 > meta.occupied_thresh => Cell::Occupied,
-                    0..=100 if f64::from(v) / 100.0 < meta.free_thresh => Cell::Free,
-                    _ => Cell::Unknown,
-                },
-                MapMode::Trinary | MapMode::Scale => {
-                    let p = if meta.negate {
-                        f64::from(v) / 255.0
-                    } else {
-                        (255.0 - f64::from(v)) / 255.0
-                    };
-                    if p > meta.occupied_thresh {
-                        Cell::Occupied
-                    } else if p < meta.free_thresh {
-                        Cell::Free
-                    } else {
-                        Cell::Unknown
-                    }
-                }
-            };
-            g.set(col, img.height - 1 - row, cell);
-        }
+    match &img.image {
+        D::ImageLuma8(b) => fill_from_pixels(&mut g, meta, b),
+        D::ImageLumaA8(b) => fill_from_pixels(&mut g, meta, b),
+        D::ImageRgb8(b) => fill_from_pixels(&mut g, meta, b),
+        D::ImageRgba8(b) => fill_from_pixels(&mut g, meta, b),
+        D::ImageLuma16(b) => fill_from_pixels(&mut g, meta, b),
+        D::ImageLumaA16(b) => fill_from_pixels(&mut g, meta, b),
+        D::ImageRgb16(b) => fill_from_pixels(&mut g, meta, b),
+        D::ImageRgba16(b) => fill_from_pixels(&mut g, meta, b),
+        other => fill_from_pixels(&mut g, meta, &other.to_rgba16()),
     }
     g
 }
@@ -340,7 +376,7 @@ pub fn load_map_yaml(yaml_path: &Path) -> Result<OccupancyGrid, MapFileError> {
             format!("cannot read image named by {}: {e}", yaml_path.display()),
         )
     })?;
-    let img = parse_pgm(&bytes, &image_path)?;
+    let img = parse_map_image(&bytes, &image_path)?;
     Ok(grid_from_image(&meta, &img))
 }
 
@@ -462,16 +498,139 @@ mod tests {
 
     const YAML: &str = "image: m.pgm\nresolution: 0.5\norigin: [-1.0, 2.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n";
 
-    #[test]
-    fn pgm_round_trip_keeps_cells_and_orientation() {
+    /// Greyscale pixels of an image.
+    fn grey(img: &MapImage) -> Vec<u8> {
+        img.image().to_luma8().into_raw()
+    }
+
+    /// `meta` with another mode and negate.
+    fn with(mode: MapMode, negate: bool) -> MapYaml {
+        MapYaml {
+            mode,
+            negate,
+            ..parse_map_yaml(YAML, Path::new("m.yaml")).unwrap()
+        }
+    }
+
+    /// `img` encoded as `format` by the `image` crate.
+    fn encoded(img: &image::DynamicImage, format: image::ImageFormat) -> Vec<u8> {
+        let mut out = std::io::Cursor::new(Vec::new());
+        img.write_to(&mut out, format).expect("encode");
+        out.into_inner()
+    }
+
+    /// A 3 × 2 grid with each of the three states, as `pgm_bytes` writes it.
+    fn three_states() -> OccupancyGrid {
         let mut g = OccupancyGrid::new(3, 2, 0.5, Point2::new(-1.0, 2.0), Cell::Free);
         g.set(2, 0, Cell::Occupied);
         g.set(0, 1, Cell::Unknown);
-        let img = parse_pgm(&pgm_bytes(&g), Path::new("m.pgm")).unwrap();
+        g
+    }
+
+    #[test]
+    fn pgm_round_trip_keeps_cells_and_orientation() {
+        let g = three_states();
+        let img = parse_map_image(&pgm_bytes(&g), Path::new("m.pgm")).unwrap();
         // Row 0 of the image is the top, i.e. y = 1.
-        assert_eq!(img.pixels, vec![205, 254, 254, 254, 254, 0]);
+        assert_eq!(grey(&img), vec![205, 254, 254, 254, 254, 0]);
         let meta = parse_map_yaml(YAML, Path::new("m.yaml")).unwrap();
         assert_eq!(grid_from_image(&meta, &img), g);
+    }
+
+    #[test]
+    fn the_same_map_as_pgm_png_and_bmp_loads_to_the_same_grid() {
+        let g = three_states();
+        let pgm = pgm_bytes(&g);
+        let luma = parse_map_image(&pgm, Path::new("m.pgm")).unwrap().image;
+        let dir = std::env::temp_dir().join(format!("vantage-mapfile-fmt-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let files = [
+            ("m.pgm", pgm.clone()),
+            ("m.png", encoded(&luma, image::ImageFormat::Png)),
+            // BMP has no greyscale: an RGB image of the same shades.
+            (
+                "m.bmp",
+                encoded(
+                    &image::DynamicImage::ImageRgb8(luma.to_rgb8()),
+                    image::ImageFormat::Bmp,
+                ),
+            ),
+            // A grey + alpha PNG, fully opaque (read in scale mode: in trinary mode map_io averages
+            // alpha in, which turns 205 free), and a PNG named .pgm (the content decides).
+            (
+                "ga.png",
+                encoded(
+                    &image::DynamicImage::ImageLumaA8(luma.to_luma_alpha8()),
+                    image::ImageFormat::Png,
+                ),
+            ),
+            ("png-named.pgm", encoded(&luma, image::ImageFormat::Png)),
+        ];
+        for (name, bytes) in files {
+            std::fs::write(dir.join(name), &bytes).unwrap();
+            let yaml = dir.join(format!("{name}.yaml"));
+            let mode = if name == "ga.png" {
+                "mode: scale\n"
+            } else {
+                ""
+            };
+            std::fs::write(&yaml, YAML.replace("m.pgm", name) + mode).unwrap();
+            assert_eq!(load_map_yaml(&yaml).unwrap(), g, "{name}");
+        }
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn each_mode_and_negate_reads_pixels_as_map_io_does() {
+        // Grey + alpha pixels (value, alpha), one per column of a 6 × 1 image.
+        let px: [(u8, u8); 6] = [
+            (0, 255),
+            (254, 255),
+            (205, 255),
+            (254, 0),
+            (0, 128),
+            (100, 255),
+        ];
+        let img = MapImage {
+            image: image::DynamicImage::ImageLumaA8(image::ImageBuffer::from_fn(6, 1, |x, _| {
+                image::LumaA([px[x as usize].0, px[x as usize].1])
+            })),
+        };
+        let cells = |meta: &MapYaml| {
+            let g = grid_from_image(meta, &img);
+            (0..6).map(|x| g.get(x, 0)).collect::<Vec<_>>()
+        };
+        use Cell::{Free as F, Occupied as O, Unknown as U};
+        // Trinary: alpha is averaged in as a fourth channel (map_io's "existing behaviour"), so an
+        // opaque black pixel is p 0.75, an opaque 205 (map_saver's unknown) p 0.15 → free;
+        // (254, 0): shade 0.747, p 0.253 → unknown; (0, 128): shade 0.125, p 0.875 → occupied.
+        assert_eq!(cells(&with(MapMode::Trinary, false)), [O, F, F, U, O, U]);
+        // Scale: a pixel that is not opaque is unknown, whatever its value.
+        assert_eq!(cells(&with(MapMode::Scale, false)), [O, F, U, U, U, U]);
+        // Negate: white is occupied, black free.
+        assert_eq!(cells(&with(MapMode::Trinary, true)), [U, O, O, O, F, U]);
+        assert_eq!(cells(&with(MapMode::Scale, true)), [F, O, O, U, U, U]);
+        // Raw: the value is the occupancy in percent (0 free, 100 occupied, above 100 unknown),
+        // and negate does not change it.
+        assert_eq!(cells(&with(MapMode::Raw, false)), [F, U, U, U, F, O]);
+        assert_eq!(cells(&with(MapMode::Raw, true)), [F, U, U, U, F, O]);
+        // RGB: the mean of the channels. Pure red is shade 1/3, p 0.67 → occupied.
+        let red = MapImage {
+            image: image::DynamicImage::ImageRgb8(image::ImageBuffer::from_pixel(
+                1,
+                1,
+                image::Rgb([255, 0, 0]),
+            )),
+        };
+        assert_eq!(
+            grid_from_image(&with(MapMode::Trinary, false), &red).get(0, 0),
+            O
+        );
+        // 16-bit greyscale: full precision (65535 = white = free).
+        let wide =
+            parse_map_image(b"P5\n2 1\n65535\n\xff\xff\x00\x00", Path::new("w.pgm")).unwrap();
+        let g = grid_from_image(&with(MapMode::Trinary, false), &wide);
+        assert_eq!((g.get(0, 0), g.get(1, 0)), (F, O));
     }
 
     #[test]
@@ -523,45 +682,79 @@ mod tests {
         assert!(e.to_string().contains("origin"), "{e}");
         let e = parse_map_yaml("image: a.pgm\nresolution: nan\norigin: [0,0,0]\n", p).unwrap_err();
         assert!(e.to_string().contains("finite"), "{e}");
-        let e = parse_pgm(b"P5\n4 4\n255\n\x00\x00", Path::new("t.pgm")).unwrap_err();
-        assert!(e.to_string().contains("truncated"), "{e}");
-        let e = parse_pgm(b"P6\n1 1\n255\n\x00\x00\x00", Path::new("c.pgm")).unwrap_err();
-        assert!(e.to_string().contains("not a PGM"), "{e}");
+        let e = parse_map_image(b"P5\n4 4\n255\n\x00\x00", Path::new("t.pgm")).unwrap_err();
+        assert!(
+            e.to_string().contains("t.pgm") && e.to_string().contains("truncated"),
+            "{e}"
+        );
+        let e = parse_map_image(b"GIF89a\x01\x00\x01\x00", Path::new("c.pgm")).unwrap_err();
+        assert!(
+            e.to_string().contains("not an image map_server reads"),
+            "{e}"
+        );
+        let e = parse_map_image(b"", Path::new("e.pgm")).unwrap_err();
+        assert!(e.to_string().contains("empty"), "{e}");
+        // A PNG cut short names the file and the format.
+        let png = encoded(
+            &image::DynamicImage::ImageLuma8(image::ImageBuffer::from_pixel(
+                64,
+                64,
+                image::Luma([9]),
+            )),
+            image::ImageFormat::Png,
+        );
+        let e = parse_map_image(&png[..png.len() / 2], Path::new("cut.png")).unwrap_err();
+        assert!(
+            e.to_string().contains("cut.png") && e.to_string().contains("Png"),
+            "{e}"
+        );
     }
 
     #[test]
-    fn a_pgm_header_is_checked_against_the_bytes_before_allocating() {
+    fn an_image_header_is_checked_before_allocating() {
         // Issue 9: this 35-byte P2 file made `Vec::with_capacity` panic (capacity overflow).
         let p2 = b"P2\n4000000000 4000000000\n255\n0 0 0\n";
         assert_eq!(p2.len(), 35);
-        let e = parse_pgm(p2, Path::new("huge.pgm"))
+        let e = parse_map_image(p2, Path::new("huge.pgm"))
             .unwrap_err()
             .to_string();
-        assert!(e.contains("huge.pgm") && e.contains("truncated"), "{e}");
-        assert!(e.contains("4000000000×4000000000"), "{e}");
-        // The same header in binary form, and one whose pixel count overflows usize.
-        let e = parse_pgm(
-            b"P5\n4000000000 4000000000\n65535\n\x00\x00",
-            Path::new("b.pgm"),
-        )
-        .unwrap_err()
-        .to_string();
+        assert!(
+            e.contains("huge.pgm") && e.contains("larger than a map image"),
+            "{e}"
+        );
+        // Within the side limit, but more pixels than the file holds.
+        let e = parse_map_image(b"P5\n60000 60000\n255\n\x00\x00", Path::new("b.pgm"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("b.pgm") && e.contains("truncated"), "{e}");
-        let big = format!("P5\n{} 3\n255\n\x00", usize::MAX / 2);
-        let e = parse_pgm(big.as_bytes(), Path::new("o.pgm"))
+        // A PNG header asking for 65536² pixels (4 GiB) is refused by the decoded-size limit.
+        let mut png = encoded(
+            &image::DynamicImage::ImageLuma8(image::ImageBuffer::from_pixel(
+                2,
+                2,
+                image::Luma([9]),
+            )),
+            image::ImageFormat::Png,
+        );
+        png[16..24].copy_from_slice(&[0, 0, 0xff, 0xff, 0, 0, 0xff, 0xff]);
+        let e = parse_map_image(&png, Path::new("big.png"))
             .unwrap_err()
             .to_string();
-        assert!(e.contains("overflow"), "{e}");
+        assert!(e.contains("big.png"), "{e}");
+        // A width that overflows 32 bits.
+        let big = format!("P5\n{} 3\n255\n\x00", usize::MAX / 2);
+        let e = parse_map_image(big.as_bytes(), Path::new("o.pgm"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("o.pgm"), "{e}");
         // 16-bit binary data: width × height × 2 bytes are needed, not width × height.
-        let e = parse_pgm(b"P5\n2 1\n65535\n\x00\x01", Path::new("w.pgm")).unwrap_err();
-        assert!(e.to_string().contains("2 byte"), "{e}");
-        let ok = parse_pgm(b"P5\n2 1\n65535\n\xff\xff\x00\x00", Path::new("w.pgm")).unwrap();
-        assert_eq!(ok.pixels, vec![255, 0]);
+        let e = parse_map_image(b"P5\n2 1\n65535\n\x00\x01", Path::new("w.pgm")).unwrap_err();
+        assert!(e.to_string().contains("truncated"), "{e}");
+        let ok = parse_map_image(b"P5\n2 1\n65535\n\xff\xff\x00\x00", Path::new("w.pgm")).unwrap();
+        assert_eq!(grey(&ok), vec![255, 0]);
         // The smallest ASCII image still parses.
         assert_eq!(
-            parse_pgm(b"P2 1 1 255 7", Path::new("s.pgm"))
-                .unwrap()
-                .pixels,
+            grey(&parse_map_image(b"P2 1 1 255 7", Path::new("s.pgm")).unwrap()),
             vec![7]
         );
     }
@@ -577,14 +770,17 @@ mod tests {
         .unwrap();
         std::fs::write(dir.join("m.yaml"), YAML).unwrap();
         let e = load_map_yaml(&dir.join("m.yaml")).unwrap_err().to_string();
-        assert!(e.contains("m.pgm") && e.contains("truncated"), "{e}");
+        assert!(
+            e.contains("m.pgm") && e.contains("larger than a map image"),
+            "{e}"
+        );
         std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
     fn ascii_pgm_and_text_grids_parse() {
-        let img = parse_pgm(b"P2\n# comment\n2 1\n255\n0 254\n", Path::new("a.pgm")).unwrap();
-        assert_eq!(img.pixels, vec![0, 254]);
+        let img = parse_map_image(b"P2\n# comment\n2 1\n255\n0 254\n", Path::new("a.pgm")).unwrap();
+        assert_eq!(grey(&img), vec![0, 254]);
         let g = parse_text_grid("#.?\n...\n", 0.2, Path::new("g.txt")).unwrap();
         assert_eq!(g.get(0, 2), Cell::Unknown);
         assert_eq!(text_grid(&g), "#.?\n...\n");

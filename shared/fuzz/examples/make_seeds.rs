@@ -132,14 +132,20 @@ fn main() {
         g.set(x, 4, vantage_core::Cell::Occupied);
         g.set(x, 7, vantage_core::Cell::Unknown);
     }
-    put("pgm", "p5_8bit.pgm", &vantage_core::mapfile::pgm_bytes(&g));
+    // The PNG and BMP seeds of map_image (grey8.png, grey_alpha.png, rgba.png, rgb24.bmp) are
+    // hand-made minimal files (written with Python's zlib + struct), kept as they are.
     put(
-        "pgm",
+        "map_image",
+        "p5_8bit.pgm",
+        &vantage_core::mapfile::pgm_bytes(&g),
+    );
+    put(
+        "map_image",
         "p2_comment.pgm",
         b"P2\n# comment\n3 2\n255\n0 254 205\n100 0 255\n",
     );
     put(
-        "pgm",
+        "map_image",
         "p5_16bit.pgm",
         b"P5\n2 2\n65535\n\xff\xff\x00\x00\x80\x00\x00\x80",
     );

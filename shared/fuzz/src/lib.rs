@@ -14,7 +14,7 @@
 //! |---|---|
 //! | `wire` | `vantage_msgs::decode` of every message type; what decodes re-encodes to the same bytes' message |
 //! | `map_yaml` | `vantage_core::mapfile::parse_map_yaml` |
-//! | `pgm` | `vantage_core::mapfile::parse_pgm` + `grid_from_image` (the only image format read) |
+//! | `map_image` | `vantage_core::mapfile::parse_map_image` + `grid_from_image` (PGM, PNG, BMP through the `image` crate) |
 //! | `text_grid` | `vantage_core::mapfile::parse_text_grid` |
 //! | `npy` | `vantage_learn::npy::parse_npy` and `decode::<f32/u8/u32>` |
 //! | `npz` | `vantage_learn::npz::Npz::from_bytes` |
@@ -56,8 +56,8 @@ pub const TARGETS: &[Target] = &[
         run: map_yaml,
     },
     Target {
-        name: "pgm",
-        run: pgm,
+        name: "map_image",
+        run: map_image,
     },
     Target {
         name: "text_grid",

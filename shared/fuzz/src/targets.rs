@@ -69,18 +69,17 @@ pub fn map_yaml(bytes: &[u8]) {
     }
 }
 
-/// A PGM image, and the grid built from it under each mode.
-pub fn pgm(bytes: &[u8]) {
-    use vantage_core::mapfile::{grid_from_image, parse_pgm, MapMode, MapYaml};
-    if let Ok(img) = parse_pgm(bytes, Path::new("fuzz.pgm")) {
-        assert_eq!(img.pixels.len(), img.width * img.height);
+/// A map image (PGM, PNG or BMP), and the grid built from it under each mode.
+pub fn map_image(bytes: &[u8]) {
+    use vantage_core::mapfile::{grid_from_image, parse_map_image, MapMode, MapYaml};
+    if let Ok(img) = parse_map_image(bytes, Path::new("fuzz.img")) {
         for (mode, negate) in [
             (MapMode::Trinary, false),
             (MapMode::Scale, true),
             (MapMode::Raw, false),
         ] {
             let meta = MapYaml {
-                image: "fuzz.pgm".into(),
+                image: "fuzz.img".into(),
                 resolution_m: 0.05,
                 origin: [0.0, 0.0, 0.0],
                 negate,
@@ -89,7 +88,7 @@ pub fn pgm(bytes: &[u8]) {
                 mode,
             };
             let g = grid_from_image(&meta, &img);
-            assert_eq!((g.size_x(), g.size_y()), (img.width, img.height));
+            assert_eq!((g.size_x(), g.size_y()), (img.width(), img.height()));
         }
     }
 }
