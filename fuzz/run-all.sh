@@ -4,19 +4,21 @@
 # The figures in docs/reliability.md come from this script. Needs cargo-fuzz
 # (`cargo install cargo-fuzz`); no nightly: RUSTC_BOOTSTRAP=1 with -s none.
 #   RUNS=1000000 MAX_S=600 fuzz/run-all.sh [target...]
+# FUZZ_DIR=fuzz/core runs the map-file targets from the light workspace (vantage-core only).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${RUNS:-1000000}
 MAX_S=${MAX_S:-600}
+FUZZ_DIR=${FUZZ_DIR:-fuzz}
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
-    mapfile -t targets < <(sed -n 's/^name = "\(.*\)"$/\1/p' fuzz/Cargo.toml | grep -v vantage-fuzz-targets)
+    mapfile -t targets < <(sed -n 's/^name = "\(.*\)"$/\1/p' "$FUZZ_DIR/Cargo.toml" | grep -v '^vantage-fuzz')
 fi
 mkdir -p fuzz/work fuzz/logs
 for t in "${targets[@]}"; do
     mkdir -p "fuzz/work/$t"
     log="fuzz/logs/$t.log"
-    RUSTC_BOOTSTRAP=1 cargo fuzz run "$t" -s none "fuzz/work/$t" "fuzz/corpus/$t" -- \
+    RUSTC_BOOTSTRAP=1 cargo fuzz run --fuzz-dir "$FUZZ_DIR" "$t" -s none "fuzz/work/$t" "fuzz/corpus/$t" -- \
         -runs="$RUNS" -max_total_time="$MAX_S" -rss_limit_mb=2048 -timeout=10 \
         -print_final_stats=1 >"$log" 2>&1
     rc=$?
@@ -25,6 +27,6 @@ for t in "${targets[@]}"; do
     secs=$(echo "$done_line" | sed -n 's/.* in \([0-9]*\) second.*/\1/p')
     files=$(find "fuzz/work/$t" -type f | wc -l)
     bytes=$(du -sb "fuzz/work/$t" | cut -f1)
-    crashes=$(find fuzz/artifacts/"$t" -type f 2>/dev/null | wc -l)
+    crashes=$(find "$FUZZ_DIR"/artifacts/"$t" -type f 2>/dev/null | wc -l)
     echo "$t execs=${execs:-?} secs=${secs:-?} corpus_files=$files corpus_bytes=$bytes crashes=$crashes rc=$rc"
 done

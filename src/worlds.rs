@@ -32,6 +32,18 @@ pub fn resolve(
             );
         }
         world.truth = world.truth.coarsened(factor);
+        // A world's truth has no unknown cells: the coarse cells past the map's edge are walls.
+        for i in 0..world.truth.cells().len() {
+            if world.truth.at(i) == vantage_core::Cell::Unknown {
+                world.truth.set_at(i, vantage_core::Cell::Occupied);
+            }
+        }
+        if world.truth.counts().free == 0 {
+            bail!(
+                "--resolution {r}: no free cell is left in world `{}` at {r} m a cell",
+                world.name
+            );
+        }
     }
     let start = match start_m {
         Some([x, y, yaw]) => {

@@ -45,7 +45,10 @@ struct Raw {
     miss_log_odds: f32,
     min_log_odds: f32,
     max_log_odds: f32,
-    no_return_clear_m: f64,
+    /// Not set: up to each scan's `range_max` (TOML has no infinity the settings layers keep).
+    #[serde(default)]
+    no_return_clear_m: Option<f64>,
+    zero_is_no_return: bool,
 }
 
 /// `[mapper]`, validated.
@@ -65,6 +68,8 @@ pub struct MapperConfig {
     pub snapshot_period_s: f64,
     /// How scans become cells (`fusion = "exact" | "log_odds"` and the `*_log_odds` evidence).
     pub fusion: FusionRule,
+    /// Whether a `0` range means "no return" (clears) rather than "invalid" (marks nothing).
+    pub zero_is_no_return: bool,
 }
 
 /// `mapper.fusion` and its evidence keys: `"log_odds"` (a real lidar, the default) or `"exact"`
@@ -78,7 +83,7 @@ fn fusion_rule(r: &Raw) -> Result<FusionRule, RuntimeError> {
                 miss: r.miss_log_odds,
                 min: r.min_log_odds,
                 max: r.max_log_odds,
-                no_return_clear_m: r.no_return_clear_m,
+                no_return_clear_m: r.no_return_clear_m.unwrap_or(f64::INFINITY),
             };
             model.check().map_err(|(field, why)| {
                 let key = match field {
@@ -133,6 +138,7 @@ impl MapperConfig {
         let fusion = fusion_rule(&r)?;
         Ok(Self {
             fusion,
+            zero_is_no_return: r.zero_is_no_return,
             resolution_m: res,
             width,
             height,
@@ -158,8 +164,9 @@ pub struct MapStore {
     /// The grid.
     pub grid: OccupancyGrid,
     /// The fusion rule and its per-cell evidence (rebuilt from the grid on restore: each known
-    /// cell then counts as one observation).
+    /// cell then starts at its clamp, see [`ScanFuser::new`]).
     fuser: ScanFuser,
+    zero_is_no_return: bool,
     /// Version (fused scans so far, across restarts).
     pub seq: u64,
     /// Sim time of the newest fused scan.
@@ -305,6 +312,7 @@ impl MapStore {
         let grid = cfg.empty_grid();
         let mut store = Self {
             fuser: ScanFuser::new(cfg.fusion, &grid),
+            zero_is_no_return: cfg.zero_is_no_return,
             grid,
             seq: 0,
             stamp_s: 0.0,
@@ -425,6 +433,7 @@ impl MapStore {
             limits: RangeLimits {
                 range_min_m: f64::from(s.range_min_m),
                 range_max_m: f64::from(s.range_max_m),
+                zero_is_no_return: self.zero_is_no_return,
             },
             ranges_m: &s.ranges_m,
         };
@@ -616,6 +625,7 @@ mod tests {
             snapshot_path: snapshot,
             snapshot_period_s: 5.0,
             fusion: FusionRule::Exact,
+            zero_is_no_return: false,
         }
     }
 
@@ -694,9 +704,22 @@ mod tests {
 
     #[test]
     fn the_store_survives_a_restart_through_snapshot_and_journal() {
-        let dir = std::env::temp_dir().join(format!("vantage-mapstore-{}", std::process::id()));
+        for (name, fusion) in [
+            ("exact", FusionRule::Exact),
+            ("log-odds", FusionRule::LogOdds(LogOddsModel::default())),
+        ] {
+            survives_a_restart(name, fusion);
+        }
+    }
+
+    fn survives_a_restart(name: &str, fusion: FusionRule) {
+        let dir =
+            std::env::temp_dir().join(format!("vantage-mapstore-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        let cfg = config(Some(dir.join("snap.bin")));
+        let cfg = MapperConfig {
+            fusion,
+            ..config(Some(dir.join("snap.bin")))
+        };
         let truth = world();
         let mut a = MapStore::open(&cfg, "tb3").expect("open");
         a.fuse(&scan(&truth, 0.0, 1)).expect("fuse");

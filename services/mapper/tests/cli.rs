@@ -46,6 +46,11 @@ fn a_bad_fusion_rule_or_evidence_value_is_refused_by_name() {
     let exe = Path::new(env!("CARGO_BIN_EXE_vantage-mapper"));
     check_service_toml(exe, &format!("{BUS}[mapper]\nfusion = \"exact\"\n"))
         .expect("the exact rule is accepted");
+    check_service_toml(
+        exe,
+        &format!("{BUS}[mapper]\nno_return_clear_m = 2.0\nzero_is_no_return = true\n"),
+    )
+    .expect("a clearing distance and the zero convention are accepted");
     for (line, key) in [
         ("fusion = \"bayes\"", "mapper.fusion"),
         ("hit_log_odds = -0.5", "mapper.hit_log_odds"),

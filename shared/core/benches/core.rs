@@ -107,6 +107,7 @@ fn fusion(c: &mut Criterion) {
     let limits = RangeLimits {
         range_min_m: 0.12,
         range_max_m: 3.5,
+        zero_is_no_return: false,
     };
     let angles = ScanAngles::spread(std::f64::consts::TAU, 360);
     let mut group = c.benchmark_group("fuse_lds01_scan");

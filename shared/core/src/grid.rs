@@ -152,9 +152,10 @@ impl OccupancyGrid {
     }
 
     /// The same area at `factor` times coarser cells (planning resolution): coarse cell `(i, j)`
-    /// covers fine cells `factor·i … factor·i + factor − 1` on each axis (the last row and column
-    /// may cover fewer) and is conservative: occupied if any of them is, else unknown if any is,
-    /// else free. Same origin; `factor` 0 or 1 gives a copy.
+    /// covers fine cells `factor·i … factor·i + factor − 1` on each axis and is conservative:
+    /// occupied if any of them is, else unknown if any is (ground beyond the fine grid's edge,
+    /// which the last row and column may cover, counts as unknown), else free. Same origin;
+    /// `factor` 0 or 1 gives a copy.
     pub fn coarsened(&self, factor: usize) -> Self {
         if factor <= 1 {
             return self.clone();
@@ -167,6 +168,17 @@ impl OccupancyGrid {
             self.origin_m,
             Cell::Free,
         );
+        // Coarse cells that reach past the fine grid's edge start unknown.
+        if !self.size_x.is_multiple_of(factor) {
+            for y in 0..cy {
+                out.cells[(cx - 1) * cy + y] = Cell::Unknown;
+            }
+        }
+        if !self.size_y.is_multiple_of(factor) {
+            for x in 0..cx {
+                out.cells[x * cy + cy - 1] = Cell::Unknown;
+            }
+        }
         for x in 0..self.size_x {
             for y in 0..self.size_y {
                 let c = self.cells[x * self.size_y + y];
@@ -306,7 +318,16 @@ mod tests {
             .iter()
             .map(|&(x, y)| c.get(x, y))
             .collect();
-        assert_eq!(cells, [O, O, F, O, F, U]);
+        // The last column and row reach past the edge: unknown unless occupied.
+        assert_eq!(cells, [O, O, U, O, U, U]);
+        // A whole block of free cells is free.
+        let mut even = OccupancyGrid::new(4, 4, 0.05, Point2::origin(), Cell::Free);
+        even.set(3, 3, Cell::Unknown);
+        let c2 = even.coarsened(2);
+        assert_eq!(
+            [c2.get(0, 0), c2.get(1, 0), c2.get(0, 1), c2.get(1, 1)],
+            [F, F, F, U]
+        );
         // A coarse cell's centre covers the same metres as the fine cells it merges.
         let fine = g.map_from_grid(Point2::new(0.5, 0.5));
         let coarse = c.map_from_grid(Point2::new(0.0, 0.0));

@@ -192,6 +192,11 @@ pub const MAX_MAP_IMAGE_BYTES: u64 = 1 << 30;
 /// Largest side of a map image, pixels (a 0.05 m map of 3.2 km).
 pub const MAX_MAP_IMAGE_SIDE: u32 = 1 << 16;
 
+/// Most pixels a map image may have (268 M: a 0.05 m map of 16384² cells, 820 m a side), checked
+/// from the header before decoding: a compressed PNG of a few MB could otherwise make the decoder,
+/// and then the grid, allocate gigabytes.
+pub const MAX_MAP_IMAGE_PIXELS: u64 = 1 << 28;
+
 impl MapImage {
     /// Pixels per row.
     pub fn width(&self) -> usize {
@@ -213,8 +218,8 @@ impl MapImage {
 /// Decodes a map image as map_server reads it in practice: PGM/PNM (binary or ASCII, 8 or 16
 /// bits), PNG (greyscale, grey + alpha, RGB, RGBA, palette) or BMP, told apart by their content
 /// (the file name does not matter). The header is checked before the pixels are allocated: at most
-/// [`MAX_MAP_IMAGE_SIDE`] a side and [`MAX_MAP_IMAGE_BYTES`] decoded, and a PNM's pixel count
-/// must fit the bytes that are there. `path` only names the source in errors.
+/// [`MAX_MAP_IMAGE_SIDE`] a side, [`MAX_MAP_IMAGE_PIXELS`] pixels and [`MAX_MAP_IMAGE_BYTES`]
+/// decoded, and a PNM's pixel count must fit the bytes that are there. `path` only names the source in errors.
 pub fn parse_map_image(bytes: &[u8], path: &Path) -> Result<MapImage, MapFileError> {
     use image::ImageFormat;
     if bytes.is_empty() {
@@ -252,6 +257,12 @@ pub fn parse_map_image(bytes: &[u8], path: &Path) -> Result<MapImage, MapFileErr
     let pixels = u64::from(width) * u64::from(height);
     if width == 0 || height == 0 {
         return Err(err(path, format!("image of {width}×{height} pixels")));
+    }
+    if pixels > MAX_MAP_IMAGE_PIXELS {
+        return Err(err(
+            path,
+            format!("{format:?} image of {width}×{height} pixels is larger than a map image may be ({MAX_MAP_IMAGE_PIXELS} pixels)"),
+        ));
     }
     // A PNM stores every pixel uncompressed (a PBM 8 to a byte at best): a header that declares
     // more pixels than the file can hold is truncated, whatever the limits allow.
@@ -498,6 +509,22 @@ mod tests {
 
     const YAML: &str = "image: m.pgm\nresolution: 0.5\norigin: [-1.0, 2.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n";
 
+    /// CRC-32 (IEEE, as PNG chunks carry it).
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut c = !0u32;
+        for &b in bytes {
+            c ^= u32::from(b);
+            for _ in 0..8 {
+                c = if c & 1 == 1 {
+                    0xEDB8_8320 ^ (c >> 1)
+                } else {
+                    c >> 1
+                };
+            }
+        }
+        !c
+    }
+
     /// Greyscale pixels of an image.
     fn grey(img: &MapImage) -> Vec<u8> {
         img.image().to_luma8().into_raw()
@@ -723,7 +750,7 @@ mod tests {
             "{e}"
         );
         // Within the side limit, but more pixels than the file holds.
-        let e = parse_map_image(b"P5\n60000 60000\n255\n\x00\x00", Path::new("b.pgm"))
+        let e = parse_map_image(b"P5\n1000 1000\n255\n\x00\x00", Path::new("b.pgm"))
             .unwrap_err()
             .to_string();
         assert!(e.contains("b.pgm") && e.contains("truncated"), "{e}");
@@ -736,11 +763,31 @@ mod tests {
             )),
             image::ImageFormat::Png,
         );
-        png[16..24].copy_from_slice(&[0, 0, 0xff, 0xff, 0, 0, 0xff, 0xff]);
+        // IHDR: width and height at bytes 16..24, its CRC (over bytes 12..29) at 29..33.
+        let resize = |png: &mut Vec<u8>, w: u32, h: u32| {
+            png[16..20].copy_from_slice(&w.to_be_bytes());
+            png[20..24].copy_from_slice(&h.to_be_bytes());
+            let crc = crc32(&png[12..29]);
+            png[29..33].copy_from_slice(&crc.to_be_bytes());
+        };
+        resize(&mut png, 65535, 65535);
         let e = parse_map_image(&png, Path::new("big.png"))
             .unwrap_err()
             .to_string();
-        assert!(e.contains("big.png"), "{e}");
+        assert!(
+            e.contains("big.png") && e.contains("larger than a map image"),
+            "{e}"
+        );
+        // 20000²: within the side limit, over the pixel count: refused from the header, before
+        // the decoder would allocate 400 MB for a 70-byte file.
+        resize(&mut png, 20000, 20000);
+        let e = parse_map_image(&png, Path::new("bomb.png"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("bomb.png") && e.contains("268435456 pixels"),
+            "{e}"
+        );
         // A width that overflows 32 bits.
         let big = format!("P5\n{} 3\n255\n\x00", usize::MAX / 2);
         let e = parse_map_image(big.as_bytes(), Path::new("o.pgm"))

@@ -140,11 +140,12 @@ pub fn laser_ranges(
 pub enum Beam {
     /// A return at this distance (metres, within `[range_min, range_max]`).
     Hit(f64),
-    /// No return within range (`+inf`, a finite range beyond `range_max`, or the LDS-01's `0`):
-    /// free space up to the clearing distance, nothing occupied.
+    /// No return within range (`+inf`, a finite range beyond `range_max`; `0` only where the
+    /// scanner is said to mean that by it): free space up to the clearing distance, nothing
+    /// occupied.
     NoReturn,
     /// Nothing usable (NaN = an erroneous reading, `-inf` or `0 < r < range_min` = too close to
-    /// measure): the beam marks nothing.
+    /// measure, and `0` by default): the beam marks nothing.
     Invalid,
 }
 
@@ -155,19 +156,32 @@ pub struct RangeLimits {
     pub range_min_m: f64,
     /// Longest range the scanner measures, metres (`> 0`).
     pub range_max_m: f64,
+    /// Whether a `0` reading means "no return" (clears free space) instead of "invalid" (marks
+    /// nothing). The LDS-01/LDS-02 driver sends 0 both for a beam that saw nothing and for one
+    /// that failed (an object closer than `range_min`, a dark or shiny surface), so clearing on
+    /// 0 can erase a wall the robot stands next to: off by default, as gmapping, slam_toolbox and
+    /// Cartographer treat it.
+    pub zero_is_no_return: bool,
 }
 
 /// Classifies one range (metres) under REP 117's conventions: `+inf` and finite ranges beyond
-/// `range_max` are no return, `-inf` and NaN are invalid; a `0` is no return (what the TurtleBot3's
-/// LDS-01/LDS-02 report for a beam that saw nothing), any other range below `range_min` invalid.
+/// `range_max` are no return; NaN, `-inf` and ranges below `range_min` are invalid; `0` is invalid
+/// unless [`RangeLimits::zero_is_no_return`].
+///
 /// The limits are compared in `f32`, the precision ranges and `LaserScan` limits travel in, so a
 /// range equal to `range_min` as sent is a hit whether the limit was given as `f32` or `f64`.
 pub fn classify_range(r: f32, limits: RangeLimits) -> Beam {
-    if r.is_nan() || r == f32::NEG_INFINITY || r < 0.0 {
+    if r.is_nan() || r < 0.0 {
+        // -inf too.
         Beam::Invalid
-    } else if r == 0.0 || r > limits.range_max_m as f32 {
-        // +inf is > range_max too.
+    } else if r == f32::INFINITY || r > limits.range_max_m as f32 {
         Beam::NoReturn
+    } else if r == 0.0 {
+        if limits.zero_is_no_return {
+            Beam::NoReturn
+        } else {
+            Beam::Invalid
+        }
     } else if r < limits.range_min_m as f32 {
         Beam::Invalid
     } else {
@@ -201,8 +215,10 @@ pub fn fuse_scan(
         let length = hit_vox.map_or(max_vox, |h| h + RANGE_EPS_VOX);
         cells.clear();
         traverse_cells(map, rays.ox, rays.oy, dx, dy, length, |x, y| {
-            let occupied = hit_vox
-                .is_some_and(|h| entry_t(x, y, rays.ox, rays.oy, dx, dy) >= h - RANGE_EPS_VOX);
+            // Never the cell the sensor is in (a return closer than 1e-3 voxel).
+            let occupied = !cells.is_empty()
+                && hit_vox
+                    .is_some_and(|h| entry_t(x, y, rays.ox, rays.oy, dx, dy) >= h - RANGE_EPS_VOX);
             cells.push((x, y, occupied));
             !occupied
         });
@@ -228,19 +244,20 @@ pub struct LogOddsModel {
     pub min: f32,
     /// Upper clamp (`> 0`; 3.5 ≈ p 0.97): how certain "occupied" may become.
     pub max: f32,
-    /// Metres a no-return beam clears (capped by the scan's `range_max`; 0 = clears nothing).
+    /// Metres a no-return beam clears, capped by the scan's `range_max` (`+inf`, the default:
+    /// up to `range_max`, as the exact rule does; 0 = clears nothing).
     pub no_return_clear_m: f64,
 }
 
 impl Default for LogOddsModel {
-    /// OctoMap's hit/miss/clamp values; no-return beams clear up to 3.5 m (the LDS-01's range).
+    /// OctoMap's hit/miss/clamp values; no-return beams clear up to the scan's `range_max`.
     fn default() -> Self {
         Self {
             hit: 0.85,
             miss: -0.4,
             min: -2.0,
             max: 3.5,
-            no_return_clear_m: 3.5,
+            no_return_clear_m: f64::INFINITY,
         }
     }
 }
@@ -261,10 +278,10 @@ impl LogOddsModel {
         if !(self.max.is_finite() && self.max > 0.0) {
             return bad("max", "must be a positive number", self.max.into());
         }
-        if !(self.no_return_clear_m.is_finite() && self.no_return_clear_m >= 0.0) {
+        if self.no_return_clear_m.is_nan() || self.no_return_clear_m < 0.0 {
             return bad(
                 "no_return_clear_m",
-                "must be a distance ≥ 0 (metres)",
+                "must be a distance ≥ 0 (metres; inf = up to range_max)",
                 self.no_return_clear_m,
             );
         }
@@ -320,9 +337,11 @@ pub struct ScanFuser {
 }
 
 impl ScanFuser {
-    /// A fuser for `map`, whose known cells count as one observation each (a hit for an occupied
-    /// cell, a miss for a free one): a map restored from a snapshot keeps its cells, but a few
-    /// scans that disagree can still correct them.
+    /// A fuser for `map`, whose known cells start as certain as the clamps allow (an occupied
+    /// cell at `max`, a free one at `min`): a map restored from a snapshot (which keeps cells, not
+    /// evidence) keeps every cell it had — no replayed scan flips a cell that was settled before
+    /// the restart — at the price that a cell seen only once before it takes a few disagreeing
+    /// scans (3 hits or 9 misses with the defaults) to change.
     pub fn new(rule: FusionRule, map: &OccupancyGrid) -> Self {
         let evidence = match rule {
             FusionRule::Exact => Vec::new(),
@@ -330,8 +349,8 @@ impl ScanFuser {
                 .cells()
                 .iter()
                 .map(|c| match c {
-                    Cell::Occupied => m.hit.min(m.max),
-                    Cell::Free => m.miss.max(m.min),
+                    Cell::Occupied => m.max,
+                    Cell::Free => m.min,
                     Cell::Unknown => 0.0,
                 })
                 .collect(),
@@ -424,8 +443,7 @@ impl ScanFuser {
             // there, so that cell stays a pass).
             let hit = end.and_then(|(ex, ey)| {
                 let last = *self.walk.last()?;
-                (self.walk.len() > 1 && last.0 as f64 == ex && last.1 as f64 == ey)
-                    .then_some(last)
+                (self.walk.len() > 1 && last.0 as f64 == ex && last.1 as f64 == ey).then_some(last)
             });
             let passed = if hit.is_some() {
                 &self.walk[..self.walk.len() - 1]
@@ -495,12 +513,14 @@ mod tests {
     const LIMITS: RangeLimits = RangeLimits {
         range_min_m: 0.0,
         range_max_m: 5.0,
+        zero_is_no_return: false,
     };
 
     /// The LDS-01's interval (TurtleBot3).
     const LDS01: RangeLimits = RangeLimits {
         range_min_m: 0.12,
         range_max_m: 3.5,
+        zero_is_no_return: false,
     };
 
     /// A `size`-cell square room of `res`-metre cells with a wall two cells thick round it and one
@@ -545,8 +565,22 @@ mod tests {
         assert_eq!(c(1.0), Beam::Hit(1.0));
         assert_eq!(c(0.12), Beam::Hit(f64::from(0.12f32)));
         assert_eq!(c(3.5), Beam::Hit(3.5));
-        assert_eq!(c(0.0), Beam::NoReturn, "the LDS-01 reports 0 for no return");
+        assert_eq!(c(0.0), Beam::Invalid, "0 marks nothing unless told");
+        let zero_clears = RangeLimits {
+            zero_is_no_return: true,
+            ..LDS01
+        };
+        assert_eq!(classify_range(0.0, zero_clears), Beam::NoReturn);
         assert_eq!(c(f32::INFINITY), Beam::NoReturn);
+        let unbounded = RangeLimits {
+            range_max_m: f64::INFINITY,
+            ..LDS01
+        };
+        assert_eq!(
+            classify_range(f32::INFINITY, unbounded),
+            Beam::NoReturn,
+            "never a hit at inf"
+        );
         assert_eq!(c(8.0), Beam::NoReturn, "beyond range_max");
         assert_eq!(c(0.05), Beam::Invalid, "too close to measure");
         assert_eq!(c(f32::NAN), Beam::Invalid);
@@ -558,47 +592,67 @@ mod tests {
     fn log_odds_on_simulated_ranges_builds_the_same_map_as_the_exact_rule() {
         let (world, _) = crate::builtin::demo_maze().expect("demo maze");
         let truth = &world.truth;
-        let angles = ScanAngles::spread(std::f64::consts::TAU, 360);
-        let mut exact = truth.like(Cell::Unknown);
-        let mut lo = truth.like(Cell::Unknown);
-        let mut fuser = ScanFuser::new(log_odds(), &lo);
-        let mut scans = 0;
-        for (x, y) in [
-            (87.3f64, 31.1f64),
-            (120.0, 120.0),
-            (40.5, 200.25),
-            (200.0, 60.0),
+        // A 360° lidar at 3.5 m, and the paper's camera (90°, 5 m, 59 rays) with the default
+        // clearing distance (up to range_max, so no-return beams clear as far as the exact rule's).
+        for (fov, n, range) in [
+            (std::f64::consts::TAU, 360, 3.5),
+            (std::f64::consts::FRAC_PI_2, 59, 5.0),
         ] {
-            if truth.get(x.round() as usize, y.round() as usize) != Cell::Free {
-                continue;
-            }
-            scans += 1;
-            let iso = truth.map_pose_from_grid(&GridPose::new(Point2::new(x, y), 0.3));
-            let ranges = laser_ranges(truth, &iso, angles, 360, 3.5);
+            let angles = ScanAngles::spread(fov, n);
             let limits = RangeLimits {
                 range_min_m: 0.0,
-                range_max_m: 3.5,
+                range_max_m: range,
+                zero_is_no_return: false,
             };
-            fuse_scan(&mut exact, &iso, angles, limits, &ranges);
-            let scan = RangeScan {
-                map_from_sensor: iso,
-                angles,
-                limits,
-                ranges_m: &ranges,
-            };
-            fuser.fuse(&mut lo, &scan);
+            let mut exact = truth.like(Cell::Unknown);
+            let mut lo = truth.like(Cell::Unknown);
+            let mut fuser = ScanFuser::new(log_odds(), &lo);
+            let mut scans = 0;
+            for (x, y, yaw) in [
+                (87.3f64, 31.1f64, 0.3),
+                (120.0, 120.0, 2.0),
+                (40.5, 200.25, -1.0),
+                (200.0, 60.0, 3.5),
+            ] {
+                if truth.get(x.round() as usize, y.round() as usize) != Cell::Free {
+                    continue;
+                }
+                scans += 1;
+                let iso = truth.map_pose_from_grid(&GridPose::new(Point2::new(x, y), yaw));
+                let ranges = laser_ranges(truth, &iso, angles, n, range);
+                assert!(
+                    ranges.iter().any(|r| r.is_infinite()),
+                    "no beam without a return"
+                );
+                fuse_scan(&mut exact, &iso, angles, limits, &ranges);
+                let scan = RangeScan {
+                    map_from_sensor: iso,
+                    angles,
+                    limits,
+                    ranges_m: &ranges,
+                };
+                fuser.fuse(&mut lo, &scan);
+            }
+            assert!(scans >= 3, "only {scans} poses were on free cells");
+            let differ = (0..lo.cells().len())
+                .filter(|&i| lo.at(i) != exact.at(i))
+                .count();
+            let (wrong, known) = disagreement(&lo, truth);
+            let (_, known_exact) = disagreement(&exact, truth);
+            assert!(known > 300, "{n} rays: only {known} cells fused");
+            assert!(
+                known.abs_diff(known_exact) <= known / 200,
+                "{n} rays: {known} known vs {known_exact} by the exact rule"
+            );
+            assert!(
+                differ <= known / 200,
+                "{n} rays: {differ} of {known} cells differ"
+            );
+            assert!(
+                wrong <= known / 200,
+                "{n} rays: {wrong} of {known} cells disagree with the truth"
+            );
         }
-        assert!(scans >= 3, "only {scans} poses were on free cells");
-        let differ = (0..lo.cells().len())
-            .filter(|&i| lo.at(i) != exact.at(i))
-            .count();
-        let (wrong, known) = disagreement(&lo, truth);
-        assert!(known > 500, "only {known} cells fused");
-        assert!(differ <= known / 200, "{differ} of {known} cells differ");
-        assert!(
-            wrong <= known / 200,
-            "{wrong} of {known} cells disagree with the truth"
-        );
     }
 
     #[test]
@@ -687,8 +741,21 @@ mod tests {
             "one return flipped a free cell"
         );
         assert!(fuser.log_odds(map.index(cx, cy)) < 0.0);
-        // A new cell is decided by its first observation: an obstacle that appears there is
-        // occupied after a few scans agree on it.
+        // A map restored from its cells alone (a snapshot) starts each known cell at its clamp:
+        // one replayed stray return does not flip it either.
+        let mut restored_map = map.clone();
+        let mut restored = ScanFuser::new(log_odds(), &restored_map);
+        assert_eq!(
+            restored.log_odds(map.index(cx, cy)),
+            LogOddsModel::default().min
+        );
+        restored.fuse(&mut restored_map, &scan(noisy));
+        assert_eq!(
+            restored_map.get(cx, cy),
+            Cell::Free,
+            "a restored free cell flipped"
+        );
+        // An obstacle that really appears there is occupied once a few scans agree on it.
         for _ in 0..4 {
             fuser.fuse(&mut map, &scan(noisy));
         }
@@ -711,7 +778,7 @@ mod tests {
             no_return_clear_m: 1.0,
             ..LogOddsModel::default()
         };
-        let fuse = |r: f32| {
+        let fuse_with = |r: f32, limits: RangeLimits| {
             let mut map = truth.like(Cell::Unknown);
             let mut fuser = ScanFuser::new(FusionRule::LogOdds(model), &map);
             let ranges = [r];
@@ -720,7 +787,7 @@ mod tests {
                 &RangeScan {
                     map_from_sensor: iso,
                     angles: one,
-                    limits: LDS01,
+                    limits,
                     ranges_m: &ranges,
                 },
             );
@@ -728,15 +795,28 @@ mod tests {
             let free = map.cells().iter().filter(|c| **c == Cell::Free).count();
             (occ, free, report)
         };
-        // 0 (the LDS-01's no return) and beyond range_max: free up to the clearing distance
-        // (1 m = 20 cells, plus the cell the robot is in), never the robot's own cell occupied.
-        for r in [0.0, f32::INFINITY, 8.0] {
+        let fuse = |r: f32| fuse_with(r, LDS01);
+        // A scanner said to send 0 for no return: 0 clears like +inf.
+        let zero_clears = RangeLimits {
+            zero_is_no_return: true,
+            ..LDS01
+        };
+        let (occ, free, _) = fuse_with(0.0, zero_clears);
+        assert_eq!(occ, 0);
+        assert!(
+            (20..=22).contains(&free),
+            "0 as no return cleared {free} cells"
+        );
+        // +inf and beyond range_max: free up to the clearing distance (1 m = 20 cells, plus the
+        // cell the robot is in), never the robot's own cell occupied.
+        for r in [f32::INFINITY, 8.0] {
             let (occ, free, report) = fuse(r);
             assert_eq!(occ, 0, "range {r} marked a cell occupied");
             assert!((20..=22).contains(&free), "range {r} cleared {free} cells");
             assert_eq!(report.no_return, 1);
         }
-        for r in [f32::NAN, f32::NEG_INFINITY, 0.05] {
+        // NaN, -inf, too close, and 0 (the LDS-01's "nothing usable"): nothing at all.
+        for r in [f32::NAN, f32::NEG_INFINITY, 0.05, 0.0] {
             let (occ, free, report) = fuse(r);
             assert_eq!((occ, free), (0, 0), "range {r} marked cells");
             assert_eq!(report.invalid, 1);
@@ -767,7 +847,13 @@ mod tests {
             },
         );
         let own = map.index(5, 15);
-        assert_eq!((map.at(own), map.cells().iter().filter(|c| **c == Cell::Occupied).count()), (Cell::Free, 0));
+        assert_eq!(
+            (
+                map.at(own),
+                map.cells().iter().filter(|c| **c == Cell::Occupied).count()
+            ),
+            (Cell::Free, 0)
+        );
         // The exact rule clears no farther than range_max for a finite range beyond it.
         let mut map = truth.like(Cell::Unknown);
         fuse_scan(&mut map, &iso, one, LDS01, &[8.0]);

@@ -26,10 +26,14 @@
 use std::path::Path;
 use std::sync::OnceLock;
 
+mod map_targets;
 mod mutate;
+#[cfg(feature = "full")]
 mod targets;
 
+pub use map_targets::*;
 pub use mutate::{mutate, Rng};
+#[cfg(feature = "full")]
 pub use targets::*;
 
 /// One fuzz target: its name (the folder of its corpus) and its body.
@@ -41,7 +45,25 @@ pub struct Target {
     pub run: fn(&[u8]),
 }
 
+/// The targets that need only `vantage-core` (all there is without the `full` feature).
+#[cfg(not(feature = "full"))]
+pub const TARGETS: &[Target] = &[
+    Target {
+        name: "map_yaml",
+        run: map_yaml,
+    },
+    Target {
+        name: "map_image",
+        run: map_image,
+    },
+    Target {
+        name: "text_grid",
+        run: text_grid,
+    },
+];
+
 /// Every target, in the order docs/reliability.md lists them.
+#[cfg(feature = "full")]
 pub const TARGETS: &[Target] = &[
     Target {
         name: "wire",

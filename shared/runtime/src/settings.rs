@@ -64,7 +64,8 @@ hit_log_odds = 0.85
 miss_log_odds = -0.4
 min_log_odds = -2.0
 max_log_odds = 3.5
-no_return_clear_m = 3.5
+# no_return_clear_m = 3.5   (metres a no-return beam clears; not set: up to each scan's range_max)
+zero_is_no_return = false
 
 [cropper]
 local_map_cells = 0
