@@ -169,6 +169,45 @@ mod tests {
     }
 
     #[test]
+    fn planning_cells_past_the_map_s_edge_are_walls() {
+        let dir = std::env::temp_dir().join(format!("vantage-worlds-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let yaml = |name: &str, w: usize, h: usize| {
+            let mut pgm = format!("P5\n{w} {h}\n255\n").into_bytes();
+            pgm.extend(std::iter::repeat_n(254u8, w * h));
+            std::fs::write(dir.join(format!("{name}.pgm")), pgm).unwrap();
+            let path = dir.join(format!("{name}.yaml"));
+            std::fs::write(
+                &path,
+                format!("image: {name}.pgm\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\n"),
+            )
+            .unwrap();
+            path.to_string_lossy().into_owned()
+        };
+        // 5 × 3 free cells of 0.1 m at 0.2 m: 3 × 2 planning cells, only the two whole ones free.
+        let (w, _) = resolve(&yaml("odd", 5, 3), 0, Some([0.1, 0.1, 0.0]), Some(0.2)).unwrap();
+        let t = &w.truth;
+        assert_eq!((t.size_x(), t.size_y(), t.resolution_m()), (3, 2, 0.2));
+        use vantage_core::Cell::{Free as F, Occupied as O};
+        assert_eq!(
+            [
+                t.get(0, 0),
+                t.get(1, 0),
+                t.get(2, 0),
+                t.get(0, 1),
+                t.get(1, 1)
+            ],
+            [F, F, O, O, O]
+        );
+        // A map smaller than one planning cell has no free cell left: said so.
+        let e = resolve(&yaml("tiny", 1, 1), 0, Some([0.05, 0.05, 0.0]), Some(0.2))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("no free cell"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
     fn specs_resolve_and_bad_ones_say_why() {
         let (w, s) = resolve("demo_maze", 0, None, None).unwrap();
         assert_eq!(w.name, "demo_maze");

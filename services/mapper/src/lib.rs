@@ -252,6 +252,36 @@ fn journal_path(snapshot: &Path) -> PathBuf {
     with_suffix(snapshot, ".journal")
 }
 
+/// The log-odds evidence saved with a snapshot: `<snapshot_path>.evidence`.
+fn evidence_path(snapshot: &Path) -> PathBuf {
+    with_suffix(snapshot, ".evidence")
+}
+
+/// The evidence file's body: the map version it belongs to (`u64` LE), then one `f32` LE a cell.
+fn evidence_bytes(seq: u64, evidence: &[f32]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(8 + 4 * evidence.len());
+    out.extend_from_slice(&seq.to_le_bytes());
+    for l in evidence {
+        out.extend_from_slice(&l.to_le_bytes());
+    }
+    out
+}
+
+/// Parses [`evidence_bytes`]: `(seq, evidence)`, or why not.
+fn parse_evidence(body: &[u8]) -> Result<(u64, Vec<f32>), String> {
+    let (seq, values) = body
+        .split_first_chunk::<8>()
+        .ok_or_else(|| format!("{} bytes, shorter than its header", body.len()))?;
+    if values.len() % 4 != 0 {
+        return Err(format!("{} value bytes, not whole f32s", values.len()));
+    }
+    let evidence = values
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    Ok((u64::from_le_bytes(*seq), evidence))
+}
+
 /// Moves a state file that is not this run's to `<path>.previous` (replacing an older one), so a
 /// new run never destroys what a crashed run left: `--resume` of that run can be done by moving it
 /// back. Failing that, the file is left in place (it is overwritten later).
@@ -341,6 +371,39 @@ impl MapStore {
         Ok(store)
     }
 
+    /// The fuser for a restored grid `g` of version `seq`: the evidence saved with the snapshot
+    /// when it is this run's, of the same version and fits the grid; else each known cell at its
+    /// clamp ([`ScanFuser::new`]), with a note why.
+    fn restore_evidence(&self, snap: &Path, g: &OccupancyGrid, seq: u64) -> ScanFuser {
+        let rule = self.fuser.rule();
+        if matches!(rule, FusionRule::Exact) {
+            return ScanFuser::new(rule, g);
+        }
+        let epath = evidence_path(snap);
+        let limit = 4096 + 8 + 4 * g.cells().len() as u64;
+        let resumed = match read_bounded(&epath, limit) {
+            Err(e) => Err(e.to_string()),
+            Ok(None) => Err("larger than the map's evidence can be".into()),
+            Ok(Some(bytes)) => unframe(&bytes, &self.run_id)
+                .map_err(|e| e.to_string())
+                .and_then(parse_evidence)
+                .and_then(|(at, ev)| match at == seq {
+                    true => ScanFuser::resume(rule, g, ev),
+                    false => Err(format!("of map version {at}, the snapshot is {seq}")),
+                }),
+        };
+        match resumed {
+            Ok(f) => {
+                tracing::info!(path = %epath.display(), "resumed the fusion evidence of this run");
+                f
+            }
+            Err(why) => {
+                tracing::warn!(path = %epath.display(), why, "fusion evidence not resumed: each known cell starts at its clamp");
+                ScanFuser::new(rule, g)
+            }
+        }
+    }
+
     /// Loads the snapshot at `snap` if it is this run's and has `[mapper]`'s geometry.
     fn restore_snapshot(&mut self, cfg: &MapperConfig, snap: &Path) -> Result<(), RuntimeError> {
         let Some(bytes) = read_bounded(snap, MAX_SNAPSHOT_BYTES)? else {
@@ -370,7 +433,7 @@ impl MapStore {
                     && g.size_y() == cfg.height
                     && (g.resolution_m() - cfg.resolution_m).abs() < 1e-9 =>
             {
-                self.fuser = ScanFuser::new(self.fuser.rule(), &g);
+                self.fuser = self.restore_evidence(snap, &g, m.header.seq);
                 self.grid = g;
                 self.seq = m.header.seq;
                 self.stamp_s = m.header.stamp.time_s;
@@ -481,6 +544,18 @@ impl MapStore {
         let Some(snap) = self.snapshot.clone() else {
             return Ok(());
         };
+        if !self.fuser.evidence().is_empty() {
+            // Before the map: a crash between the two renames leaves evidence of a newer map
+            // than the snapshot, which the restore refuses (its seq differs).
+            let epath = evidence_path(&snap);
+            let tmp = with_suffix(&epath, ".tmp");
+            let bytes = framed(
+                &self.run_id,
+                &evidence_bytes(self.seq, self.fuser.evidence()),
+            );
+            std::fs::write(&tmp, bytes).map_err(io_err(&tmp))?;
+            std::fs::rename(&tmp, &epath).map_err(io_err(&epath))?;
+        }
         let tmp = with_suffix(&snap, ".tmp");
         let msg = grid_to_msg(&self.grid, robot_id, self.seq, self.stamp_s);
         std::fs::write(&tmp, framed(&self.run_id, &encode(&msg))).map_err(io_err(&tmp))?;
@@ -749,6 +824,76 @@ mod tests {
         let d = MapStore::open(&cfg, "tb3").expect("reopen after the torn record");
         assert_eq!(d.seq, 3, "the scan after a torn record was lost");
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_restart_resumes_the_evidence_so_a_cell_changed_after_the_snapshot_stays_changed() {
+        let dir = std::env::temp_dir().join(format!("vantage-mapstore-ev-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let cfg = MapperConfig {
+            fusion: FusionRule::LogOdds(LogOddsModel::default()),
+            ..config(Some(dir.join("snap.bin")))
+        };
+        let truth = world();
+        let mut a = MapStore::open(&cfg, "tb3").expect("open");
+        a.fuse(&scan(&truth, 0.0, 1)).expect("fuse");
+        // Cell (35, 30) lies on the middle ray's way to the wall: seen free once (−0.4).
+        assert_eq!(a.grid.get(35, 30), Cell::Free);
+        a.snapshot("tb3").expect("snapshot");
+        // After the snapshot a return 1.05 m ahead (an obstacle that appeared) flips it: +0.45.
+        let mut s = scan(&truth, 0.0, 2);
+        s.ranges_m[29] = 1.05;
+        a.fuse(&s).expect("fuse");
+        assert_eq!(a.grid.get(35, 30), Cell::Occupied);
+        let before = a.grid.clone();
+        drop(a); // killed: the flip is only in the journal
+        let b = MapStore::open(&cfg, "tb3").expect("reopen");
+        assert_eq!(
+            b.grid, before,
+            "the restart changed cells (the evidence was not resumed)"
+        );
+        // Without its evidence file the restart starts each cell at its clamp: the replayed hit
+        // no longer flips the cell (−2.0 + 0.85), which is what the evidence file is for.
+        drop(b);
+        std::fs::remove_file(evidence_path(&dir.join("snap.bin"))).expect("evidence file");
+        let c = MapStore::open(&cfg, "tb3").expect("reopen without evidence");
+        assert_eq!(c.grid.get(35, 30), Cell::Free);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn the_default_settings_fuse_by_log_odds_clearing_up_to_range_max() {
+        let s = vantage_runtime::settings::from_toml("").expect("defaults");
+        let cfg = MapperConfig::from_settings(&s).expect("default [mapper]");
+        assert_eq!(cfg.fusion, FusionRule::LogOdds(LogOddsModel::default()));
+        assert!(!cfg.zero_is_no_return);
+        let FusionRule::LogOdds(m) = cfg.fusion else {
+            unreachable!()
+        };
+        assert_eq!(m.no_return_clear_m, f64::INFINITY);
+        // zero_is_no_return reaches the fusion: a 0 range clears the way (5 m here) instead of
+        // marking nothing.
+        let truth = world();
+        for zero_clears in [false, true] {
+            let mut store = MapStore::open(
+                &MapperConfig {
+                    zero_is_no_return: zero_clears,
+                    snapshot_path: None,
+                    ..cfg.clone()
+                },
+                "tb3",
+            )
+            .expect("open");
+            let mut s = scan(&truth, 0.0, 1);
+            s.ranges_m.iter_mut().for_each(|r| *r = 0.0);
+            store.fuse(&s).expect("fuse");
+            assert_eq!(
+                store.known() > 100,
+                zero_clears,
+                "zero_is_no_return = {zero_clears}: {} known",
+                store.known()
+            );
+        }
     }
 
     #[test]

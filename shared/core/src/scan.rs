@@ -5,9 +5,10 @@
 //! `default` preset's sensor model). A ray's range is the distance along it to where it *enters* the
 //! first occupied cell (a laser's range), or `+inf` for no return within range.
 //!
-//! Every range is first classified ([`classify_range`], REP 117's conventions plus the LDS-01's
-//! `0` for "no return"): a hit within `[range_min, range_max]`, no return (clears free space, marks
-//! nothing), or invalid (NaN, `-inf`, too close: ignored). Two rules then fuse it ([`FusionRule`]):
+//! Every range is first classified ([`classify_range`], REP 117's conventions): a hit within
+//! `[range_min, range_max]`, no return (`+inf` or beyond `range_max`: clears free space, marks
+//! nothing), or invalid (NaN, `-inf`, too close, and `0` unless the scanner is said to mean "no
+//! return" by it: ignored). Two rules then fuse it ([`FusionRule`]):
 //!
 //! - **exact** ([`fuse_scan`]) — the paper's simulator rule: the cells before the return become free
 //!   and the cell *entered* at the return occupied. Only ranges that end on a cell boundary (the
@@ -307,7 +308,7 @@ pub struct FuseReport {
     pub hits: usize,
     /// Beams with no return (cleared free space only).
     pub no_return: usize,
-    /// Beams that marked nothing (NaN, `-inf`, too close).
+    /// Beams that marked nothing (NaN, `-inf`, too close, `0` unless it means no return).
     pub invalid: usize,
 }
 
@@ -338,10 +339,10 @@ pub struct ScanFuser {
 
 impl ScanFuser {
     /// A fuser for `map`, whose known cells start as certain as the clamps allow (an occupied
-    /// cell at `max`, a free one at `min`): a map restored from a snapshot (which keeps cells, not
-    /// evidence) keeps every cell it had — no replayed scan flips a cell that was settled before
-    /// the restart — at the price that a cell seen only once before it takes a few disagreeing
-    /// scans (3 hits or 9 misses with the defaults) to change.
+    /// cell at `max`, a free one at `min`): for a map whose evidence was not kept (a snapshot
+    /// without its evidence file), no later scan flips a cell that was settled, at the price that
+    /// a cell seen only once before takes a few disagreeing scans (3 hits or 9 misses with the
+    /// defaults) to change. [`ScanFuser::resume`] restores saved evidence instead.
     pub fn new(rule: FusionRule, map: &OccupancyGrid) -> Self {
         let evidence = match rule {
             FusionRule::Exact => Vec::new(),
@@ -372,6 +373,56 @@ impl ScanFuser {
     /// The log-odds evidence of flat cell `index` (0 under the exact rule or with no evidence).
     pub fn log_odds(&self, index: usize) -> f32 {
         self.evidence.get(index).copied().unwrap_or(0.0)
+    }
+
+    /// Every cell's log-odds evidence, x-major like the grid (empty under the exact rule): what a
+    /// mapper persists beside its map so that a restart resumes the same evidence.
+    pub fn evidence(&self) -> &[f32] {
+        &self.evidence
+    }
+
+    /// A log-odds fuser for `map` that resumes saved `evidence` (one value a cell, x-major).
+    /// Refused — the caller falls back to [`ScanFuser::new`] — when the rule is not log-odds, the
+    /// length is not the grid's, a value is not finite, or a value disagrees with its cell (a
+    /// known cell without evidence of its state, an unknown cell with evidence). Values are
+    /// clamped to the model's bounds.
+    pub fn resume(
+        rule: FusionRule,
+        map: &OccupancyGrid,
+        evidence: Vec<f32>,
+    ) -> Result<Self, String> {
+        let FusionRule::LogOdds(m) = rule else {
+            return Err("the exact rule keeps no evidence".into());
+        };
+        if evidence.len() != map.cells().len() {
+            return Err(format!(
+                "{} values for {} cells",
+                evidence.len(),
+                map.cells().len()
+            ));
+        }
+        let mut evidence = evidence;
+        for (i, l) in evidence.iter_mut().enumerate() {
+            let agrees = match map.at(i) {
+                Cell::Occupied => *l >= 0.0,
+                Cell::Free => *l <= 0.0,
+                Cell::Unknown => *l == 0.0,
+            };
+            if !l.is_finite() || !agrees {
+                return Err(format!(
+                    "cell {i}: evidence {l} does not fit a {:?} cell",
+                    map.at(i)
+                ));
+            }
+            *l = l.clamp(m.min, m.max);
+        }
+        Ok(Self {
+            rule,
+            evidence,
+            hits: Vec::new(),
+            misses: Vec::new(),
+            walk: Vec::new(),
+        })
     }
 
     /// Fuses one scan into `map` (the grid this fuser was made for: same size).
@@ -853,6 +904,14 @@ mod tests {
                 map.cells().iter().filter(|c| **c == Cell::Occupied).count()
             ),
             (Cell::Free, 0)
+        );
+        // Neither does the exact rule: a return 1e-5 m away (range_min 0) ends in the sensor's cell.
+        let mut map = truth.like(Cell::Unknown);
+        fuse_scan(&mut map, &iso, one, LIMITS, &[1e-5]);
+        assert_eq!(
+            map.cells().iter().filter(|c| **c == Cell::Occupied).count(),
+            0,
+            "the exact rule marked the sensor's own cell"
         );
         // The exact rule clears no farther than range_max for a finite range beyond it.
         let mut map = truth.like(Cell::Unknown);

@@ -53,7 +53,7 @@ pub struct LaserScan {
     /// Longest valid range, metres; a ray that hit nothing reads `f32::INFINITY`.
     pub range_max_m: f32,
     /// Measured range per ray, metres (`>= 0`; `+inf` = no return, `-inf` = too close, NaN =
-    /// erroneous, as REP 117 says; the LDS-01 sends `0` for no return).
+    /// erroneous, as REP 117 says; the LDS-01 sends `0` for a beam with no usable return).
     pub ranges_m: Vec<f32>,
 }
 
