@@ -45,22 +45,23 @@ pub struct Target {
     pub run: fn(&[u8]),
 }
 
+/// The map-file targets: they need only `vantage-core`, so they are in both lists below.
+const MAP_YAML: Target = Target {
+    name: "map_yaml",
+    run: map_yaml,
+};
+const MAP_IMAGE: Target = Target {
+    name: "map_image",
+    run: map_image,
+};
+const TEXT_GRID: Target = Target {
+    name: "text_grid",
+    run: text_grid,
+};
+
 /// The targets that need only `vantage-core` (all there is without the `full` feature).
 #[cfg(not(feature = "full"))]
-pub const TARGETS: &[Target] = &[
-    Target {
-        name: "map_yaml",
-        run: map_yaml,
-    },
-    Target {
-        name: "map_image",
-        run: map_image,
-    },
-    Target {
-        name: "text_grid",
-        run: text_grid,
-    },
-];
+pub const TARGETS: &[Target] = &[MAP_YAML, MAP_IMAGE, TEXT_GRID];
 
 /// Every target, in the order docs/reliability.md lists them.
 #[cfg(feature = "full")]
@@ -73,18 +74,9 @@ pub const TARGETS: &[Target] = &[
         name: "snapshot",
         run: snapshot,
     },
-    Target {
-        name: "map_yaml",
-        run: map_yaml,
-    },
-    Target {
-        name: "map_image",
-        run: map_image,
-    },
-    Target {
-        name: "text_grid",
-        run: text_grid,
-    },
+    MAP_YAML,
+    MAP_IMAGE,
+    TEXT_GRID,
     Target {
         name: "npy",
         run: npy,
