@@ -42,7 +42,7 @@ pub struct Protocol {
     /// Preset of every episode.
     #[serde(default = "default_preset")]
     pub preset: Preset,
-    /// Robot profile (`paper`, `turtlebot3`).
+    /// Robot profile (`paper`, `turtlebot3`, `turtlebot3-burger`, `turtlebot3-waffle`).
     #[serde(default = "default_robot")]
     pub robot: String,
     /// Method names.

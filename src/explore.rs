@@ -33,7 +33,9 @@ pub struct ExploreArgs {
     /// drives every path.
     #[arg(long, default_value = "default")]
     pub preset: Preset,
-    /// Robot profile: paper (1 m/s, 90°, 5 m) or turtlebot3 (0.08 m/s, 87°, 2.5 m).
+    /// Robot profile: paper (a point, 1 m/s, 90°, 5 m), turtlebot3 (the paper's real robot: a
+    /// point, 0.08 m/s, 87°, 2.5 m), turtlebot3-burger (r 0.105 m, 0.22 m/s, 360° lidar 3.5 m) or
+    /// turtlebot3-waffle (r 0.22 m, 0.26 m/s, 360° lidar 3.5 m).
     #[arg(long, default_value = "paper")]
     pub robot: String,
     /// Planning resolution of a map-file world, metres a cell: a whole multiple of the map's own
@@ -149,7 +151,7 @@ pub fn episode_config(
     time_limit_s: Option<f64>,
 ) -> Result<EpisodeConfig> {
     let profile = RobotProfile::by_name(robot)
-        .with_context(|| format!("unknown robot profile `{robot}` (paper, turtlebot3)"))?;
+        .with_context(|| format!("unknown robot profile `{robot}` ({})", RobotProfile::NAMES))?;
     let mut cfg = EpisodeConfig::preset(preset, resolution_m).with_robot(profile, resolution_m);
     if let Some(t) = time_limit_s {
         cfg.time_limit_s = t;

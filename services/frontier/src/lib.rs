@@ -1,19 +1,22 @@
 //! The frontier planner: on a global `plan_request` it waits for a map and an odometry at least as
 //! new as the request, finds the frontier nearest by path through known free space and a
 //! collision-free path to it (the core's `plan_drive`), and publishes it on `global_path`. An empty
-//! path means no reachable frontier is left: exploration is complete.
+//! path means no reachable frontier is left: exploration is complete. The path keeps the robot's
+//! body (the profile's radius plus margin, `[robot] profile`) in known free space.
 //!
 //! Path poses: one per straight segment end, heading along the segment, the last facing the
 //! frontier (as the lab drives it); a single pose at the robot's position when it only has to turn.
 
 use serde::Deserialize;
 use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
+use vantage_core::footprint::{free_space, planning_radius_vox};
 use vantage_core::global::{plan_drive, GlobalParams};
+use vantage_core::motion::RobotProfile;
 use vantage_core::sim::SegmentCheck;
 use vantage_core::{GridPose, OccupancyGrid};
 use vantage_msgs::{frames, topics, Header, Path, PathKind, PlanScope, Stamp};
 
-use vantage_runtime::settings::section;
+use vantage_runtime::settings::{robot_profile, section};
 use vantage_runtime::situation::FreshInputs;
 use vantage_runtime::RuntimeError;
 
@@ -26,16 +29,21 @@ struct Raw {
 /// The frontier service.
 pub struct Frontier {
     params: GlobalParams,
+    profile: RobotProfile,
 }
 
-/// Path poses (map frame) to a frontier for a robot at `pose` on `map` (the core's
-/// [`plan_drive`] and [`vantage_core::global::GlobalPath::legs`]), or `None` when none is left.
+/// Path poses (map frame) to a frontier for a robot of `profile` at `pose` on `map` (the core's
+/// [`plan_drive`] on the configuration space of the robot's body, and
+/// [`vantage_core::global::GlobalPath::legs`]), or `None` when none is left.
 pub fn frontier_path(
     map: &OccupancyGrid,
     pose: &GridPose,
     params: &GlobalParams,
+    profile: &RobotProfile,
 ) -> Option<Vec<nalgebra::Isometry2<f64>>> {
-    let path = plan_drive(map, pose, params, SegmentCheck::ExactTraversal)?;
+    let radius = planning_radius_vox(profile, map.resolution_m());
+    let fs = free_space(map, radius, Some(pose.position));
+    let path = plan_drive(map, &fs, radius, pose, params, SegmentCheck::ExactTraversal)?;
     Some(
         path.legs()
             .iter()
@@ -59,6 +67,7 @@ impl Frontier {
                 min_frontier_cells: r.min_frontier_cells,
                 ..GlobalParams::default()
             },
+            profile: robot_profile(s)?,
         })
     }
 }
@@ -104,7 +113,8 @@ impl Service for Frontier {
                 continue;
             };
             let pose = grid.grid_pose_from_map(&o.map_from_robot);
-            let poses = frontier_path(&grid, &pose, &self.params).unwrap_or_default();
+            let poses =
+                frontier_path(&grid, &pose, &self.params, &self.profile).unwrap_or_default();
             if poses.is_empty() {
                 tracing::info!(
                     plan = req.plan_seq,
@@ -151,10 +161,30 @@ mod tests {
     }
 
     #[test]
+    fn a_burger_keeps_to_the_corridor_middle_and_a_waffle_does_not_fit() {
+        // 0.6 m wide at 0.2 m cells: a Burger (0.105 m + 2 cm margin) fits along the middle
+        // only; a Waffle (0.22 m + 2 cm) fits nowhere, so no frontier is reachable for it.
+        let g = corridor();
+        let pose = GridPose::new(Point2::new(3.0, 10.0), 0.0);
+        let burger = RobotProfile::turtlebot3_burger();
+        let poses = frontier_path(&g, &pose, &GlobalParams::default(), &burger).expect("fits");
+        for p in &poses {
+            let c = g.grid_pose_from_map(p);
+            assert!((c.position.y - 10.0).abs() < 1e-6, "off the middle: {c:?}");
+        }
+        let end = g.grid_pose_from_map(poses.last().expect("a pose"));
+        // Two cells short of the unknown: the nearest cell whose disc stays in known space.
+        assert!((end.position.x - 28.0).abs() < 1e-6, "{end:?}");
+        let waffle = RobotProfile::turtlebot3_waffle();
+        assert!(frontier_path(&g, &pose, &GlobalParams::default(), &waffle).is_none());
+    }
+
+    #[test]
     fn the_path_leads_through_free_space_to_the_frontier_facing_it() {
         let g = corridor();
         let pose = GridPose::new(Point2::new(3.0, 10.0), std::f64::consts::PI);
-        let poses = frontier_path(&g, &pose, &GlobalParams::default()).expect("a frontier");
+        let poses = frontier_path(&g, &pose, &GlobalParams::default(), &RobotProfile::paper())
+            .expect("a frontier");
         let last = poses.last().expect("a pose");
         let end = g.grid_pose_from_map(last);
         // It ends on the last free cells before the unknown, facing east (+x) towards it.
@@ -179,6 +209,8 @@ mod tests {
             }
         }
         let pose = GridPose::new(Point2::new(3.0, 10.0), 0.0);
-        assert!(frontier_path(&g, &pose, &GlobalParams::default()).is_none());
+        assert!(
+            frontier_path(&g, &pose, &GlobalParams::default(), &RobotProfile::paper()).is_none()
+        );
     }
 }

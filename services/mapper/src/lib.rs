@@ -70,6 +70,9 @@ pub struct MapperConfig {
     pub fusion: FusionRule,
     /// Whether a `0` range means "no return" (clears) rather than "invalid" (marks nothing).
     pub zero_is_no_return: bool,
+    /// Radius of the robot's body (m, `[robot] profile`): the cells under it at every scan are
+    /// free (the lidar cannot see them). 0 for a point robot.
+    pub footprint_radius_m: f64,
 }
 
 /// `mapper.fusion` and its evidence keys: `"log_odds"` (a real lidar, the default) or `"exact"`
@@ -139,6 +142,7 @@ impl MapperConfig {
         Ok(Self {
             fusion,
             zero_is_no_return: r.zero_is_no_return,
+            footprint_radius_m: vantage_runtime::settings::robot_profile(s)?.radius_m,
             resolution_m: res,
             width,
             height,
@@ -167,6 +171,7 @@ pub struct MapStore {
     /// cell then starts at its clamp, see [`ScanFuser::new`]).
     fuser: ScanFuser,
     zero_is_no_return: bool,
+    footprint_radius_m: f64,
     /// Version (fused scans so far, across restarts).
     pub seq: u64,
     /// Sim time of the newest fused scan.
@@ -343,6 +348,7 @@ impl MapStore {
         let mut store = Self {
             fuser: ScanFuser::new(cfg.fusion, &grid),
             zero_is_no_return: cfg.zero_is_no_return,
+            footprint_radius_m: cfg.footprint_radius_m,
             grid,
             seq: 0,
             stamp_s: 0.0,
@@ -500,7 +506,12 @@ impl MapStore {
             },
             ranges_m: &s.ranges_m,
         };
-        let n = self.fuser.fuse(&mut self.grid, &scan).newly_known;
+        let n = self.fuser.fuse(&mut self.grid, &scan).newly_known
+            + self.fuser.clear_footprint(
+                &mut self.grid,
+                Point2::from(s.map_from_sensor.translation.vector),
+                self.footprint_radius_m,
+            );
         self.seq += 1;
         let t = s.header.stamp.time_s;
         if t + 1.0 < self.stamp_s {
@@ -701,6 +712,7 @@ mod tests {
             snapshot_period_s: 5.0,
             fusion: FusionRule::Exact,
             zero_is_no_return: false,
+            footprint_radius_m: 0.0,
         }
     }
 

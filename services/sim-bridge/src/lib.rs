@@ -102,6 +102,24 @@ impl SimBridgeConfig {
     }
 }
 
+/// Whether the body of a robot of profile `p` moving from `from` (map frame) to `to_grid` (grid
+/// coordinates of `truth`) stays clear of walls: its disc swept along the step overlaps no occupied
+/// cell (always true for a point robot, whose cell the caller checks).
+fn body_clear(
+    p: &RobotProfile,
+    truth: &vantage_core::OccupancyGrid,
+    from: &Isometry2<f64>,
+    to_grid: nalgebra::Point2<f64>,
+) -> bool {
+    let radius = vantage_core::footprint::body_radius_vox(p, truth.resolution_m());
+    if radius <= 0.0 {
+        return true;
+    }
+    let t = from.translation.vector;
+    let a = truth.grid_from_map(nalgebra::Point2::new(t.x, t.y));
+    vantage_core::footprint::disc_sweep_clear(truth, a, to_grid - a, radius, |c| c != Cell::Free)
+}
+
 /// Planar holonomic state in the map frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Kinematics {
@@ -156,7 +174,10 @@ impl Kinematics {
             && g.y < truth.size_y() as f64 - 0.5;
         let (cx, cy) = truth.clamp_cell(g.x, g.y);
         let new_yaw = yaw + self.yaw_rate_radps * dt_s;
-        if !inside || truth.get(cx, cy) != Cell::Free {
+        if !inside
+            || truth.get(cx, cy) != Cell::Free
+            || !body_clear(p, truth, &self.map_from_robot, g)
+        {
             self.velocity_map_mps = Vector2::zeros();
             self.map_from_robot = Isometry2::new(self.map_from_robot.translation.vector, new_yaw);
             return true;
@@ -351,7 +372,10 @@ impl Service for SimBridge {
                 let t = ps.pose.translation.vector;
                 let g = truth.grid_from_map(nalgebra::Point2::new(t.x, t.y));
                 let (cx, cy) = truth.clamp_cell(g.x, g.y);
-                if truth.get(cx, cy) == Cell::Free {
+                let radius = vantage_core::footprint::body_radius_vox(p, res);
+                if truth.get(cx, cy) == Cell::Free
+                    && vantage_core::footprint::disc_clear_of_walls(truth, g, radius)
+                {
                     k = Kinematics::at_rest(ps.pose);
                     started = true;
                 } else {
@@ -483,6 +507,24 @@ mod tests {
         assert!(refused, "the wall stops the robot");
         assert_eq!(k.velocity_map_mps, nalgebra::Vector2::zeros());
         assert!(k.map_from_robot.translation.x < 3.0);
+    }
+
+    #[test]
+    fn a_body_stops_its_radius_short_of_the_wall() {
+        // The wall's cells span x = 3.0..3.2 m; a Burger's centre must stay 0.105 m before it.
+        let p = RobotProfile::turtlebot3_burger();
+        let truth = room();
+        let mut k = Kinematics::at_rest(Isometry2::new(nalgebra::Vector2::new(2.0, 2.0), 0.0));
+        let mut refused = false;
+        for _ in 0..2000 {
+            refused |= k.step(nalgebra::Vector2::new(1.0, 0.0), 0.0, 0.01, &p, &truth);
+            assert!(k.map_from_robot.translation.x <= 3.0 - p.radius_m + 1e-9);
+        }
+        assert!(refused, "the wall stops the body");
+        assert!(
+            k.map_from_robot.translation.x > 2.9 - p.radius_m - 0.01,
+            "{k:?}"
+        );
     }
 
     #[test]

@@ -41,6 +41,7 @@ fn benches(c: &mut Criterion) {
     let local = LocalMap::crop(&robot.observed, &robot.pose, 50);
     let ctx = PlanContext {
         observed: &robot.observed,
+        free_space: &robot.observed,
         local: &local,
         pose: robot.pose,
         sensor: &robot.sensor,

@@ -150,7 +150,84 @@ pub fn audit_trajectory(truth: &OccupancyGrid, result: &EpisodeResult) -> Audit 
             prev = c;
         }
     }
+    let body = result.config.robot.radius_m / truth.resolution_m();
+    if body > 0.0 {
+        audit_clearance(truth, result, body, &mut audit);
+    }
     audit
+}
+
+/// Distance (voxels) from `p` to the nearest cell of `truth` that is not free (or outside it),
+/// searched by brute force within `radius + 2` voxels; infinity when none is that close.
+fn clearance(truth: &OccupancyGrid, p: Point2<f64>, radius_vox: f64) -> f64 {
+    let reach = radius_vox.ceil() as i64 + 2;
+    let (px, py) = cell_of(p);
+    let mut best = f64::INFINITY;
+    for x in px - reach..=px + reach {
+        for y in py - reach..=py + reach {
+            if free(truth, (x, y)) {
+                continue;
+            }
+            let dx = ((p.x - x as f64).abs() - 0.5).max(0.0);
+            let dy = ((p.y - y as f64).abs() - 0.5).max(0.0);
+            best = best.min((dx * dx + dy * dy).sqrt());
+        }
+    }
+    best
+}
+
+/// The body's check: every pose and every driven sample at least `radius_vox` from a blocked cell.
+fn audit_clearance(
+    truth: &OccupancyGrid,
+    result: &EpisodeResult,
+    radius_vox: f64,
+    audit: &mut Audit,
+) {
+    const SLACK_VOX: f64 = 1e-6;
+    let traj = &result.trajectory;
+    let too_close = |p: Point2<f64>| {
+        let d = clearance(truth, p, radius_vox);
+        (d < radius_vox - SLACK_VOX).then_some(d)
+    };
+    for (i, p) in traj.iter().enumerate() {
+        let q = p.pose.position;
+        if !(q.x.is_finite() && q.y.is_finite()) {
+            continue; // reported by the point checks
+        }
+        if let Some(d) = too_close(q) {
+            audit.violations.push(Violation {
+                index: i,
+                problem: format!(
+                    "the body (radius {radius_vox:.3} voxels) at ({:.3}, {:.3}) is {d:.3} voxels from a wall",
+                    q.x, q.y
+                ),
+            });
+        }
+    }
+    for (i, w) in traj.windows(2).enumerate() {
+        if w[1].teleported {
+            continue;
+        }
+        let (a, b) = (w[0].pose.position, w[1].pose.position);
+        let d = b - a;
+        let len = d.norm();
+        if !len.is_finite() {
+            continue;
+        }
+        let n = (len * SAMPLES_PER_VOXEL).ceil().max(1.0) as usize;
+        if let Some((sample, dist)) = (1..n)
+            .map(|k| a + d * (k as f64 / n as f64))
+            .find_map(|s| too_close(s).map(|dist| (s, dist)))
+        {
+            audit.violations.push(Violation {
+                index: i + 1,
+                problem: format!(
+                    "segment ({:.3}, {:.3}) -> ({:.3}, {:.3}): the body passes {dist:.3} voxels from a wall at ({:.3}, {:.3})",
+                    a.x, a.y, b.x, b.y, sample.x, sample.y
+                ),
+            });
+        }
+    }
 }
 
 #[cfg(test)]
@@ -246,6 +323,41 @@ mod tests {
         assert!(a.violations[0].problem.contains("not free"), "{a:?}");
         let a = audit_trajectory(&truth, &result(&truth, &[(f64::NAN, 1.0, false)]));
         assert!(a.violations[0].problem.contains("not finite"), "{a:?}");
+    }
+
+    #[test]
+    fn a_body_must_keep_its_radius_from_every_wall() {
+        // A free room 9 × 9 inside walls, 0.1 m cells: the walls' squares end at 0.5 and 9.5.
+        let mut text = String::from("###########\n");
+        for _ in 0..9 {
+            text.push_str("#.........#\n");
+        }
+        text.push_str("###########\n");
+        let truth = parse_text_grid(&text, 0.1, Path::new("room.txt")).expect("grid");
+        let with_radius = |r_m: f64, points: &[(f64, f64, bool)]| {
+            let mut res = result(&truth, points);
+            res.config.robot.radius_m = r_m;
+            audit_trajectory(&truth, &res)
+        };
+        // Along the middle, 0.2 m radius (2 voxels): 3 voxels from the walls, clean.
+        let a = with_radius(0.2, &[(5.0, 3.5, false), (5.0, 6.5, false)]);
+        assert!(a.violations.is_empty(), "{:?}", a.violations);
+        // The same path for a 0.35 m body: both ends and the samples are 3 voxels from a wall.
+        let a = with_radius(0.35, &[(5.0, 3.5, false), (5.0, 6.5, false)]);
+        assert_eq!(a.violations.len(), 3, "{:?}", a.violations);
+        // Exactly the radius from the walls is touching, not overlapping; 1.5 voxels is a hit.
+        let a = with_radius(0.2, &[(2.5, 2.5, false), (2.5, 7.5, false)]);
+        assert!(a.violations.is_empty(), "{:?}", a.violations);
+        let a = with_radius(0.2, &[(2.0, 2.5, false), (2.0, 7.5, false)]);
+        assert!(
+            a.violations.iter().all(|v| v.problem.contains("body")),
+            "{:?}",
+            a.violations
+        );
+        assert_eq!(a.violations.len(), 3, "{:?}", a.violations);
+        // A point robot is not held to any clearance.
+        let a = with_radius(0.0, &[(1.0, 1.0, false), (1.0, 9.0, false)]);
+        assert!(a.violations.is_empty(), "{:?}", a.violations);
     }
 
     #[test]

@@ -7,6 +7,7 @@
 //! paper's value), a fixed time limit.
 
 use crate::encoding::LocalMap;
+use crate::footprint::{body_radius_vox, free_space, planning_radius_vox};
 use crate::frontier::{is_local_minimum, ReachableFrom};
 use crate::global::{plan_drive, plan_teleport, GlobalParams};
 use crate::grid::{Cell, GridPose, OccupancyGrid};
@@ -18,6 +19,7 @@ use crate::world::World;
 use crate::CoreError;
 use rand::RngCore;
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::time::Instant;
 
 /// A named bundle of episode settings.
@@ -355,13 +357,23 @@ pub fn run_episode(
         config.sensor_model,
     );
     let motion = MotionModel::for_resolution(&config.robot, res);
-    let mut robot = Robot::start(
+    let body = body_radius_vox(&config.robot, res);
+    if !crate::footprint::disc_clear_of_walls(&world.truth, start.position, body) {
+        return Err(CoreError::InvalidStart(format!(
+            "the robot's body (radius {} m) at ({:.2}, {:.2}) m overlaps a wall",
+            config.robot.radius_m,
+            world.truth.map_from_grid(start.position).x,
+            world.truth.map_from_grid(start.position).y,
+        )));
+    }
+    let mut robot = Robot::start_with_body(
         world,
         start,
         sensor,
         motion,
         config.segment_check,
         config.startup_scan_m,
+        body,
     );
     // The explored count is the known cells *of the explorable area*: the authors count every
     // known cell, so wall corners seen diagonally (outside the dilated free component) pushed
@@ -426,7 +438,8 @@ pub fn run_episode(
             None
         };
         if reason.is_none() {
-            let ctx = plan_context(&robot, &local, config);
+            let fs = free_space_of(&robot, config);
+            let ctx = plan_context(&robot, &local, &fs, config);
             let t0 = Instant::now();
             let plan = planner.plan(&ctx, rng)?;
             state.plan_ms.push(t0.elapsed().as_secs_f64() * 1e3);
@@ -445,7 +458,8 @@ pub fn run_episode(
                     state.execute_local(&mut robot, world, &c, config);
                     let after_local =
                         LocalMap::crop(&robot.observed, &robot.pose, config.local_map_cells);
-                    let ctx_after = plan_context(&robot, &after_local, config);
+                    let fs_after = free_space_of(&robot, config);
+                    let ctx_after = plan_context(&robot, &after_local, &fs_after, config);
                     planner.after_move(&ctx_after, &plan);
                     state.last_plan = Some((pose_before, plan));
                 }
@@ -487,14 +501,17 @@ pub fn run_episode(
     })
 }
 
-/// What a planner sees of `robot` with local map `local`.
+/// What a planner sees of `robot` with local map `local` and the robot's free space `free_space`
+/// ([`free_space_of`]).
 fn plan_context<'a>(
     robot: &'a Robot,
     local: &'a LocalMap,
+    free_space: &'a OccupancyGrid,
     config: &EpisodeConfig,
 ) -> PlanContext<'a> {
     PlanContext {
         observed: &robot.observed,
+        free_space,
         local,
         pose: robot.pose,
         sensor: &robot.sensor,
@@ -502,6 +519,13 @@ fn plan_context<'a>(
         segment_check: config.segment_check,
         half_extent_vox: (config.local_map_cells / 2) as i64,
     }
+}
+
+/// Where `robot`'s centre may go on its observed map: the configuration space of its disc plus the
+/// profile's safety margin (the observed map itself for a point robot).
+fn free_space_of<'a>(robot: &'a Robot, config: &EpisodeConfig) -> Cow<'a, OccupancyGrid> {
+    let radius = planning_radius_vox(&config.robot, robot.observed.resolution_m());
+    free_space(&robot.observed, radius, Some(robot.pose.position))
 }
 
 /// The "stuck" trigger: local moves in a row that revealed no cell. The lab's runner and the
@@ -597,7 +621,9 @@ impl Runner {
     ) -> bool {
         match config.global_move {
             GlobalMove::Teleport => {
-                let Some(goal) = plan_teleport(&robot.observed, &robot.pose, &config.global, rng)
+                let fs = free_space_of(robot, config);
+                let Some(goal) =
+                    plan_teleport(&robot.observed, &fs, &robot.pose, &config.global, rng)
                 else {
                     return false;
                 };
@@ -608,8 +634,11 @@ impl Runner {
                 });
             }
             GlobalMove::Drive => {
+                let fs = free_space_of(robot, config);
                 let Some(path) = plan_drive(
                     &robot.observed,
+                    &fs,
+                    planning_radius_vox(&config.robot, robot.observed.resolution_m()),
                     &robot.pose,
                     &config.global,
                     config.segment_check,

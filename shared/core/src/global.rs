@@ -5,6 +5,11 @@
 //! * [`plan_drive`] — the default: the frontier closest *by path* through known free space (Dijkstra,
 //!   8-connected, no corner cutting), a path to the free cell next to it, shortened by line-of-sight
 //!   checks, ending facing the frontier. The robot drives it and the time and distance count.
+//!
+//! Both read frontiers on the observed map and put the robot only where its body fits: goals and
+//! paths are checked on the robot's free space ([`crate::footprint::free_space`], the observed map
+//! itself for a point robot). A robot with a body stops next to the frontier at the nearest cell its
+//! disc fits in, and a frontier behind a gap narrower than the robot is not reachable.
 
 use crate::frontier::{frontier_cells, ReachableFrom};
 use crate::grid::{Cell, GridPose, OccupancyGrid};
@@ -37,9 +42,10 @@ impl Default for GlobalParams {
 }
 
 /// The authors' global move: returns the teleport goal, or `None` when no frontier is left (exploration
-/// complete).
+/// complete). The goal is a free cell of `free_space` (the robot's configuration space of `observed`).
 pub fn plan_teleport(
     observed: &OccupancyGrid,
+    free_space: &OccupancyGrid,
     pose: &GridPose,
     params: &GlobalParams,
     rng: &mut dyn RngCore,
@@ -73,7 +79,7 @@ pub fn plan_teleport(
         for _ in 0..1000 {
             let gx = target.0 as i64 + rng.gen_range(-range..=range);
             let gy = target.1 as i64 + rng.gen_range(-range..=range);
-            if observed.get_checked(gx, gy) == Some(Cell::Free) {
+            if free_space.get_checked(gx, gy) == Some(Cell::Free) {
                 return Some(GridPose::new(Point2::new(gx as f64, gy as f64), yaw));
             }
         }
@@ -133,9 +139,15 @@ const ORTHO: u32 = 10;
 const DIAG: u32 = 14;
 
 /// The default global move: the frontier nearest by path, and a collision-free path to it through known
-/// free space. `None` when no frontier is reachable (exploration complete).
+/// free space. `None` when no frontier is reachable (exploration complete). Frontiers come from
+/// `observed`; the path runs through free cells of `free_space` (the robot's configuration space
+/// of `observed` for a disc of `radius_vox`, [`crate::footprint::free_space`]; `observed` itself
+/// and 0 for a point robot) and ends at a free cell within one cell of the disc's reach of a
+/// frontier cell (a point robot: a 4-neighbour of one).
 pub fn plan_drive(
     observed: &OccupancyGrid,
+    free_space: &OccupancyGrid,
+    radius_vox: f64,
     pose: &GridPose,
     params: &GlobalParams,
     check: SegmentCheck,
@@ -150,16 +162,21 @@ pub fn plan_drive(
     if frontier.is_empty() {
         return None;
     }
+    if (free_space.size_x(), free_space.size_y()) != (nx, ny) {
+        return None;
+    }
     let mut is_frontier = vec![false; nx * ny];
     for &(x, y) in &frontier {
         is_frontier[observed.index(x, y)] = true;
     }
     let (sx, sy) = pose.cell(observed);
     let start = observed.index(sx, sy);
-    let (goal, frontier_idx, parent) = dijkstra_to_frontier(observed, start, &is_frontier)?;
+    let goal_test = GoalTest::new(&is_frontier, nx, ny, radius_vox);
+    let (goal, parent) = dijkstra_to_goal(free_space, start, &goal_test)?;
+    let frontier_idx = goal_test.frontier_of(goal)?;
     let cells = reconstruct(&parent, start, goal, ny);
     let mut waypoints = vec![pose.position];
-    waypoints.extend(shortcut(observed, pose.position, &cells, check));
+    waypoints.extend(shortcut(free_space, pose.position, &cells, check));
     let frontier_cell = (frontier_idx / ny, frontier_idx % ny);
     let last = *waypoints.last()?;
     let facing = frontier_centroid(&frontier, frontier_cell, 8.0) - last;
@@ -175,14 +192,83 @@ pub fn plan_drive(
     })
 }
 
-/// Dijkstra over free cells from `start` until the first settled cell with a 4-neighbour frontier cell.
-/// Returns (goal cell, that frontier cell, parents).
-fn dijkstra_to_frontier(
+/// Which free cells end a global path, and the frontier cell each one faces.
+struct GoalTest<'a> {
+    is_frontier: &'a [bool],
+    nx: i64,
+    ny: i64,
+    /// For a robot with a body: cells from which a frontier cell is within reach (`None`: a point
+    /// robot, whose goals are the 4-neighbours of frontier cells).
+    near: Option<Vec<bool>>,
+    /// How far (cells, Chebyshev) a goal may be from its frontier cell.
+    reach: i64,
+}
+
+impl<'a> GoalTest<'a> {
+    /// Goals for a disc of `radius_vox`: a point robot's are the 4-neighbours of frontier cells;
+    /// a disc's are the cells whose square comes within `radius_vox + 1` of a frontier cell's (the
+    /// nearest cells its configuration space can leave free).
+    fn new(is_frontier: &'a [bool], nx: usize, ny: usize, radius_vox: f64) -> Self {
+        let body = radius_vox.is_finite() && radius_vox > 0.0;
+        Self {
+            is_frontier,
+            nx: nx as i64,
+            ny: ny as i64,
+            near: body
+                .then(|| crate::footprint::grow(is_frontier, nx, ny, radius_vox + 1.0, false)),
+            reach: if body {
+                (radius_vox + 1.0).ceil() as i64 + 1
+            } else {
+                1
+            },
+        }
+    }
+
+    fn frontier_at(&self, x: i64, y: i64) -> bool {
+        x >= 0
+            && y >= 0
+            && x < self.nx
+            && y < self.ny
+            && self.is_frontier[(x * self.ny + y) as usize]
+    }
+
+    /// Whether the settled cell `i` ends the path.
+    fn is_goal(&self, i: usize) -> bool {
+        match &self.near {
+            Some(near) => near[i],
+            None => self.frontier_of(i).is_some(),
+        }
+    }
+
+    /// The frontier cell goal `i` faces: a point robot's first 4-neighbour frontier cell (+x, −x,
+    /// +y, −y), a disc's nearest frontier cell.
+    fn frontier_of(&self, i: usize) -> Option<usize> {
+        let (x, y) = ((i as i64) / self.ny, (i as i64) % self.ny);
+        let index = |(fx, fy): (i64, i64)| (fx * self.ny + fy) as usize;
+        if self.near.is_none() {
+            return [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)]
+                .into_iter()
+                .map(|(dx, dy)| (x + dx, y + dy))
+                .find(|&(fx, fy)| self.frontier_at(fx, fy))
+                .map(index);
+        }
+        let r = self.reach;
+        (-r..=r)
+            .flat_map(|dx| (-r..=r).map(move |dy| (x + dx, y + dy)))
+            .filter(|&(fx, fy)| self.frontier_at(fx, fy))
+            .min_by_key(|&(fx, fy)| ((fx - x).pow(2) + (fy - y).pow(2), fx, fy))
+            .map(index)
+    }
+}
+
+/// Dijkstra over free cells from `start` until the first settled goal cell. Returns (goal cell,
+/// parents).
+fn dijkstra_to_goal(
     g: &OccupancyGrid,
     start: usize,
-    is_frontier: &[bool],
-) -> Option<(usize, usize, Vec<u32>)> {
-    let (nx, ny) = (g.size_x() as i64, g.size_y() as i64);
+    goals: &GoalTest<'_>,
+) -> Option<(usize, Vec<u32>)> {
+    let ny = g.size_y() as i64;
     let mut dist = vec![u32::MAX; g.cells().len()];
     let mut parent = vec![u32::MAX; g.cells().len()];
     let mut heap = BinaryHeap::new();
@@ -193,13 +279,10 @@ fn dijkstra_to_frontier(
         if d > dist[i] {
             continue;
         }
-        let (x, y) = ((i as i64) / ny, (i as i64) % ny);
-        for (ddx, ddy) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
-            let (fx, fy) = (x + ddx, y + ddy);
-            if fx >= 0 && fy >= 0 && fx < nx && fy < ny && is_frontier[(fx * ny + fy) as usize] {
-                return Some((i, (fx * ny + fy) as usize, parent));
-            }
+        if goals.is_goal(i) {
+            return Some((i, parent));
         }
+        let (x, y) = ((i as i64) / ny, (i as i64) % ny);
         for ddx in -1i64..=1 {
             for ddy in -1i64..=1 {
                 if (ddx, ddy) == (0, 0) || !free(x + ddx, y + ddy) {
@@ -333,6 +416,8 @@ mod tests {
         let pose = GridPose::new(Point2::new(2.0, 2.0), 0.0);
         let path = plan_drive(
             &g,
+            &g,
+            0.0,
             &pose,
             &GlobalParams::default(),
             SegmentCheck::ExactTraversal,
@@ -379,12 +464,15 @@ mod tests {
         let pose = GridPose::new(Point2::new(1.0, 1.0), 0.0);
         assert!(plan_drive(
             &g,
+            &g,
+            0.0,
             &pose,
             &GlobalParams::default(),
             SegmentCheck::ExactTraversal
         )
         .is_none());
         assert!(plan_teleport(
+            &g,
             &g,
             &pose,
             &GlobalParams::default(),
@@ -399,6 +487,7 @@ mod tests {
         let pose = GridPose::new(Point2::new(2.0, 2.0), 0.0);
         let goal = plan_teleport(
             &g,
+            &g,
             &pose,
             &GlobalParams::default(),
             &mut ChaCha8Rng::seed_from_u64(5),
@@ -407,5 +496,86 @@ mod tests {
         let (x, y) = (goal.position.x as usize, goal.position.y as usize);
         assert_eq!(g.get(x, y), Cell::Free);
         assert!((0.0..TAU).contains(&goal.yaw_rad));
+    }
+
+    /// Two rooms (x = line, y = column): a one-cell gap near the start and a three-cell door far
+    /// from it, unknown space beyond the wall at x = 7.
+    const GAPS: &str = "
+        ####################
+        #..................#
+        #..................#
+        #..................#
+        #..................#
+        #..................#
+        #..................#
+        ###.##########...###
+        #..................#
+        #..................#
+        #..................#
+        #..................#
+        #..........?????????
+        ####################
+        ";
+
+    fn drive(g: &OccupancyGrid, pose: &GridPose, radius_vox: f64) -> Option<GlobalPath> {
+        let fs = crate::footprint::free_space(g, radius_vox, Some(pose.position));
+        plan_drive(
+            g,
+            &fs,
+            radius_vox,
+            pose,
+            &GlobalParams::default(),
+            SegmentCheck::ExactTraversal,
+        )
+    }
+
+    #[test]
+    fn a_robot_with_a_body_takes_the_door_it_fits_through_and_stops_short_of_the_frontier() {
+        let g = fixture(GAPS);
+        let pose = GridPose::new(Point2::new(3.0, 3.0), 0.0);
+        let crosses_wall_at = |path: &GlobalPath| {
+            // The y where the driven path crosses the wall line x = 7.
+            path.waypoints.windows(2).find_map(|w| {
+                let (a, b) = (w[0], w[1]);
+                ((a.x - 7.0) * (b.x - 7.0) <= 0.0 && a.x != b.x)
+                    .then(|| a.y + (b.y - a.y) * (7.0 - a.x) / (b.x - a.x))
+            })
+        };
+        let point = drive(&g, &pose, 0.0).expect("the point robot reaches the frontier");
+        let y = crosses_wall_at(&point).expect("crosses the wall");
+        assert!(
+            (y - 3.0).abs() < 0.5,
+            "the point robot squeezes through the gap: {y}"
+        );
+        // A TurtleBot3 Burger with its margin on a 0.2 m grid: 0.625 voxel.
+        let radius = 0.625;
+        let body = drive(&g, &pose, radius).expect("the disc reaches the frontier");
+        let y = crosses_wall_at(&body).expect("crosses the wall");
+        assert!(
+            (14.0..=16.0).contains(&y),
+            "the disc takes the wide door: {y}"
+        );
+        for w in body.waypoints.windows(2) {
+            assert!(
+                crate::footprint::disc_sweep_clear(&g, w[0], w[1] - w[0], radius, |c| c
+                    != Cell::Free),
+                "segment {w:?}: the disc leaves known free space"
+            );
+        }
+        let goal = *body.waypoints.last().unwrap();
+        let (fx, fy) = body.frontier_cell;
+        assert_eq!(g.get(fx, fy), Cell::Unknown);
+        let d = (goal - Point2::new(fx as f64, fy as f64)).norm();
+        assert!(
+            d > radius && d <= radius + 3.0,
+            "stops next to the frontier: {d}"
+        );
+        // Close the wide door: the frontier is behind a gap the disc cannot pass.
+        let mut closed = g.clone();
+        for y in 14..=16 {
+            closed.set(7, y, Cell::Occupied);
+        }
+        assert!(drive(&closed, &pose, 0.0).is_some());
+        assert!(drive(&closed, &pose, radius).is_none());
     }
 }

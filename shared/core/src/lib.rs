@@ -1,7 +1,8 @@
 //! # vantage-core
 //!
 //! Everything that explores, as plain data in and plain data out: occupancy grids and map files,
-//! ground-truth worlds and their generators, the camera as 2-D ray casting, the motion/time model, the
+//! ground-truth worlds and their generators, the robot's body and the configuration space it makes,
+//! the camera as 2-D ray casting, the motion/time model, the
 //! local map L_t and its encodings, the sampling-based planners and RH-NBVP, frontiers and the global
 //! planner, and the episode runner with the paper's metrics.
 //!
@@ -14,6 +15,7 @@ pub mod audit;
 pub mod builtin;
 pub mod encoding;
 pub mod episode;
+pub mod footprint;
 pub mod frontier;
 pub mod global;
 pub mod grid;

@@ -69,11 +69,20 @@ pub fn shortest_yaw_diff(current_rad: f64, target_rad: f64) -> f64 {
     d
 }
 
-/// Speed and acceleration limits of a robot, and its camera (metres, radians, seconds).
+/// Speed and acceleration limits of a robot, its body and its camera (metres, radians, seconds).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RobotProfile {
-    /// Profile name (`paper`, `turtlebot3`).
+    /// Profile name (`paper`, `turtlebot3`, `turtlebot3-burger`, `turtlebot3-waffle`).
     pub name: String,
+    /// Radius of the disc the robot's body fits in (m; 0 = the paper's point robot). Every
+    /// feasibility check runs in the configuration space this disc (plus the margin) makes
+    /// ([`crate::footprint`]).
+    #[serde(default)]
+    pub radius_m: f64,
+    /// Clearance kept on top of the radius when planning (m); the simulator's collision test uses
+    /// the radius alone.
+    #[serde(default)]
+    pub safety_margin_m: f64,
     /// Maximum linear speed (m/s).
     pub max_speed_mps: f64,
     /// Linear acceleration limit (m/s²).
@@ -95,6 +104,8 @@ impl RobotProfile {
     pub fn paper() -> Self {
         Self {
             name: "paper".into(),
+            radius_m: 0.0,
+            safety_margin_m: 0.0,
             max_speed_mps: 1.0,
             max_accel_mps2: 1.0,
             max_yaw_rate_radps: PI,
@@ -107,10 +118,13 @@ impl RobotProfile {
 
     /// The paper's real-robot experiment: a TurtleBot3 at 0.08 m/s and 0.3 rad/s with an 87° depth
     /// camera of 2.5 m range. The paper gives no accelerations; 0.5 m/s² and 1.5 rad/s² are
-    /// conservative values for a TurtleBot3 Burger.
+    /// conservative values for a TurtleBot3 Burger. A point, as in the paper's simulation of it; the
+    /// real body is [`RobotProfile::turtlebot3_burger`].
     pub fn turtlebot3() -> Self {
         Self {
             name: "turtlebot3".into(),
+            radius_m: 0.0,
+            safety_margin_m: 0.0,
             max_speed_mps: 0.08,
             max_accel_mps2: 0.5,
             max_yaw_rate_radps: 0.3,
@@ -121,13 +135,55 @@ impl RobotProfile {
         }
     }
 
+    /// A TurtleBot3 Burger as ROBOTIS specifies it: 0.22 m/s, 2.84 rad/s, a body of 0.105 m radius
+    /// (turtlebot3_navigation2 `robot_radius`), the LDS-01 lidar (360°, 3.5 m, 5 Hz). Accelerations
+    /// are turtlebot3_navigation2's controller limits (2.5 m/s², 3.2 rad/s²). 2 cm safety margin.
+    pub fn turtlebot3_burger() -> Self {
+        Self {
+            name: "turtlebot3-burger".into(),
+            radius_m: 0.105,
+            safety_margin_m: 0.02,
+            max_speed_mps: 0.22,
+            max_accel_mps2: 2.5,
+            max_yaw_rate_radps: 2.84,
+            max_yaw_accel_radps2: 3.2,
+            fov_deg: 360.0,
+            range_m: 3.5,
+            camera_rate_hz: 5.0,
+        }
+    }
+
+    /// A TurtleBot3 Waffle (Pi) as ROBOTIS specifies it: 0.26 m/s, 1.82 rad/s, a body of 0.22 m
+    /// radius (turtlebot3_navigation2 `robot_radius`), the LDS-01 lidar; accelerations and margin as
+    /// [`RobotProfile::turtlebot3_burger`].
+    pub fn turtlebot3_waffle() -> Self {
+        Self {
+            name: "turtlebot3-waffle".into(),
+            radius_m: 0.22,
+            max_speed_mps: 0.26,
+            max_yaw_rate_radps: 1.82,
+            ..Self::turtlebot3_burger()
+        }
+    }
+
+    /// The names [`RobotProfile::by_name`] knows, for error messages and `--help`.
+    pub const NAMES: &'static str = "paper, turtlebot3, turtlebot3-burger, turtlebot3-waffle";
+
     /// A profile by name, or `None` if unknown.
     pub fn by_name(name: &str) -> Option<Self> {
         match name {
             "paper" => Some(Self::paper()),
             "turtlebot3" => Some(Self::turtlebot3()),
+            "turtlebot3-burger" => Some(Self::turtlebot3_burger()),
+            "turtlebot3-waffle" => Some(Self::turtlebot3_waffle()),
             _ => None,
         }
+    }
+
+    /// Radius plus safety margin (m): how far from any occupied or unknown cell the robot's centre
+    /// must stay when planning.
+    pub fn inflation_m(&self) -> f64 {
+        self.radius_m + self.safety_margin_m
     }
 
     /// Checks that every limit is finite and positive (and the FoV in (0, 360]).
@@ -144,6 +200,17 @@ impl RobotProfile {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!(
                     "robot profile `{}`: {key} must be finite and > 0, got {v}",
+                    self.name
+                ));
+            }
+        }
+        for (key, v) in [
+            ("radius_m", self.radius_m),
+            ("safety_margin_m", self.safety_margin_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!(
+                    "robot profile `{}`: {key} must be finite and ≥ 0, got {v}",
                     self.name
                 ));
             }
@@ -255,6 +322,18 @@ mod tests {
     fn profiles_validate() {
         assert!(RobotProfile::paper().validate().is_ok());
         assert!(RobotProfile::turtlebot3().validate().is_ok());
+        for name in RobotProfile::NAMES.split(", ") {
+            let p = RobotProfile::by_name(name).expect(name);
+            assert_eq!(p.name, name);
+            assert!(p.validate().is_ok(), "{name}");
+        }
+        let burger = RobotProfile::turtlebot3_burger();
+        assert_eq!((burger.radius_m, burger.max_speed_mps), (0.105, 0.22));
+        let waffle = RobotProfile::turtlebot3_waffle();
+        assert_eq!((waffle.radius_m, waffle.max_yaw_rate_radps), (0.22, 1.82));
+        let mut neg = RobotProfile::paper();
+        neg.radius_m = -0.1;
+        assert!(neg.validate().unwrap_err().contains("radius_m"));
         let mut bad = RobotProfile::paper();
         bad.max_speed_mps = f64::NAN;
         assert!(bad.validate().unwrap_err().contains("max_speed_mps"));

@@ -425,6 +425,39 @@ impl ScanFuser {
         })
     }
 
+    /// Marks free every cell under a robot body of `radius_m` centred at `centre_m` (map frame):
+    /// the robot stands there, and a lidar never sees the cells nearer than its `range_min` (the
+    /// LDS-01's 0.12 m is more than a Burger's 0.105 m radius). Under log-odds the cells take the
+    /// strongest free evidence. Returns the cells that were unknown. Radius 0 or a non-finite centre
+    /// marks nothing.
+    pub fn clear_footprint(
+        &mut self,
+        map: &mut OccupancyGrid,
+        centre_m: Point2<f64>,
+        radius_m: f64,
+    ) -> usize {
+        if !(radius_m.is_finite() && radius_m > 0.0) {
+            return 0;
+        }
+        if let FusionRule::LogOdds(_) = self.rule {
+            if self.evidence.len() != map.cells().len() {
+                *self = Self::new(self.rule, map);
+            }
+        }
+        let centre = map.grid_from_map(centre_m);
+        let radius_vox = radius_m / map.resolution_m();
+        let mut newly = 0;
+        for (x, y) in crate::footprint::cells_under_disc(map, centre, radius_vox) {
+            let i = map.index(x, y);
+            newly += usize::from(map.at(i) == Cell::Unknown);
+            map.set(x, y, Cell::Free);
+            if let FusionRule::LogOdds(m) = self.rule {
+                self.evidence[i] = m.min;
+            }
+        }
+        newly
+    }
+
     /// Fuses one scan into `map` (the grid this fuser was made for: same size).
     pub fn fuse(&mut self, map: &mut OccupancyGrid, scan: &RangeScan<'_>) -> FuseReport {
         let mut report = FuseReport::default();
@@ -981,5 +1014,32 @@ mod tests {
         let cam = ScanAngles::spread(std::f64::consts::FRAC_PI_2, 3);
         assert!((cam.angle_min_rad + std::f64::consts::FRAC_PI_4).abs() < 1e-12);
         assert!((cam.angle_increment_rad - std::f64::consts::FRAC_PI_4).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_cells_under_the_robot_become_free_under_both_rules() {
+        for rule in [
+            FusionRule::Exact,
+            FusionRule::LogOdds(LogOddsModel::default()),
+        ] {
+            let mut map = OccupancyGrid::new(20, 20, 0.05, Point2::origin(), Cell::Unknown);
+            map.set(10, 10, Cell::Occupied);
+            let mut fuser = ScanFuser::new(rule, &map);
+            // A Burger (0.105 m = 2.1 cells) standing on cell (10, 10): 21 cells under it.
+            let centre = map.map_from_grid(Point2::new(10.0, 10.0));
+            let newly = fuser.clear_footprint(&mut map, centre, 0.105);
+            assert_eq!(newly, 20, "{rule:?}: the occupied cell was known already");
+            assert_eq!(map.counts().free, 21);
+            assert_eq!(map.get(10, 10), Cell::Free);
+            if let FusionRule::LogOdds(m) = rule {
+                assert_eq!(fuser.log_odds(map.index(10, 10)), m.min);
+                assert_eq!(fuser.log_odds(map.index(12, 12)), 0.0, "outside the disc");
+            }
+            assert_eq!(fuser.clear_footprint(&mut map, centre, 0.0), 0);
+            assert_eq!(
+                fuser.clear_footprint(&mut map, Point2::new(f64::NAN, 0.0), 0.1),
+                0
+            );
+        }
     }
 }

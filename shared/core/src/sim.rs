@@ -110,6 +110,9 @@ pub struct Robot {
     pub motion: MotionModel,
     /// How moves are checked against the ground truth.
     pub segment_check: SegmentCheck,
+    /// Radius of the robot's body (voxels; 0 = a point). A body collides when its disc, swept along
+    /// a move, overlaps an occupied ground-truth cell ([`crate::footprint::disc_sweep_clear`]).
+    pub body_radius_vox: f64,
     known_cells: usize,
 }
 
@@ -124,20 +127,46 @@ impl Robot {
         segment_check: SegmentCheck,
         margin_m: f64,
     ) -> Self {
+        Self::start_with_body(world, start, sensor, motion, segment_check, margin_m, 0.0)
+    }
+
+    /// [`Robot::start`] for a robot whose body is a disc of `body_radius_vox`: every cell under the
+    /// disc is known free from the start (the robot stands on it), where a point robot knows only its
+    /// own cell. The caller checks that the disc is clear of walls.
+    pub fn start_with_body(
+        world: &World,
+        start: GridPose,
+        sensor: Sensor,
+        motion: MotionModel,
+        segment_check: SegmentCheck,
+        margin_m: f64,
+        body_radius_vox: f64,
+    ) -> Self {
         let mut robot = Self {
             pose: start,
             observed: world.truth.like(Cell::Unknown),
             sensor,
             motion,
             segment_check,
+            body_radius_vox: body_radius_vox.max(0.0),
             known_cells: 0,
         };
         robot.measure(&world.truth);
-        let (x, y) = start.cell(&robot.observed);
-        if robot.observed.get(x, y) == Cell::Unknown {
-            robot.known_cells += 1;
+        let under = if robot.body_radius_vox > 0.0 {
+            crate::footprint::cells_under_disc(
+                &robot.observed,
+                start.position,
+                robot.body_radius_vox,
+            )
+        } else {
+            vec![start.cell(&robot.observed)]
+        };
+        for (x, y) in under {
+            if robot.observed.get(x, y) == Cell::Unknown {
+                robot.known_cells += 1;
+            }
+            robot.observed.set(x, y, Cell::Free);
         }
-        robot.observed.set(x, y, Cell::Free);
         if margin_m > 0.0 {
             let res = world.truth.resolution_m();
             let ring = Sensor::new(360.0, margin_m, res, sensor.model);
@@ -160,7 +189,8 @@ impl Robot {
 
     /// Executes a straight move by `delta` (voxels) to absolute yaw `target_yaw_rad`, on the ramps, with
     /// a measurement at every camera tick from the start pose to the goal (docs/original-code.md §2.3). A move
-    /// whose segment crosses a ground-truth obstacle is refused (`collided`, the robot does not move).
+    /// whose segment crosses a ground-truth obstacle — for a robot with a body: whose swept disc
+    /// overlaps one — is refused (`collided`, the robot does not move).
     pub fn execute_move(
         &mut self,
         truth: &OccupancyGrid,
@@ -168,9 +198,20 @@ impl Robot {
         target_yaw_rad: f64,
     ) -> MoveOutcome {
         let start = self.pose;
-        if !segment_all(truth, start.position, delta, self.segment_check, |c| {
-            c == Cell::Free
-        }) {
+        let clear = if self.body_radius_vox > 0.0 {
+            crate::footprint::disc_sweep_clear(
+                truth,
+                start.position,
+                delta,
+                self.body_radius_vox,
+                |c| c != Cell::Free,
+            )
+        } else {
+            segment_all(truth, start.position, delta, self.segment_check, |c| {
+                c == Cell::Free
+            })
+        };
+        if !clear {
             return MoveOutcome {
                 collided: true,
                 ..MoveOutcome::default()

@@ -144,3 +144,93 @@ fn nbvp_completes_a_generated_maze() {
     assert_eq!(r.end_reason, EndReason::Complete);
     assert!(r.explored_fraction() > 0.99, "{}", r.explored_fraction());
 }
+
+/// Two rooms of a 0.05 m scan map, 8 × 6 m, split by a wall (x = 80..=81 cells) with one real
+/// door 1 m wide (y = 20..40) and two one-cell holes (y = 70 and y = 100) like the gaps a lidar
+/// map leaves in walls. A point robot fits through the holes; a TurtleBot3 Burger does not.
+fn scan_map_rooms() -> vantage_core::World {
+    use vantage_core::{Cell, OccupancyGrid};
+    let (nx, ny) = (160usize, 120usize);
+    let mut g = OccupancyGrid::new(nx, ny, 0.05, nalgebra::Point2::origin(), Cell::Free);
+    for x in 0..nx {
+        for y in 0..ny {
+            let border = x < 2 || y < 2 || x >= nx - 2 || y >= ny - 2;
+            let wall = (80..=81).contains(&x) && !(20..40).contains(&y) && y != 70 && y != 100;
+            if border || wall {
+                g.set(x, y, Cell::Occupied);
+            }
+        }
+    }
+    vantage_core::World {
+        name: "scan-map-rooms".into(),
+        truth: g,
+    }
+}
+
+#[test]
+fn a_burger_explores_a_scan_map_through_the_door_never_the_holes() {
+    use vantage_core::motion::RobotProfile;
+    let world = scan_map_rooms();
+    let start = vantage_core::GridPose::new(nalgebra::Point2::new(40.0, 80.0), 0.0);
+    let burger = RobotProfile::turtlebot3_burger();
+    let cfg = EpisodeConfig::preset(Preset::Default, 0.05).with_robot(burger, 0.05);
+    let r = run_episode(
+        &world,
+        start,
+        &mut SamplingPlanner::uniform(10),
+        &cfg,
+        &mut ChaCha8Rng::seed_from_u64(5),
+        &mut |_| {},
+    )
+    .expect("episode runs");
+    eprintln!(
+        "burger uniform N=10 on the scan-map rooms: {:?} at {:.1} min, {:.3} explored, {} steps, {:.1} m",
+        r.end_reason,
+        r.end_time_s / 60.0,
+        r.explored_fraction(),
+        r.local_steps,
+        r.distance_m()
+    );
+    // The audit holds the body to its radius from every wall (the profile's radius_m > 0).
+    check_consistent(&r, &world.truth);
+    // Every crossing of the dividing wall is through the door.
+    let mut crossings = 0;
+    for w in r.trajectory.windows(2) {
+        let (a, b) = (w[0].pose.position, w[1].pose.position);
+        if (a.x - 80.5) * (b.x - 80.5) < 0.0 {
+            crossings += 1;
+            let y = a.y + (b.y - a.y) * (80.5 - a.x) / (b.x - a.x);
+            assert!(
+                (20.0..40.0).contains(&y),
+                "crossed the wall at y = {y}, not the door"
+            );
+        }
+    }
+    assert!(
+        crossings > 0,
+        "the second room is explored through the door"
+    );
+    assert_eq!(r.end_reason, EndReason::Complete);
+    assert!(r.explored_fraction() > 0.9, "{}", r.explored_fraction());
+}
+
+#[test]
+fn a_start_where_the_body_overlaps_a_wall_is_refused_by_name() {
+    let world = scan_map_rooms();
+    let cfg = EpisodeConfig::preset(Preset::Default, 0.05).with_robot(
+        vantage_core::motion::RobotProfile::turtlebot3_burger(),
+        0.05,
+    );
+    // Two cells from the border wall: a free cell, but the 2.1-cell disc overlaps the wall.
+    let start = vantage_core::GridPose::new(nalgebra::Point2::new(3.0, 60.0), 0.0);
+    let err = run_episode(
+        &world,
+        start,
+        &mut SamplingPlanner::uniform(10),
+        &cfg,
+        &mut ChaCha8Rng::seed_from_u64(1),
+        &mut |_| {},
+    )
+    .expect_err("the body does not fit there");
+    assert!(err.to_string().contains("body"), "{err}");
+}

@@ -137,6 +137,7 @@ fn raycast_gains_and_coord_transform_match_at_every_listed_pose() {
     let local = LocalMap::crop(&robot.observed, &robot.pose, 50);
     let ctx = PlanContext {
         observed: &robot.observed,
+        free_space: &robot.observed,
         local: &local,
         pose: robot.pose,
         sensor: &robot.sensor,

@@ -52,6 +52,7 @@ fn bench(c: &mut Criterion) {
     let local = LocalMap::crop(&robot.observed, &robot.pose, 50);
     let ctx = PlanContext {
         observed: &robot.observed,
+        free_space: &robot.observed,
         local: &local,
         pose: robot.pose,
         sensor: &robot.sensor,

@@ -52,6 +52,7 @@ fn gain_adapters_reproduce_the_published_outputs_in_one_batch() {
     let local = LocalMap::crop(&robot.observed, &robot.pose, 50);
     let ctx = PlanContext {
         observed: &robot.observed,
+        free_space: &robot.observed,
         local: &local,
         pose: robot.pose,
         sensor: &robot.sensor,
@@ -105,6 +106,7 @@ fn learned_planners_plan_steps_and_refuse_the_wrong_model() {
     let local = LocalMap::crop(&robot.observed, &robot.pose, 50);
     let ctx = PlanContext {
         observed: &robot.observed,
+        free_space: &robot.observed,
         local: &local,
         pose: robot.pose,
         sensor: &robot.sensor,

@@ -148,7 +148,7 @@ pub fn robot_profile(settings: &Settings) -> Result<RobotProfile, RuntimeError> 
     RobotProfile::by_name(&r.profile).ok_or_else(|| {
         RuntimeError::config(
             "robot.profile",
-            format!("unknown profile {:?} (paper, turtlebot3)", r.profile),
+            format!("unknown profile {:?} ({})", r.profile, RobotProfile::NAMES),
         )
     })
 }

@@ -1,5 +1,8 @@
 //! What the sampler and the gain evaluator rebuild from the wire to call the core planners: the full
-//! map, L_t, the robot pose, and the sensor and motion models of the profile at the map's resolution.
+//! map, L_t, the robot pose, the robot's free space (the configuration space of its body), and the
+//! sensor and motion models of the profile at the map's resolution.
+
+use std::borrow::Cow;
 
 use vantage_core::encoding::LocalMap as CoreLocal;
 use vantage_core::motion::{MotionModel, RobotProfile};
@@ -16,6 +19,9 @@ use crate::RuntimeError;
 pub struct Situation<'a> {
     /// The robot's full map.
     pub full: &'a OccupancyGrid,
+    /// Where the robot's centre may go: `full` itself for a point robot, else the configuration
+    /// space of the profile's radius plus margin.
+    pub free_space: Cow<'a, OccupancyGrid>,
     /// L_t.
     pub local: CoreLocal,
     /// Robot pose, grid coordinates.
@@ -49,6 +55,11 @@ impl<'a> Situation<'a> {
                 SensorModel::ExactTraversal,
             ),
             motion: MotionModel::for_resolution(profile, res),
+            free_space: vantage_core::footprint::free_space(
+                full,
+                vantage_core::footprint::planning_radius_vox(profile, res),
+                Some(pose.position),
+            ),
             full,
             local: core_local,
             pose,
@@ -59,6 +70,7 @@ impl<'a> Situation<'a> {
     pub fn ctx(&self) -> PlanContext<'_> {
         PlanContext {
             observed: self.full,
+            free_space: &self.free_space,
             local: &self.local,
             pose: self.pose,
             sensor: &self.sensor,

@@ -80,6 +80,10 @@ pub struct LocalPlan {
 pub struct PlanContext<'a> {
     /// The robot's observed map.
     pub observed: &'a OccupancyGrid,
+    /// Where the robot's centre may go: `observed` itself for a point robot, else its configuration
+    /// space for the profile's radius and margin ([`crate::footprint::free_space`]). Every
+    /// feasibility check reads this, every gain reads `observed`.
+    pub free_space: &'a OccupancyGrid,
     /// L_t around the robot.
     pub local: &'a LocalMap,
     /// Robot pose (grid coordinates).
@@ -95,13 +99,13 @@ pub struct PlanContext<'a> {
 }
 
 impl PlanContext<'_> {
-    /// Whether moving to `c` stays in known free space.
+    /// Whether moving to `c` keeps the robot's body in known free space.
     pub fn is_feasible(&self, c: &Candidate) -> bool {
         c.offset_vox.x.is_finite()
             && c.offset_vox.y.is_finite()
             && c.yaw_rad.is_finite()
             && crate::sim::is_safe(
-                self.observed,
+                self.free_space,
                 self.pose.position,
                 c.offset_vox,
                 self.segment_check,

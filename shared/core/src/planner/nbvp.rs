@@ -145,13 +145,13 @@ impl NbvpPlanner {
 }
 
 /// An edge the tree may grow: the original's sampled check *and* the segment rule the simulator
-/// executes moves with (`ctx.segment_check`, on the observed map; the parent may be any node, so
+/// executes moves with (`ctx.segment_check`, on the robot's free space; the parent may be any node, so
 /// not [`PlanContext::is_feasible`], which starts at the robot). The sampled check alone cuts
 /// corners — a diagonal edge through a cell corner never looks at the two cells beside it — and
 /// the simulator refused such moves as collisions (91 of 1000 soak episodes).
 fn edge_is_feasible(ctx: &PlanContext<'_>, from: Point2<f64>, to: Point2<f64>) -> bool {
-    edge_is_safe(ctx.observed, from, to)
-        && crate::sim::is_safe(ctx.observed, from, to - from, ctx.segment_check)
+    edge_is_safe(ctx.free_space, from, to)
+        && crate::sim::is_safe(ctx.free_space, from, to - from, ctx.segment_check)
 }
 
 /// The original's vector-mode edge check: `max(1, ceil(len / 0.1))` points from `from` to `to`, both
@@ -280,6 +280,7 @@ mod tests {
         let local = LocalMap::crop(&map, &pose, 50);
         let ctx = PlanContext {
             observed: &map,
+            free_space: &map,
             local: &local,
             pose,
             sensor: &sensor,
@@ -329,6 +330,7 @@ mod tests {
             };
             let ctx = PlanContext {
                 observed: &map,
+                free_space: &map,
                 local: &local,
                 pose,
                 sensor: &sensor,

@@ -305,6 +305,7 @@ mod tests {
         let local = LocalMap::crop(&map, &pose, 50);
         let ctx = PlanContext {
             observed: &map,
+            free_space: &map,
             local: &local,
             pose,
             sensor: &sensor,
@@ -340,6 +341,7 @@ mod tests {
         let local = LocalMap::crop(&map, &pose, 50);
         let ctx = PlanContext {
             observed: &map,
+            free_space: &map,
             local: &local,
             pose,
             sensor: &sensor,

@@ -1,0 +1,485 @@
+//! The robot's body: a disc of the profile's radius, the configuration space it makes of a map, and
+//! the exact test of a disc sweeping along a straight move.
+//!
+//! A robot with a body cannot go wherever its centre could: its disc must stay clear of walls and,
+//! while planning, of unknown space. [`free_space`] turns a map into the grid of cells the centre may
+//! be in — a cell is free only when the disc, centred *anywhere* in the cell's square, overlaps
+//! known-free cells only — so every check the planners already make (straight segments, Dijkstra,
+//! sample positions) runs unchanged on that grid and stays conservative for continuous positions.
+//! [`disc_sweep_clear`] is the simulator's collision rule: the disc swept along the segment
+//! overlaps no blocked cell (touching is not overlapping).
+//!
+//! Radius 0, the paper's point robot, leaves every map as it is (no copy), so golden values stay
+//! exact. Units: radii in voxels of the grid at hand (`metres / resolution`), positions in grid
+//! coordinates (cell centres at integers, see [`crate::grid`]).
+
+use crate::grid::{Cell, OccupancyGrid};
+use crate::motion::RobotProfile;
+use nalgebra::{Point2, Vector2};
+use std::borrow::Cow;
+
+/// Below this (voxels) a distance counts as equal to the radius: touching, not overlapping.
+const TOUCH_TOLERANCE_VOX: f64 = 1e-9;
+
+/// The planning inflation of `profile` on a grid of `resolution_m` metres per cell: (radius +
+/// safety margin) in voxels.
+pub fn planning_radius_vox(profile: &RobotProfile, resolution_m: f64) -> f64 {
+    profile.inflation_m() / resolution_m
+}
+
+/// The body radius of `profile` in voxels of a `resolution_m` grid (no margin): what collides.
+pub fn body_radius_vox(profile: &RobotProfile, resolution_m: f64) -> f64 {
+    profile.radius_m / resolution_m
+}
+
+/// Distance (voxels) between the squares of two cells `dx` columns and `dy` rows apart: 0 for the
+/// same, an edge-sharing or a corner-sharing cell.
+fn square_gap(dx: i64, dy: i64) -> f64 {
+    let gx = (dx.abs() - 1).max(0) as f64;
+    let gy = (dy.abs() - 1).max(0) as f64;
+    gx.hypot(gy)
+}
+
+/// `mask` grown by a disc of `radius_vox` (> 0): a cell is set when some set cell's square lies
+/// closer than `radius_vox` to its square (or is the cell itself). With `outside_set`, the cells
+/// beyond the grid's edge count as set. Grid layout as [`OccupancyGrid::index`] (`x * ny + y`).
+pub(crate) fn grow(
+    mask: &[bool],
+    nx: usize,
+    ny: usize,
+    radius_vox: f64,
+    outside_set: bool,
+) -> Vec<bool> {
+    let reach = radius_vox.ceil() as i64;
+    let far = reach + 1;
+    // Per cell: columns to the nearest set cell in the same row (capped at `far`).
+    let mut along_x = vec![far; nx * ny];
+    for y in 0..ny {
+        let mut last: Option<i64> = outside_set.then_some(-1);
+        for x in 0..nx {
+            if mask[x * ny + y] {
+                last = Some(x as i64);
+            }
+            if let Some(l) = last {
+                along_x[x * ny + y] = (x as i64 - l).min(far);
+            }
+        }
+        let mut next: Option<i64> = outside_set.then_some(nx as i64);
+        for x in (0..nx).rev() {
+            if mask[x * ny + y] {
+                next = Some(x as i64);
+            }
+            if let Some(n) = next {
+                let i = x * ny + y;
+                along_x[i] = along_x[i].min((n - x as i64).min(far));
+            }
+        }
+    }
+    let mut out = vec![false; nx * ny];
+    for x in 0..nx {
+        for y in 0..ny {
+            out[x * ny + y] = (-reach..=reach).any(|dy| {
+                let row = y as i64 + dy;
+                let k = if row < 0 || row >= ny as i64 {
+                    if !outside_set {
+                        return false;
+                    }
+                    0
+                } else {
+                    along_x[x * ny + row as usize]
+                };
+                k < far && (k == 0 && dy == 0 || square_gap(k, dy) < radius_vox)
+            });
+        }
+    }
+    out
+}
+
+/// The configuration space of `map` for a disc of `radius_vox`: a cell is [`Cell::Free`] when the
+/// disc centred anywhere in it overlaps only free cells of `map` and stays inside the grid;
+/// [`Cell::Occupied`] when it may overlap an occupied cell; [`Cell::Unknown`] when it may overlap
+/// only unknown cells or the outside. The cell of `robot` (grid coordinates), where the robot
+/// stands, is free whatever the map says — the robot is there, so it can leave (planners still
+/// check every other cell of a move). Radius 0 returns `map` itself.
+pub fn free_space(
+    map: &OccupancyGrid,
+    radius_vox: f64,
+    robot: Option<Point2<f64>>,
+) -> Cow<'_, OccupancyGrid> {
+    if radius_vox.is_nan() || radius_vox <= 0.0 {
+        return Cow::Borrowed(map);
+    }
+    let (nx, ny) = (map.size_x(), map.size_y());
+    let not_free: Vec<bool> = map.cells().iter().map(|c| *c != Cell::Free).collect();
+    let occupied: Vec<bool> = map.cells().iter().map(|c| *c == Cell::Occupied).collect();
+    let blocked = grow(&not_free, nx, ny, radius_vox, true);
+    let hits_wall = grow(&occupied, nx, ny, radius_vox, false);
+    let mut out = map.like(Cell::Free);
+    for x in 0..nx {
+        for y in 0..ny {
+            let i = x * ny + y;
+            if hits_wall[i] {
+                out.set(x, y, Cell::Occupied);
+            } else if blocked[i] {
+                out.set(x, y, Cell::Unknown);
+            }
+        }
+    }
+    if let Some(p) = robot {
+        let (x, y) = (p.x.round_ties_even(), p.y.round_ties_even());
+        if x >= 0.0 && y >= 0.0 && (x as usize) < nx && (y as usize) < ny {
+            out.set(x as usize, y as usize, Cell::Free);
+        }
+    }
+    Cow::Owned(out)
+}
+
+/// Distance (voxels) from point `p` to the square of cell `c` (0 inside it).
+fn point_square_distance(p: Point2<f64>, c: (i64, i64)) -> f64 {
+    let dx = ((p.x - c.0 as f64).abs() - 0.5).max(0.0);
+    let dy = ((p.y - c.1 as f64).abs() - 0.5).max(0.0);
+    dx.hypot(dy)
+}
+
+/// Distance (voxels) from point `p` to the segment `a`–`b`.
+fn point_segment_distance(p: Point2<f64>, a: Point2<f64>, b: Point2<f64>) -> f64 {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let t = if len2 > 0.0 {
+        ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * t)).norm()
+}
+
+/// Whether segment `a`–`b` meets the square of cell `c` (Liang–Barsky clipping).
+fn segment_meets_square(a: Point2<f64>, b: Point2<f64>, c: (i64, i64)) -> bool {
+    let d = b - a;
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p0, dp, lo, hi) in [
+        (a.x, d.x, c.0 as f64 - 0.5, c.0 as f64 + 0.5),
+        (a.y, d.y, c.1 as f64 - 0.5, c.1 as f64 + 0.5),
+    ] {
+        if dp == 0.0 {
+            if p0 < lo || p0 > hi {
+                return false;
+            }
+        } else {
+            let (mut ta, mut tb) = ((lo - p0) / dp, (hi - p0) / dp);
+            if ta > tb {
+                std::mem::swap(&mut ta, &mut tb);
+            }
+            t0 = t0.max(ta);
+            t1 = t1.min(tb);
+            if t0 > t1 {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// Distance (voxels) between segment `a`–`b` and the square of cell `c`: 0 when they meet, else
+/// the nearest of the segment's ends to the square and the square's corners to the segment.
+pub fn segment_square_distance(a: Point2<f64>, b: Point2<f64>, c: (i64, i64)) -> f64 {
+    if segment_meets_square(a, b, c) {
+        return 0.0;
+    }
+    let corners = [(-0.5, -0.5), (-0.5, 0.5), (0.5, -0.5), (0.5, 0.5)]
+        .map(|(ox, oy)| Point2::new(c.0 as f64 + ox, c.1 as f64 + oy));
+    corners
+        .iter()
+        .map(|&k| point_segment_distance(k, a, b))
+        .fold(
+            point_square_distance(a, c).min(point_square_distance(b, c)),
+            f64::min,
+        )
+}
+
+/// Whether a disc of `radius_vox` (> 0) swept from `from` by `delta` (grid coordinates) stays clear
+/// of every cell of `grid` for which `blocked` holds and of the outside of the grid. A cell the disc
+/// only touches (distance = radius) is clear.
+pub fn disc_sweep_clear(
+    grid: &OccupancyGrid,
+    from: Point2<f64>,
+    delta: Vector2<f64>,
+    radius_vox: f64,
+    blocked: impl Fn(Cell) -> bool,
+) -> bool {
+    let to = from + delta;
+    if !(from.x.is_finite() && from.y.is_finite() && to.x.is_finite() && to.y.is_finite()) {
+        return false;
+    }
+    let r = radius_vox.max(0.0);
+    let span = |a: f64, b: f64| {
+        (
+            (a.min(b) - r - 0.5).floor() as i64,
+            (a.max(b) + r + 0.5).ceil() as i64,
+        )
+    };
+    let (x0, x1) = span(from.x, to.x);
+    let (y0, y1) = span(from.y, to.y);
+    for cx in x0..=x1 {
+        for cy in y0..=y1 {
+            let bad = grid.get_checked(cx, cy).is_none_or(&blocked);
+            if bad && segment_square_distance(from, to, (cx, cy)) < r - TOUCH_TOLERANCE_VOX {
+                return false;
+            }
+            // A point robot (r = 0) collides with the cells its centre passes through.
+            if bad && r == 0.0 && segment_meets_square(from, to, (cx, cy)) {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// Whether a disc of `radius_vox` at `at` overlaps no occupied cell of `truth` and stays inside it
+/// (the collision rule for a robot standing still, e.g. at its start).
+pub fn disc_clear_of_walls(truth: &OccupancyGrid, at: Point2<f64>, radius_vox: f64) -> bool {
+    disc_sweep_clear(truth, at, Vector2::zeros(), radius_vox, |c| c != Cell::Free)
+}
+
+/// The cells whose squares a disc of `radius_vox` at `at` overlaps (inside the grid): where a robot
+/// standing at `at` is, and what it knows is free because it stands there.
+pub fn cells_under_disc(
+    grid: &OccupancyGrid,
+    at: Point2<f64>,
+    radius_vox: f64,
+) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    if !(at.x.is_finite() && at.y.is_finite() && radius_vox.is_finite()) {
+        return out;
+    }
+    let r = radius_vox.max(0.0);
+    let lo = |v: f64| (v - r - 0.5).floor().max(0.0) as usize;
+    let hi = |v: f64, n: usize| ((v + r + 0.5).ceil().max(-1.0) as i64).min(n as i64 - 1);
+    let (xh, yh) = (hi(at.x, grid.size_x()), hi(at.y, grid.size_y()));
+    if xh < 0 || yh < 0 {
+        return out;
+    }
+    for cx in lo(at.x)..=xh as usize {
+        for cy in lo(at.y)..=yh as usize {
+            let d = point_square_distance(at, (cx as i64, cy as i64));
+            if d < r - TOUCH_TOLERANCE_VOX || (d == 0.0) {
+                out.push((cx, cy));
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frontier::tests::fixture;
+    use rand::{Rng, SeedableRng};
+
+    fn brute_force_clearance(
+        map: &OccupancyGrid,
+        p: Point2<f64>,
+        bad: impl Fn(Cell) -> bool,
+    ) -> f64 {
+        let mut best = f64::INFINITY;
+        for cx in -3..map.size_x() as i64 + 3 {
+            for cy in -3..map.size_y() as i64 + 3 {
+                if map.get_checked(cx, cy).is_none_or(&bad) {
+                    best = best.min(point_square_distance(p, (cx, cy)));
+                }
+            }
+        }
+        best
+    }
+
+    fn random_map(rng: &mut impl Rng, n: usize) -> OccupancyGrid {
+        let mut g = OccupancyGrid::new(n, n, 0.05, Point2::origin(), Cell::Free);
+        for x in 0..n {
+            for y in 0..n {
+                let v: f64 = rng.gen();
+                if v < 0.05 {
+                    g.set(x, y, Cell::Occupied);
+                } else if v < 0.08 {
+                    g.set(x, y, Cell::Unknown);
+                }
+            }
+        }
+        g
+    }
+
+    #[test]
+    fn radius_zero_is_the_map_itself() {
+        let g = fixture("..#\n.?.\n...");
+        assert!(matches!(free_space(&g, 0.0, None), Cow::Borrowed(_)));
+    }
+
+    #[test]
+    fn every_point_of_a_free_cell_keeps_the_disc_clear_of_unknown_walls_and_the_edge() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        for radius in [0.3, 0.5, 1.0, 1.45, 2.1, 3.0] {
+            let map = random_map(&mut rng, 24);
+            let fs = free_space(&map, radius, None);
+            let mut free_cells = 0;
+            for x in 0..24 {
+                for y in 0..24 {
+                    if fs.get(x, y) != Cell::Free {
+                        continue;
+                    }
+                    free_cells += 1;
+                    for _ in 0..12 {
+                        let p = Point2::new(
+                            x as f64 + rng.gen_range(-0.5..=0.5),
+                            y as f64 + rng.gen_range(-0.5..=0.5),
+                        );
+                        let d = brute_force_clearance(&map, p, |c| c != Cell::Free);
+                        assert!(
+                            d >= radius - 1e-9,
+                            "r {radius}: {p:?} is {d} from a blocked cell"
+                        );
+                    }
+                }
+            }
+            assert!(free_cells > 0, "r {radius}: the test must check some cell");
+        }
+    }
+
+    #[test]
+    fn a_cell_is_blocked_only_where_some_point_of_it_overlaps_a_blocked_cell() {
+        // The converse: a blocked cell (other than by the map) has a point whose disc overlaps.
+        let mut rng = rand::rngs::StdRng::seed_from_u64(8);
+        let radius = 1.45;
+        let map = random_map(&mut rng, 20);
+        let fs = free_space(&map, radius, None);
+        for x in 0..20i64 {
+            for y in 0..20i64 {
+                if fs.get(x as usize, y as usize) == Cell::Free {
+                    continue;
+                }
+                // The nearest blocked square to the cell's square is closer than the radius.
+                let mut nearest = f64::INFINITY;
+                for cx in -3..23i64 {
+                    for cy in -3..23i64 {
+                        if map.get_checked(cx, cy).is_none_or(|c| c != Cell::Free) {
+                            nearest = nearest.min(square_gap(cx - x, cy - y));
+                        }
+                    }
+                }
+                assert!(
+                    nearest < radius,
+                    "({x}, {y}) blocked but {nearest} from the nearest"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn walls_win_over_unknown_and_the_robot_cell_is_free() {
+        let g = fixture(
+            "
+            .......
+            .......
+            ...#...
+            .......
+            .......
+            ",
+        );
+        let fs = free_space(&g, 0.6, Some(Point2::new(3.0, 3.0)));
+        // Around the wall: occupied; at the edge: unknown; the robot's cell: free.
+        let wall = g.cells().iter().position(|c| *c == Cell::Occupied).unwrap();
+        let (wx, wy) = (wall / g.size_y(), wall % g.size_y());
+        assert_eq!(fs.get(wx - 1, wy), Cell::Occupied);
+        assert_eq!(fs.get(0, 0), Cell::Unknown);
+        assert_eq!(fs.get(3, 3), Cell::Free);
+    }
+
+    #[test]
+    fn a_sweep_is_clear_exactly_when_no_sample_of_it_comes_closer_than_the_radius() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(9);
+        let mut disagreements = 0;
+        let mut blocked = 0;
+        for _ in 0..300 {
+            let map = random_map(&mut rng, 16);
+            let radius = rng.gen_range(0.2..2.5);
+            let from = Point2::new(rng.gen_range(2.0..14.0), rng.gen_range(2.0..14.0));
+            let delta = Vector2::new(rng.gen_range(-6.0..6.0), rng.gen_range(-6.0..6.0));
+            let fast = disc_sweep_clear(&map, from, delta, radius, |c| c == Cell::Occupied);
+            let samples = 400;
+            let slow_min = (0..=samples)
+                .map(|i| {
+                    let p = from + delta * (i as f64 / samples as f64);
+                    brute_force_clearance(&map, p, |c| c == Cell::Occupied)
+                })
+                .fold(f64::INFINITY, f64::min);
+            // Sampling may miss the closest approach by a little: only a wide margin disagrees.
+            let slow = slow_min >= radius;
+            if fast != slow && (slow_min - radius).abs() > 0.05 {
+                disagreements += 1;
+            }
+            blocked += usize::from(!fast);
+        }
+        assert_eq!(disagreements, 0);
+        assert!(
+            blocked > 30 && blocked < 270,
+            "{blocked}: both outcomes must occur"
+        );
+    }
+
+    #[test]
+    fn a_disc_does_not_fit_through_a_gap_narrower_than_itself() {
+        // A wall at y = 4 with a gap of one cell at x = 4.
+        let mut g = OccupancyGrid::new(9, 9, 0.05, Point2::origin(), Cell::Free);
+        for x in 0..9 {
+            if x != 4 {
+                g.set(x, 4, Cell::Occupied);
+            }
+        }
+        let from = Point2::new(4.0, 1.0);
+        let through = Vector2::new(0.0, 6.0);
+        assert!(disc_sweep_clear(&g, from, through, 0.0, |c| c == Cell::Occupied));
+        assert!(disc_sweep_clear(&g, from, through, 0.5, |c| c == Cell::Occupied));
+        assert!(!disc_sweep_clear(&g, from, through, 0.51, |c| c == Cell::Occupied));
+        assert!(!disc_sweep_clear(
+            &g,
+            from,
+            Vector2::new(1.0, 6.0),
+            0.0,
+            |c| c == Cell::Occupied
+        ));
+        // The outside of the grid blocks.
+        assert!(!disc_sweep_clear(
+            &g,
+            Point2::new(0.5, 1.0),
+            Vector2::zeros(),
+            1.2,
+            |_| false
+        ));
+        // Non-finite input never passes.
+        assert!(!disc_sweep_clear(
+            &g,
+            from,
+            Vector2::new(f64::NAN, 0.0),
+            0.5,
+            |_| false
+        ));
+    }
+
+    #[test]
+    fn the_cells_under_a_disc_are_those_it_overlaps() {
+        let g = OccupancyGrid::new(10, 10, 0.05, Point2::origin(), Cell::Unknown);
+        assert_eq!(
+            cells_under_disc(&g, Point2::new(3.0, 3.0), 0.0),
+            vec![(3, 3)]
+        );
+        let under = cells_under_disc(&g, Point2::new(3.0, 3.0), 2.1);
+        // Centre row: 3 ± 2 (1.5 away < 2.1, 3 ± 3 is 2.5 away); (5, 5) is √(1.5² + 1.5²) = 2.12
+        // away, (5, 4) 1.58.
+        assert!(under.contains(&(5, 3)) && under.contains(&(1, 3)));
+        assert!(!under.contains(&(6, 3)) && !under.contains(&(0, 3)));
+        assert!(!under.contains(&(5, 5)) && under.contains(&(5, 4)));
+        assert_eq!(under.len(), 5 * 5 - 4);
+        assert!(cells_under_disc(&g, Point2::new(0.0, 0.0), 1.0)
+            .iter()
+            .all(|&(x, y)| x < 10 && y < 10));
+        assert!(cells_under_disc(&g, Point2::new(f64::NAN, 0.0), 1.0).is_empty());
+    }
+}
