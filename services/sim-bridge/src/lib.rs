@@ -1,5 +1,6 @@
-//! The sim bridge: stands in for the robot. A ground-truth world, holonomic kinematics within the
-//! profile's velocity and acceleration limits integrated at a fixed step, the camera as ray casting
+//! The sim bridge: stands in for the robot. A ground-truth world, the profile's kinematics
+//! (holonomic, or a unicycle for a differential drive) within its velocity and acceleration limits
+//! integrated at a fixed step, collisions of the profile's body (a disc), the camera as ray casting
 //! at the camera rate, and a sim clock running `real_time_factor` times faster than the wall clock.
 //!
 //! Subscribes `cmd_vel` (base-frame velocity; braking to rest when none arrives for `cmd_timeout_s`,
@@ -15,7 +16,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use nalgebra::{Isometry2, Rotation2, Vector2};
 use serde::Deserialize;
 use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
-use vantage_core::motion::RobotProfile;
+use vantage_core::motion::{Drive, RobotProfile};
 use vantage_core::scan::{laser_ranges, ScanAngles};
 use vantage_core::sensor::{Sensor, SensorModel};
 use vantage_core::{Cell, World};
@@ -120,7 +121,7 @@ fn body_clear(
     vantage_core::footprint::disc_sweep_clear(truth, a, to_grid - a, radius, |c| c != Cell::Free)
 }
 
-/// Planar holonomic state in the map frame.
+/// Planar state in the map frame (a unicycle's velocity is always along its heading).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Kinematics {
     /// Pose in the map frame.
@@ -153,16 +154,29 @@ impl Kinematics {
         truth: &vantage_core::OccupancyGrid,
     ) -> bool {
         let yaw = self.map_from_robot.rotation.angle();
+        // A unicycle moves along its heading only: the sideways part of a command is dropped and
+        // the speed along the heading ramps within the limits.
+        let cmd_base_mps = match p.drive {
+            Drive::Omnidirectional => cmd_base_mps,
+            Drive::Differential => Vector2::new(cmd_base_mps.x, 0.0),
+        };
         let mut want = Rotation2::new(yaw) * cmd_base_mps;
         if want.norm() > p.max_speed_mps {
             want *= p.max_speed_mps / want.norm();
         }
-        let mut dv = want - self.velocity_map_mps;
+        let current = match p.drive {
+            Drive::Omnidirectional => self.velocity_map_mps,
+            Drive::Differential => {
+                let heading = Rotation2::new(yaw) * Vector2::x();
+                heading * self.velocity_map_mps.dot(&heading)
+            }
+        };
+        let mut dv = want - current;
         let dv_max = p.max_accel_mps2 * dt_s;
         if dv.norm() > dv_max {
             dv *= dv_max / dv.norm();
         }
-        self.velocity_map_mps += dv;
+        self.velocity_map_mps = current + dv;
         let w_want = cmd_yaw_radps.clamp(-p.max_yaw_rate_radps, p.max_yaw_rate_radps);
         let dw_max = p.max_yaw_accel_radps2 * dt_s;
         self.yaw_rate_radps += (w_want - self.yaw_rate_radps).clamp(-dw_max, dw_max);
@@ -183,6 +197,14 @@ impl Kinematics {
             return true;
         }
         self.map_from_robot = Isometry2::new(t, new_yaw);
+        if p.drive == Drive::Differential {
+            // The wheels turn with the body: the speed stays along the new heading.
+            let speed = self.velocity_map_mps.norm().copysign(
+                self.velocity_map_mps
+                    .dot(&(Rotation2::new(yaw) * Vector2::x())),
+            );
+            self.velocity_map_mps = Rotation2::new(new_yaw) * Vector2::new(speed, 0.0);
+        }
         false
     }
 

@@ -1,12 +1,29 @@
 //! Motion and time model: rest-to-rest trapezoidal ramps for translation and yaw (docs/original-code.md §2.1–2.2)
 //! and the robot profiles that set their limits.
 //!
-//! Translation and rotation run simultaneously and independently; a move takes
-//! `T = max(T_pos(distance), T_yaw(|Δψ|))`. Inside the core distances are in voxels, so the position
-//! ramp's limits are divided by the grid resolution ([`MotionModel::for_resolution`]).
+//! An omnidirectional robot (the paper's) translates and rotates simultaneously and independently; a
+//! move takes `T = max(T_pos(distance), T_yaw(|Δψ|))`. A differential-drive robot (a TurtleBot3) is
+//! a unicycle: it turns in place to the heading of travel, drives straight, and turns in place to the
+//! goal's yaw, each rest to rest, so `T = T_yaw(|Δψ₁|) + T_pos(distance) + T_yaw(|Δψ₂|)`
+//! ([`MoveTiming`]; the lab simulator executes exactly this and the runtime's tracker drives it).
+//! Inside the core distances are in voxels, so the position ramp's limits are divided by the grid
+//! resolution ([`MotionModel::for_resolution`]).
 
+use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{PI, TAU};
+
+/// How a robot's base moves.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Drive {
+    /// Translation in any direction and rotation at once, independently (the paper's robot).
+    #[default]
+    Omnidirectional,
+    /// A unicycle (differential drive, e.g. a TurtleBot3): forward speed and yaw rate only, no
+    /// sideways motion. A move turns in place to its heading, drives straight, turns to its yaw.
+    Differential,
+}
 
 /// A 1-D rest-to-rest velocity ramp (trapezoidal, or triangular for short goals).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -83,6 +100,9 @@ pub struct RobotProfile {
     /// the radius alone.
     #[serde(default)]
     pub safety_margin_m: f64,
+    /// How the base moves (omnidirectional for the paper's robot).
+    #[serde(default)]
+    pub drive: Drive,
     /// Maximum linear speed (m/s).
     pub max_speed_mps: f64,
     /// Linear acceleration limit (m/s²).
@@ -106,6 +126,7 @@ impl RobotProfile {
             name: "paper".into(),
             radius_m: 0.0,
             safety_margin_m: 0.0,
+            drive: Drive::Omnidirectional,
             max_speed_mps: 1.0,
             max_accel_mps2: 1.0,
             max_yaw_rate_radps: PI,
@@ -125,6 +146,7 @@ impl RobotProfile {
             name: "turtlebot3".into(),
             radius_m: 0.0,
             safety_margin_m: 0.0,
+            drive: Drive::Omnidirectional,
             max_speed_mps: 0.08,
             max_accel_mps2: 0.5,
             max_yaw_rate_radps: 0.3,
@@ -135,7 +157,7 @@ impl RobotProfile {
         }
     }
 
-    /// A TurtleBot3 Burger as ROBOTIS specifies it: 0.22 m/s, 2.84 rad/s, a body of 0.105 m radius
+    /// A TurtleBot3 Burger as ROBOTIS specifies it: differential drive, 0.22 m/s, 2.84 rad/s, a body of 0.105 m radius
     /// (turtlebot3_navigation2 `robot_radius`), the LDS-01 lidar (360°, 3.5 m, 5 Hz). Accelerations
     /// are turtlebot3_navigation2's controller limits (2.5 m/s², 3.2 rad/s²). 2 cm safety margin.
     pub fn turtlebot3_burger() -> Self {
@@ -143,6 +165,7 @@ impl RobotProfile {
             name: "turtlebot3-burger".into(),
             radius_m: 0.105,
             safety_margin_m: 0.02,
+            drive: Drive::Differential,
             max_speed_mps: 0.22,
             max_accel_mps2: 2.5,
             max_yaw_rate_radps: 2.84,
@@ -234,6 +257,57 @@ pub struct MotionModel {
     pub yaw: VelocityRamp,
     /// Camera rate (Hz).
     pub camera_rate_hz: f64,
+    /// How the base moves.
+    #[serde(default)]
+    pub drive: Drive,
+}
+
+/// The timing of one straight move from rest to rest ([`MotionModel::plan_move`]): what turns and
+/// drives happen when, and where the robot is at any time of it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MoveTiming {
+    /// Signed turn in place before driving (rad; 0 for an omnidirectional robot).
+    pub turn_before_rad: f64,
+    /// Straight distance driven (voxels).
+    pub distance_vox: f64,
+    /// Signed turn after driving (rad): the whole yaw change for an omnidirectional robot, which
+    /// makes it while driving.
+    pub turn_after_rad: f64,
+    /// Duration of the move (s).
+    pub duration_s: f64,
+    model: MotionModel,
+}
+
+impl MoveTiming {
+    /// Distance along the segment (voxels) and yaw change since the start (rad, unwrapped) at time
+    /// `t_s` of the move (held at the end after it).
+    pub fn at(&self, t_s: f64) -> (f64, f64) {
+        let m = &self.model;
+        let turn = |angle: f64, t: f64| angle.signum() * m.yaw.position_at(angle.abs(), t);
+        match m.drive {
+            Drive::Omnidirectional => (
+                m.position.position_at(self.distance_vox, t_s),
+                turn(self.turn_after_rad, t_s),
+            ),
+            Drive::Differential => {
+                let t1 = m.yaw.duration(self.turn_before_rad.abs());
+                let t2 = m.position.duration(self.distance_vox);
+                if t_s < t1 {
+                    (0.0, turn(self.turn_before_rad, t_s))
+                } else if t_s < t1 + t2 {
+                    (
+                        m.position.position_at(self.distance_vox, t_s - t1),
+                        self.turn_before_rad,
+                    )
+                } else {
+                    (
+                        self.distance_vox,
+                        self.turn_before_rad + turn(self.turn_after_rad, t_s - t1 - t2),
+                    )
+                }
+            }
+        }
+    }
 }
 
 impl MotionModel {
@@ -249,6 +323,46 @@ impl MotionModel {
                 a_max: profile.max_yaw_accel_radps2,
             },
             camera_rate_hz: profile.camera_rate_hz,
+            drive: profile.drive,
+        }
+    }
+
+    /// How a move by `delta_vox` (map axes) from yaw `start_yaw_rad` to yaw `target_yaw_rad` runs
+    /// for this robot: omnidirectional — translation and the shortest turn at once; differential —
+    /// the shortest turn to the heading of `delta_vox`, the drive, the shortest turn to the target
+    /// (no turn before a move shorter than 1e-9 voxel).
+    pub fn plan_move(
+        &self,
+        delta_vox: Vector2<f64>,
+        start_yaw_rad: f64,
+        target_yaw_rad: f64,
+    ) -> MoveTiming {
+        let distance = delta_vox.norm();
+        let (turn_before, turn_after, duration) = match self.drive {
+            Drive::Omnidirectional => {
+                let dyaw = shortest_yaw_diff(start_yaw_rad, target_yaw_rad);
+                (0.0, dyaw, self.move_duration(distance, dyaw))
+            }
+            Drive::Differential => {
+                let heading = if distance > 1e-9 {
+                    delta_vox.y.atan2(delta_vox.x)
+                } else {
+                    start_yaw_rad
+                };
+                let before = shortest_yaw_diff(start_yaw_rad, heading);
+                let after = shortest_yaw_diff(heading, target_yaw_rad);
+                let t = self.yaw.duration(before.abs())
+                    + self.position.duration(distance)
+                    + self.yaw.duration(after.abs());
+                (before, after, t)
+            }
+        };
+        MoveTiming {
+            turn_before_rad: turn_before,
+            distance_vox: distance,
+            turn_after_rad: turn_after,
+            duration_s: duration,
+            model: *self,
         }
     }
 
@@ -259,7 +373,8 @@ impl MotionModel {
             .max(self.yaw.duration(yaw_change_rad.abs()))
     }
 
-    /// Time (s) to reach a robot-relative offset (voxels) with absolute target yaw from `current_yaw_rad`.
+    /// Time (s) to reach a robot-relative offset (voxels) with absolute target yaw from
+    /// `current_yaw_rad`, as this robot drives it ([`MotionModel::plan_move`]).
     pub fn time_to_reach(
         &self,
         dx_vox: f64,
@@ -267,8 +382,12 @@ impl MotionModel {
         current_yaw_rad: f64,
         target_yaw_rad: f64,
     ) -> f64 {
-        let d = (dx_vox * dx_vox + dy_vox * dy_vox).sqrt();
-        self.move_duration(d, shortest_yaw_diff(current_yaw_rad, target_yaw_rad))
+        self.plan_move(
+            Vector2::new(dx_vox, dy_vox),
+            current_yaw_rad,
+            target_yaw_rad,
+        )
+        .duration_s
     }
 }
 
@@ -338,4 +457,68 @@ mod tests {
         bad.max_speed_mps = f64::NAN;
         assert!(bad.validate().unwrap_err().contains("max_speed_mps"));
     }
+
+    #[test]
+    fn an_omnidirectional_move_turns_while_it_drives() {
+        let m = paper_model();
+        let t = m.plan_move(Vector2::new(0.0, 25.0), 0.0, PI / 2.0);
+        assert_eq!(t.turn_before_rad, 0.0);
+        assert!(
+            (t.duration_s - 6.0).abs() < 1e-12,
+            "max(T_pos 6 s, T_yaw 1 s)"
+        );
+        assert!((t.duration_s - m.move_duration(25.0, PI / 2.0)).abs() < 1e-12);
+        let (x, yaw) = t.at(1.0);
+        assert!(
+            x > 0.0 && (yaw - PI / 2.0).abs() < 1e-12,
+            "turned within the first second"
+        );
+    }
+
+    #[test]
+    fn a_differential_move_turns_then_drives_then_turns() {
+        let burger = RobotProfile::turtlebot3_burger();
+        let m = MotionModel::for_resolution(&burger, 0.05);
+        // 1 m along +y (20 voxels) from facing +x, ending facing −x: +π/2, drive, +π/2.
+        let t = m.plan_move(Vector2::new(0.0, 20.0), 0.0, PI);
+        assert!((t.turn_before_rad - PI / 2.0).abs() < 1e-12);
+        assert!((t.turn_after_rad - PI / 2.0).abs() < 1e-12);
+        let (t_turn, t_drive) = (m.yaw.duration(PI / 2.0), m.position.duration(20.0));
+        assert!((t.duration_s - (2.0 * t_turn + t_drive)).abs() < 1e-12);
+        // 1 m at 0.22 m/s is ≥ 4.5 s; each quarter turn ≥ π/2 / 2.84 s.
+        assert!(t_drive > 1.0 / 0.22 && t_turn > FRAC_PI_2_OVER_2_84);
+        // Nothing moves sideways: mid-drive the yaw is the heading; before the drive the robot is
+        // where it started, and once it turns past the heading it is at the goal.
+        let mut prev = (0.0, 0.0);
+        for i in 0..=1000 {
+            let now = t.at(t.duration_s * i as f64 / 1000.0);
+            if now.0 > 0.0 && now.0 < 20.0 {
+                assert!(
+                    (now.1 - PI / 2.0).abs() < 1e-12,
+                    "drives only along its heading"
+                );
+            }
+            if now.1 < PI / 2.0 - 1e-12 {
+                assert_eq!(now.0, 0.0, "turns before it drives");
+            }
+            if now.1 > PI / 2.0 + 1e-12 {
+                assert!((now.0 - 20.0).abs() < 1e-12, "turns after it arrives");
+            }
+            assert!(now.0 >= prev.0 - 1e-12 && now.1 >= prev.1 - 1e-12);
+            prev = now;
+        }
+        assert!((prev.0 - 20.0).abs() < 1e-9 && (prev.1 - PI).abs() < 1e-9);
+        assert_eq!(m.time_to_reach(0.0, 20.0, 0.0, PI), t.duration_s);
+        // Turning in place only: no turn towards a heading.
+        let spin = m.plan_move(Vector2::zeros(), 0.0, -1.0);
+        assert_eq!((spin.turn_before_rad, spin.distance_vox), (0.0, 0.0));
+        assert!((spin.duration_s - m.yaw.duration(1.0)).abs() < 1e-12);
+        // Slower than the omnidirectional robot with the same limits would be.
+        let mut omni = burger.clone();
+        omni.drive = Drive::Omnidirectional;
+        let o = MotionModel::for_resolution(&omni, 0.05);
+        assert!(o.time_to_reach(0.0, 20.0, 0.0, PI) < t.duration_s);
+    }
+
+    const FRAC_PI_2_OVER_2_84: f64 = PI / 2.0 / 2.84;
 }

@@ -45,6 +45,11 @@ enum RayStep {
 }
 
 impl Sensor {
+    /// Whether the sensor sees all around (a 360° lidar): then a view's yaw does not matter.
+    pub fn is_panoramic(&self) -> bool {
+        self.fov_rad >= std::f64::consts::TAU - 1e-9
+    }
+
     /// The camera of `fov_deg` degrees and `range_m` metres on a grid of `resolution_m` m per cell, with
     /// the authors' ray count.
     pub fn new(fov_deg: f64, range_m: f64, resolution_m: f64, model: SensorModel) -> Self {

@@ -3,7 +3,7 @@
 //! the segment checks that decide whether a move is safe (known free) or collides (ground truth).
 
 use crate::grid::{clamp_round, Cell, GridPose, OccupancyGrid};
-use crate::motion::{shortest_yaw_diff, MotionModel};
+use crate::motion::MotionModel;
 use crate::sensor::{traverse_cells, Sensor, SensorModel};
 use crate::world::World;
 use nalgebra::{Point2, Vector2};
@@ -218,21 +218,19 @@ impl Robot {
             };
         }
         let target_yaw = target_yaw_rad.rem_euclid(std::f64::consts::TAU);
-        let distance = delta.norm();
-        let dyaw = shortest_yaw_diff(start.yaw_rad, target_yaw);
-        let duration = self.motion.move_duration(distance, dyaw);
+        let timing = self.motion.plan_move(delta, start.yaw_rad, target_yaw);
+        let (distance, duration) = (timing.distance_vox, timing.duration_s);
         let ticks = (duration * self.motion.camera_rate_hz).ceil() as usize;
         let mut newly = 0;
         for i in 0..=ticks {
             let t = i as f64 / self.motion.camera_rate_hz;
-            let x = self.motion.position.position_at(distance, t);
+            let (x, turned) = timing.at(t);
             let position = if distance > 0.0 {
                 start.position + delta * (x / distance)
             } else {
                 start.position
             };
-            let yaw = start.yaw_rad + sign(dyaw) * self.motion.yaw.position_at(dyaw.abs(), t);
-            self.pose = GridPose::new(position, yaw);
+            self.pose = GridPose::new(position, start.yaw_rad + turned);
             newly += self.measure(truth);
         }
         self.pose.yaw_rad = self.pose.yaw_rad.rem_euclid(std::f64::consts::TAU);
@@ -253,17 +251,6 @@ impl Robot {
     /// The sensor this robot uses.
     pub fn sensor_model(&self) -> SensorModel {
         self.sensor.model
-    }
-}
-
-/// `numpy.sign`: −1, 0 or +1.
-fn sign(v: f64) -> f64 {
-    if v > 0.0 {
-        1.0
-    } else if v < 0.0 {
-        -1.0
-    } else {
-        0.0
     }
 }
 

@@ -112,6 +112,22 @@ impl PlanContext<'_> {
             )
     }
 
+    /// `c` with the yaw a 360° sensor should take there: the heading of travel (the current yaw for
+    /// a move shorter than 1e-9 voxel), which costs a differential drive no final turn and changes
+    /// nothing a panoramic sensor sees. Candidates for a narrower camera keep their yaw.
+    pub fn settle_yaw(&self, c: Candidate) -> Candidate {
+        if !self.sensor.is_panoramic() {
+            return c;
+        }
+        let o = c.offset_vox;
+        let yaw = if o.norm() > 1e-9 {
+            o.y.atan2(o.x).rem_euclid(std::f64::consts::TAU)
+        } else {
+            self.pose.yaw_rad
+        };
+        Candidate { yaw_rad: yaw, ..c }
+    }
+
     /// Time (s) to reach `c` from the robot pose.
     pub fn time_to(&self, c: &Candidate) -> f64 {
         self.motion

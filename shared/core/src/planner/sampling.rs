@@ -256,7 +256,12 @@ impl LocalPlanner for SamplingPlanner {
         if feasible.is_empty() {
             return Ok(None);
         }
-        let candidates = self.expand_orientations(feasible, rng);
+        let candidates = if ctx.sensor.is_panoramic() {
+            // A 360° view has no yaw to choose: each position takes the yaw that costs least.
+            feasible.into_iter().map(|c| ctx.settle_yaw(c)).collect()
+        } else {
+            self.expand_orientations(feasible, rng)
+        };
         self.gain.evaluate(ctx, &candidates, &mut self.gains)?;
         let scored = score_candidates(ctx, &candidates, &self.gains, self.normalize_by_time);
         let Some(best) = best_candidate(&scored) else {
@@ -331,6 +336,51 @@ mod tests {
             .unwrap()
             .unwrap();
         assert_eq!(p4.candidates.len(), 40);
+    }
+
+    #[test]
+    fn a_360_degree_sensor_takes_the_heading_of_travel_and_tries_no_other_yaw() {
+        let (map, _, _) = situation();
+        let burger = RobotProfile::turtlebot3_burger();
+        let sensor = Sensor::new(
+            burger.fov_deg,
+            burger.range_m,
+            0.2,
+            SensorModel::ExactTraversal,
+        );
+        let motion = MotionModel::for_resolution(&burger, 0.2);
+        let pose = GridPose::new(Point2::new(50.0, 50.0), 1.0);
+        let local = LocalMap::crop(&map, &pose, 36);
+        let ctx = PlanContext {
+            observed: &map,
+            free_space: &map,
+            local: &local,
+            pose,
+            sensor: &sensor,
+            motion: &motion,
+            segment_check: SegmentCheck::ExactTraversal,
+            half_extent_vox: 18,
+        };
+        let mut planner = SamplingPlanner::uniform(10).with_orientation_optimisation(4);
+        let plan = planner
+            .plan(&ctx, &mut ChaCha8Rng::seed_from_u64(3))
+            .unwrap()
+            .expect("a feasible view exists");
+        assert_eq!(plan.candidates.len(), 10, "no yaws to try for a 360° view");
+        for s in &plan.candidates {
+            let o = s.candidate.offset_vox;
+            let heading = if o.norm() > 0.0 {
+                o.y.atan2(o.x).rem_euclid(TAU)
+            } else {
+                1.0
+            };
+            assert!((s.candidate.yaw_rad - heading).abs() < 1e-12, "{s:?}");
+            // The unicycle's time is then turn + drive only.
+            let t = ctx.time_to(&s.candidate);
+            let turn = crate::motion::shortest_yaw_diff(1.0, heading).abs();
+            let expected = motion.yaw.duration(turn) + motion.position.duration(o.norm());
+            assert!((t - expected).abs() < 1e-9);
+        }
     }
 
     #[test]
