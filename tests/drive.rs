@@ -6,8 +6,10 @@
 //!
 //! Stated tolerance: the driven time is within 8 % + 0.1 s of the predicted one (the control law
 //! ramps at 90 % of the acceleration limit, decides once per 20 ms control period and counts a goal
-//! reached within 5 cm / 0.05 rad; measured: 0.4–4 % faster than predicted), and a
-//! unicycle never moves sideways.
+//! reached within 5 cm / 0.05 rad, and a unicycle starts driving as its heading error falls below
+//! 0.3 rad; measured: 0.4–7 % faster than predicted), the driven path
+//! stays within 2 cm (the TurtleBot3 profiles' safety margin) of the straight segment the planners
+//! checked, and a unicycle never moves sideways.
 
 use nalgebra::{Isometry2, Vector2};
 use vantage_core::motion::{shortest_yaw_diff, Drive, RobotProfile};
@@ -27,6 +29,8 @@ struct Driven {
     time_s: f64,
     /// Largest sideways (base-frame y) speed seen (m/s).
     max_sideways_mps: f64,
+    /// Largest distance from the straight segment start → goal (m): what the planners checked.
+    max_off_line_m: f64,
 }
 
 /// Drives from `start` to `goal` in an empty world: the tracker's command once per period, the
@@ -44,6 +48,17 @@ fn drive(p: &RobotProfile, start: Isometry2<f64>, goal: Isometry2<f64>) -> Drive
     let from = start.translation.vector;
     let mut t = 0.0;
     let mut max_sideways: f64 = 0.0;
+    let mut max_off_line: f64 = 0.0;
+    let line = goal.translation.vector - from;
+    let off_line = |p: Vector2<f64>| {
+        let len2 = line.norm_squared();
+        let t = if len2 > 0.0 {
+            ((p - from).dot(&line) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (p - (from + line * t)).norm()
+    };
     let steps = (PERIOD_S / STEP_S).round() as usize;
     while t < 120.0 {
         let d = (goal.translation.vector - k.map_from_robot.translation.vector).norm();
@@ -65,12 +80,14 @@ fn drive(p: &RobotProfile, start: Isometry2<f64>, goal: Isometry2<f64>) -> Drive
         for _ in 0..steps {
             assert!(!k.step(v, w, STEP_S, p, &world), "nothing to hit here");
             max_sideways = max_sideways.max(k.velocity_base_mps().y.abs());
+            max_off_line = max_off_line.max(off_line(k.map_from_robot.translation.vector));
             t += STEP_S;
         }
     }
     Driven {
         time_s: t,
         max_sideways_mps: max_sideways,
+        max_off_line_m: max_off_line,
     }
 }
 
@@ -106,6 +123,14 @@ fn the_tracker_on_the_sim_bridge_takes_the_time_the_motion_model_predicts() {
                 "{} {what}: predicted {predicted:.2} s, driven {:.2} s",
                 p.name,
                 driven.time_s
+            );
+            // The planners checked the straight segment with the safety margin (2 cm for the
+            // TurtleBot3s): the driven path stays within it.
+            assert!(
+                driven.max_off_line_m < 0.02,
+                "{} {what}: {:.3} m off the planned line",
+                p.name,
+                driven.max_off_line_m
             );
             if p.drive == Drive::Differential {
                 assert!(

@@ -163,7 +163,9 @@ mod tests {
     #[test]
     fn a_burger_keeps_to_the_corridor_middle_and_a_waffle_does_not_fit() {
         // 0.6 m wide at 0.2 m cells: a Burger (0.105 m + 2 cm margin) fits along the middle
-        // only; a Waffle (0.22 m + 2 cm) fits nowhere, so no frontier is reachable for it.
+        // only. A Waffle (0.22 m + 2 cm, 0.48 m wide) would fit physically, but the configuration
+        // space is conservative by up to half a cell diagonal (it must hold for the centre
+        // anywhere in a cell): at 0.2 m cells no cell is clear for it, so no frontier is reachable.
         let g = corridor();
         let pose = GridPose::new(Point2::new(3.0, 10.0), 0.0);
         let burger = RobotProfile::turtlebot3_burger();

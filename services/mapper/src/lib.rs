@@ -70,8 +70,9 @@ pub struct MapperConfig {
     pub fusion: FusionRule,
     /// Whether a `0` range means "no return" (clears) rather than "invalid" (marks nothing).
     pub zero_is_no_return: bool,
-    /// Radius of the robot's body (m, `[robot] profile`): the cells under it at every scan are
-    /// free (the lidar cannot see them). 0 for a point robot.
+    /// Radius of the robot's body plus its safety margin (m, `[robot] profile`): the unknown cells
+    /// within it — or within the scan's `range_min`, if more — are free at every scan (the robot
+    /// stands there; the lidar cannot see them). 0 for a point robot.
     pub footprint_radius_m: f64,
 }
 
@@ -142,7 +143,7 @@ impl MapperConfig {
         Ok(Self {
             fusion,
             zero_is_no_return: r.zero_is_no_return,
-            footprint_radius_m: vantage_runtime::settings::robot_profile(s)?.radius_m,
+            footprint_radius_m: vantage_runtime::settings::robot_profile(s)?.inflation_m(),
             resolution_m: res,
             width,
             height,
@@ -160,6 +161,19 @@ impl MapperConfig {
             self.origin_m,
             Cell::Unknown,
         )
+    }
+}
+
+/// How far around the sensor the mapper marks unknown cells free at every scan: nothing for a
+/// point robot; for a body, its radius plus margin (`body_m`) or the lidar's blind `range_min_m`,
+/// whichever is more. The disc is centred on the sensor, which stands for the robot's centre (a
+/// TurtleBot3's `base_scan` is 3–6 cm behind `base_link`, so the cleared disc sits that far back;
+/// it never clears a known cell, so a wall it overlaps stays).
+fn footprint_clearing_m(body_m: f64, range_min_m: f32) -> f64 {
+    if body_m > 0.0 {
+        body_m.max(f64::from(range_min_m))
+    } else {
+        0.0
     }
 }
 
@@ -510,7 +524,7 @@ impl MapStore {
             + self.fuser.clear_footprint(
                 &mut self.grid,
                 Point2::from(s.map_from_sensor.translation.vector),
-                self.footprint_radius_m,
+                footprint_clearing_m(self.footprint_radius_m, s.range_min_m),
             );
         self.seq += 1;
         let t = s.header.stamp.time_s;
@@ -714,6 +728,30 @@ mod tests {
             zero_is_no_return: false,
             footprint_radius_m: 0.0,
         }
+    }
+
+    #[test]
+    fn the_cells_under_a_robot_with_a_body_are_free_even_behind_its_sensor() {
+        let truth = world();
+        for (radius, behind) in [(0.0, Cell::Unknown), (0.5, Cell::Free)] {
+            let mut store = MapStore::open(
+                &MapperConfig {
+                    footprint_radius_m: radius,
+                    ..config(None)
+                },
+                "tb3",
+            )
+            .expect("open");
+            store.fuse(&scan(&truth, 0.0, 1)).expect("fuse");
+            // The 90° scan looks along +x from the corner (29.5, 29.5): a cell 0.2 m behind it and
+            // one 0.4 m to its right, both under a 0.5 m disc, both out of the scan's sight.
+            assert_eq!(store.grid.get(28, 30), behind, "radius {radius}");
+            assert_eq!(store.grid.get(29, 27), behind, "radius {radius}");
+            assert_eq!(store.grid.get(26, 30), Cell::Unknown, "outside the disc");
+        }
+        assert_eq!(footprint_clearing_m(0.125, 0.12), 0.125);
+        assert!((footprint_clearing_m(0.1, 0.12) - 0.12).abs() < 1e-6);
+        assert_eq!(footprint_clearing_m(0.0, 0.12), 0.0);
     }
 
     #[test]

@@ -543,8 +543,10 @@ mod tests {
             assert!(k.map_from_robot.translation.x <= 3.0 - p.radius_m + 1e-9);
         }
         assert!(refused, "the wall stops the body");
+        // It stops within one step of the wall (speed × step), not earlier.
+        let one_step = p.max_speed_mps * 0.01;
         assert!(
-            k.map_from_robot.translation.x > 2.9 - p.radius_m - 0.01,
+            k.map_from_robot.translation.x > 3.0 - p.radius_m - one_step - 1e-9,
             "{k:?}"
         );
     }

@@ -11,9 +11,13 @@
 use nalgebra::{Isometry2, Rotation2, Vector2};
 use vantage_core::motion::{shortest_yaw_diff, Drive, MotionModel, RobotProfile};
 
-/// A differential-drive robot turns in place until it heads within this of the goal (rad), and
-/// drives (steering) only then.
+/// A differential-drive robot drives at full speed (steering) when it heads within this of the
+/// goal (rad); between this and [`TURN_IN_PLACE_RAD`] its speed fades linearly to 0, so a heading
+/// that wobbles around the threshold never switches the speed on and off.
 pub const HEADING_TOLERANCE_RAD: f64 = 0.05;
+
+/// Beyond this heading error (rad) a differential-drive robot turns in place.
+pub const TURN_IN_PLACE_RAD: f64 = 0.3;
 
 /// Yaw rate (rad/s) that turns by `error_rad` rest to rest within the profile's limits without
 /// overshooting within one control period; 0 inside `deadband_rad`.
@@ -39,9 +43,9 @@ fn drive_speed(p: &RobotProfile, distance_m: f64, period_s: f64, deadband_m: f64
 }
 
 /// The command (base frame: forward speed in `x`, never sideways; yaw rate) that drives a
-/// differential-drive robot at `pose` to `goal`: turn in place until heading within
-/// [`HEADING_TOLERANCE_RAD`] of the goal, drive forward steering at it (speed scaled by the
-/// heading error's cosine), and at the goal (within half the tolerance `tol_m`, or within it and
+/// differential-drive robot at `pose` to `goal`: turn in place while the heading error exceeds
+/// [`TURN_IN_PLACE_RAD`], drive forward steering at it (full speed within
+/// [`HEADING_TOLERANCE_RAD`], fading to 0 between the two), and at the goal (within half the tolerance `tol_m`, or within it and
 /// not facing it) turn in place to its yaw.
 pub fn control_differential(
     p: &RobotProfile,
@@ -65,10 +69,10 @@ pub fn control_differential(
         );
     }
     let w = turn_rate(p, heading_error, period_s, 0.0);
-    if heading_error.abs() > HEADING_TOLERANCE_RAD {
-        return (Vector2::zeros(), w);
-    }
-    let v = drive_speed(p, d, period_s, 0.0) * heading_error.cos();
+    let fade = ((TURN_IN_PLACE_RAD - heading_error.abs())
+        / (TURN_IN_PLACE_RAD - HEADING_TOLERANCE_RAD))
+        .clamp(0.0, 1.0);
+    let v = drive_speed(p, d, period_s, 0.0) * fade * heading_error.cos();
     (Vector2::new(v, 0.0), w)
 }
 

@@ -7,7 +7,7 @@
 //! paper's value), a fixed time limit.
 
 use crate::encoding::LocalMap;
-use crate::footprint::{body_radius_vox, free_space, planning_radius_vox};
+use crate::footprint::{body_radius_vox, free_space, local_free_space, planning_radius_vox};
 use crate::frontier::{is_local_minimum, ReachableFrom};
 use crate::global::{plan_drive, plan_teleport, GlobalParams};
 use crate::grid::{Cell, GridPose, OccupancyGrid};
@@ -205,6 +205,9 @@ pub enum EndReason {
     TimeLimit,
     /// The iteration cap was hit.
     IterationLimit,
+    /// Frontiers remain, but none the robot's body can reach (every way to them is narrower than
+    /// the disc plus its margin): as complete as this robot can make it.
+    OutOfReach,
 }
 
 /// One point of the progress curve.
@@ -358,7 +361,7 @@ pub fn run_episode(
     );
     let motion = MotionModel::for_resolution(&config.robot, res);
     let body = body_radius_vox(&config.robot, res);
-    if !crate::footprint::disc_clear_of_walls(&world.truth, start.position, body) {
+    if body > 0.0 && !crate::footprint::disc_clear_of_walls(&world.truth, start.position, body) {
         return Err(CoreError::InvalidStart(format!(
             "the robot's body (radius {} m) at ({:.2}, {:.2}) m overlaps a wall",
             config.robot.radius_m,
@@ -407,6 +410,7 @@ pub fn run_episode(
         last_plan: None,
     };
     let mut raycast = RaycastGain::default();
+    let mut free_space_cache = FreeSpaceCache::default();
     let mut iterations = 0;
     let end_reason = loop {
         iterations += 1;
@@ -438,9 +442,9 @@ pub fn run_episode(
             None
         };
         if reason.is_none() {
-            let fs = free_space_of(&robot, config);
-            let ctx = plan_context(&robot, &local, &fs, config);
             let t0 = Instant::now();
+            let fs = free_space_cache.local(&robot, config);
+            let ctx = plan_context(&robot, &local, fs, config);
             let plan = planner.plan(&ctx, rng)?;
             state.plan_ms.push(t0.elapsed().as_secs_f64() * 1e3);
             match plan {
@@ -458,8 +462,8 @@ pub fn run_episode(
                     state.execute_local(&mut robot, world, &c, config);
                     let after_local =
                         LocalMap::crop(&robot.observed, &robot.pose, config.local_map_cells);
-                    let fs_after = free_space_of(&robot, config);
-                    let ctx_after = plan_context(&robot, &after_local, &fs_after, config);
+                    let fs_after = free_space_cache.local(&robot, config);
+                    let ctx_after = plan_context(&robot, &after_local, fs_after, config);
                     planner.after_move(&ctx_after, &plan);
                     state.last_plan = Some((pose_before, plan));
                 }
@@ -473,8 +477,10 @@ pub fn run_episode(
         }
         planner.reset();
         state.stuck.reset();
-        if !state.execute_global(&mut robot, world, config, rng) {
-            break EndReason::Complete;
+        match state.execute_global(&mut robot, world, config, rng) {
+            GlobalOutcome::Moved => {}
+            GlobalOutcome::NoFrontier => break EndReason::Complete,
+            GlobalOutcome::OutOfReach => break EndReason::OutOfReach,
         }
     };
     state.series.push(ProgressPoint {
@@ -516,7 +522,7 @@ fn plan_context<'a>(
         pose: robot.pose,
         sensor: &robot.sensor,
         motion: &robot.motion,
-        segment_check: config.segment_check,
+        segment_check: segment_check_for(config),
         half_extent_vox: (config.local_map_cells / 2) as i64,
     }
 }
@@ -526,6 +532,72 @@ fn plan_context<'a>(
 fn free_space_of<'a>(robot: &'a Robot, config: &EpisodeConfig) -> Cow<'a, OccupancyGrid> {
     let radius = planning_radius_vox(&config.robot, robot.observed.resolution_m());
     free_space(&robot.observed, radius, Some(robot.pose.position))
+}
+
+/// The robot's free space within its local map, kept while the map and the pose stay the same (the
+/// situation after a move is the next step's): a local step pays for the window once, not the map
+/// twice.
+#[derive(Default)]
+struct FreeSpaceCache {
+    /// Known cells and position bits of the situation `grid` belongs to.
+    key: Option<(usize, u64, u64)>,
+    grid: Option<OccupancyGrid>,
+}
+
+impl FreeSpaceCache {
+    fn local<'a>(&'a mut self, robot: &'a Robot, config: &EpisodeConfig) -> &'a OccupancyGrid {
+        let radius = planning_radius_vox(&config.robot, robot.observed.resolution_m());
+        if radius.is_nan() || radius <= 0.0 {
+            return &robot.observed;
+        }
+        let p = robot.pose.position;
+        let key = Some((robot.known_cells(), p.x.to_bits(), p.y.to_bits()));
+        if self.key != key || self.grid.is_none() {
+            let half = (config.local_map_cells / 2) as i64;
+            self.grid = Some(local_free_space(&robot.observed, radius, p, half).into_owned());
+            self.key = key;
+        }
+        self.grid.as_ref().unwrap_or(&robot.observed)
+    }
+}
+
+/// What a global planning call did.
+enum GlobalOutcome {
+    /// The robot drove (or teleported) towards a frontier.
+    Moved,
+    /// No frontier is left.
+    NoFrontier,
+    /// Frontiers remain, but the robot's body fits no way to any of them.
+    OutOfReach,
+}
+
+/// Why a global planner found no goal: no frontier at all, or (for a robot with a body) none that
+/// the body can reach.
+fn why_no_goal(robot: &Robot, config: &EpisodeConfig) -> GlobalOutcome {
+    if config.robot.inflation_m() <= 0.0 {
+        return GlobalOutcome::NoFrontier;
+    }
+    let left = crate::frontier::frontier_cells(
+        &robot.observed,
+        (robot.pose.position.x, robot.pose.position.y),
+        config.frontier_rule,
+        config.global.min_frontier_cells,
+    );
+    if left.is_empty() {
+        GlobalOutcome::NoFrontier
+    } else {
+        GlobalOutcome::OutOfReach
+    }
+}
+
+/// The segment check planners use: the preset's for a point robot; exact traversal for a robot
+/// with a body, whose free space the sampled check could cut a corner of.
+fn segment_check_for(config: &EpisodeConfig) -> SegmentCheck {
+    if config.robot.inflation_m() > 0.0 {
+        SegmentCheck::ExactTraversal
+    } else {
+        config.segment_check
+    }
 }
 
 /// The "stuck" trigger: local moves in a row that revealed no cell. The lab's runner and the
@@ -611,21 +683,21 @@ impl Runner {
         });
     }
 
-    /// Plans and executes a global move; `false` when no frontier is left.
+    /// Plans and executes a global move, or says why there is none.
     fn execute_global(
         &mut self,
         robot: &mut Robot,
         world: &World,
         config: &EpisodeConfig,
         rng: &mut dyn RngCore,
-    ) -> bool {
+    ) -> GlobalOutcome {
         match config.global_move {
             GlobalMove::Teleport => {
                 let fs = free_space_of(robot, config);
                 let Some(goal) =
                     plan_teleport(&robot.observed, &fs, &robot.pose, &config.global, rng)
                 else {
-                    return false;
+                    return why_no_goal(robot, config);
                 };
                 robot.teleport(&world.truth, goal);
                 self.trajectory.push(TrajectoryPoint {
@@ -641,9 +713,9 @@ impl Runner {
                     planning_radius_vox(&config.robot, robot.observed.resolution_m()),
                     &robot.pose,
                     &config.global,
-                    config.segment_check,
+                    segment_check_for(config),
                 ) else {
-                    return false;
+                    return why_no_goal(robot, config);
                 };
                 for leg in path.legs() {
                     let delta = leg.position - robot.pose.position;
@@ -661,7 +733,7 @@ impl Runner {
                 }
             }
         }
-        true
+        GlobalOutcome::Moved
     }
 }
 

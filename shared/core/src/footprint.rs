@@ -21,6 +21,10 @@ use std::borrow::Cow;
 /// Below this (voxels) a distance counts as equal to the radius: touching, not overlapping.
 const TOUCH_TOLERANCE_VOX: f64 = 1e-9;
 
+/// A swept disc wider than this (voxels) is refused outright (never clear): no robot profile comes
+/// near it, and the test's cost grows with the square of the radius.
+const MAX_SWEEP_RADIUS_VOX: f64 = 1e4;
+
 /// The planning inflation of `profile` on a grid of `resolution_m` metres per cell: (radius +
 /// safety margin) in voxels.
 pub fn planning_radius_vox(profile: &RobotProfile, resolution_m: f64) -> f64 {
@@ -40,9 +44,17 @@ fn square_gap(dx: i64, dy: i64) -> f64 {
     gx.hypot(gy)
 }
 
-/// `mask` grown by a disc of `radius_vox` (> 0): a cell is set when some set cell's square lies
-/// closer than `radius_vox` to its square (or is the cell itself). With `outside_set`, the cells
-/// beyond the grid's edge count as set. Grid layout as [`OccupancyGrid::index`] (`x * ny + y`).
+/// The disc's reach in cells for a grid of `nx` × `ny`: `ceil(radius_vox)`, never more than the
+/// grid's larger side plus one (past that every answer is the same).
+fn reach_cells(radius_vox: f64, nx: usize, ny: usize) -> i64 {
+    let cap = nx.max(ny) as f64 + 1.0;
+    radius_vox.ceil().clamp(0.0, cap) as i64
+}
+
+/// `mask` grown by a disc of `radius_vox` (finite, > 0): a cell is set when some set cell's square
+/// lies closer than `radius_vox` to its square (or is the cell itself). With `outside_set`, the
+/// cells beyond the grid's edge count as set. Grid layout as [`OccupancyGrid::index`]
+/// (`x * ny + y`). Cost: two passes over the grid plus `2·ceil(r) + 1` reads a cell.
 pub(crate) fn grow(
     mask: &[bool],
     nx: usize,
@@ -50,29 +62,30 @@ pub(crate) fn grow(
     radius_vox: f64,
     outside_set: bool,
 ) -> Vec<bool> {
-    let reach = radius_vox.ceil() as i64;
+    let reach = reach_cells(radius_vox, nx, ny);
     let far = reach + 1;
-    // Per cell: columns to the nearest set cell in the same row (capped at `far`).
+    // Per cell: columns (x) to the nearest set cell in the same row (y), capped at `far`. Both
+    // passes walk x outermost so that the inner loop over y is contiguous.
     let mut along_x = vec![far; nx * ny];
-    for y in 0..ny {
-        let mut last: Option<i64> = outside_set.then_some(-1);
-        for x in 0..nx {
-            if mask[x * ny + y] {
-                last = Some(x as i64);
+    let mut last: Vec<i64> = vec![if outside_set { -1 } else { i64::MIN / 2 }; ny];
+    for x in 0..nx {
+        let row = x * ny;
+        for y in 0..ny {
+            if mask[row + y] {
+                last[y] = x as i64;
             }
-            if let Some(l) = last {
-                along_x[x * ny + y] = (x as i64 - l).min(far);
-            }
+            along_x[row + y] = (x as i64).saturating_sub(last[y]).min(far);
         }
-        let mut next: Option<i64> = outside_set.then_some(nx as i64);
-        for x in (0..nx).rev() {
-            if mask[x * ny + y] {
-                next = Some(x as i64);
+    }
+    let mut next: Vec<i64> = vec![if outside_set { nx as i64 } else { i64::MAX / 2 }; ny];
+    for x in (0..nx).rev() {
+        let row = x * ny;
+        for y in 0..ny {
+            if mask[row + y] {
+                next[y] = x as i64;
             }
-            if let Some(n) = next {
-                let i = x * ny + y;
-                along_x[i] = along_x[i].min((n - x as i64).min(far));
-            }
+            let d = next[y].saturating_sub(x as i64).min(far);
+            along_x[row + y] = along_x[row + y].min(d);
         }
     }
     let mut out = vec![false; nx * ny];
@@ -98,40 +111,103 @@ pub(crate) fn grow(
 /// The configuration space of `map` for a disc of `radius_vox`: a cell is [`Cell::Free`] when the
 /// disc centred anywhere in it overlaps only free cells of `map` and stays inside the grid;
 /// [`Cell::Occupied`] when it may overlap an occupied cell; [`Cell::Unknown`] when it may overlap
-/// only unknown cells or the outside. The cell of `robot` (grid coordinates), where the robot
-/// stands, is free whatever the map says — the robot is there, so it can leave (planners still
-/// check every other cell of a move). Radius 0 returns `map` itself.
+/// only unknown cells or the outside. Being right for every point of a cell costs up to half a
+/// cell diagonal (0.71 cell) of clearance on top of the radius: a straight gap must be at least
+/// `2·radius + 1` whole cells wide (the disc's diameter plus one cell) for the centre to pass.
+///
+/// The cell of `robot` (grid coordinates), where the robot stands, is free whatever the map says —
+/// the robot is there, so it can leave (planners still check every other cell of a move). Radius 0
+/// returns `map` itself; a radius that is not a number blocks every cell but the robot's.
 pub fn free_space(
     map: &OccupancyGrid,
     radius_vox: f64,
     robot: Option<Point2<f64>>,
 ) -> Cow<'_, OccupancyGrid> {
-    if radius_vox.is_nan() || radius_vox <= 0.0 {
+    if radius_vox <= 0.0 {
         return Cow::Borrowed(map);
     }
     let (nx, ny) = (map.size_x(), map.size_y());
-    let not_free: Vec<bool> = map.cells().iter().map(|c| *c != Cell::Free).collect();
-    let occupied: Vec<bool> = map.cells().iter().map(|c| *c == Cell::Occupied).collect();
-    let blocked = grow(&not_free, nx, ny, radius_vox, true);
-    let hits_wall = grow(&occupied, nx, ny, radius_vox, false);
-    let mut out = map.like(Cell::Free);
-    for x in 0..nx {
-        for y in 0..ny {
-            let i = x * ny + y;
-            if hits_wall[i] {
-                out.set(x, y, Cell::Occupied);
-            } else if blocked[i] {
-                out.set(x, y, Cell::Unknown);
+    let mut out = map.like(Cell::Unknown);
+    if radius_vox.is_finite() {
+        let not_free: Vec<bool> = map.cells().iter().map(|c| *c != Cell::Free).collect();
+        let occupied: Vec<bool> = map.cells().iter().map(|c| *c == Cell::Occupied).collect();
+        let blocked = grow(&not_free, nx, ny, radius_vox, true);
+        let hits_wall = grow(&occupied, nx, ny, radius_vox, false);
+        for x in 0..nx {
+            for y in 0..ny {
+                let i = x * ny + y;
+                if hits_wall[i] {
+                    out.set(x, y, Cell::Occupied);
+                } else if !blocked[i] {
+                    out.set(x, y, Cell::Free);
+                }
             }
         }
     }
     if let Some(p) = robot {
-        let (x, y) = (p.x.round_ties_even(), p.y.round_ties_even());
-        if x >= 0.0 && y >= 0.0 && (x as usize) < nx && (y as usize) < ny {
-            out.set(x as usize, y as usize, Cell::Free);
-        }
+        set_free_at(&mut out, p);
     }
     Cow::Owned(out)
+}
+
+/// [`free_space`] computed only within `half_extent_vox` cells of `robot` (every other cell
+/// unknown): what a local planning step needs, at the cost of the window instead of the map.
+/// Inside the window the cells are exactly [`free_space`]'s.
+pub fn local_free_space(
+    map: &OccupancyGrid,
+    radius_vox: f64,
+    robot: Point2<f64>,
+    half_extent_vox: i64,
+) -> Cow<'_, OccupancyGrid> {
+    if radius_vox <= 0.0 {
+        return Cow::Borrowed(map);
+    }
+    let (nx, ny) = (map.size_x() as i64, map.size_y() as i64);
+    let reach = reach_cells(radius_vox, map.size_x(), map.size_y());
+    let (rx, ry) = (robot.x.round_ties_even(), robot.y.round_ties_even());
+    let mut out = map.like(Cell::Unknown);
+    if !(rx.is_finite() && ry.is_finite() && radius_vox.is_finite()) {
+        return Cow::Owned(out);
+    }
+    let h = half_extent_vox.max(0).min(nx.max(ny));
+    let (rx, ry) = (
+        rx.clamp(-1.0, nx as f64) as i64,
+        ry.clamp(-1.0, ny as f64) as i64,
+    );
+    // The window and the margin its cells' discs can reach.
+    let win = |c: i64, n: i64| ((c - h).max(0), (c + h).min(n - 1));
+    let (wx, wy) = (win(rx, nx), win(ry, ny));
+    if wx.0 > wx.1 || wy.0 > wy.1 {
+        return Cow::Owned(out);
+    }
+    let crop = |w: (i64, i64), n: i64| ((w.0 - reach - 1).max(0), (w.1 + reach + 1).min(n - 1));
+    let (cx, cy) = (crop(wx, nx), crop(wy, ny));
+    let (cw, ch) = ((cx.1 - cx.0 + 1) as usize, (cy.1 - cy.0 + 1) as usize);
+    let mut sub = OccupancyGrid::new(cw, ch, map.resolution_m(), map.origin_m(), Cell::Unknown);
+    for x in 0..cw {
+        for y in 0..ch {
+            sub.set(x, y, map.get(x + cx.0 as usize, y + cy.0 as usize));
+        }
+    }
+    // The crop's edges count as the outside, but no window cell's disc reaches them unless they
+    // are the map's own edges.
+    let fs = free_space(&sub, radius_vox, None);
+    for x in wx.0..=wx.1 {
+        for y in wy.0..=wy.1 {
+            let c = fs.get((x - cx.0) as usize, (y - cy.0) as usize);
+            out.set(x as usize, y as usize, c);
+        }
+    }
+    set_free_at(&mut out, robot);
+    Cow::Owned(out)
+}
+
+/// Marks the cell of `p` (grid coordinates) free, if it is inside the grid.
+fn set_free_at(grid: &mut OccupancyGrid, p: Point2<f64>) {
+    let (x, y) = (p.x.round_ties_even(), p.y.round_ties_even());
+    if x >= 0.0 && y >= 0.0 && x < grid.size_x() as f64 && y < grid.size_y() as f64 {
+        grid.set(x as usize, y as usize, Cell::Free);
+    }
 }
 
 /// Distance (voxels) from point `p` to the square of cell `c` (0 inside it).
@@ -211,7 +287,26 @@ pub fn disc_sweep_clear(
     if !(from.x.is_finite() && from.y.is_finite() && to.x.is_finite() && to.y.is_finite()) {
         return false;
     }
-    let r = radius_vox.max(0.0);
+    if radius_vox.is_nan() || radius_vox >= MAX_SWEEP_RADIUS_VOX {
+        return false;
+    }
+    // A radius within the touch tolerance is a point: its centre's cells collide.
+    let r = if radius_vox > TOUCH_TOLERANCE_VOX {
+        radius_vox
+    } else {
+        0.0
+    };
+    // The disc at either end must stay inside the grid (the outside blocks); this also bounds the
+    // cells visited below by the grid's size.
+    let inside = |p: Point2<f64>| {
+        p.x - r >= -0.5 - TOUCH_TOLERANCE_VOX
+            && p.y - r >= -0.5 - TOUCH_TOLERANCE_VOX
+            && p.x + r <= grid.size_x() as f64 - 0.5 + TOUCH_TOLERANCE_VOX
+            && p.y + r <= grid.size_y() as f64 - 0.5 + TOUCH_TOLERANCE_VOX
+    };
+    if !(inside(from) && inside(to)) {
+        return false;
+    }
     let span = |a: f64, b: f64| {
         (
             (a.min(b) - r - 0.5).floor() as i64,
@@ -326,11 +421,16 @@ mod tests {
                         continue;
                     }
                     free_cells += 1;
-                    for _ in 0..12 {
-                        let p = Point2::new(
-                            x as f64 + rng.gen_range(-0.5..=0.5),
-                            y as f64 + rng.gen_range(-0.5..=0.5),
-                        );
+                    // The corners and edge midpoints (where a wrong reach or `<` shows first),
+                    // the centre, and random points.
+                    let fixed = [-0.5, 0.0, 0.5]
+                        .into_iter()
+                        .flat_map(|a| [-0.5, 0.0, 0.5].into_iter().map(move |b| (a, b)));
+                    let random: Vec<(f64, f64)> = (0..8)
+                        .map(|_| (rng.gen_range(-0.5..=0.5), rng.gen_range(-0.5..=0.5)))
+                        .collect();
+                    for (ox, oy) in fixed.chain(random) {
+                        let p = Point2::new(x as f64 + ox, y as f64 + oy);
                         let d = brute_force_clearance(&map, p, |c| c != Cell::Free);
                         assert!(
                             d >= radius - 1e-9,
@@ -390,6 +490,82 @@ mod tests {
         assert_eq!(fs.get(wx - 1, wy), Cell::Occupied);
         assert_eq!(fs.get(0, 0), Cell::Unknown);
         assert_eq!(fs.get(3, 3), Cell::Free);
+        // Next to the wall and at the edge at once: the wall wins.
+        let mut edge = g.clone();
+        edge.set(1, 0, Cell::Occupied);
+        assert_eq!(free_space(&edge, 0.6, None).get(0, 0), Cell::Occupied);
+        // Two cells from the wall and from the edge is clear (square gap 1 ≥ 0.6): no more than
+        // the disc's reach is blocked.
+        let far = free_space(&g, 0.6, None);
+        assert_eq!(far.get(wx, wy + 2), Cell::Free);
+        assert_eq!(far.get(wx, wy - 2), Cell::Free);
+        assert_eq!(far.get(wx - 1, wy - 1), Cell::Occupied);
+    }
+
+    #[test]
+    fn the_local_window_is_the_free_space_inside_it_and_unknown_outside() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(10);
+        let map = random_map(&mut rng, 40);
+        for (radius, robot, half) in [
+            (1.3, (20.0, 20.0), 6),
+            (2.1, (3.0, 36.0), 10),
+            (0.7, (0.0, 0.0), 50),
+        ] {
+            let robot = Point2::new(robot.0, robot.1);
+            let full = free_space(&map, radius, Some(robot));
+            let local = local_free_space(&map, radius, robot, half);
+            for x in 0..40i64 {
+                for y in 0..40i64 {
+                    let inside =
+                        (x - robot.x as i64).abs() <= half && (y - robot.y as i64).abs() <= half;
+                    let c = local.get(x as usize, y as usize);
+                    if inside {
+                        assert_eq!(c, full.get(x as usize, y as usize), "r {radius} ({x}, {y})");
+                    } else {
+                        assert_eq!(c, Cell::Unknown, "r {radius} ({x}, {y}) outside the window");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn absurd_radii_neither_hang_nor_panic() {
+        let g = fixture("....\n....\n....");
+        let all_blocked = free_space(&g, f64::INFINITY, Some(Point2::new(1.0, 1.0)));
+        assert_eq!(all_blocked.counts().free, 1, "only the robot's cell");
+        assert_eq!(free_space(&g, 1e300, None).counts().free, 0);
+        assert_eq!(free_space(&g, f64::NAN, None).counts().free, 0);
+        assert!(!disc_sweep_clear(
+            &g,
+            Point2::new(1.0, 1.0),
+            Vector2::zeros(),
+            1e300,
+            |_| false
+        ));
+        assert!(!disc_sweep_clear(
+            &g,
+            Point2::new(1.0, 1.0),
+            Vector2::new(1e300, 0.0),
+            0.5,
+            |_| false
+        ));
+        // A radius within the touch tolerance is a point, not a pass through walls.
+        let mut wall = g.clone();
+        wall.set(1, 2, Cell::Occupied);
+        assert!(!disc_sweep_clear(
+            &wall,
+            Point2::new(1.0, 0.0),
+            Vector2::new(0.0, 3.0),
+            1e-12,
+            |c| c == Cell::Occupied
+        ));
+        assert!(
+            local_free_space(&g, 2.0, Point2::new(f64::NAN, 1.0), 3)
+                .counts()
+                .free
+                == 0
+        );
     }
 
     #[test]

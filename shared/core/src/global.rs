@@ -171,7 +171,7 @@ pub fn plan_drive(
     }
     let (sx, sy) = pose.cell(observed);
     let start = observed.index(sx, sy);
-    let goal_test = GoalTest::new(&is_frontier, nx, ny, radius_vox);
+    let goal_test = GoalTest::new(observed, &is_frontier, radius_vox);
     let (goal, parent) = dijkstra_to_goal(free_space, start, &goal_test)?;
     let frontier_idx = goal_test.frontier_of(goal)?;
     let cells = reconstruct(&parent, start, goal, ny);
@@ -194,6 +194,7 @@ pub fn plan_drive(
 
 /// Which free cells end a global path, and the frontier cell each one faces.
 struct GoalTest<'a> {
+    observed: &'a OccupancyGrid,
     is_frontier: &'a [bool],
     nx: i64,
     ny: i64,
@@ -207,17 +208,21 @@ struct GoalTest<'a> {
 impl<'a> GoalTest<'a> {
     /// Goals for a disc of `radius_vox`: a point robot's are the 4-neighbours of frontier cells;
     /// a disc's are the cells whose square comes within `radius_vox + 1` of a frontier cell's (the
-    /// nearest cells its configuration space can leave free).
-    fn new(is_frontier: &'a [bool], nx: usize, ny: usize, radius_vox: f64) -> Self {
+    /// nearest cells its configuration space can leave free) and that see it (no occupied cell of
+    /// `observed` on the line between their centres).
+    fn new(observed: &'a OccupancyGrid, is_frontier: &'a [bool], radius_vox: f64) -> Self {
+        let (nx, ny) = (observed.size_x(), observed.size_y());
         let body = radius_vox.is_finite() && radius_vox > 0.0;
+        let cap = nx.max(ny) as f64 + 2.0;
         Self {
+            observed,
             is_frontier,
             nx: nx as i64,
             ny: ny as i64,
             near: body
                 .then(|| crate::footprint::grow(is_frontier, nx, ny, radius_vox + 1.0, false)),
             reach: if body {
-                (radius_vox + 1.0).ceil() as i64 + 1
+                (radius_vox + 1.0).ceil().min(cap) as i64 + 1
             } else {
                 1
             },
@@ -232,16 +237,43 @@ impl<'a> GoalTest<'a> {
             && self.is_frontier[(x * self.ny + y) as usize]
     }
 
+    /// Whether the straight line from cell `a`'s centre to cell `b`'s passes no occupied cell
+    /// (before `b`).
+    fn sees(&self, a: (i64, i64), b: (i64, i64)) -> bool {
+        let (dx, dy) = ((b.0 - a.0) as f64, (b.1 - a.1) as f64);
+        let len = dx.hypot(dy);
+        if len == 0.0 {
+            return true;
+        }
+        let mut clear = true;
+        crate::sensor::traverse_cells(
+            self.observed,
+            a.0 as f64,
+            a.1 as f64,
+            dx / len,
+            dy / len,
+            len,
+            |x, y| {
+                if (x as i64, y as i64) == b {
+                    return false;
+                }
+                clear = self.observed.get(x, y) != Cell::Occupied;
+                clear
+            },
+        );
+        clear
+    }
+
     /// Whether the settled cell `i` ends the path.
     fn is_goal(&self, i: usize) -> bool {
         match &self.near {
-            Some(near) => near[i],
+            Some(near) => near[i] && self.frontier_of(i).is_some(),
             None => self.frontier_of(i).is_some(),
         }
     }
 
     /// The frontier cell goal `i` faces: a point robot's first 4-neighbour frontier cell (+x, −x,
-    /// +y, −y), a disc's nearest frontier cell.
+    /// +y, −y), a disc's nearest frontier cell in sight.
     fn frontier_of(&self, i: usize) -> Option<usize> {
         let (x, y) = ((i as i64) / self.ny, (i as i64) % self.ny);
         let index = |(fx, fy): (i64, i64)| (fx * self.ny + fy) as usize;
@@ -253,10 +285,14 @@ impl<'a> GoalTest<'a> {
                 .map(index);
         }
         let r = self.reach;
-        (-r..=r)
+        let mut in_reach: Vec<(i64, i64)> = (-r..=r)
             .flat_map(|dx| (-r..=r).map(move |dy| (x + dx, y + dy)))
             .filter(|&(fx, fy)| self.frontier_at(fx, fy))
-            .min_by_key(|&(fx, fy)| ((fx - x).pow(2) + (fy - y).pow(2), fx, fy))
+            .collect();
+        in_reach.sort_by_key(|&(fx, fy)| ((fx - x).pow(2) + (fy - y).pow(2), fx, fy));
+        in_reach
+            .into_iter()
+            .find(|&f| self.sees((x, y), f))
             .map(index)
     }
 }

@@ -86,6 +86,9 @@ pub fn shortest_yaw_diff(current_rad: f64, target_rad: f64) -> f64 {
     d
 }
 
+/// The largest body radius and safety margin a profile may have (m): a ground robot, not a building.
+pub const MAX_BODY_M: f64 = 5.0;
+
 /// Speed and acceleration limits of a robot, its body and its camera (metres, radians, seconds).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RobotProfile {
@@ -231,9 +234,9 @@ impl RobotProfile {
             ("radius_m", self.radius_m),
             ("safety_margin_m", self.safety_margin_m),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
+            if !(0.0..=MAX_BODY_M).contains(&v) {
                 return Err(format!(
-                    "robot profile `{}`: {key} must be finite and ≥ 0, got {v}",
+                    "robot profile `{}`: {key} must be in [0, {MAX_BODY_M}] m, got {v}",
                     self.name
                 ));
             }

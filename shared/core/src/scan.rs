@@ -425,11 +425,12 @@ impl ScanFuser {
         })
     }
 
-    /// Marks free every cell under a robot body of `radius_m` centred at `centre_m` (map frame):
-    /// the robot stands there, and a lidar never sees the cells nearer than its `range_min` (the
-    /// LDS-01's 0.12 m is more than a Burger's 0.105 m radius). Under log-odds the cells take the
-    /// strongest free evidence. Returns the cells that were unknown. Radius 0 or a non-finite centre
-    /// marks nothing.
+    /// Marks free the unknown cells under a robot body of `radius_m` centred at `centre_m` (map
+    /// frame): the robot stands there, and a lidar never sees the cells nearer than its
+    /// `range_min` (the LDS-01's 0.12 m is more than a Burger's 0.105 m radius). A cell already
+    /// known keeps its state and evidence (a wall seen there stays: a pose error must not erase
+    /// it); under log-odds a cleared cell gets one miss of evidence, so a few hits restore a wall.
+    /// Returns the cells that were unknown. Radius 0 or a non-finite centre marks nothing.
     pub fn clear_footprint(
         &mut self,
         map: &mut OccupancyGrid,
@@ -449,10 +450,13 @@ impl ScanFuser {
         let mut newly = 0;
         for (x, y) in crate::footprint::cells_under_disc(map, centre, radius_vox) {
             let i = map.index(x, y);
-            newly += usize::from(map.at(i) == Cell::Unknown);
+            if map.at(i) != Cell::Unknown {
+                continue;
+            }
+            newly += 1;
             map.set(x, y, Cell::Free);
             if let FusionRule::LogOdds(m) = self.rule {
-                self.evidence[i] = m.min;
+                self.evidence[i] = m.miss.clamp(m.min, m.max);
             }
         }
         newly
@@ -1017,7 +1021,7 @@ mod tests {
     }
 
     #[test]
-    fn the_cells_under_the_robot_become_free_under_both_rules() {
+    fn the_unknown_cells_under_the_robot_become_free_under_both_rules() {
         for rule in [
             FusionRule::Exact,
             FusionRule::LogOdds(LogOddsModel::default()),
@@ -1029,12 +1033,20 @@ mod tests {
             let centre = map.map_from_grid(Point2::new(10.0, 10.0));
             let newly = fuser.clear_footprint(&mut map, centre, 0.105);
             assert_eq!(newly, 20, "{rule:?}: the occupied cell was known already");
-            assert_eq!(map.counts().free, 21);
-            assert_eq!(map.get(10, 10), Cell::Free);
+            assert_eq!(map.counts().free, 20);
+            assert_eq!(
+                map.get(10, 10),
+                Cell::Occupied,
+                "a known wall is not erased"
+            );
+            assert_eq!(map.get(11, 10), Cell::Free);
+            assert_eq!(map.get(12, 12), Cell::Unknown, "outside the disc");
             if let FusionRule::LogOdds(m) = rule {
-                assert_eq!(fuser.log_odds(map.index(10, 10)), m.min);
-                assert_eq!(fuser.log_odds(map.index(12, 12)), 0.0, "outside the disc");
+                assert_eq!(fuser.log_odds(map.index(11, 10)), m.miss);
+                assert_eq!(fuser.log_odds(map.index(12, 12)), 0.0);
             }
+            // Cleared once, a cell is known: clearing again changes nothing.
+            assert_eq!(fuser.clear_footprint(&mut map, centre, 0.105), 0);
             assert_eq!(fuser.clear_footprint(&mut map, centre, 0.0), 0);
             assert_eq!(
                 fuser.clear_footprint(&mut map, Point2::new(f64::NAN, 0.0), 0.1),

@@ -234,3 +234,43 @@ fn a_start_where_the_body_overlaps_a_wall_is_refused_by_name() {
     .expect_err("the body does not fit there");
     assert!(err.to_string().contains("body"), "{err}");
 }
+
+#[test]
+fn frontiers_behind_gaps_narrower_than_the_body_end_the_run_as_out_of_reach() {
+    use vantage_core::motion::RobotProfile;
+    let mut world = scan_map_rooms();
+    // Close the door: only the one-cell holes lead to the second room.
+    for x in 80..=81 {
+        for y in 20..40 {
+            world.truth.set(x, y, vantage_core::Cell::Occupied);
+        }
+    }
+    let start = vantage_core::GridPose::new(nalgebra::Point2::new(40.0, 80.0), 0.0);
+    let run_with = |profile: RobotProfile| {
+        let cfg = EpisodeConfig::preset(Preset::Default, 0.05).with_robot(profile, 0.05);
+        run_episode(
+            &world,
+            start,
+            &mut SamplingPlanner::uniform(10),
+            &cfg,
+            &mut ChaCha8Rng::seed_from_u64(6),
+            &mut |_| {},
+        )
+        .expect("episode runs")
+    };
+    let burger = run_with(RobotProfile::turtlebot3_burger());
+    check_consistent(&burger, &world.truth);
+    assert_eq!(burger.end_reason, EndReason::OutOfReach);
+    assert!(
+        burger.trajectory.iter().all(|p| p.pose.position.x < 80.0),
+        "the body never leaves the first room"
+    );
+    // A point robot with the same lidar and drive squeezes through a hole and finishes.
+    let point = run_with(RobotProfile {
+        radius_m: 0.0,
+        safety_margin_m: 0.0,
+        ..RobotProfile::turtlebot3_burger()
+    });
+    assert_eq!(point.end_reason, EndReason::Complete);
+    assert!(point.explored_fraction() > burger.explored_fraction());
+}

@@ -112,18 +112,20 @@ impl PlanContext<'_> {
             )
     }
 
-    /// `c` with the yaw a 360° sensor should take there: the heading of travel (the current yaw for
-    /// a move shorter than 1e-9 voxel), which costs a differential drive no final turn and changes
-    /// nothing a panoramic sensor sees. Candidates for a narrower camera keep their yaw.
+    /// `c` with the yaw a 360° sensor should take there, the one that costs no turn: the heading of
+    /// travel for a differential drive (the current yaw for a move shorter than 1e-9 voxel), the
+    /// current yaw for an omnidirectional robot. A panoramic view sees the same whatever its yaw;
+    /// candidates for a narrower camera keep theirs.
     pub fn settle_yaw(&self, c: Candidate) -> Candidate {
         if !self.sensor.is_panoramic() {
             return c;
         }
         let o = c.offset_vox;
-        let yaw = if o.norm() > 1e-9 {
-            o.y.atan2(o.x).rem_euclid(std::f64::consts::TAU)
-        } else {
-            self.pose.yaw_rad
+        let yaw = match self.motion.drive {
+            crate::motion::Drive::Differential if o.norm() > 1e-9 => {
+                o.y.atan2(o.x).rem_euclid(std::f64::consts::TAU)
+            }
+            _ => self.pose.yaw_rad,
         };
         Candidate { yaw_rad: yaw, ..c }
     }

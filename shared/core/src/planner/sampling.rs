@@ -155,7 +155,8 @@ impl SamplingPlanner {
 
 /// Draws from `sampler` until `n` candidates are feasible on `ctx` or `max_tries` draws are made (the
 /// paper's bounded sampling; a sampler that proposes nothing ends it early). Returns the feasible
-/// candidates in the order drawn and the number of draws. `batch` is scratch space kept between
+/// candidates in the order drawn — for a 360° sensor with the yaw that costs no turn
+/// ([`PlanContext::settle_yaw`]) — and the number of draws. `batch` is scratch space kept between
 /// steps.
 pub fn draw_feasible(
     sampler: &mut dyn Sampler,
@@ -177,7 +178,7 @@ pub fn draw_feasible(
         for c in batch.iter() {
             tries += 1;
             if ctx.is_feasible(c) {
-                feasible.push(*c);
+                feasible.push(ctx.settle_yaw(*c));
             }
         }
     }
@@ -257,8 +258,8 @@ impl LocalPlanner for SamplingPlanner {
             return Ok(None);
         }
         let candidates = if ctx.sensor.is_panoramic() {
-            // A 360° view has no yaw to choose: each position takes the yaw that costs least.
-            feasible.into_iter().map(|c| ctx.settle_yaw(c)).collect()
+            // A 360° view has no yaw to choose ([`draw_feasible`] gave each the cheapest).
+            feasible
         } else {
             self.expand_orientations(feasible, rng)
         };
