@@ -121,6 +121,7 @@ fn card_for(kind: ModelKind, inputs: Vec<TensorSpec>, outputs: Vec<TensorSpec>) 
         kind,
         description: "a card made by the onnx fuzz target".into(),
         input_layout_version: "fuzz-v1".into(),
+        trained_for: Default::default(),
         inputs,
         outputs,
         normalisation: Normalisation::default(),

@@ -159,6 +159,67 @@ pub struct Normalisation {
     pub note: String,
 }
 
+/// The planning situation a model was trained in: what a voxel and the local map meant, and the
+/// sensor whose views and gains it learned. A consumer refuses to feed it any other (a 0.05 m local
+/// map read as if it were 0.2 m, or a 360° lidar's gains read as a 90° camera's, would be silent
+/// nonsense).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainingGeometry {
+    /// Grid resolution (m per cell) of the maps it was trained on.
+    pub resolution_m: f64,
+    /// Edge of the local map L_t (cells).
+    pub local_map_cells: usize,
+    /// Sensor field of view (degrees).
+    pub fov_deg: f64,
+    /// Sensor range (m).
+    pub range_m: f64,
+}
+
+impl TrainingGeometry {
+    /// The paper's, which every model so far was trained in (the authors' and ours: datasets come
+    /// from `paper`-profile episodes on 0.2 m mazes): 0.2 m cells, a 50-cell L_t, a 90° camera of
+    /// 5 m. A card without the field means this.
+    pub const PAPER: Self = Self {
+        resolution_m: 0.2,
+        local_map_cells: 50,
+        fov_deg: 90.0,
+        range_m: 5.0,
+    };
+
+    /// What differs between this (the model's) and a planning situation, one phrase each
+    /// (relative tolerance 1e-6); empty when they agree.
+    pub fn mismatches(&self, now: &TrainingGeometry) -> Vec<String> {
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-6 * a.abs().max(b.abs()).max(1.0);
+        let mut out = Vec::new();
+        if !close(self.resolution_m, now.resolution_m) {
+            out.push(format!(
+                "{} m cells, not {} m",
+                self.resolution_m, now.resolution_m
+            ));
+        }
+        if self.local_map_cells != now.local_map_cells {
+            out.push(format!(
+                "a {0}×{0} local map, not {1}×{1}",
+                self.local_map_cells, now.local_map_cells
+            ));
+        }
+        if !close(self.fov_deg, now.fov_deg) || !close(self.range_m, now.range_m) {
+            out.push(format!(
+                "a {}° sensor of {} m, not {}° of {} m",
+                self.fov_deg, self.range_m, now.fov_deg, now.range_m
+            ));
+        }
+        out
+    }
+}
+
+impl Default for TrainingGeometry {
+    fn default() -> Self {
+        Self::PAPER
+    }
+}
+
 /// Where the weights came from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -200,6 +261,10 @@ pub struct ModelCard {
     pub description: String,
     /// Version of the input convention (see [`crate::layout`]); a consumer feeds only layouts it knows.
     pub input_layout_version: String,
+    /// The situation it was trained in; a consumer plans with it only in the same (cards without
+    /// it: [`TrainingGeometry::PAPER`]).
+    #[serde(default)]
+    pub trained_for: TrainingGeometry,
     /// Graph inputs, in graph order.
     pub inputs: Vec<TensorSpec>,
     /// Graph outputs, in graph order.
@@ -276,6 +341,44 @@ pub fn write_model_and_card(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_geometry_names_every_difference_and_old_cards_mean_the_papers() {
+        let paper = TrainingGeometry::PAPER;
+        assert!(paper.mismatches(&paper).is_empty());
+        let burger_at_5cm = TrainingGeometry {
+            resolution_m: 0.05,
+            local_map_cells: 140,
+            fov_deg: 360.0,
+            range_m: 3.5,
+        };
+        let wrong = paper.mismatches(&burger_at_5cm);
+        assert_eq!(
+            wrong,
+            [
+                "0.2 m cells, not 0.05 m",
+                "a 50×50 local map, not 140×140",
+                "a 90° sensor of 5 m, not 360° of 3.5 m"
+            ]
+        );
+        // Float noise from a degree/radian round trip is the same geometry.
+        let noisy = TrainingGeometry {
+            fov_deg: (90.0f64).to_radians().to_degrees(),
+            ..paper
+        };
+        assert!(paper.mismatches(&noisy).is_empty());
+        // A shipped card (no `trained_for`) reads as the paper's; a written one keeps its own.
+        let text = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/gain_mlp.card.json"),
+        )
+        .expect("shipped card");
+        let card: ModelCard = serde_json::from_str(&text).expect("parses");
+        assert_eq!(card.trained_for, paper);
+        let mut other = card.clone();
+        other.trained_for = burger_at_5cm;
+        let back: ModelCard = serde_json::from_str(&other.to_json()).expect("round trip");
+        assert_eq!(back.trained_for, burger_at_5cm);
+    }
 
     #[test]
     fn card_path_replaces_extension() {

@@ -10,7 +10,7 @@
 //! Inputs are built only from [`vantage_core::encoding`] and [`crate::layout`]; a model whose card
 //! names another input layout is refused when the adapter is built.
 
-use crate::card::{Affine, ModelKind};
+use crate::card::{Affine, ModelKind, TrainingGeometry};
 use crate::layout::{cnn_pose_features, push_gain_mlp_row, CONDITION_LEN, LAYOUT_ORIGINAL_V1};
 use crate::model::LearnedModel;
 use rand::{Rng, RngCore};
@@ -52,6 +52,32 @@ fn check_layout(m: &LearnedModel) -> Result<(), AdapterError> {
         });
     }
     Ok(())
+}
+
+/// Refuses a planning situation other than the one `m` was trained in ([`TrainingGeometry`]):
+/// the resolution and edge of L_t, the sensor's field of view and range.
+fn check_geometry(name: &str, m: &LearnedModel, ctx: &PlanContext<'_>) -> Result<(), PlannerError> {
+    let res = ctx.observed.resolution_m();
+    let now = TrainingGeometry {
+        resolution_m: res,
+        local_map_cells: ctx.local.size(),
+        fov_deg: ctx.sensor.fov_rad.to_degrees(),
+        range_m: ctx.sensor.range_vox * res,
+    };
+    let wrong = m.card().trained_for.mismatches(&now);
+    if wrong.is_empty() {
+        return Ok(());
+    }
+    Err(component_error(
+        name,
+        format!(
+            "model `{}` was trained for {}; plan at its resolution with its sensor (e.g. \
+             `--resolution {} --robot paper`), or train a model for this robot",
+            m.card().name,
+            wrong.join(", "),
+            m.card().trained_for.resolution_m
+        ),
+    ))
 }
 
 fn shape_error(m: &LearnedModel, problem: String) -> AdapterError {
@@ -172,6 +198,7 @@ impl GainEvaluator for ModelGain {
         gains: &mut Vec<f64>,
     ) -> Result<(), PlannerError> {
         gains.clear();
+        check_geometry(&self.name, &self.model, ctx)?;
         let n = candidates.len();
         self.rows.clear();
         let out = match self.net {
@@ -323,6 +350,7 @@ impl Sampler for CvaeSampler {
         rng: &mut dyn RngCore,
         out: &mut Vec<Candidate>,
     ) -> Result<(), PlannerError> {
+        check_geometry(&self.name, &self.model, ctx)?;
         let cond = cvae_condition(ctx.local);
         self.rows.clear();
         self.conds.clear();
@@ -408,6 +436,7 @@ impl Sampler for ImitationSampler {
         if count == 0 {
             return Ok(());
         }
+        check_geometry(&self.name, &self.model, ctx)?;
         let cond = cvae_condition(ctx.local);
         let y = self
             .model

@@ -187,6 +187,8 @@ fn card(t: CardText<'_>, provenance: Provenance) -> ModelCard {
         kind,
         description: description.to_string(),
         input_layout_version: LAYOUT_ORIGINAL_V1.to_string(),
+        // The authors trained at 0.2 m, a 50-cell L_t and their 90° / 5 m camera (docs/original-code.md).
+        trained_for: crate::card::TrainingGeometry::PAPER,
         inputs,
         outputs,
         normalisation: Normalisation {

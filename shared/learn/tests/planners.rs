@@ -154,3 +154,58 @@ fn learned_planners_plan_steps_and_refuse_the_wrong_model() {
         .to_string()
         .contains("not a gain model"));
 }
+
+#[test]
+fn a_model_is_never_fed_a_situation_other_than_the_one_it_was_trained_in() {
+    // The published models were trained at 0.2 m with a 50-cell L_t and a 90° / 5 m camera. A
+    // TurtleBot3 Burger at 0.2 m has a 36-cell L_t and a 360° / 3.5 m lidar: the condition would
+    // still pool to 200 values, silently meaning something else. Refused, naming what differs.
+    let (world, start) = demo_maze().expect("demo maze");
+    let burger = RobotProfile::turtlebot3_burger();
+    let res = world.truth.resolution_m();
+    let robot = Robot::start(
+        &world,
+        start,
+        Sensor::new(
+            burger.fov_deg,
+            burger.range_m,
+            res,
+            SensorModel::ExactTraversal,
+        ),
+        MotionModel::for_resolution(&burger, res),
+        SegmentCheck::ExactTraversal,
+        2.0,
+    );
+    let cells = vantage_core::episode::local_map_cells(&burger, res);
+    let local = LocalMap::crop(&robot.observed, &robot.pose, cells);
+    let ctx = PlanContext {
+        observed: &robot.observed,
+        free_space: &robot.observed,
+        local: &local,
+        pose: robot.pose,
+        sensor: &robot.sensor,
+        motion: &robot.motion,
+        segment_check: SegmentCheck::ExactTraversal,
+        half_extent_vox: (cells / 2) as i64,
+    };
+    let g = Arc::new(
+        LearnedModel::load(&published("gain_estimator.onnx"), ModelKind::GainMlp).unwrap(),
+    );
+    let mut gain = ModelGain::new("g", g).unwrap();
+    let err = gain
+        .evaluate(&ctx, &[Candidate::new(1.0, 0.0, 0.0)], &mut Vec::new())
+        .expect_err("a 360° lidar's situation is not the model's");
+    let text = err.to_string();
+    assert!(
+        text.contains("90° sensor of 5 m, not 360° of 3.5 m"),
+        "{text}"
+    );
+    assert!(text.contains("a 50×50 local map, not 36×36"), "{text}");
+    let r =
+        Arc::new(LearnedModel::load(&published("regression.onnx"), ModelKind::Imitation).unwrap());
+    let mut imitation = ImitationSampler::new("r", r).unwrap();
+    use vantage_core::planner::Sampler;
+    assert!(imitation
+        .propose(&ctx, 1, &mut ChaCha8Rng::seed_from_u64(1), &mut Vec::new())
+        .is_err());
+}

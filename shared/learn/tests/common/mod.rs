@@ -103,6 +103,7 @@ pub fn card_for(kind: ModelKind, inputs: Vec<TensorSpec>, outputs: Vec<TensorSpe
         kind,
         description: "a model built by a test".into(),
         input_layout_version: "test-v1".into(),
+        trained_for: Default::default(),
         inputs,
         outputs,
         normalisation: Normalisation::default(),

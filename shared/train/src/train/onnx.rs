@@ -419,6 +419,9 @@ impl Trained {
             kind,
             description,
             input_layout_version: LAYOUT_ORIGINAL_V1.into(),
+            // Datasets are recorded in `paper`-profile episodes on default (0.2 m) mazes
+            // (dataset/generate.rs): the paper's geometry.
+            trained_for: vantage_learn::card::TrainingGeometry::PAPER,
             inputs,
             outputs,
             normalisation: Normalisation {
