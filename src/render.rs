@@ -1,6 +1,8 @@
 //! Pictures of an episode (like the paper's Fig. 1): the final observed map, the ground-truth walls not
 //! yet seen in faint grey, the driven path (blue; teleports dashed magenta), the last step's candidate
-//! views as arrows (orange) with the chosen one highlighted (red), start (green) and end (red) poses.
+//! views as arrows (orange) with the chosen one highlighted (red), start (green) and end (red) poses,
+//! and — for a robot with a body — its disc to scale (an outline at the start and at the end, in the
+//! poses' colours).
 //!
 //! A tiny RGB canvas written with the `png` crate; x (the first grid index) points right and y up, as
 //! in map_server images.
@@ -50,6 +52,20 @@ impl Canvas {
         for dx in -ri..=ri {
             for dy in -ri..=ri {
                 if (dx * dx + dy * dy) as f64 <= r * r {
+                    self.put(cx.round() as i64 + dx, cy.round() as i64 + dy, c);
+                }
+            }
+        }
+    }
+
+    /// The outline (`width` pixels thick, inward) of a circle of radius `r` pixels.
+    fn ring(&mut self, cx: f64, cy: f64, r: f64, width: f64, c: Rgb) {
+        let ri = r.ceil() as i64 + 1;
+        let inner = (r - width).max(0.0);
+        for dx in -ri..=ri {
+            for dy in -ri..=ri {
+                let d = ((dx * dx + dy * dy) as f64).sqrt();
+                if d <= r && d >= inner {
                     self.put(cx.round() as i64 + dx, cy.round() as i64 + dy, c);
                 }
             }
@@ -165,13 +181,31 @@ pub fn render_episode(r: &EpisodeResult, truth: &OccupancyGrid) -> Canvas {
             CHOSEN,
         );
     }
+    // The body to scale, in pixels (0 for a point robot).
+    let body_px = r.config.robot.radius_m / map.resolution_m() * s;
     if let Some(first) = r.trajectory.first() {
         draw_pose(&mut canvas, &first.pose, to_img, s, START);
+        draw_body(&mut canvas, &first.pose, to_img, body_px, START);
     }
     if let Some(last) = r.trajectory.last() {
         draw_pose(&mut canvas, &last.pose, to_img, s, CHOSEN);
+        draw_body(&mut canvas, &last.pose, to_img, body_px, CHOSEN);
     }
     canvas
+}
+
+/// The robot's disc at `pose`, radius `body_px` pixels, as a 2-pixel outline; nothing for a point.
+fn draw_body(
+    canvas: &mut Canvas,
+    pose: &GridPose,
+    to_img: impl Fn(Point2<f64>) -> (f64, f64),
+    body_px: f64,
+    c: Rgb,
+) {
+    if body_px > 0.0 && body_px.is_finite() {
+        let p = to_img(pose.position);
+        canvas.ring(p.0, p.1, body_px, 2.0, c);
+    }
 }
 
 fn draw_pose(
@@ -220,5 +254,58 @@ mod tests {
         let bytes = std::fs::read(dir.join("m.png")).unwrap();
         assert_eq!(&bytes[1..4], b"PNG");
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_robot_with_a_body_is_drawn_to_scale() {
+        // A 0.05 m room, 8 × 8 m: 4 pixels a cell; a Burger's 0.105 m is 2.1 cells, 8.4 pixels.
+        let mut g = OccupancyGrid::new(160, 160, 0.05, Point2::origin(), Cell::Free);
+        for i in 0..160 {
+            for (x, y) in [(i, 0), (i, 159), (0, i), (159, i)] {
+                g.set(x, y, Cell::Occupied);
+            }
+        }
+        let world = vantage_core::World {
+            name: "room".into(),
+            truth: g,
+        };
+        let start = GridPose::new(Point2::new(80.0, 80.0), 0.0);
+        let picture_with = |profile: vantage_core::motion::RobotProfile| {
+            let mut cfg = EpisodeConfig::preset(Preset::Default, 0.05).with_robot(profile, 0.05);
+            cfg.time_limit_s = 30.0;
+            let r = run_episode(
+                &world,
+                start,
+                &mut SamplingPlanner::uniform(5),
+                &cfg,
+                &mut rand_chacha::ChaCha8Rng::seed_from_u64(2),
+                &mut |_| {},
+            )
+            .unwrap();
+            render_episode(&r, &world.truth)
+        };
+        let burger = picture_with(vantage_core::motion::RobotProfile::turtlebot3_burger());
+        let green = burger.pixels.iter().filter(|p| **p == START).count();
+        let point = picture_with(vantage_core::motion::RobotProfile {
+            radius_m: 0.0,
+            safety_margin_m: 0.0,
+            ..vantage_core::motion::RobotProfile::turtlebot3_burger()
+        });
+        let green_point = point.pixels.iter().filter(|p| **p == START).count();
+        // The outline adds about 2π · 8.4 · 2 ≈ 100 pixels (less where it overlaps the marker).
+        assert!(
+            green > green_point + 40,
+            "the start disc is drawn: {green} vs {green_point} green pixels"
+        );
+        // Its top lies 8 pixels above the start's centre pixel, at scale (the pose's arrow points
+        // right, along the row; straight up there is only the marker, 6 pixels, and the outline).
+        let (cx, cy) = ((80.5 * 4.0) as usize, 640 - (80.5 * 4.0) as usize);
+        let top = (cy - 12..=cy)
+            .find(|&y| burger.pixels[y * burger.width + cx] == START)
+            .map(|y| cy - y);
+        assert!(
+            top.is_some_and(|d| (7..=9).contains(&d)),
+            "{top:?} above {cy}"
+        );
     }
 }
