@@ -138,6 +138,39 @@ fn fusion(c: &mut Criterion) {
     c.bench_function("coarsen_1000x1000_to_0.2m", |b| {
         b.iter(|| black_box(&fine).coarsened(4))
     });
+    footprint(c, &world.truth, &fine, start.position);
+}
+
+/// The configuration space of a TurtleBot3 Burger (0.105 m + 2 cm): the whole demo maze at 0.2 m
+/// and 0.05 m (1000²), and the 0.05 m local window a planning step computes.
+fn footprint(
+    c: &mut Criterion,
+    coarse: &OccupancyGrid,
+    fine: &OccupancyGrid,
+    start: nalgebra::Point2<f64>,
+) {
+    use vantage_core::footprint::{free_space, local_free_space, planning_radius_vox};
+    let burger = vantage_core::motion::RobotProfile::turtlebot3_burger();
+    let mut group = c.benchmark_group("free_space_burger");
+    for (name, map, robot) in [
+        ("0.2m_250x250", coarse, start),
+        (
+            "0.05m_1000x1000",
+            fine,
+            nalgebra::Point2::new(start.x * 4.0 + 1.5, start.y * 4.0 + 1.5),
+        ),
+    ] {
+        let r = planning_radius_vox(&burger, map.resolution_m());
+        group.bench_function(format!("whole/{name}"), |b| {
+            b.iter(|| free_space(black_box(map), r, Some(robot)).into_owned())
+        });
+        // L_t of 3.5 m: 70 cells a side at 0.05 m, 18 at 0.2 m.
+        let half = (3.5 / map.resolution_m()).round() as i64;
+        group.bench_function(format!("local_window/{name}"), |b| {
+            b.iter(|| local_free_space(black_box(map), r, robot, half).into_owned())
+        });
+    }
+    group.finish();
 }
 
 criterion_group!(core, benches);
