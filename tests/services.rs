@@ -114,6 +114,86 @@ async fn seven_services_explore_a_small_maze_in_memory() {
     }
 }
 
+/// The same seven services with a TurtleBot3 Burger: a differential-drive disc of 0.105 m with a
+/// 360° lidar. The sampler, the gain and the frontier planner plan on its configuration space, the
+/// tracker drives it as a unicycle, the sim bridge moves it as one and refuses any step whose disc
+/// would overlap a wall. The run must complete with the body always clear of the walls by more than
+/// its radius (a step the sim bridge refused would leave it exactly at the radius), and no sideways
+/// motion in the odometry.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_differential_burger_explores_a_small_maze_in_memory_with_its_body_clear_of_the_walls() {
+    let hub = MemoryHub::new();
+    let s = test_settings("[robot]\nprofile = \"turtlebot3-burger\"\n");
+    let sim = sim_bridge::SimBridgeConfig::from_settings(&s).expect("cfg");
+    let (world, start) = sim.world.load().expect("world");
+    let explorable = world.explorable_area(&start);
+    let burger = vantage_core::motion::RobotProfile::turtlebot3_burger();
+    let truth = &world.truth;
+    let watcher = Bus::in_memory("tb3", "test", &hub).expect("bus");
+    let mut paths = watcher.subscriber(topics::GLOBAL_PATH).await.expect("sub");
+    let mut maps = watcher.subscriber(topics::MAP).await.expect("sub");
+    let mut odoms = watcher.subscriber(topics::ODOM).await.expect("sub");
+    let tasks = start_all(&hub, &s).await;
+    let mut last_known = 0;
+    let (mut min_clearance_m, mut max_sideways_mps, mut odom_count) = (f64::INFINITY, 0.0f64, 0);
+    let mut clearance = |o: &vantage_msgs::Odometry| {
+        let t = o.map_from_robot.translation.vector;
+        let g = truth.grid_from_map(nalgebra::Point2::new(t.x, t.y));
+        // Nearest wall square to the centre, by brute force over a 1 m window.
+        let mut best = f64::INFINITY;
+        let (cx, cy) = (g.x.round() as i64, g.y.round() as i64);
+        for x in cx - 5..=cx + 5 {
+            for y in cy - 5..=cy + 5 {
+                if truth.get_checked(x, y) != Some(vantage_core::Cell::Free) {
+                    let dx = ((g.x - x as f64).abs() - 0.5).max(0.0);
+                    let dy = ((g.y - y as f64).abs() - 0.5).max(0.0);
+                    best = best.min(dx.hypot(dy) * truth.resolution_m());
+                }
+            }
+        }
+        min_clearance_m = min_clearance_m.min(best);
+        max_sideways_mps = max_sideways_mps.max(o.linear_mps.y.abs());
+        odom_count += 1;
+    };
+    let done = tokio::time::timeout(Duration::from_secs(300), async {
+        loop {
+            tokio::select! {
+                p = paths.recv() => if p.expect("path").poses.is_empty() { break },
+                m = maps.recv() => last_known = vantage_runtime::convert::known_cells(&m.expect("map")),
+                o = odoms.recv() => clearance(&o.expect("odom")),
+            }
+        }
+    })
+    .await;
+    while let Some(m) = maps.try_recv() {
+        last_known = vantage_runtime::convert::known_cells(&m);
+    }
+    let frac = last_known as f64 / explorable as f64;
+    eprintln!(
+        "burger in memory: {:.1} % explored, {odom_count} odometry messages, closest wall {:.3} m (radius {} m), sideways ≤ {:.2e} m/s",
+        100.0 * frac,
+        min_clearance_m,
+        burger.radius_m,
+        max_sideways_mps
+    );
+    assert!(
+        done.is_ok(),
+        "exploration did not complete in time ({:.1} % explored)",
+        100.0 * frac
+    );
+    assert!(frac >= 0.9, "explored only {:.1} %", 100.0 * frac);
+    assert!(odom_count > 100, "odometry was watched");
+    assert!(
+        min_clearance_m > burger.radius_m + 0.005,
+        "the body came within {:.3} m of a wall: a step into it was refused",
+        min_clearance_m
+    );
+    assert!(max_sideways_mps < 1e-9, "a unicycle moved sideways");
+    for t in &tasks {
+        assert!(!t.is_finished(), "a service stopped");
+    }
+}
+
 /// The ownership table the access control is derived from (`vantage_runtime::SERVICE_PUBLISHES`)
 /// says what each service really publishes: a service that starts publishing a new topic, with the
 /// table not updated, would have it refused from the other host.
