@@ -1,4 +1,5 @@
-//! World specifications as users write them: `demo_maze`, `maze`, `maze:SEED`, `cluttered:SEED`, or a
+//! World specifications as users write them: `demo_maze`, `maze`, `maze:SEED`, `cluttered:SEED`,
+//! `building:SEED` (an office floor at 0.05 m), or a
 //! ROS map_server YAML file; with an optional start pose in metres.
 
 use anyhow::{bail, Context, Result};
@@ -77,7 +78,7 @@ fn load(spec: &str, default_seed: u64) -> Result<(World, Option<GridPose>)> {
         Some((k, s)) => (k, Some(s)),
         None => (spec, None),
     };
-    if kind == "maze" || kind == "cluttered" {
+    if kind == "maze" || kind == "cluttered" || kind == "building" {
         let seed = match seed {
             Some(s) => s.parse::<u64>().with_context(|| {
                 format!("world `{spec}`: seed `{s}` is not a non-negative integer")
@@ -91,7 +92,7 @@ fn load(spec: &str, default_seed: u64) -> Result<(World, Option<GridPose>)> {
     if path.extension().and_then(|e| e.to_str()) != Some("yaml")
         && path.extension().and_then(|e| e.to_str()) != Some("yml")
     {
-        bail!("unknown world `{spec}`: use demo_maze, maze[:SEED], cluttered[:SEED] or a map_server FILE.yaml");
+        bail!("unknown world `{spec}`: use demo_maze, maze[:SEED], cluttered[:SEED], building[:SEED] or a map_server FILE.yaml");
     }
     Ok((World::from_map_file(path)?, None))
 }

@@ -52,6 +52,18 @@ pub fn frontier_path(
     )
 }
 
+/// Frontier cells a point robot at `pose` could still reach on `map` (the explanation of an empty
+/// path for a robot with a body).
+fn frontiers_left(map: &OccupancyGrid, pose: &GridPose, params: &GlobalParams) -> usize {
+    vantage_core::frontier::frontier_cells(
+        map,
+        (pose.position.x, pose.position.y),
+        vantage_core::frontier::ReachableFrom::Cell,
+        params.min_frontier_cells,
+    )
+    .len()
+}
+
 impl Frontier {
     /// From settings.
     pub fn from_settings(s: &Settings) -> Result<Self, RuntimeError> {
@@ -116,10 +128,21 @@ impl Service for Frontier {
             let poses =
                 frontier_path(&grid, &pose, &self.params, &self.profile).unwrap_or_default();
             if poses.is_empty() {
-                tracing::info!(
-                    plan = req.plan_seq,
-                    "no reachable frontier left: exploration complete"
-                );
+                let left = frontiers_left(&grid, &pose, &self.params);
+                if left > 0 && self.profile.inflation_m() > 0.0 {
+                    tracing::warn!(
+                        plan = req.plan_seq,
+                        frontier_cells = left,
+                        radius_m = self.profile.radius_m,
+                        margin_m = self.profile.safety_margin_m,
+                        "frontiers remain, but every way to them is narrower than the robot's body: exploration ends out of reach"
+                    );
+                } else {
+                    tracing::info!(
+                        plan = req.plan_seq,
+                        "no reachable frontier left: exploration complete"
+                    );
+                }
             } else {
                 tracing::info!(plan = req.plan_seq, reason = ?req.reason, waypoints = poses.len(), "frontier path");
             }

@@ -22,7 +22,8 @@ use vantage_core::planner::{
     best_candidate, score_candidates, time_normalised_utility, Candidate,
     GainEvaluator as CoreGain, RaycastGain,
 };
-use vantage_learn::planners::ModelGain;
+use vantage_learn::card::TrainingGeometry;
+use vantage_learn::planners::{refuse_other_geometry, ModelGain};
 use vantage_learn::{LearnedModel, ModelKind};
 use vantage_msgs::{
     frames, topics, GainEvaluator, GainSwapAck, GainSwapRequest, Header, LocalMap, NextBestView,
@@ -30,7 +31,9 @@ use vantage_msgs::{
 };
 
 use vantage_runtime::convert::GridCache;
-use vantage_runtime::settings::{parse_evaluator, robot_profile, section};
+use vantage_runtime::settings::{
+    parse_evaluator, planning_geometry, robot_profile, section, PlanningGeometry,
+};
 use vantage_runtime::situation::Situation;
 use vantage_runtime::RuntimeError;
 
@@ -98,13 +101,19 @@ pub enum SwapStep {
     Load(GainEvaluator),
 }
 
-/// Loads the evaluator a wire description names; the error says why it cannot be used.
-pub fn load_evaluator(e: &GainEvaluator) -> Result<Box<dyn CoreGain>, String> {
+/// Loads the evaluator a wire description names for a deployment that plans in `geometry`; the
+/// error says why it cannot be used (a learned model trained for another situation is refused
+/// here, at load or swap time, not at every plan).
+pub fn load_evaluator(
+    e: &GainEvaluator,
+    geometry: &PlanningGeometry,
+) -> Result<Box<dyn CoreGain>, String> {
     let learned = |path: &str, kind: ModelKind, name: &str| -> Result<Box<dyn CoreGain>, String> {
         if !Path::new(path).is_file() {
             return Err(format!("model file {path} not found"));
         }
         let m = LearnedModel::load(Path::new(path), kind).map_err(|e| e.to_string())?;
+        refuse_other_geometry(&m, &training_geometry(geometry))?;
         Ok(Box::new(
             ModelGain::new(name, Arc::new(m)).map_err(|e| e.to_string())?,
         ))
@@ -131,6 +140,18 @@ pub struct GainService {
     maps: GridCache,
     /// Swap requests load models only from inside this folder.
     models_dir: PathBuf,
+    /// What this deployment plans in: a model trained for anything else is refused.
+    geometry: PlanningGeometry,
+}
+
+/// The card's form of a deployment's [`PlanningGeometry`].
+fn training_geometry(g: &PlanningGeometry) -> TrainingGeometry {
+    TrainingGeometry {
+        resolution_m: g.resolution_m,
+        local_map_cells: g.local_map_cells,
+        fov_deg: g.fov_deg,
+        range_m: g.range_m,
+    }
 }
 
 impl GainService {
@@ -139,11 +160,13 @@ impl GainService {
         let r: Raw = section(s, "gain")?;
         let desc = parse_evaluator(&r.evaluator, &r.model_path)
             .map_err(|e| RuntimeError::config("gain.evaluator", e))?;
-        let active =
-            load_evaluator(&desc).map_err(|e| RuntimeError::config("gain.model_path", e))?;
+        let geometry = planning_geometry(s)?;
+        let active = load_evaluator(&desc, &geometry)
+            .map_err(|e| RuntimeError::config("gain.model_path", e))?;
         Ok(Self {
             active,
             active_desc: desc,
+            geometry,
             profile: robot_profile(s)?,
             last_plan: 0,
             last_swap: None,
@@ -163,7 +186,7 @@ impl GainService {
         match self.begin_swap(req, robot) {
             SwapStep::Answer(ack) => ack,
             SwapStep::Load(desc) => {
-                let loaded = load_evaluator(&desc);
+                let loaded = load_evaluator(&desc, &self.geometry);
                 self.finish_swap(req, loaded, robot)
             }
         }
@@ -321,7 +344,10 @@ impl Service for GainService {
                             ack_pub.publish_or_count(&ack);
                         }
                         SwapStep::Load(desc) => {
-                            let job = tokio::task::spawn_blocking(move || load_evaluator(&desc));
+                            let geometry = self.geometry;
+                            let job = tokio::task::spawn_blocking(move || {
+                                load_evaluator(&desc, &geometry)
+                            });
                             loading = Some((r, job));
                             break;
                         }
@@ -426,6 +452,46 @@ mod tests {
             }
         );
         assert_eq!((&ack.active, g.active()), (&mlp, &mlp));
+    }
+
+    #[test]
+    fn a_model_trained_for_another_situation_is_refused_at_start_and_at_swap() {
+        // The published G was trained at 0.2 m with a 90° / 5 m camera; a Burger has a 360° lidar.
+        let burger = vantage_runtime::settings::from_toml(&format!(
+            "[robot]\nprofile = \"turtlebot3-burger\"\n[gain]\nmodels_dir = \"{}/../../models\"\n",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .expect("settings");
+        let mut g = GainService::from_settings(&burger).expect("ray casting fits any robot");
+        let ack = g.swap(
+            &request(
+                3,
+                GainEvaluator::LearnedMlp {
+                    model_path: MODEL.into(),
+                },
+            ),
+            "tb3",
+        );
+        match &ack.outcome {
+            SwapOutcome::Refused { reason } => {
+                assert!(
+                    reason.contains("90° sensor of 5 m, not 360° of 3.5 m"),
+                    "{reason}"
+                )
+            }
+            other => panic!("accepted a model for another robot: {other:?}"),
+        }
+        assert_eq!(g.active(), &GainEvaluator::RayCast);
+        let configured = vantage_runtime::settings::from_toml(&format!(
+            "[robot]\nprofile = \"turtlebot3-burger\"\n[gain]\nevaluator = \"gain_mlp:{MODEL}\"\nmodels_dir = \"{}/../../models\"\n",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .expect("settings");
+        let err = GainService::from_settings(&configured)
+            .err()
+            .expect("refused");
+        assert!(err.to_string().contains("gain.model_path"), "{err}");
+        assert!(err.to_string().contains("trained for"), "{err}");
     }
 
     #[test]

@@ -70,9 +70,9 @@ pub struct MapperConfig {
     pub fusion: FusionRule,
     /// Whether a `0` range means "no return" (clears) rather than "invalid" (marks nothing).
     pub zero_is_no_return: bool,
-    /// Radius of the robot's body plus its safety margin (m, `[robot] profile`): the unknown cells
-    /// within it — or within the scan's `range_min`, if more — are free at every scan (the robot
-    /// stands there; the lidar cannot see them). 0 for a point robot.
+    /// Radius of the robot's body (m, `[robot] profile`; the margin is a planning margin, not
+    /// evidence): the unknown cells within it — or within the scan's `range_min`, if more — are free
+    /// at every scan (the robot stands there; the lidar cannot see them). 0 for a point robot.
     pub footprint_radius_m: f64,
 }
 
@@ -143,7 +143,7 @@ impl MapperConfig {
         Ok(Self {
             fusion,
             zero_is_no_return: r.zero_is_no_return,
-            footprint_radius_m: vantage_runtime::settings::robot_profile(s)?.inflation_m(),
+            footprint_radius_m: vantage_runtime::settings::robot_profile(s)?.radius_m,
             resolution_m: res,
             width,
             height,
@@ -165,7 +165,7 @@ impl MapperConfig {
 }
 
 /// How far around the sensor the mapper marks unknown cells free at every scan: nothing for a
-/// point robot; for a body, its radius plus margin (`body_m`) or the lidar's blind `range_min_m`,
+/// point robot; for a body, its radius (`body_m`) or the lidar's blind `range_min_m`,
 /// whichever is more. The disc is centred on the sensor, which stands for the robot's centre (a
 /// TurtleBot3's `base_scan` is 3–6 cm behind `base_link`, so the cleared disc sits that far back;
 /// it never clears a known cell, so a wall it overlaps stays).

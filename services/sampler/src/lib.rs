@@ -71,6 +71,15 @@ impl SamplerService {
                 let path = PathBuf::from(&r.model_path);
                 let model = LearnedModel::load(&path, ModelKind::CvaeDecoder)
                     .map_err(|e| RuntimeError::config("sampler.model_path", e.to_string()))?;
+                let g = vantage_runtime::settings::planning_geometry(s)?;
+                let now = vantage_learn::card::TrainingGeometry {
+                    resolution_m: g.resolution_m,
+                    local_map_cells: g.local_map_cells,
+                    fov_deg: g.fov_deg,
+                    range_m: g.range_m,
+                };
+                vantage_learn::planners::refuse_other_geometry(&model, &now)
+                    .map_err(|e| RuntimeError::config("sampler.model_path", e))?;
                 let s = CvaeSampler::new("cvae", Arc::new(model))
                     .map_err(|e| RuntimeError::config("sampler.model_path", e.to_string()))?
                     .with_latent_scale(r.latent_scale)

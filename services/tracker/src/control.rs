@@ -19,6 +19,8 @@ pub const HEADING_TOLERANCE_RAD: f64 = 0.05;
 /// Beyond this heading error (rad) a differential-drive robot turns in place.
 pub const TURN_IN_PLACE_RAD: f64 = 0.3;
 
+const _: () = assert!(TURN_IN_PLACE_RAD > HEADING_TOLERANCE_RAD);
+
 /// Yaw rate (rad/s) that turns by `error_rad` rest to rest within the profile's limits without
 /// overshooting within one control period; 0 inside `deadband_rad`.
 fn turn_rate(p: &RobotProfile, error_rad: f64, period_s: f64, deadband_rad: f64) -> f64 {

@@ -164,7 +164,7 @@ fn footprint(
         group.bench_function(format!("whole/{name}"), |b| {
             b.iter(|| free_space(black_box(map), r, Some(robot)).into_owned())
         });
-        // L_t of 3.5 m: 70 cells a side at 0.05 m, 18 at 0.2 m.
+        // L_t of 3.5 m: ± 70 cells at 0.05 m, ± 18 at 0.2 m.
         let half = (3.5 / map.resolution_m()).round() as i64;
         group.bench_function(format!("local_window/{name}"), |b| {
             b.iter(|| local_free_space(black_box(map), r, robot, half).into_owned())

@@ -3,7 +3,7 @@
 
 use crate::grid::GridPose;
 use crate::mapfile::{grid_from_image, parse_map_image, parse_map_yaml};
-use crate::world::{ClutteredParams, MazeParams, World};
+use crate::world::{BuildingParams, ClutteredParams, MazeParams, World};
 use crate::CoreError;
 use nalgebra::Point2;
 use rand::SeedableRng;
@@ -28,10 +28,18 @@ pub fn demo_maze() -> Result<(World, GridPose), CoreError> {
     Ok((world, GridPose::new(Point2::new(x, y), yaw)))
 }
 
-/// A generated world by kind (`maze` or `cluttered`) and seed at the generators' size (50 m), with a
+/// A generated world by kind (`maze`, `cluttered` or `building`) and seed at the generators' size
+/// (50 m; a building: 20 m at 0.05 m cells, its start with the largest margin it allows), with a
 /// start pose drawn from the same seed with the experiments' 2 m margin (an error when none is
 /// found: docs/original-code.md §1.5).
 pub fn generated(kind: &str, seed: u64) -> Result<(World, GridPose), CoreError> {
+    if kind == "building" {
+        // An office floor of its own default size (20 m, 400² cells), the start with the largest
+        // margin its rooms allow.
+        let (world, mut rng) = generate(kind, seed, BuildingParams::default().world_size_m)?;
+        let start = world.draw_start(&mut rng)?;
+        return Ok((world, start));
+    }
     let (world, mut rng) = generate(kind, seed, MazeParams::default().world_size_m)?;
     let start = world.sample_start(2.0, &mut rng, 1_000_000)?;
     Ok((world, start))
@@ -83,9 +91,16 @@ fn generate(kind: &str, seed: u64, size_m: f64) -> Result<(World, ChaCha8Rng), C
             };
             World::cluttered(&p, &mut rng)?
         }
+        "building" => {
+            let p = BuildingParams {
+                world_size_m: size_m,
+                ..BuildingParams::default()
+            };
+            World::building(&p, &mut rng)?
+        }
         other => {
             return Err(CoreError::InvalidParameter(format!(
-                "unknown world generator `{other}` (maze, cluttered)"
+                "unknown world generator `{other}` (maze, cluttered, building)"
             )))
         }
     };

@@ -205,8 +205,9 @@ pub enum EndReason {
     TimeLimit,
     /// The iteration cap was hit.
     IterationLimit,
-    /// Frontiers remain, but none the robot's body can reach (every way to them is narrower than
-    /// the disc plus its margin): as complete as this robot can make it.
+    /// Frontiers remain, but the global planner found no goal for the robot's body (every way to
+    /// them is narrower than the disc plus its margin; with teleports, none of its random goals near
+    /// the frontier had room for the disc): as complete as this robot can make it.
     OutOfReach,
 }
 
@@ -462,7 +463,13 @@ pub fn run_episode(
                     state.execute_local(&mut robot, world, &c, config);
                     let after_local =
                         LocalMap::crop(&robot.observed, &robot.pose, config.local_map_cells);
+                    // The free space after the move is the next step's (cached): its cost counts
+                    // in this step's compute.
+                    let t_after = Instant::now();
                     let fs_after = free_space_cache.local(&robot, config);
+                    if let Some(ms) = state.plan_ms.last_mut() {
+                        *ms += t_after.elapsed().as_secs_f64() * 1e3;
+                    }
                     let ctx_after = plan_context(&robot, &after_local, fs_after, config);
                     planner.after_move(&ctx_after, &plan);
                     state.last_plan = Some((pose_before, plan));
@@ -536,7 +543,8 @@ fn free_space_of<'a>(robot: &'a Robot, config: &EpisodeConfig) -> Cow<'a, Occupa
 
 /// The robot's free space within its local map, kept while the map and the pose stay the same (the
 /// situation after a move is the next step's): a local step pays for the window once, not the map
-/// twice.
+/// twice. The key is the known-cell count and the position: in the lab a known cell never changes
+/// (measurements copy a static ground truth), so the count is the map's version.
 #[derive(Default)]
 struct FreeSpaceCache {
     /// Known cells and position bits of the situation `grid` belongs to.
@@ -572,15 +580,16 @@ enum GlobalOutcome {
 }
 
 /// Why a global planner found no goal: no frontier at all, or (for a robot with a body) none that
-/// the body can reach.
-fn why_no_goal(robot: &Robot, config: &EpisodeConfig) -> GlobalOutcome {
+/// the body can reach — judged on the frontiers the failing planner looked at (`rule`: the
+/// teleport's floored cell or the drive's own cell).
+fn why_no_goal(robot: &Robot, config: &EpisodeConfig, rule: ReachableFrom) -> GlobalOutcome {
     if config.robot.inflation_m() <= 0.0 {
         return GlobalOutcome::NoFrontier;
     }
     let left = crate::frontier::frontier_cells(
         &robot.observed,
         (robot.pose.position.x, robot.pose.position.y),
-        config.frontier_rule,
+        rule,
         config.global.min_frontier_cells,
     );
     if left.is_empty() {
@@ -697,7 +706,7 @@ impl Runner {
                 let Some(goal) =
                     plan_teleport(&robot.observed, &fs, &robot.pose, &config.global, rng)
                 else {
-                    return why_no_goal(robot, config);
+                    return why_no_goal(robot, config, ReachableFrom::FlooredCellPaperQuirk);
                 };
                 robot.teleport(&world.truth, goal);
                 self.trajectory.push(TrajectoryPoint {
@@ -715,7 +724,7 @@ impl Runner {
                     &config.global,
                     segment_check_for(config),
                 ) else {
-                    return why_no_goal(robot, config);
+                    return why_no_goal(robot, config, ReachableFrom::Cell);
                 };
                 for leg in path.legs() {
                     let delta = leg.position - robot.pose.position;

@@ -38,7 +38,7 @@ pub fn body_radius_vox(profile: &RobotProfile, resolution_m: f64) -> f64 {
 
 /// Distance (voxels) between the squares of two cells `dx` columns and `dy` rows apart: 0 for the
 /// same, an edge-sharing or a corner-sharing cell.
-fn square_gap(dx: i64, dy: i64) -> f64 {
+pub(crate) fn square_gap(dx: i64, dy: i64) -> f64 {
     let gx = (dx.abs() - 1).max(0) as f64;
     let gy = (dy.abs() - 1).max(0) as f64;
     gx.hypot(gy)
@@ -54,7 +54,8 @@ fn reach_cells(radius_vox: f64, nx: usize, ny: usize) -> i64 {
 /// `mask` grown by a disc of `radius_vox` (finite, > 0): a cell is set when some set cell's square
 /// lies closer than `radius_vox` to its square (or is the cell itself). With `outside_set`, the
 /// cells beyond the grid's edge count as set. Grid layout as [`OccupancyGrid::index`]
-/// (`x * ny + y`). Cost: two passes over the grid plus `2·ceil(r) + 1` reads a cell.
+/// (`x * ny + y`). A gap within 1e-9 voxel of the radius counts as touching (not set). Cost: two
+/// passes along x plus `2·ceil(r) + 1` reads a cell.
 pub(crate) fn grow(
     mask: &[bool],
     nx: usize,
@@ -101,7 +102,8 @@ pub(crate) fn grow(
                 } else {
                     along_x[x * ny + row as usize]
                 };
-                k < far && (k == 0 && dy == 0 || square_gap(k, dy) < radius_vox)
+                k < far
+                    && (k == 0 && dy == 0 || square_gap(k, dy) < radius_vox - TOUCH_TOLERANCE_VOX)
             });
         }
     }
@@ -123,7 +125,8 @@ pub fn free_space(
     radius_vox: f64,
     robot: Option<Point2<f64>>,
 ) -> Cow<'_, OccupancyGrid> {
-    if radius_vox <= 0.0 {
+    // A radius within the touch tolerance is a point (as in [`disc_sweep_clear`]).
+    if radius_vox <= TOUCH_TOLERANCE_VOX {
         return Cow::Borrowed(map);
     }
     let (nx, ny) = (map.size_x(), map.size_y());
@@ -150,30 +153,33 @@ pub fn free_space(
     Cow::Owned(out)
 }
 
-/// [`free_space`] computed only within `half_extent_vox` cells of `robot` (every other cell
-/// unknown): what a local planning step needs, at the cost of the window instead of the map.
-/// Inside the window the cells are exactly [`free_space`]'s.
+/// [`free_space`] computed only within `half_extent_vox` (+ 1) cells of `robot` (every other cell
+/// unknown): what a local planning step's candidates need, at the cost of the window instead of
+/// the map. Inside the window the cells are exactly [`free_space`]'s; outside it a planner sees
+/// unknown, so a move that leaves the window (an RH-NBVP branch kept from an earlier step, a learned
+/// sampler's offset past the local map) is refused — conservative, never unsafe.
 pub fn local_free_space(
     map: &OccupancyGrid,
     radius_vox: f64,
     robot: Point2<f64>,
     half_extent_vox: i64,
 ) -> Cow<'_, OccupancyGrid> {
-    if radius_vox <= 0.0 {
+    if radius_vox <= TOUCH_TOLERANCE_VOX {
         return Cow::Borrowed(map);
     }
     let (nx, ny) = (map.size_x() as i64, map.size_y() as i64);
     let reach = reach_cells(radius_vox, map.size_x(), map.size_y());
-    let (rx, ry) = (robot.x.round_ties_even(), robot.y.round_ties_even());
     let mut out = map.like(Cell::Unknown);
-    if !(rx.is_finite() && ry.is_finite() && radius_vox.is_finite()) {
+    let far = (nx.max(ny) + half_extent_vox.max(0)) as f64 + 2.0;
+    if !(robot.x.abs() < far && robot.y.abs() < far && radius_vox.is_finite()) {
+        // Not a number, or so far outside the map that no window cell is in it.
+        set_free_at(&mut out, robot);
         return Cow::Owned(out);
     }
-    let h = half_extent_vox.max(0).min(nx.max(ny));
-    let (rx, ry) = (
-        rx.clamp(-1.0, nx as f64) as i64,
-        ry.clamp(-1.0, ny as f64) as i64,
-    );
+    // The window is one cell wider than asked: every cell a move from the robot's position (any
+    // rounding of it) to an offset within `half_extent_vox` can touch.
+    let h = half_extent_vox.max(0).min(nx.max(ny)) + 1;
+    let (rx, ry) = (robot.x.round() as i64, robot.y.round() as i64);
     // The window and the margin its cells' discs can reach.
     let win = |c: i64, n: i64| ((c - h).max(0), (c + h).min(n - 1));
     let (wx, wy) = (win(rx, nx), win(ry, ny));
@@ -202,11 +208,11 @@ pub fn local_free_space(
     Cow::Owned(out)
 }
 
-/// Marks the cell of `p` (grid coordinates) free, if it is inside the grid.
+/// Marks free the cell of `p` (grid coordinates) — every cell it touches when it lies on a cell
+/// boundary, so that any rounding of the position finds it free — if inside the grid.
 fn set_free_at(grid: &mut OccupancyGrid, p: Point2<f64>) {
-    let (x, y) = (p.x.round_ties_even(), p.y.round_ties_even());
-    if x >= 0.0 && y >= 0.0 && x < grid.size_x() as f64 && y < grid.size_y() as f64 {
-        grid.set(x as usize, y as usize, Cell::Free);
+    for (x, y) in cells_under_disc(grid, p, 0.0) {
+        grid.set(x, y, Cell::Free);
     }
 }
 
@@ -506,27 +512,45 @@ mod tests {
     fn the_local_window_is_the_free_space_inside_it_and_unknown_outside() {
         let mut rng = rand::rngs::StdRng::seed_from_u64(10);
         let map = random_map(&mut rng, 40);
-        for (radius, robot, half) in [
+        let cases = [
             (1.3, (20.0, 20.0), 6),
             (2.1, (3.0, 36.0), 10),
-            (0.7, (0.0, 0.0), 50),
-        ] {
+            (0.7, (12.5, 7.5), 4),
+            (1.8, (-5.0, 10.0), 3),
+            (1.0, (20.0, 20.0), -1),
+            (6.0, (39.0, 0.0), 2),
+        ];
+        for (radius, robot, half) in cases {
             let robot = Point2::new(robot.0, robot.1);
             let full = free_space(&map, radius, Some(robot));
             let local = local_free_space(&map, radius, robot, half);
+            // The window: one cell more than asked around the rounded position.
+            let h = half.max(0) + 1;
+            let (rx, ry) = (robot.x.round() as i64, robot.y.round() as i64);
             for x in 0..40i64 {
                 for y in 0..40i64 {
-                    let inside =
-                        (x - robot.x as i64).abs() <= half && (y - robot.y as i64).abs() <= half;
+                    let inside = (x - rx).abs() <= h && (y - ry).abs() <= h;
                     let c = local.get(x as usize, y as usize);
                     if inside {
-                        assert_eq!(c, full.get(x as usize, y as usize), "r {radius} ({x}, {y})");
+                        assert_eq!(
+                            c,
+                            full.get(x as usize, y as usize),
+                            "r {radius} {robot:?} ({x}, {y})"
+                        );
                     } else {
-                        assert_eq!(c, Cell::Unknown, "r {radius} ({x}, {y}) outside the window");
+                        assert_eq!(
+                            c,
+                            Cell::Unknown,
+                            "r {radius} {robot:?} ({x}, {y}) outside the window"
+                        );
                     }
                 }
             }
         }
+        // On a cell boundary both cells the position touches are the robot's.
+        let walled = map.like(Cell::Occupied);
+        let both = local_free_space(&walled, 1.0, Point2::new(12.5, 7.0), 3);
+        assert_eq!((both.get(12, 7), both.get(13, 7)), (Cell::Free, Cell::Free));
     }
 
     #[test]

@@ -203,6 +203,8 @@ struct GoalTest<'a> {
     near: Option<Vec<bool>>,
     /// How far (cells, Chebyshev) a goal may be from its frontier cell.
     reach: i64,
+    /// The disc's radius (voxels; 0 for a point).
+    radius_vox: f64,
 }
 
 impl<'a> GoalTest<'a> {
@@ -226,6 +228,7 @@ impl<'a> GoalTest<'a> {
             } else {
                 1
             },
+            radius_vox: if body { radius_vox.min(cap) } else { 0.0 },
         }
     }
 
@@ -273,7 +276,9 @@ impl<'a> GoalTest<'a> {
     }
 
     /// The frontier cell goal `i` faces: a point robot's first 4-neighbour frontier cell (+x, −x,
-    /// +y, −y), a disc's nearest frontier cell in sight.
+    /// +y, −y), a disc's nearest frontier cell within `radius + 1` (square gap) in sight: the line
+    /// between the cells' centres crosses no occupied cell (unknown ones are transparent, as for the
+    /// sensor; a line through an occupied cell's corner is blocked).
     fn frontier_of(&self, i: usize) -> Option<usize> {
         let (x, y) = ((i as i64) / self.ny, (i as i64) % self.ny);
         let index = |(fx, fy): (i64, i64)| (fx * self.ny + fy) as usize;
@@ -285,9 +290,12 @@ impl<'a> GoalTest<'a> {
                 .map(index);
         }
         let r = self.reach;
+        let within = self.radius_vox + 1.0;
         let mut in_reach: Vec<(i64, i64)> = (-r..=r)
             .flat_map(|dx| (-r..=r).map(move |dy| (x + dx, y + dy)))
-            .filter(|&(fx, fy)| self.frontier_at(fx, fy))
+            .filter(|&(fx, fy)| {
+                self.frontier_at(fx, fy) && crate::footprint::square_gap(fx - x, fy - y) < within
+            })
             .collect();
         in_reach.sort_by_key(|&(fx, fy)| ((fx - x).pow(2) + (fy - y).pow(2), fx, fy));
         in_reach

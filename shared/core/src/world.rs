@@ -78,6 +78,42 @@ impl Default for ClutteredParams {
     }
 }
 
+/// Parameters of the *Building* generator: an office floor as a SLAM map shows one — a corridor
+/// across the middle, rooms of random widths on both sides, a door from each room to the corridor
+/// and some between neighbouring rooms, thin walls, 0.05 m cells. Not the paper's: a test bed for a
+/// real robot's body (doors and corridors a disc must fit through).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BuildingParams {
+    /// World edge length (m).
+    pub world_size_m: f64,
+    /// Cell size (m).
+    pub resolution_m: f64,
+    /// Corridor width (m).
+    pub corridor_width_m: f64,
+    /// Range of room widths along the corridor (m).
+    pub room_width_m: (f64, f64),
+    /// Wall thickness (m).
+    pub wall_thickness_m: f64,
+    /// Door width (m).
+    pub door_width_m: f64,
+    /// Probability of a door between two neighbouring rooms.
+    pub neighbour_door_probability: f64,
+}
+
+impl Default for BuildingParams {
+    fn default() -> Self {
+        Self {
+            world_size_m: 20.0,
+            resolution_m: 0.05,
+            corridor_width_m: 1.6,
+            room_width_m: (3.0, 5.0),
+            wall_thickness_m: 0.1,
+            door_width_m: 0.9,
+            neighbour_door_probability: 0.3,
+        }
+    }
+}
+
 /// An empty square world with an occupied border (the authors' `create_random_world`).
 fn bordered_grid(world_size_m: f64, resolution_m: f64) -> Result<OccupancyGrid, CoreError> {
     if !(resolution_m.is_finite() && resolution_m > 0.0 && world_size_m.is_finite()) {
@@ -99,6 +135,52 @@ fn bordered_grid(world_size_m: f64, resolution_m: f64) -> Result<OccupancyGrid, 
         g.set(n - 1, i, Cell::Occupied);
     }
     Ok(g)
+}
+
+/// Sets the cells of the inclusive rectangle `[x0, x1] × [y0, y1]` occupied (clipped to the grid).
+fn fill(g: &mut OccupancyGrid, x0: i64, y0: i64, x1: i64, y1: i64) {
+    set_rect(g, x0, y0, x1, y1, Cell::Occupied);
+}
+
+/// Sets the cells of the inclusive rectangle free (a door), clipped to the grid.
+fn fill_free(g: &mut OccupancyGrid, x0: i64, y0: i64, x1: i64, y1: i64) {
+    set_rect(g, x0, y0, x1, y1, Cell::Free);
+}
+
+fn set_rect(g: &mut OccupancyGrid, x0: i64, y0: i64, x1: i64, y1: i64, c: Cell) {
+    for x in x0.max(0)..=x1.min(g.size_x() as i64 - 1) {
+        for y in y0.max(0)..=y1.min(g.size_y() as i64 - 1) {
+            g.set(x as usize, y as usize, c);
+        }
+    }
+}
+
+/// Rooms along `[start, end)` (cells): inclusive `(x0, x1)` spans of widths drawn in
+/// `[min_w, max_w]`, separated by walls of `wall` cells; a last room narrower than `min_w` is merged
+/// into the one before.
+fn room_bounds<R: Rng + ?Sized>(
+    rng: &mut R,
+    start: i64,
+    end: i64,
+    min_w: i64,
+    max_w: i64,
+    wall: i64,
+) -> Vec<(i64, i64)> {
+    let mut out: Vec<(i64, i64)> = Vec::new();
+    let mut x = start;
+    while x < end {
+        let w = rng.gen_range(min_w..=max_w.max(min_w));
+        let x1 = (x + w - 1).min(end - 1);
+        if x1 - x + 1 < min_w {
+            if let Some(last) = out.last_mut() {
+                last.1 = end - 1;
+                break;
+            }
+        }
+        out.push((x, x1));
+        x = x1 + 1 + wall;
+    }
+    out
 }
 
 fn check_range<T: PartialOrd + std::fmt::Debug>(name: &str, r: (T, T)) -> Result<(), CoreError> {
@@ -210,6 +292,101 @@ impl World {
         }
         Ok(Self {
             name: "cluttered".into(),
+            truth: g,
+        })
+    }
+
+    /// A seeded *Building* world ([`BuildingParams`]): border walls of the wall thickness, a
+    /// corridor along x through the middle, and on each side rooms whose widths are drawn from
+    /// `room_width_m` (the last one takes what is left, merged into its neighbour when narrower than
+    /// the range's lower end), each with a door of `door_width_m` onto the corridor at a random place
+    /// and, with `neighbour_door_probability`, one into the next room.
+    pub fn building<R: Rng + ?Sized>(
+        params: &BuildingParams,
+        rng: &mut R,
+    ) -> Result<Self, CoreError> {
+        check_range("room_width_m", params.room_width_m)?;
+        let p = params;
+        let positive = [
+            ("corridor_width_m", p.corridor_width_m),
+            ("wall_thickness_m", p.wall_thickness_m),
+            ("door_width_m", p.door_width_m),
+            ("room_width_m", p.room_width_m.0),
+        ];
+        for (key, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(CoreError::InvalidParameter(format!(
+                    "building `{key}` must be finite and > 0, got {v}"
+                )));
+            }
+        }
+        if !(0.0..=1.0).contains(&p.neighbour_door_probability) {
+            return Err(CoreError::InvalidParameter(format!(
+                "building `neighbour_door_probability` must be in [0, 1], got {}",
+                p.neighbour_door_probability
+            )));
+        }
+        if p.door_width_m + 2.0 * p.wall_thickness_m >= p.room_width_m.0 {
+            return Err(CoreError::InvalidParameter(format!(
+                "building doors of {} m do not fit rooms of {} m",
+                p.door_width_m, p.room_width_m.0
+            )));
+        }
+        let mut g = bordered_grid(p.world_size_m, p.resolution_m)?;
+        let n = g.size_x() as i64;
+        let cells = |m: f64| (m / p.resolution_m).round().max(1.0) as i64;
+        let t = cells(p.wall_thickness_m);
+        // Thicken the border to the wall thickness.
+        fill(&mut g, 0, 0, n - 1, t - 1);
+        fill(&mut g, 0, n - t, n - 1, n - 1);
+        fill(&mut g, 0, 0, t - 1, n - 1);
+        fill(&mut g, n - t, 0, n - 1, n - 1);
+        let half = cells(p.corridor_width_m) / 2;
+        let (c_lo, c_hi) = (n / 2 - half, n / 2 + half);
+        if c_lo - t <= t + cells(p.door_width_m) || c_hi + t >= n - t - cells(p.door_width_m) {
+            return Err(CoreError::InvalidParameter(format!(
+                "a {} m building has no room beside a {} m corridor",
+                p.world_size_m, p.corridor_width_m
+            )));
+        }
+        let door = cells(p.door_width_m);
+        // Each side: the wall along the corridor, then the rooms' walls across.
+        for (wall_y, room_y) in [
+            (c_lo - t, (t, c_lo - t - 1)),
+            (c_hi + 1, (c_hi + 1 + t, n - t - 1)),
+        ] {
+            fill(&mut g, t, wall_y, n - t - 1, wall_y + t - 1);
+            let bounds = room_bounds(
+                rng,
+                t,
+                n - t,
+                cells(p.room_width_m.0),
+                cells(p.room_width_m.1),
+                t,
+            );
+            for (k, &(x0, x1)) in bounds.iter().enumerate() {
+                // The door onto the corridor, anywhere along the room (clear of its walls).
+                let dx = rng.gen_range(x0 + 1..=(x1 - door).max(x0 + 1));
+                fill_free(&mut g, dx, wall_y, dx + door - 1, wall_y + t - 1);
+                if let Some(&(next_x0, _)) = bounds.get(k + 1) {
+                    // The wall to the next room, and maybe a door in it.
+                    fill(&mut g, x1 + 1, room_y.0, next_x0 - 1, room_y.1);
+                    if rng.gen_bool(p.neighbour_door_probability) {
+                        let span = (room_y.1 - room_y.0 - door).max(1);
+                        let dy = room_y.0 + 1 + rng.gen_range(0..span);
+                        fill_free(
+                            &mut g,
+                            x1 + 1,
+                            dy,
+                            next_x0 - 1,
+                            (dy + door - 1).min(room_y.1),
+                        );
+                    }
+                }
+            }
+        }
+        Ok(Self {
+            name: "building".into(),
             truth: g,
         })
     }
@@ -414,5 +591,50 @@ mod tests {
             ..MazeParams::default()
         };
         assert!(World::maze(&p, &mut ChaCha8Rng::seed_from_u64(1)).is_err());
+    }
+
+    #[test]
+    fn a_building_is_an_office_floor_whose_rooms_all_connect() {
+        let p = BuildingParams::default();
+        for seed in 0..6 {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let w = World::building(&p, &mut rng).expect("building");
+            let g = &w.truth;
+            assert_eq!((g.size_x(), g.resolution_m()), (400, 0.05));
+            // The corridor along the middle is free, 1.6 m wide.
+            assert!(
+                (0..32).all(|dy| g.get(200, 184 + dy) == Cell::Free),
+                "seed {seed}"
+            );
+            // Walls are 2 cells thick: the border, and the corridor's side walls.
+            assert_eq!((g.get(1, 200), g.get(2, 200)), (Cell::Occupied, Cell::Free));
+            // Every free cell is reachable from the corridor: each room has its door.
+            let free: Vec<bool> = g.cells().iter().map(|c| *c == Cell::Free).collect();
+            let reach = crate::frontier::component_4(&free, 400, 400, (200, 200));
+            let (n_free, n_reach) = (
+                free.iter().filter(|f| **f).count(),
+                reach.iter().filter(|f| **f).count(),
+            );
+            assert_eq!(n_free, n_reach, "seed {seed}: a room without a door");
+            // There are rooms: across the lower and the upper row, the way from the left border
+            // meets a wall at least twice (a room wall, or a door in it, and the far border).
+            for y in [60usize, 340] {
+                let walls = (1..400)
+                    .filter(|&x| g.get(x - 1, y) == Cell::Free && g.get(x, y) == Cell::Occupied)
+                    .count();
+                assert!(walls >= 2, "seed {seed}, row {y}: {walls} walls");
+            }
+            let mut again = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            assert_eq!(
+                World::building(&p, &mut again).expect("again").truth,
+                w.truth
+            );
+        }
+        let bad = BuildingParams {
+            door_width_m: 4.0,
+            ..p
+        };
+        let e = World::building(&bad, &mut rand_chacha::ChaCha8Rng::seed_from_u64(1));
+        assert!(e.unwrap_err().to_string().contains("doors"));
     }
 }

@@ -274,3 +274,43 @@ fn frontiers_behind_gaps_narrower_than_the_body_end_the_run_as_out_of_reach() {
     assert_eq!(point.end_reason, EndReason::Complete);
     assert!(point.explored_fraction() > burger.explored_fraction());
 }
+
+#[test]
+fn a_burger_explores_five_office_floors_at_5_cm() {
+    use vantage_core::motion::RobotProfile;
+    let burger = RobotProfile::turtlebot3_burger();
+    for seed in 1..=5 {
+        let (world, start) = generated("building", seed).expect("building");
+        assert_eq!(world.truth.resolution_m(), 0.05);
+        let cfg = EpisodeConfig::preset(Preset::Default, 0.05).with_robot(burger.clone(), 0.05);
+        let r = run_episode(
+            &world,
+            start,
+            &mut SamplingPlanner::uniform(10),
+            &cfg,
+            &mut ChaCha8Rng::seed_from_u64(seed),
+            &mut |_| {},
+        )
+        .expect("episode runs");
+        eprintln!(
+            "burger on {}: {:?} at {:.1} min, {:.3} explored, t90 {:.1} min, {:.0} m, {} steps, {:.2} ms a step",
+            world.name,
+            r.end_reason,
+            r.end_time_s / 60.0,
+            r.explored_fraction(),
+            r.time_to_fraction(0.9).unwrap_or(f64::NAN) / 60.0,
+            r.distance_m(),
+            r.local_steps,
+            r.mean_plan_ms()
+        );
+        // The audit holds the body to its radius from every wall of the ground truth.
+        check_consistent(&r, &world.truth);
+        assert_eq!(r.end_reason, EndReason::Complete, "{}", world.name);
+        assert!(
+            r.explored_fraction() > 0.97,
+            "{}: {}",
+            world.name,
+            r.explored_fraction()
+        );
+    }
+}

@@ -187,6 +187,12 @@ impl TrainingGeometry {
         range_m: 5.0,
     };
 
+    /// Whether this is [`TrainingGeometry::PAPER`] (then a card leaves the field out, and readers
+    /// that predate it still read the card).
+    pub fn is_paper(&self) -> bool {
+        *self == Self::PAPER
+    }
+
     /// What differs between this (the model's) and a planning situation, one phrase each
     /// (relative tolerance 1e-6); empty when they agree.
     pub fn mismatches(&self, now: &TrainingGeometry) -> Vec<String> {
@@ -263,7 +269,7 @@ pub struct ModelCard {
     pub input_layout_version: String,
     /// The situation it was trained in; a consumer plans with it only in the same (cards without
     /// it: [`TrainingGeometry::PAPER`]).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "TrainingGeometry::is_paper")]
     pub trained_for: TrainingGeometry,
     /// Graph inputs, in graph order.
     pub inputs: Vec<TensorSpec>,

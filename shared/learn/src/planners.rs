@@ -64,19 +64,23 @@ fn check_geometry(name: &str, m: &LearnedModel, ctx: &PlanContext<'_>) -> Result
         fov_deg: ctx.sensor.fov_rad.to_degrees(),
         range_m: ctx.sensor.range_vox * res,
     };
-    let wrong = m.card().trained_for.mismatches(&now);
+    refuse_other_geometry(m, &now).map_err(|e| component_error(name, e))
+}
+
+/// `Err` naming every difference when `m` was trained for another situation than `now`: what a
+/// consumer checks when it loads a model (a service, from its settings) and before it feeds one.
+pub fn refuse_other_geometry(m: &LearnedModel, now: &TrainingGeometry) -> Result<(), String> {
+    let wrong = m.card().trained_for.mismatches(now);
     if wrong.is_empty() {
         return Ok(());
     }
-    Err(component_error(
-        name,
-        format!(
-            "model `{}` was trained for {}; plan at its resolution with its sensor (e.g. \
-             `--resolution {} --robot paper`), or train a model for this robot",
-            m.card().name,
-            wrong.join(", "),
-            m.card().trained_for.resolution_m
-        ),
+    Err(format!(
+        "model `{}` was trained for {}; plan at its resolution with its sensor (lab: \
+         `--resolution {} --robot paper`; runtime: `[mapper] resolution_m` and `[robot] \
+         profile`), or train a model for this robot",
+        m.card().name,
+        wrong.join(", "),
+        m.card().trained_for.resolution_m
     ))
 }
 

@@ -205,7 +205,16 @@ fn a_model_is_never_fed_a_situation_other_than_the_one_it_was_trained_in() {
         Arc::new(LearnedModel::load(&published("regression.onnx"), ModelKind::Imitation).unwrap());
     let mut imitation = ImitationSampler::new("r", r).unwrap();
     use vantage_core::planner::Sampler;
-    assert!(imitation
+    let err = imitation
         .propose(&ctx, 1, &mut ChaCha8Rng::seed_from_u64(1), &mut Vec::new())
-        .is_err());
+        .expect_err("refused");
+    assert!(err.to_string().contains("not 36×36"), "{err}");
+    let cnn = Arc::new(
+        LearnedModel::load(&published("cnn_gain_estimator.onnx"), ModelKind::GainCnn).unwrap(),
+    );
+    let err = ModelGain::new("cnn", cnn)
+        .unwrap()
+        .evaluate(&ctx, &[Candidate::new(1.0, 0.0, 0.0)], &mut Vec::new())
+        .expect_err("refused");
+    assert!(err.to_string().contains("360° of 3.5 m"), "{err}");
 }

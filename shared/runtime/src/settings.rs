@@ -153,6 +153,49 @@ pub fn robot_profile(settings: &Settings) -> Result<RobotProfile, RuntimeError> 
     })
 }
 
+/// What a deployment's planners see, from its settings: the mapper's resolution (m), the
+/// cropper's L_t edge (cells; `cropper.local_map_cells`, 0 = twice the profile's range, at most
+/// 100), and the profile's sensor (field of view in degrees, range in m). A service that loads a
+/// learned model checks the model's card against it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlanningGeometry {
+    /// Map resolution (m per cell).
+    pub resolution_m: f64,
+    /// L_t edge (cells).
+    pub local_map_cells: usize,
+    /// Sensor field of view (degrees).
+    pub fov_deg: f64,
+    /// Sensor range (m).
+    pub range_m: f64,
+}
+
+/// [`PlanningGeometry`] of `settings`.
+pub fn planning_geometry(settings: &Settings) -> Result<PlanningGeometry, RuntimeError> {
+    #[derive(Deserialize)]
+    struct Mapper {
+        resolution_m: f64,
+    }
+    #[derive(Deserialize)]
+    struct Cropper {
+        local_map_cells: usize,
+    }
+    let profile = robot_profile(settings)?;
+    let m: Mapper = section(settings, "mapper")?;
+    let c: Cropper = section(settings, "cropper")?;
+    let res = positive("mapper.resolution_m", m.resolution_m)?;
+    let cells = if c.local_map_cells == 0 {
+        vantage_core::episode::local_map_cells(&profile, res).min(100)
+    } else {
+        c.local_map_cells
+    };
+    Ok(PlanningGeometry {
+        resolution_m: res,
+        local_map_cells: cells,
+        fov_deg: profile.fov_deg,
+        range_m: profile.range_m,
+    })
+}
+
 /// The gain evaluator a user names (`gain.evaluator`, `vantage-ctl swap-gain`): `raycast`,
 /// `gain_mlp:PATH` / `gain_cnn:PATH`, or a kind with a separate `model_path`.
 pub fn parse_evaluator(kind: &str, model_path: &str) -> Result<GainEvaluator, String> {
