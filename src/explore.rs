@@ -17,7 +17,8 @@ use vantage_core::{run_episode, EpisodeConfig, EpisodeResult, Preset};
 /// Arguments of `vantage explore`.
 #[derive(Args, Debug)]
 pub struct ExploreArgs {
-    /// World: demo_maze (the authors' world), maze[:SEED], cluttered[:SEED] or a map_server FILE.yaml.
+    /// World: demo_maze (the authors' world), maze[:SEED], cluttered[:SEED], building[:SEED] (a 20 m
+    /// office floor at 0.05 m) or a map_server FILE.yaml.
     #[arg(long, default_value = "demo_maze")]
     pub world: String,
     /// Local planner: uniform, nbvp, cvae, cvae-g, cvae-gj, cvae-gcnn, uniform-g, uniform-gcnn, imitation.
