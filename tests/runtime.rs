@@ -1068,12 +1068,32 @@ fn robot_and_laptop_over_mutual_tls_through_a_lossy_link_with_a_partition() {
     let first = std::panic::catch_unwind(partition_scenario);
     let Err(payload) = first else { return };
     let message = vantage_core::panic_message(payload.as_ref()).unwrap_or_default();
-    if !message.contains("stopped answering") {
+    // Only the documented failure: the run after the heal did not end well (the exit-code
+    // assertion, which carries the robot's log), because the tracker stayed halted on a silent
+    // service until the watchdog ended the run.
+    let known = message.starts_with("assertion `left == right` failed: robot:")
+        && message.contains("still halted: no heartbeat")
+        && message.contains("watchdog: no progress")
+        && message.contains("stopped answering");
+    if !known {
         std::panic::resume_unwind(payload);
     }
+    // Keep the first attempt's logs beside the second's.
+    let dir = std::env::temp_dir().join(format!("vantage-rt-faults-{}", std::process::id()));
+    let kept = dir.with_file_name(format!(
+        "vantage-rt-faults-{}-attempt-1",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&kept);
+    let _ = std::fs::rename(&dir, &kept);
+    let tail: String = {
+        let rev: Vec<char> = message.chars().rev().take(4000).collect();
+        rev.into_iter().rev().collect()
+    };
     eprintln!(
-        "KNOWN FLAKE (issue 9): a laptop stage stayed unheard after the heal; retrying once.\n{}",
-        &message[..message.len().min(4000)]
+        "KNOWN FLAKE (issue 9): a laptop service stayed unheard after the heal; retrying once \
+         (first attempt's logs in {}).\n…{tail}",
+        kept.display()
     );
     partition_scenario();
 }

@@ -96,6 +96,14 @@ fn generate(kind: &str, seed: u64, size_m: f64) -> Result<(World, ChaCha8Rng), C
                 world_size_m: size_m,
                 ..BuildingParams::default()
             };
+            // The same cap in cells as the other generators (10 000 a side): 500 m at 0.05 m.
+            let cap_m = MAX_GENERATED_SIZE_M * p.resolution_m / MazeParams::default().resolution_m;
+            if size_m > cap_m {
+                return Err(CoreError::InvalidParameter(format!(
+                    "a building of {size_m} m at {} m a cell is more than 10 000 cells a side (at most {cap_m} m)",
+                    p.resolution_m
+                )));
+            }
             World::building(&p, &mut rng)?
         }
         other => {
@@ -112,4 +120,25 @@ fn generate(kind: &str, seed: u64, size_m: f64) -> Result<(World, ChaCha8Rng), C
 fn scale_range(r: (u32, u32), f: f64) -> (u32, u32) {
     let lo = ((r.0 as f64 * f).round() as u32).max(1);
     (lo, ((r.1 as f64 * f).round() as u32).max(lo))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_building_is_20_m_at_5_cm_and_never_larger_than_the_cell_cap() {
+        let (w, start) = generated("building", 3).expect("building");
+        assert_eq!(
+            (w.truth.size_x(), w.truth.resolution_m(), w.name.as_str()),
+            (400, 0.05, "building-3")
+        );
+        assert!(w.check_start(&start).is_ok());
+        let e = generated_sized("building", 1, 600.0)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("10 000 cells"), "{e}");
+        let e = generated("tower", 1).unwrap_err().to_string();
+        assert!(e.contains("building"), "{e}");
+    }
 }

@@ -307,16 +307,18 @@ impl World {
     ) -> Result<Self, CoreError> {
         check_range("room_width_m", params.room_width_m)?;
         let p = params;
-        let positive = [
+        let lengths = [
             ("corridor_width_m", p.corridor_width_m),
             ("wall_thickness_m", p.wall_thickness_m),
             ("door_width_m", p.door_width_m),
             ("room_width_m", p.room_width_m.0),
+            ("room_width_m", p.room_width_m.1),
         ];
-        for (key, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
+        for (key, v) in lengths {
+            if !(v.is_finite() && v > 0.0 && v <= p.world_size_m) {
                 return Err(CoreError::InvalidParameter(format!(
-                    "building `{key}` must be finite and > 0, got {v}"
+                    "building `{key}` must be finite, > 0 and at most the world's {} m, got {v}",
+                    p.world_size_m
                 )));
             }
         }
@@ -606,8 +608,16 @@ mod tests {
                 (0..32).all(|dy| g.get(200, 184 + dy) == Cell::Free),
                 "seed {seed}"
             );
-            // Walls are 2 cells thick: the border, and the corridor's side walls.
+            // Walls are 2 cells thick: the border, and the corridor's side walls (mostly wall,
+            // with a door per room).
             assert_eq!((g.get(1, 200), g.get(2, 200)), (Cell::Occupied, Cell::Free));
+            for y in [183usize, 217] {
+                let wall = (0..400).filter(|&x| g.get(x, y) == Cell::Occupied).count();
+                assert!(
+                    wall > 300 && wall < 396,
+                    "seed {seed}: corridor wall row {y}: {wall}"
+                );
+            }
             // Every free cell is reachable from the corridor: each room has its door.
             let free: Vec<bool> = g.cells().iter().map(|c| *c == Cell::Free).collect();
             let reach = crate::frontier::component_4(&free, 400, 400, (200, 200));
