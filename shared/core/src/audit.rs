@@ -73,6 +73,24 @@ fn free_cell_at(truth: &OccupancyGrid, p: Point2<f64>) -> Option<(i64, i64)> {
         .find(|&c| free(truth, c))
 }
 
+/// One driven (not teleported) segment of a trajectory with a finite length: it starts at point
+/// `i` and ends at point `i + 1` (grid coordinates), `len` voxels long.
+struct Segment {
+    i: usize,
+    a: Point2<f64>,
+    b: Point2<f64>,
+    len: f64,
+}
+
+/// The driven segments of `traj` (a non-finite one is reported by the pose checks).
+fn driven_segments(traj: &[crate::episode::TrajectoryPoint]) -> impl Iterator<Item = Segment> + '_ {
+    traj.windows(2).enumerate().filter_map(|(i, w)| {
+        let (a, b) = (w[0].pose.position, w[1].pose.position);
+        let len = (b - a).norm();
+        (!w[1].teleported && len.is_finite()).then_some(Segment { i, a, b, len })
+    })
+}
+
 /// Audits `result.trajectory` against `truth` (see the module doc).
 pub fn audit_trajectory(truth: &OccupancyGrid, result: &EpisodeResult) -> Audit {
     let mut audit = Audit::default();
@@ -96,16 +114,8 @@ pub fn audit_trajectory(truth: &OccupancyGrid, result: &EpisodeResult) -> Audit 
             });
         }
     }
-    for (i, w) in traj.windows(2).enumerate() {
-        if w[1].teleported {
-            continue;
-        }
-        let (a, b) = (w[0].pose.position, w[1].pose.position);
+    for Segment { i, a, b, len } in driven_segments(traj) {
         let d = b - a;
-        let len = d.norm();
-        if !len.is_finite() {
-            continue; // reported above
-        }
         audit.segments += 1;
         audit.driven_vox += len;
         let n = (len * SAMPLES_PER_VOXEL).ceil().max(1.0) as usize;
@@ -204,16 +214,8 @@ fn audit_clearance(
             });
         }
     }
-    for (i, w) in traj.windows(2).enumerate() {
-        if w[1].teleported {
-            continue;
-        }
-        let (a, b) = (w[0].pose.position, w[1].pose.position);
+    for Segment { i, a, b, len } in driven_segments(traj) {
         let d = b - a;
-        let len = d.norm();
-        if !len.is_finite() {
-            continue;
-        }
         let n = (len * SAMPLES_PER_VOXEL).ceil().max(1.0) as usize;
         if let Some((sample, dist)) = (1..n)
             .map(|k| a + d * (k as f64 / n as f64))
