@@ -46,7 +46,12 @@ initial_slice_len = 4096
 pub const ENV_PREFIX: &str = "VANTAGE";
 
 /// Keys whose environment value is a comma-separated list.
-const ENV_LIST_KEYS: &[&str] = &["bus.zenoh.listen", "bus.zenoh.connect"];
+const ENV_LIST_KEYS: &[&str] = &[
+    "bus.zenoh.listen",
+    "bus.zenoh.connect",
+    "ros2_bridge.connect",
+    "ros2_bridge.listen",
+];
 
 /// A settings or validation error; each names its key (or file).
 #[derive(Debug, thiserror::Error)]

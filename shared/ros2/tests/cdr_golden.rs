@@ -58,11 +58,11 @@ fn check<T: RosMessage + PartialEq + std::fmt::Debug>(g: &Golden, msg: T) {
         "{}: CDR differs from rosbags'",
         T::TYPE_NAME
     );
-    let back: T = decode(&bytes).unwrap();
+    let back: T = decode(&bytes).expect("decodes");
     assert_eq!(back, msg, "{} round trip", T::TYPE_NAME);
     let want_hash = &g.rihs01[T::TYPE_NAME];
     assert_eq!(
-        &type_hash(T::TYPE_NAME).unwrap().to_string(),
+        &type_hash(T::TYPE_NAME).expect("hash").to_string(),
         want_hash,
         "{}",
         T::TYPE_NAME

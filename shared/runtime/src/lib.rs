@@ -98,8 +98,10 @@ impl From<RuntimeError> for vantage_bus::ServiceError {
     }
 }
 
-/// The seven services, in the order that fixes their Zenoh port offsets (`up.base_port + index`).
-pub const ALL_SERVICES: [&str; 7] = [
+/// The services, in the order that fixes their Zenoh port offsets (`up.base_port + index`): the
+/// seven of the pipeline, then the ROS 2 bridge, which takes the sim bridge's place on a real
+/// robot (appended, so the other offsets stay).
+pub const ALL_SERVICES: [&str; 8] = [
     "sim-bridge",
     "mapper",
     "cropper",
@@ -107,12 +109,13 @@ pub const ALL_SERVICES: [&str; 7] = [
     "gain",
     "frontier",
     "tracker",
+    "ros2-bridge",
 ];
 
 /// The topics each service publishes (its heartbeats on `health` aside), in [`ALL_SERVICES`] order.
 /// The access control lets another host put exactly the topics of the services it runs
 /// ([`access`]); `tests/services.rs` checks the table against every service's own ports.
-pub const SERVICE_PUBLISHES: [(&str, &[&str]); 7] = [
+pub const SERVICE_PUBLISHES: [(&str, &[&str]); 8] = [
     ("sim-bridge", &["scan", "odom", "clock"]),
     ("mapper", &["map"]),
     ("cropper", &["local_map", "plan_request"]),
@@ -120,4 +123,5 @@ pub const SERVICE_PUBLISHES: [(&str, &[&str]); 7] = [
     ("gain", &["next_best_view", "gain_swap_ack"]),
     ("frontier", &["global_path"]),
     ("tracker", &["plan_request", "cmd_vel", "tracker_status"]),
+    ("ros2-bridge", &["scan", "odom"]),
 ];

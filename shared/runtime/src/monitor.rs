@@ -270,29 +270,40 @@ impl Monitor {
     }
 
     /// Writes `metrics.json` (and the final map) into `dir`. `explorable` = explorable cells of the
-    /// world from the start; `end_reason`: `complete`, `time_budget`, `stopped`, `failed` or `stalled`.
+    /// world from the start, `None` for a real robot (no ground truth: the fractions and times to
+    /// a fraction are `null`, the known cells and area are reported); `end_reason`: `complete`,
+    /// `time_budget`, `stopped`, `failed` or `stalled`.
     pub fn write_results(
         &self,
         dir: &Path,
         world: &str,
-        explorable: usize,
+        explorable: Option<usize>,
         end_reason: &str,
         extra: serde_json::Value,
     ) -> Result<serde_json::Value, RuntimeError> {
         let s = lock(&self.state);
-        let total = explorable.max(1) as f64;
-        let progress: Vec<(f64, f64)> = s
-            .series
-            .iter()
-            .map(|(t, k)| (*t, *k as f64 / total))
-            .collect();
-        let frac = progress.last().map_or(0.0, |p| p.1);
+        let progress: Vec<(f64, f64)> = match explorable {
+            Some(cells) => s
+                .series
+                .iter()
+                .map(|(t, k)| (*t, *k as f64 / cells.max(1) as f64))
+                .collect(),
+            None => Vec::new(),
+        };
+        let frac = explorable.map(|_| progress.last().map_or(0.0, |p| p.1));
         let time_to = |f: f64| progress.iter().find(|p| p.1 >= f).map(|p| p.0);
+        let known = s.last_map.as_ref().map_or(0, known_cells);
+        let cell_m2 = s
+            .last_map
+            .as_ref()
+            .map_or(0.0, |m| m.info.resolution_m.powi(2));
         let summary = serde_json::json!({
             "world": world,
             "end_reason": end_reason,
             "explored_fraction": frac,
             "explorable_cells": explorable,
+            "known_cells": known,
+            "known_area_m2": known as f64 * cell_m2,
             "time_to_90_s": time_to(0.90),
             "time_to_95_s": time_to(0.95),
             "time_to_99_s": time_to(0.99),

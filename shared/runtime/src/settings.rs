@@ -87,6 +87,27 @@ models_dir = "models"
 [frontier]
 min_frontier_cells = 3
 
+[ros2_bridge]
+key_mode = "rmw_zenoh"
+domain_id = 0
+namespace = "/"
+node_name = "vantage_bridge"
+connect = ["tcp/127.0.0.1:7447"]
+listen = []
+scan_topic = "scan"
+odom_topic = "odom"
+cmd_vel_topic = "cmd_vel"
+cmd_vel_stamped = true
+base_frame = "base_link"
+scan_from_base = [-0.032, 0.0, 0.0]
+cmd_timeout_s = 0.5
+input_timeout_s = 1.0
+publish_views = true
+view_prefix = "/vantage"
+view_frame = "odom"
+status_period_s = 1.0
+map_period_s = 1.0
+
 [tracker]
 goal_tolerance_m = 0.05
 yaw_tolerance_rad = 0.05

@@ -404,8 +404,18 @@ async fn run_inner(
     let mut monitor = None;
     let mut world_info = None;
     if spec.end_on_complete {
-        let (world, start) = WorldSpec::from_settings(&settings)?.load()?;
-        world_info = Some((world.name.clone(), world.explorable_area(&start)));
+        // A simulated robot has a ground truth to measure against; a real one (the ROS 2 bridge
+        // without the sim bridge) does not.
+        world_info = Some(
+            if spec.services.iter().any(|s| s == "ros2-bridge")
+                && !spec.services.iter().any(|s| s == "sim-bridge")
+            {
+                ("ROS 2 robot (no ground truth)".to_string(), None)
+            } else {
+                let (world, start) = WorldSpec::from_settings(&settings)?.load()?;
+                (world.name.clone(), Some(world.explorable_area(&start)))
+            },
+        );
         let bus = vantage_bus::Bus::open(bus_cfg.clone(), "up-monitor")
             .await
             .map_err(|e| RuntimeError::BadMessage(e.to_string()))?;

@@ -1,0 +1,652 @@
+//! The ROS 2 bridge: stands for a real ROS 2 robot (a TurtleBot3 on Jazzy/Kilted with
+//! rmw_zenoh, or Humble behind zenoh-bridge-ros2dds) where the sim bridge stands for the
+//! simulated one. No ROS installation: the wire is `vantage-ros2`'s.
+//!
+//! * In from ROS: `/scan` (`sensor_msgs/LaserScan`, best effort) and `/odom`
+//!   (`nav_msgs/Odometry`). Odometry is checked for jumps and kept as a short pose history; each
+//!   scan is deskewed on it (every beam at the pose of its own time) and published on Vantage's
+//!   `scan` with the sensor pose at the scan's middle; odometry goes out on `odom`. Vantage's map
+//!   frame is ROS's `odom` frame.
+//! * Out to ROS: Vantage's `cmd_vel` as `/cmd_vel` (`geometry_msgs/TwistStamped`, or `Twist` for
+//!   Humble), forward speed and yaw rate only, within the profile's limits. A zero command goes
+//!   out when Vantage's commands stop coming (`cmd_timeout_s`), when `/scan` or `/odom` go stale
+//!   (`input_timeout_s`; commands are then held back) and on shutdown.
+//! * Out for rviz2 / Foxglove: `/vantage/map` (`OccupancyGrid`, transient local),
+//!   `/vantage/candidates` (`PoseArray`), `/vantage/next_best_view` (`PoseStamped`),
+//!   `/vantage/global_path` (`nav_msgs/Path`), `/vantage/status` (`std_msgs/String`:
+//!   `exploring|global|complete|stopped explored_m2=… known_cells=…`).
+//!
+//! Bad input on any ROS topic (CDR that does not decode, a wrong encapsulation, a missing or
+//! malformed attachment under rmw_zenoh, a scan with no beams or broken geometry, an odometry jump)
+//! is counted by kind, logged at the first and every power of two, and dropped.
+
+pub mod node;
+pub mod translate;
+
+use std::time::{Duration, Instant};
+
+use nalgebra::{Isometry2, Vector2};
+use serde::Deserialize;
+use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
+use vantage_core::motion::RobotProfile;
+use vantage_msgs::{frames, topics, Header, Stamp};
+use vantage_ros2::msg as ros;
+use vantage_ros2::rmw::{check_name, qualified_topic, Attachment, KeyMode, Qos};
+use vantage_ros2::{decode, RosMessage};
+use vantage_runtime::settings::{positive, robot_profile, section};
+use vantage_runtime::RuntimeError;
+
+use crate::node::{session_config, RawSample, RosNode, RosPublisher};
+use crate::translate::{
+    deskew, planar_pose, ros_command, ros_map, ros_path, ros_pose, ros_pose_array, status_text,
+    Faults, OdomFilter, OdomVerdict, Phase, PoseHistory, RunClock,
+};
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Raw {
+    key_mode: String,
+    domain_id: u32,
+    namespace: String,
+    node_name: String,
+    connect: Vec<String>,
+    listen: Vec<String>,
+    scan_topic: String,
+    odom_topic: String,
+    cmd_vel_topic: String,
+    cmd_vel_stamped: bool,
+    base_frame: String,
+    scan_from_base: Vec<f64>,
+    cmd_timeout_s: f64,
+    input_timeout_s: f64,
+    publish_views: bool,
+    view_prefix: String,
+    view_frame: String,
+    status_period_s: f64,
+    map_period_s: f64,
+}
+
+/// `[ros2_bridge]`, validated.
+#[derive(Debug, Clone)]
+pub struct Ros2BridgeConfig {
+    /// rmw_zenoh (domain in the key) or zenoh-bridge-ros2dds (plain keys).
+    pub key_mode: KeyMode,
+    /// The node's namespace (absolute), also the namespace of relative topic names.
+    pub namespace: String,
+    /// The node's name.
+    pub node_name: String,
+    /// Zenoh endpoints to dial (the rmw_zenoh router: `tcp/127.0.0.1:7447`).
+    pub connect: Vec<String>,
+    /// Zenoh endpoints to listen on (none by default: the router relays).
+    pub listen: Vec<String>,
+    /// Fully qualified topics.
+    pub scan_topic: String,
+    /// Fully qualified odometry topic.
+    pub odom_topic: String,
+    /// Fully qualified command topic.
+    pub cmd_vel_topic: String,
+    /// `TwistStamped` (Jazzy and later) or `Twist` (Humble).
+    pub cmd_vel_stamped: bool,
+    /// `frame_id` of the outgoing commands.
+    pub base_frame: String,
+    /// The lidar's pose on the base (x m, y m, yaw rad): TurtleBot3's `base_scan` is 3.2 cm
+    /// behind `base_footprint`'s origin (URDF); the height does not matter.
+    pub base_from_scan: Isometry2<f64>,
+    /// No Vantage command for this long (s): send zero.
+    pub cmd_timeout_s: f64,
+    /// No `/scan` or `/odom` for this long (s): send zero and hold commands.
+    pub input_timeout_s: f64,
+    /// Publish `/vantage/*` for rviz2.
+    pub publish_views: bool,
+    /// Namespace of the view topics (fully qualified).
+    pub view_prefix: String,
+    /// Frame of the view topics (Vantage's map frame as ROS knows it: `odom`).
+    pub view_frame: String,
+    /// Period of `/vantage/status`, s.
+    pub status_period_s: f64,
+    /// Shortest time between two `/vantage/map` (s): a 400² map is 160 kB, and rviz2 over Wi-Fi
+    /// needs no more than one a second.
+    pub map_period_s: f64,
+    /// Limits, body and sensor.
+    pub profile: RobotProfile,
+}
+
+fn bad(key: &str, e: impl std::fmt::Display) -> RuntimeError {
+    RuntimeError::config(key, e.to_string())
+}
+
+impl Ros2BridgeConfig {
+    /// Reads and checks `[ros2_bridge]` and `[robot]`.
+    pub fn from_settings(s: &Settings) -> Result<Self, RuntimeError> {
+        let r: Raw = section(s, "ros2_bridge")?;
+        check_name("namespace", &r.namespace).map_err(|e| bad("ros2_bridge.namespace", e))?;
+        if !r.namespace.starts_with('/') {
+            return Err(bad(
+                "ros2_bridge.namespace",
+                "must be absolute (start with '/')",
+            ));
+        }
+        if r.node_name.is_empty()
+            || r.node_name.starts_with(|c: char| c.is_ascii_digit())
+            || !r
+                .node_name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_')
+        {
+            return Err(bad(
+                "ros2_bridge.node_name",
+                format!(
+                    "{:?}: letters, digits and '_', not starting with a digit",
+                    r.node_name
+                ),
+            ));
+        }
+        let topic = |key: &str, t: &str| {
+            qualified_topic(&r.namespace, t).map_err(|e| bad(&format!("ros2_bridge.{key}"), e))
+        };
+        let key_mode = match r.key_mode.as_str() {
+            "rmw_zenoh" => {
+                if r.domain_id > 232 {
+                    return Err(bad("ros2_bridge.domain_id", format!("{} is not a ROS domain id (0–232)", r.domain_id)));
+                }
+                KeyMode::RmwZenoh { domain_id: r.domain_id }
+            }
+            "ros2dds" => KeyMode::Ros2Dds { namespace: String::new() },
+            other => {
+                return Err(bad("ros2_bridge.key_mode", format!("{other:?}: \"rmw_zenoh\" (Jazzy, Kilted) or \"ros2dds\" (zenoh-bridge-ros2dds)")))
+            }
+        };
+        if r.connect.is_empty() && r.listen.is_empty() {
+            return Err(bad(
+                "ros2_bridge.connect",
+                "no endpoint: the router's, e.g. [\"tcp/127.0.0.1:7447\"]",
+            ));
+        }
+        let [x, y, yaw] = r.scan_from_base[..] else {
+            return Err(bad("ros2_bridge.scan_from_base", "[x_m, y_m, yaw_rad]"));
+        };
+        if ![x, y, yaw].iter().all(|v| v.is_finite()) || x.abs() > 5.0 || y.abs() > 5.0 {
+            return Err(bad(
+                "ros2_bridge.scan_from_base",
+                "finite, within 5 m of the base",
+            ));
+        }
+        let frame_ok = |f: &str| {
+            !f.is_empty()
+                && f.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/')
+        };
+        if !frame_ok(&r.base_frame) {
+            return Err(bad(
+                "ros2_bridge.base_frame",
+                format!("{:?} is not a frame id", r.base_frame),
+            ));
+        }
+        if !frame_ok(&r.view_frame) {
+            return Err(bad(
+                "ros2_bridge.view_frame",
+                format!("{:?} is not a frame id", r.view_frame),
+            ));
+        }
+        Ok(Self {
+            key_mode,
+            scan_topic: topic("scan_topic", &r.scan_topic)?,
+            odom_topic: topic("odom_topic", &r.odom_topic)?,
+            cmd_vel_topic: topic("cmd_vel_topic", &r.cmd_vel_topic)?,
+            view_prefix: topic("view_prefix", &r.view_prefix)?,
+            namespace: r.namespace,
+            node_name: r.node_name,
+            connect: r.connect,
+            listen: r.listen,
+            cmd_vel_stamped: r.cmd_vel_stamped,
+            base_frame: r.base_frame,
+            base_from_scan: Isometry2::new(Vector2::new(x, y), yaw),
+            cmd_timeout_s: positive("ros2_bridge.cmd_timeout_s", r.cmd_timeout_s)?,
+            input_timeout_s: positive("ros2_bridge.input_timeout_s", r.input_timeout_s)?,
+            publish_views: r.publish_views,
+            view_frame: r.view_frame,
+            status_period_s: positive("ros2_bridge.status_period_s", r.status_period_s)?,
+            map_period_s: if r.map_period_s >= 0.0 && r.map_period_s.is_finite() {
+                r.map_period_s
+            } else {
+                return Err(bad("ros2_bridge.map_period_s", "must be ≥ 0 s"));
+            },
+            profile: robot_profile(s)?,
+        })
+    }
+}
+
+/// The ROS 2 bridge service.
+pub struct Ros2Bridge {
+    cfg: Ros2BridgeConfig,
+}
+
+impl Ros2Bridge {
+    /// A bridge with this configuration.
+    pub fn new(cfg: Ros2BridgeConfig) -> Self {
+        Self { cfg }
+    }
+
+    /// From settings.
+    pub fn from_settings(s: &Settings) -> Result<Self, RuntimeError> {
+        Ok(Self::new(Ros2BridgeConfig::from_settings(s)?))
+    }
+}
+
+/// How the robot is commanded.
+enum CmdPublisher {
+    Stamped(RosPublisher<ros::TwistStamped>),
+    Plain(RosPublisher<ros::Twist>),
+}
+
+impl CmdPublisher {
+    fn send(&self, twist: ros::Twist, header: ros::Header) -> Result<(), String> {
+        match self {
+            Self::Stamped(p) => p.publish(&ros::TwistStamped { header, twist }),
+            Self::Plain(p) => p.publish(&twist),
+        }
+    }
+}
+
+/// The `/vantage/*` publishers.
+struct Views {
+    map: RosPublisher<ros::OccupancyGrid>,
+    candidates: RosPublisher<ros::PoseArray>,
+    next_best_view: RosPublisher<ros::PoseStamped>,
+    global_path: RosPublisher<ros::Path>,
+    status: RosPublisher<ros::StringMsg>,
+}
+
+/// A decoded ROS sample, or the fault kind.
+fn take<T: RosMessage>(sample: &RawSample, rmw: bool) -> Result<T, &'static str> {
+    if rmw {
+        match sample.attachment.as_deref() {
+            None => return Err("sample without the rmw_zenoh attachment"),
+            Some(a) if Attachment::decode(a).is_err() => return Err("malformed attachment"),
+            Some(_) => {}
+        }
+    }
+    decode::<T>(&sample.payload).map_err(|e| match e {
+        vantage_ros2::CdrError::NoHeader(_) => "payload shorter than the CDR header",
+        vantage_ros2::CdrError::Encapsulation(..) => "payload not plain CDR (wrong encapsulation)",
+        vantage_ros2::CdrError::TooLarge(_) => "payload over the size limit",
+        vantage_ros2::CdrError::Body { .. } => "CDR that does not decode as the type",
+        vantage_ros2::CdrError::Trailing { .. } => "CDR with bytes after the message",
+    })
+}
+
+struct State {
+    clock: RunClock,
+    history: PoseHistory,
+    odom_filter: OdomFilter,
+    faults: Faults,
+    last_scan: Option<Instant>,
+    last_odom: Option<Instant>,
+    last_cmd: Option<Instant>,
+    zero_sends_left: u32,
+    stopped_why: Option<&'static str>,
+    phase: Phase,
+    last_map: Option<vantage_msgs::OccupancyGrid>,
+    scan_seq: u64,
+    odom_seq: u64,
+}
+
+impl State {
+    fn fault(&mut self, topic: &str, kind: &'static str) {
+        if self.faults.count(kind) {
+            tracing::warn!(topic, count = self.faults.of(kind), "dropped: {kind}");
+        }
+    }
+
+    /// Why commands are held back now, if they are.
+    fn hold_reason(&self, input_timeout: Duration) -> Option<&'static str> {
+        let stale = |t: Option<Instant>| t.is_none_or(|t| t.elapsed() > input_timeout);
+        if stale(self.last_odom) {
+            Some("no /odom")
+        } else if stale(self.last_scan) {
+            Some("no /scan")
+        } else {
+            None
+        }
+    }
+}
+
+const ZERO_SENDS: u32 = 3;
+
+impl Service for Ros2Bridge {
+    fn name(&self) -> &str {
+        "ros2-bridge"
+    }
+
+    fn ports(&self) -> ServicePorts {
+        let mut subscribes = vec![topics::CMD_VEL.name()];
+        if self.cfg.publish_views {
+            subscribes.extend([
+                topics::MAP.name(),
+                topics::CANDIDATES.name(),
+                topics::NEXT_BEST_VIEW.name(),
+                topics::GLOBAL_PATH.name(),
+                topics::TRACKER_STATUS.name(),
+            ]);
+        }
+        ServicePorts {
+            subscribes,
+            publishes: vec![topics::SCAN.name(), topics::ODOM.name()],
+            waits_for: vec![format!(
+                "{} and {} from the robot (via {})",
+                self.cfg.scan_topic,
+                self.cfg.odom_topic,
+                self.cfg.connect.join(", ")
+            )],
+        }
+    }
+
+    async fn run(self, ctx: ServiceContext) -> Result<(), ServiceError> {
+        let cfg = &self.cfg;
+        let fail = |e: node::NodeError| ServiceError::Failed(e.to_string());
+        let rmw = cfg.key_mode.is_rmw_zenoh();
+        let config = session_config(&cfg.connect, &cfg.listen).map_err(fail)?;
+        let ros = RosNode::open(config, cfg.key_mode.clone(), &cfg.namespace, &cfg.node_name)
+            .await
+            .map_err(fail)?;
+        let mut scans = ros
+            .subscriber::<ros::LaserScan>(&cfg.scan_topic, Qos::SENSOR_DATA)
+            .await
+            .map_err(fail)?;
+        let mut odoms = ros
+            .subscriber::<ros::Odometry>(&cfg.odom_topic, Qos::DEFAULT)
+            .await
+            .map_err(fail)?;
+        let cmd_out = if cfg.cmd_vel_stamped {
+            CmdPublisher::Stamped(
+                ros.publisher(&cfg.cmd_vel_topic, Qos::DEFAULT)
+                    .await
+                    .map_err(fail)?,
+            )
+        } else {
+            CmdPublisher::Plain(
+                ros.publisher(&cfg.cmd_vel_topic, Qos::DEFAULT)
+                    .await
+                    .map_err(fail)?,
+            )
+        };
+        let view_topic = |t: &str| {
+            if cfg.view_prefix == "/" {
+                format!("/{t}")
+            } else {
+                format!("{}/{t}", cfg.view_prefix)
+            }
+        };
+        let views = if cfg.publish_views {
+            Some(Views {
+                map: ros
+                    .publisher(&view_topic("map"), Qos::MAP)
+                    .await
+                    .map_err(fail)?,
+                candidates: ros
+                    .publisher(&view_topic("candidates"), Qos::DEFAULT)
+                    .await
+                    .map_err(fail)?,
+                next_best_view: ros
+                    .publisher(&view_topic("next_best_view"), Qos::DEFAULT)
+                    .await
+                    .map_err(fail)?,
+                global_path: ros
+                    .publisher(&view_topic("global_path"), Qos::DEFAULT)
+                    .await
+                    .map_err(fail)?,
+                status: ros
+                    .publisher(&view_topic("status"), Qos::DEFAULT)
+                    .await
+                    .map_err(fail)?,
+            })
+        } else {
+            None
+        };
+        tracing::info!(zid = %ros.zid(), mode = ?cfg.key_mode, scan = %scans.key(), odom = %odoms.key(),
+            "ROS 2 node {}{}{} up", cfg.namespace, if cfg.namespace == "/" { "" } else { "/" }, cfg.node_name);
+
+        let bus = &ctx.bus;
+        let robot = bus.robot_id().to_string();
+        let scan_pub = bus.publisher(topics::SCAN).await?;
+        let odom_pub = bus.publisher(topics::ODOM).await?;
+        let mut cmd_in = bus.subscriber(topics::CMD_VEL).await?;
+        let mut maps = bus.subscriber(topics::MAP).await?;
+        let mut candidates = bus.subscriber(topics::CANDIDATES).await?;
+        let mut nbvs = bus.subscriber(topics::NEXT_BEST_VIEW).await?;
+        let mut paths = bus.subscriber(topics::GLOBAL_PATH).await?;
+        let mut statuses = bus.subscriber(topics::TRACKER_STATUS).await?;
+
+        let input_timeout = Duration::from_secs_f64(cfg.input_timeout_s);
+        let cmd_timeout = Duration::from_secs_f64(cfg.cmd_timeout_s);
+        let mut st = State {
+            clock: RunClock::default(),
+            history: PoseHistory::default(),
+            odom_filter: OdomFilter::new(&cfg.profile),
+            faults: Faults::default(),
+            last_scan: None,
+            last_odom: None,
+            last_cmd: None,
+            zero_sends_left: 0,
+            stopped_why: Some("waiting for /scan and /odom"),
+            phase: Phase::Stopped,
+            last_map: None,
+            scan_seq: 0,
+            odom_seq: 0,
+        };
+        let header = |st: &State, frame: &str| ros::Header {
+            stamp: st.history.latest().map_or_else(
+                || ros::Time::from_secs_f64(wall_s()),
+                |(t, _)| st.clock.ros_time(t),
+            ),
+            frame_id: frame.to_owned(),
+        };
+        let send_cmd = |st: &State, twist: ros::Twist| {
+            if let Err(e) = cmd_out.send(twist, header(st, &cfg.base_frame)) {
+                tracing::warn!("/cmd_vel: {e}");
+            }
+        };
+        let mut tick = tokio::time::interval(Duration::from_millis(100));
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let mut next_status = Instant::now();
+        let mut first_input_logged = false;
+        let map_period = Duration::from_secs_f64(cfg.map_period_s);
+        let mut last_map_sent: Option<Instant> = None;
+        // The newest map goes out at most every map_period; one held back goes out at the next
+        // tick that is due, so the last map (the transient-local history) is always the newest.
+        let mut map_pending = false;
+        let send_map_if_due = |st: &State, pending: &mut bool, sent: &mut Option<Instant>| {
+            let due = sent.is_none_or(|t| t.elapsed() >= map_period);
+            if let (Some(v), Some(m), true, true) = (&views, &st.last_map, *pending, due) {
+                *sent = Some(Instant::now());
+                *pending = false;
+                if let Err(e) = v.map.publish(&ros_map(m, header(st, &cfg.view_frame))) {
+                    tracing::debug!("{e}");
+                }
+            }
+        };
+        loop {
+            tokio::select! {
+                _ = ctx.shutdown.wait() => break,
+                s = scans.recv() => {
+                    let Some(s) = s else { break };
+                    let scan = match take::<ros::LaserScan>(&s, rmw) {
+                        Ok(m) => m,
+                        Err(kind) => { st.fault(&cfg.scan_topic, kind); continue }
+                    };
+                    let t_first = st.clock.run_time_s(&scan.header.stamp);
+                    match deskew(&scan, t_first, &st.history, &cfg.base_from_scan) {
+                        Ok(placed) => {
+                            let n = placed.ranges_m.len();
+                            let inc = f64::from(scan.angle_increment);
+                            let msg = vantage_msgs::LaserScan {
+                                header: Header::new(&robot, st.scan_seq, Stamp::sim(placed.t_s), frames::SENSOR),
+                                map_from_sensor: placed.map_from_sensor,
+                                angle_min_rad: f64::from(scan.angle_min),
+                                angle_max_rad: f64::from(scan.angle_min) + inc * (n - 1) as f64,
+                                angle_increment_rad: inc,
+                                time_increment_s: 0.0,
+                                scan_time_s: f64::from(scan.scan_time).max(0.0),
+                                range_min_m: scan.range_min,
+                                range_max_m: scan.range_max,
+                                ranges_m: placed.ranges_m,
+                            };
+                            st.scan_seq += 1;
+                            st.last_scan = Some(Instant::now());
+                            scan_pub.publish_or_count(&msg);
+                        }
+                        Err(f) => st.fault(&cfg.scan_topic, f.kind()),
+                    }
+                }
+                o = odoms.recv() => {
+                    let Some(o) = o else { break };
+                    let odom = match take::<ros::Odometry>(&o, rmw) {
+                        Ok(m) => m,
+                        Err(kind) => { st.fault(&cfg.odom_topic, kind); continue }
+                    };
+                    let Some(pose) = planar_pose(&odom.pose.pose) else {
+                        st.fault(&cfg.odom_topic, "odometry with a non-finite pose");
+                        continue;
+                    };
+                    let tw = &odom.twist.twist;
+                    if ![tw.linear.x, tw.linear.y, tw.angular.z].iter().all(|v| v.is_finite()) {
+                        st.fault(&cfg.odom_topic, "odometry with a non-finite twist");
+                        continue;
+                    }
+                    let t = st.clock.run_time_s(&odom.header.stamp);
+                    match st.odom_filter.check(t, pose) {
+                        OdomVerdict::Accept => {}
+                        OdomVerdict::Jump => { st.fault(&cfg.odom_topic, "odometry jump"); continue }
+                        OdomVerdict::Backwards => { st.fault(&cfg.odom_topic, "odometry stamp going backwards"); continue }
+                        OdomVerdict::Reset => {
+                            tracing::warn!(x = pose.translation.x, y = pose.translation.y, "odometry restarted from another origin: the map no longer lines up with it");
+                            st.history.clear();
+                        }
+                    }
+                    st.history.push(t, pose);
+                    st.last_odom = Some(Instant::now());
+                    let msg = vantage_msgs::Odometry {
+                        header: Header::new(&robot, st.odom_seq, Stamp::sim(t), frames::MAP),
+                        child_frame_id: frames::BASE_LINK.into(),
+                        map_from_robot: pose,
+                        linear_mps: Vector2::new(tw.linear.x, tw.linear.y),
+                        angular_radps: tw.angular.z,
+                    };
+                    st.odom_seq += 1;
+                    odom_pub.publish_or_count(&msg);
+                    if !first_input_logged && st.last_scan.is_some() {
+                        first_input_logged = true;
+                        tracing::info!("first /scan and /odom received: the robot is connected");
+                    }
+                }
+                c = cmd_in.recv() => {
+                    let Some(c) = c else { break };
+                    st.last_cmd = Some(Instant::now());
+                    if let Some(why) = st.hold_reason(input_timeout) {
+                        if st.faults.count("command held back: robot input stale") {
+                            tracing::warn!("command held back: {why}");
+                        }
+                        continue;
+                    }
+                    send_cmd(&st, ros_command(&c, &cfg.profile));
+                    st.zero_sends_left = 0;
+                    if st.stopped_why.take().is_some() && st.phase == Phase::Stopped {
+                        st.phase = Phase::Exploring;
+                    }
+                }
+                m = maps.recv() => {
+                    let Some(m) = m else { break };
+                    st.last_map = Some(m);
+                    map_pending = true;
+                    send_map_if_due(&st, &mut map_pending, &mut last_map_sent);
+                }
+                c = candidates.recv() => {
+                    let Some(c) = c else { break };
+                    if let Some(v) = &views {
+                        let _ = v.candidates.publish(&ros_pose_array(&c, header(&st, &cfg.view_frame)));
+                    }
+                }
+                n = nbvs.recv() => {
+                    let Some(n) = n else { break };
+                    if let Some(v) = &views {
+                        let msg = ros::PoseStamped { header: header(&st, &cfg.view_frame), pose: ros_pose(&n.map_from_goal) };
+                        let _ = v.next_best_view.publish(&msg);
+                    }
+                    if st.phase == Phase::Global { st.phase = Phase::Exploring; }
+                }
+                p = paths.recv() => {
+                    let Some(p) = p else { break };
+                    if p.poses.is_empty() {
+                        st.phase = Phase::Complete;
+                        if let Some(v) = &views {
+                            let text = status_text(st.phase, st.last_map.as_ref());
+                            tracing::info!("exploration complete: {text}");
+                            let _ = v.status.publish(&ros::StringMsg { data: text });
+                        }
+                    } else if st.phase != Phase::Complete {
+                        st.phase = Phase::Global;
+                    }
+                    if let Some(v) = &views {
+                        let _ = v.global_path.publish(&ros_path(&p, header(&st, &cfg.view_frame)));
+                    }
+                }
+                s = statuses.recv() => { if s.is_none() { break } }
+                _ = tick.tick() => {
+                    let why = st.hold_reason(input_timeout).or_else(|| {
+                        st.last_cmd.is_some_and(|t| t.elapsed() > cmd_timeout).then_some("no command from the planner")
+                    });
+                    if let Some(why) = why {
+                        if st.stopped_why.is_none() {
+                            tracing::warn!("stopping the robot: {why}");
+                            st.zero_sends_left = ZERO_SENDS;
+                            st.stopped_why = Some(why);
+                            if st.phase != Phase::Complete { st.phase = Phase::Stopped; }
+                        }
+                    }
+                    send_map_if_due(&st, &mut map_pending, &mut last_map_sent);
+                    if st.zero_sends_left > 0 {
+                        st.zero_sends_left -= 1;
+                        send_cmd(&st, ros::Twist::default());
+                    }
+                    for (what, sub) in [("scan", &scans), ("odom", &odoms)] {
+                        let lost = sub.take_dropped();
+                        if lost > 0 {
+                            tracing::warn!(topic = what, lost, "ROS samples dropped: the bridge fell behind");
+                        }
+                    }
+                    if Instant::now() >= next_status {
+                        next_status = Instant::now() + Duration::from_secs_f64(cfg.status_period_s);
+                        if let Some(v) = &views {
+                            let text = status_text(st.phase, st.last_map.as_ref());
+                            let _ = v.status.publish(&ros::StringMsg { data: text });
+                        }
+                    }
+                }
+            }
+        }
+        // Stop the robot on the way out, whatever stopped the loop.
+        for _ in 0..ZERO_SENDS {
+            send_cmd(&st, ros::Twist::default());
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        if let Some(v) = &views {
+            let last = if st.phase == Phase::Complete {
+                Phase::Complete
+            } else {
+                Phase::Stopped
+            };
+            let _ = v.status.publish(&ros::StringMsg {
+                data: status_text(last, st.last_map.as_ref()),
+            });
+        }
+        tracing::info!(faults = ?st.faults.all(), "ros2 bridge stopping: zero /cmd_vel sent");
+        Ok(())
+    }
+}
+
+fn wall_s() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
+}

@@ -1,0 +1,659 @@
+//! The bridge's translations between ROS 2 messages and Vantage's, pure and tested here:
+//!
+//! * time: ROS stamps (ns since the robot clock's epoch) → run seconds since the bridge's first
+//!   message ([`RunClock`]);
+//! * odometry: the `odom` pose of `base_footprint`, checked for jumps ([`OdomFilter`]), kept in a
+//!   short history ([`PoseHistory`]) so each beam of a scan gets the pose at its own time;
+//! * scans: a spinning lidar takes its beams over `scan_time` (0.2 s for an LDS-01 at 5 Hz; a
+//!   Burger turning at 2.84 rad/s turns 0.57 rad meanwhile). [`deskew`] moves every return into
+//!   the sensor frame at the scan's middle and bins it back on the scan's angles, so the mapper
+//!   fuses one consistent scan from one pose;
+//! * commands: Vantage's `cmd_vel` → `linear.x` and `angular.z` within the profile's limits;
+//! * views: Vantage's map, candidates, next-best view and path → rviz2's message types.
+//!
+//! Frames: Vantage's `map` frame is ROS's `odom` frame (odometry mode): the map is built in the
+//! frame the robot's odometry is in.
+
+use std::collections::{BTreeMap, VecDeque};
+
+use nalgebra::{Isometry2, Point2, Vector2};
+use vantage_core::motion::RobotProfile;
+use vantage_ros2::msg as ros;
+
+/// Run time from ROS stamps: seconds since the first stamp the bridge saw.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunClock {
+    epoch_ns: Option<i64>,
+}
+
+impl RunClock {
+    /// Seconds of `stamp` since the first stamp passed here (which becomes 0).
+    pub fn run_time_s(&mut self, stamp: &ros::Time) -> f64 {
+        let ns = stamp.as_nanos();
+        let epoch = *self.epoch_ns.get_or_insert(ns);
+        (ns - epoch) as f64 * 1e-9
+    }
+
+    /// The ROS time of run time `t_s` (for outgoing stamps); the Unix epoch before any stamp.
+    pub fn ros_time(&self, t_s: f64) -> ros::Time {
+        let ns = self.epoch_ns.unwrap_or(0) as f64 + t_s * 1e9;
+        ros::Time::from_secs_f64(ns * 1e-9)
+    }
+}
+
+/// The planar pose of a ROS pose (x, y, yaw), if every number is finite and the quaternion is
+/// not degenerate.
+pub fn planar_pose(p: &ros::Pose) -> Option<Isometry2<f64>> {
+    let q = &p.orientation;
+    let finite = [p.position.x, p.position.y, q.x, q.y, q.z, q.w]
+        .iter()
+        .all(|v| v.is_finite());
+    let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
+    (finite && norm > 1e-6)
+        .then(|| Isometry2::new(Vector2::new(p.position.x, p.position.y), q.yaw()))
+}
+
+/// A ROS pose of a planar pose.
+pub fn ros_pose(p: &Isometry2<f64>) -> ros::Pose {
+    ros::Pose::planar(p.translation.x, p.translation.y, p.rotation.angle())
+}
+
+/// A pose at a time, interpolated in a short history.
+#[derive(Debug, Clone, Default)]
+pub struct PoseHistory {
+    poses: VecDeque<(f64, Isometry2<f64>)>,
+}
+
+/// Seconds of history kept.
+const HISTORY_S: f64 = 2.0;
+
+impl PoseHistory {
+    /// Adds the pose at run time `t_s` (older or equal times are ignored).
+    pub fn push(&mut self, t_s: f64, pose: Isometry2<f64>) {
+        if self.poses.back().is_some_and(|(t, _)| *t >= t_s) {
+            return;
+        }
+        self.poses.push_back((t_s, pose));
+        while self.poses.front().is_some_and(|(t, _)| t_s - t > HISTORY_S) {
+            self.poses.pop_front();
+        }
+    }
+
+    /// Forgets every pose (after an odometry reset).
+    pub fn clear(&mut self) {
+        self.poses.clear();
+    }
+
+    /// The newest pose and its time.
+    pub fn latest(&self) -> Option<(f64, Isometry2<f64>)> {
+        self.poses.back().copied()
+    }
+
+    /// The pose at `t_s`: interpolated between the poses around it, the nearest end outside.
+    pub fn at(&self, t_s: f64) -> Option<Isometry2<f64>> {
+        let (first, last) = (self.poses.front()?, self.poses.back()?);
+        if t_s <= first.0 {
+            return Some(first.1);
+        }
+        if t_s >= last.0 {
+            return Some(last.1);
+        }
+        let i = self.poses.partition_point(|(t, _)| *t <= t_s);
+        let ((t0, a), (t1, b)) = (self.poses[i - 1], self.poses[i]);
+        let s = ((t_s - t0) / (t1 - t0)).clamp(0.0, 1.0);
+        let xy = a.translation.vector.lerp(&b.translation.vector, s);
+        let turn = (b.rotation * a.rotation.inverse()).angle();
+        Some(Isometry2::new(xy, a.rotation.angle() + s * turn))
+    }
+}
+
+/// Drops odometry that jumps (a pose the robot cannot have reached since the last one), and
+/// accepts a new origin after [`RESET_AFTER`] consistent jumped samples (the base restarted).
+#[derive(Debug, Clone)]
+pub struct OdomFilter {
+    last: Option<(f64, Isometry2<f64>)>,
+    rejected: u32,
+    max_speed_mps: f64,
+    max_yaw_rate_radps: f64,
+}
+
+/// Consecutive jumped samples after which the odometry is taken as reset.
+pub const RESET_AFTER: u32 = 5;
+
+/// What [`OdomFilter::check`] says of a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OdomVerdict {
+    /// Plausible: use it.
+    Accept,
+    /// A jump: drop it.
+    Jump,
+    /// The odometry restarted from another origin: use it, and forget the old poses.
+    Reset,
+    /// The stamp went backwards: drop it.
+    Backwards,
+}
+
+impl OdomFilter {
+    /// A filter for a robot with these limits.
+    pub fn new(profile: &RobotProfile) -> Self {
+        Self {
+            last: None,
+            rejected: 0,
+            max_speed_mps: profile.max_speed_mps,
+            max_yaw_rate_radps: profile.max_yaw_rate_radps,
+        }
+    }
+
+    /// Judges the pose at run time `t_s`. Slack: twice the limits, plus 0.25 m and 0.5 rad.
+    pub fn check(&mut self, t_s: f64, pose: Isometry2<f64>) -> OdomVerdict {
+        let Some((t0, p0)) = self.last else {
+            self.last = Some((t_s, pose));
+            return OdomVerdict::Accept;
+        };
+        if t_s < t0 {
+            return OdomVerdict::Backwards;
+        }
+        let dt = t_s - t0;
+        let moved = (pose.translation.vector - p0.translation.vector).norm();
+        let turned = (pose.rotation * p0.rotation.inverse()).angle().abs();
+        let plausible = moved <= 2.0 * self.max_speed_mps * dt + 0.25
+            && turned <= 2.0 * self.max_yaw_rate_radps * dt + 0.5;
+        if plausible {
+            self.last = Some((t_s, pose));
+            self.rejected = 0;
+            return OdomVerdict::Accept;
+        }
+        self.rejected += 1;
+        if self.rejected >= RESET_AFTER {
+            self.last = Some((t_s, pose));
+            self.rejected = 0;
+            return OdomVerdict::Reset;
+        }
+        OdomVerdict::Jump
+    }
+}
+
+/// Why a ROS scan is not used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ScanFault {
+    /// No beams.
+    NoBeams,
+    /// More beams than any lidar has.
+    TooManyBeams,
+    /// A non-finite or zero angle increment, a non-finite angle or time, or range limits that are
+    /// not `0 ≤ min < max`.
+    BadGeometry,
+    /// `intensities` is neither empty nor one per beam.
+    IntensityCount,
+    /// No odometry yet to place the scan.
+    NoPose,
+}
+
+impl ScanFault {
+    /// A short name, for the fault counters.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::NoBeams => "scan with no beams",
+            Self::TooManyBeams => "scan with more than 100 000 beams",
+            Self::BadGeometry => "scan with non-finite or inconsistent angles or limits",
+            Self::IntensityCount => "scan whose intensities do not match its ranges",
+            Self::NoPose => "scan before any odometry",
+        }
+    }
+}
+
+/// A scan placed in Vantage's map frame: the sensor's pose at the reference time and the ranges
+/// on the scan's own angles, as seen from there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlacedScan {
+    /// Run time the scan is stamped with (its middle), s.
+    pub t_s: f64,
+    /// Sensor pose in the map frame at `t_s`.
+    pub map_from_sensor: Isometry2<f64>,
+    /// Ranges, m, one per beam of the original scan (NaN where a moved return left a gap).
+    pub ranges_m: Vec<f32>,
+}
+
+/// The largest beam count accepted.
+const MAX_BEAMS: usize = 100_000;
+
+/// Checks `scan` and places it: each return at the pose of its own beam time
+/// (`t_first_s + i · time_increment`), re-expressed from the sensor pose at the scan's middle and
+/// binned back on the scan's angles (nearest bin, the nearer return wins; a full-turn scan wraps).
+/// Beams without a usable return (0, ∞, NaN, out of limits) keep their reading in their own bin.
+pub fn deskew(
+    scan: &ros::LaserScan,
+    t_first_s: f64,
+    history: &PoseHistory,
+    base_from_sensor: &Isometry2<f64>,
+) -> Result<PlacedScan, ScanFault> {
+    let n = scan.ranges.len();
+    if n == 0 {
+        return Err(ScanFault::NoBeams);
+    }
+    if n > MAX_BEAMS {
+        return Err(ScanFault::TooManyBeams);
+    }
+    if !scan.intensities.is_empty() && scan.intensities.len() != n {
+        return Err(ScanFault::IntensityCount);
+    }
+    let (a0, inc) = (f64::from(scan.angle_min), f64::from(scan.angle_increment));
+    let dt = f64::from(scan.time_increment);
+    let (rmin, rmax) = (scan.range_min, scan.range_max);
+    let geometry_ok = a0.is_finite()
+        && inc.is_finite()
+        && inc != 0.0
+        && (inc * n as f64).abs() <= std::f64::consts::TAU + inc.abs() + 1e-3
+        && dt.is_finite()
+        && rmin.is_finite()
+        && rmax.is_finite()
+        && rmin >= 0.0
+        && rmin < rmax;
+    if !geometry_ok {
+        return Err(ScanFault::BadGeometry);
+    }
+    let duration = dt.abs() * (n - 1) as f64;
+    let t_mid = t_first_s + duration / 2.0;
+    let sensor_at = |t: f64| history.at(t).map(|p| p * base_from_sensor);
+    let reference = sensor_at(t_mid).ok_or(ScanFault::NoPose)?;
+    if duration == 0.0 {
+        return Ok(PlacedScan {
+            t_s: t_mid,
+            map_from_sensor: reference,
+            ranges_m: scan.ranges.clone(),
+        });
+    }
+    let full_turn = (inc * n as f64).abs() >= std::f64::consts::TAU - inc.abs() * 1.5;
+    let ref_from_map = reference.inverse();
+    let usable = |r: f32| r.is_finite() && r >= rmin && r <= rmax && r > 0.0;
+    // Beams without a usable return keep their reading; usable beams move to their bin.
+    let mut out: Vec<f32> = scan
+        .ranges
+        .iter()
+        .map(|&r| if usable(r) { f32::NAN } else { r })
+        .collect();
+    for (i, &r) in scan.ranges.iter().enumerate().filter(|(_, r)| usable(**r)) {
+        let Some(sensor) = sensor_at(t_first_s + dt.abs() * i as f64) else {
+            continue;
+        };
+        let a = a0 + inc * i as f64;
+        let hit_map = sensor * Point2::new(f64::from(r) * a.cos(), f64::from(r) * a.sin());
+        let p = ref_from_map * hit_map;
+        let mut k = ((p.y.atan2(p.x) - a0) / inc).round();
+        if full_turn {
+            k = k.rem_euclid(n as f64);
+        }
+        if !(0.0..n as f64).contains(&k) {
+            continue;
+        }
+        let slot = &mut out[k as usize];
+        let range = p.coords.norm() as f32;
+        if slot.is_nan() || !usable(*slot) || range < *slot {
+            *slot = range;
+        }
+    }
+    Ok(PlacedScan {
+        t_s: t_mid,
+        map_from_sensor: reference,
+        ranges_m: out,
+    })
+}
+
+/// Counts bad input by kind and says when to log: the first of each kind, then at every power
+/// of two (so a flood logs a handful of lines, and every kind is seen).
+#[derive(Debug, Clone, Default)]
+pub struct Faults {
+    counts: BTreeMap<&'static str, u64>,
+}
+
+impl Faults {
+    /// Counts one fault of `kind`; true when it should be logged.
+    pub fn count(&mut self, kind: &'static str) -> bool {
+        let c = self.counts.entry(kind).or_insert(0);
+        *c += 1;
+        c.is_power_of_two()
+    }
+
+    /// How many of `kind` were counted.
+    pub fn of(&self, kind: &str) -> u64 {
+        self.counts.get(kind).copied().unwrap_or(0)
+    }
+
+    /// Every kind with its count.
+    pub fn all(&self) -> &BTreeMap<&'static str, u64> {
+        &self.counts
+    }
+}
+
+/// The ROS command for Vantage's `cmd_vel`: forward speed and yaw rate within the profile's
+/// limits (a unicycle: the sideways part is dropped); anything non-finite is 0.
+pub fn ros_command(cmd: &vantage_msgs::Twist, profile: &RobotProfile) -> ros::Twist {
+    let clamp = |v: f64, max: f64| {
+        if v.is_finite() {
+            v.clamp(-max, max)
+        } else {
+            0.0
+        }
+    };
+    ros::Twist::planar(
+        clamp(cmd.linear_mps.x, profile.max_speed_mps),
+        clamp(cmd.angular_radps, profile.max_yaw_rate_radps),
+    )
+}
+
+/// rviz2's OccupancyGrid of Vantage's map, in `frame`.
+pub fn ros_map(m: &vantage_msgs::OccupancyGrid, header: ros::Header) -> ros::OccupancyGrid {
+    ros::OccupancyGrid {
+        header,
+        info: ros::MapMetaData {
+            map_load_time: ros::Time::default(),
+            resolution: m.info.resolution_m as f32,
+            width: m.info.width,
+            height: m.info.height,
+            origin: ros_pose(&m.info.map_from_grid),
+        },
+        data: m.data.clone(),
+    }
+}
+
+/// rviz2's PoseArray of Vantage's candidates.
+pub fn ros_pose_array(c: &vantage_msgs::PoseArray, header: ros::Header) -> ros::PoseArray {
+    ros::PoseArray {
+        header,
+        poses: c.poses.iter().map(ros_pose).collect(),
+    }
+}
+
+/// rviz2's Path of Vantage's path (every pose stamped with the path's header).
+pub fn ros_path(p: &vantage_msgs::Path, header: ros::Header) -> ros::Path {
+    let poses = p
+        .poses
+        .iter()
+        .map(|q| ros::PoseStamped {
+            header: header.clone(),
+            pose: ros_pose(q),
+        })
+        .collect();
+    ros::Path { header, poses }
+}
+
+/// What the exploration is doing, for `/vantage/status`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Driving to local next-best views.
+    Exploring,
+    /// Driving a global path to a frontier.
+    Global,
+    /// Nothing left to explore.
+    Complete,
+    /// Not moving the robot: input stale, commands stale or stopped.
+    Stopped,
+}
+
+impl Phase {
+    /// The word published.
+    pub fn word(&self) -> &'static str {
+        match self {
+            Self::Exploring => "exploring",
+            Self::Global => "global",
+            Self::Complete => "complete",
+            Self::Stopped => "stopped",
+        }
+    }
+}
+
+/// The `/vantage/status` text: `<phase> explored_m2=<area> known_cells=<n>` (one line, stable
+/// keys, so `ros2 topic echo` and scripts read it alike).
+pub fn status_text(phase: Phase, map: Option<&vantage_msgs::OccupancyGrid>) -> String {
+    let (known, area) = map.map_or((0, 0.0), |m| {
+        let known = m.data.iter().filter(|v| **v >= 0).count();
+        (
+            known,
+            known as f64 * m.info.resolution_m * m.info.resolution_m,
+        )
+    });
+    format!("{} explored_m2={area:.2} known_cells={known}", phase.word())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::{PI, TAU};
+
+    fn scan_of(ranges: Vec<f32>, time_increment: f32) -> ros::LaserScan {
+        let n = ranges.len();
+        ros::LaserScan {
+            angle_min: 0.0,
+            angle_max: (TAU - TAU / n as f64) as f32,
+            angle_increment: (TAU / n as f64) as f32,
+            time_increment,
+            scan_time: 0.2,
+            range_min: 0.12,
+            range_max: 3.5,
+            ranges,
+            ..ros::LaserScan::default()
+        }
+    }
+
+    #[test]
+    fn history_interpolates_position_and_the_short_way_round() {
+        let mut h = PoseHistory::default();
+        h.push(0.0, Isometry2::new(Vector2::new(0.0, 0.0), PI - 0.1));
+        h.push(1.0, Isometry2::new(Vector2::new(1.0, 2.0), -PI + 0.1));
+        let mid = h.at(0.5).unwrap();
+        assert!((mid.translation.vector - Vector2::new(0.5, 1.0)).norm() < 1e-12);
+        // Through ±π, not through 0.
+        assert!(
+            mid.rotation.angle().abs() > PI - 1e-9,
+            "{}",
+            mid.rotation.angle()
+        );
+        assert_eq!(h.at(-5.0).unwrap().translation.x, 0.0);
+        assert_eq!(h.at(5.0).unwrap().translation.x, 1.0);
+        h.push(0.5, Isometry2::identity()); // older than the newest: ignored
+        assert_eq!(h.latest().unwrap().0, 1.0);
+        assert!(PoseHistory::default().at(0.0).is_none());
+    }
+
+    #[test]
+    fn a_turning_robot_sees_a_round_room_round_after_deskewing() {
+        // A 2 m round room around the robot, 360 beams over 0.2 s while it turns at 2.84 rad/s.
+        let n = 360;
+        let dt = 0.2 / n as f64;
+        let w = 2.84;
+        let mut h = PoseHistory::default();
+        for k in 0..=30 {
+            let t = k as f64 * 0.01;
+            h.push(t, Isometry2::new(Vector2::new(1.0, 1.0), w * t));
+        }
+        // The beam at angle a, taken at t_i, points at world angle yaw(t_i) + a; the wall at 2 m
+        // from (1, 1) is 2 m away whatever the angle: every range is 2. To see the skew, put a
+        // corner: the wall is at 1 m for world angles in [0, π/2), else 2 m.
+        let world_range = |world_angle: f64| {
+            if world_angle.rem_euclid(TAU) < PI / 2.0 {
+                1.0
+            } else {
+                2.0
+            }
+        };
+        let ranges: Vec<f32> = (0..n)
+            .map(|i| {
+                let a = TAU * i as f64 / n as f64;
+                world_range(w * dt * i as f64 + a) as f32
+            })
+            .collect();
+        let scan = scan_of(ranges.clone(), dt as f32);
+        let placed = deskew(&scan, 0.0, &h, &Isometry2::identity()).unwrap();
+        let yaw_mid = w * 0.1 * (n - 1) as f64 / n as f64;
+        assert!((placed.map_from_sensor.rotation.angle() - yaw_mid).abs() < 1e-6);
+        assert!((placed.t_s - 0.1 * (n - 1) as f64 / n as f64).abs() < 1e-6);
+        // Every placed range agrees with the world seen from the middle pose (bins off by one
+        // at the corner's edges aside), while the raw scan is off by up to 0.57 rad.
+        let wrong = |r: &[f32]| {
+            (0..n)
+                .filter(|&k| {
+                    let a = TAU * k as f64 / n as f64;
+                    !r[k].is_nan() && (f64::from(r[k]) - world_range(yaw_mid + a)).abs() > 1e-3
+                })
+                .count()
+        };
+        assert!(
+            wrong(&placed.ranges_m) <= 4,
+            "deskewed: {} wrong",
+            wrong(&placed.ranges_m)
+        );
+        assert!(wrong(&ranges) > 15, "raw: {} wrong", wrong(&ranges));
+        // Turning with the spin, the beams spread over 1.09 turns: about one bin in eleven is
+        // left empty (NaN: marks nothing) and the overlap at the wrap keeps the nearer return.
+        let gaps = placed.ranges_m.iter().filter(|r| r.is_nan()).count();
+        assert!(gaps <= n / 10, "{gaps} gaps");
+    }
+
+    #[test]
+    fn a_scan_at_rest_is_unchanged_and_markers_keep_their_bins() {
+        let mut h = PoseHistory::default();
+        h.push(0.0, Isometry2::new(Vector2::new(2.0, 3.0), 0.5));
+        let mut ranges = vec![1.5f32; 360];
+        ranges[10] = f32::INFINITY;
+        ranges[11] = 0.0;
+        ranges[12] = f32::NAN;
+        ranges[13] = 0.05; // below range_min
+        let placed = deskew(
+            &scan_of(ranges.clone(), 0.0005),
+            0.0,
+            &h,
+            &Isometry2::identity(),
+        )
+        .unwrap();
+        for (i, (a, b)) in ranges.iter().zip(&placed.ranges_m).enumerate() {
+            assert!(
+                a.to_bits() == b.to_bits() || (a - b).abs() < 1e-5,
+                "beam {i}: {a} → {b}"
+            );
+        }
+        let offset = Isometry2::new(Vector2::new(-0.032, 0.0), 0.0);
+        let placed = deskew(&scan_of(ranges, 0.0), 0.0, &h, &offset).unwrap();
+        assert!(
+            (placed.map_from_sensor.translation.vector
+                - Vector2::new(2.0 - 0.032 * 0.5f64.cos(), 3.0 - 0.032 * 0.5f64.sin()))
+            .norm()
+                < 1e-12
+        );
+    }
+
+    #[test]
+    fn bad_scans_are_refused_by_kind() {
+        let mut h = PoseHistory::default();
+        let id = Isometry2::identity();
+        assert_eq!(
+            deskew(&scan_of(vec![1.0; 4], 0.0), 0.0, &h, &id),
+            Err(ScanFault::NoPose)
+        );
+        h.push(0.0, id);
+        assert_eq!(
+            deskew(&scan_of(vec![], 0.0), 0.0, &h, &id),
+            Err(ScanFault::NoBeams)
+        );
+        let mut s = scan_of(vec![1.0; 4], 0.0);
+        s.angle_increment = 0.0;
+        assert_eq!(deskew(&s, 0.0, &h, &id), Err(ScanFault::BadGeometry));
+        s.angle_increment = f32::NAN;
+        assert_eq!(deskew(&s, 0.0, &h, &id), Err(ScanFault::BadGeometry));
+        let mut s = scan_of(vec![1.0; 4], 0.0);
+        s.range_max = 0.1;
+        assert_eq!(deskew(&s, 0.0, &h, &id), Err(ScanFault::BadGeometry));
+        let mut s = scan_of(vec![1.0; 4], 0.0);
+        s.angle_increment = 3.0; // 4 beams × 3 rad: more than a turn
+        assert_eq!(deskew(&s, 0.0, &h, &id), Err(ScanFault::BadGeometry));
+        let mut s = scan_of(vec![1.0; 4], 0.0);
+        s.intensities = vec![1.0; 3];
+        assert_eq!(deskew(&s, 0.0, &h, &id), Err(ScanFault::IntensityCount));
+        let mut s = scan_of(vec![1.0; 4], f32::INFINITY);
+        s.time_increment = f32::INFINITY;
+        assert_eq!(deskew(&s, 0.0, &h, &id), Err(ScanFault::BadGeometry));
+    }
+
+    #[test]
+    fn odometry_jumps_are_dropped_and_a_restart_is_taken_after_five() {
+        let p = RobotProfile::turtlebot3_burger();
+        let mut f = OdomFilter::new(&p);
+        let at = |x: f64| Isometry2::new(Vector2::new(x, 0.0), 0.0);
+        assert_eq!(f.check(0.0, at(0.0)), OdomVerdict::Accept);
+        assert_eq!(f.check(0.1, at(0.02)), OdomVerdict::Accept);
+        assert_eq!(f.check(0.05, at(0.02)), OdomVerdict::Backwards);
+        for k in 1..RESET_AFTER {
+            assert_eq!(
+                f.check(0.1 + 0.1 * f64::from(k), at(5.0)),
+                OdomVerdict::Jump
+            );
+        }
+        assert_eq!(f.check(1.0, at(5.0)), OdomVerdict::Reset);
+        assert_eq!(f.check(1.1, at(5.02)), OdomVerdict::Accept);
+        // A jump in yaw alone counts too.
+        assert_eq!(
+            f.check(1.2, Isometry2::new(Vector2::new(5.02, 0.0), 2.0)),
+            OdomVerdict::Jump
+        );
+    }
+
+    #[test]
+    fn commands_stay_within_the_profile_and_drop_sideways_and_nan() {
+        let p = RobotProfile::turtlebot3_burger();
+        let cmd = |vx: f64, vy: f64, w: f64| vantage_msgs::Twist {
+            header: vantage_msgs::Header::new("tb3", 0, vantage_msgs::Stamp::sim(0.0), "base_link"),
+            linear_mps: Vector2::new(vx, vy),
+            angular_radps: w,
+        };
+        let t = ros_command(&cmd(1.0, 0.5, -9.0), &p);
+        assert_eq!(
+            (t.linear.x, t.linear.y, t.angular.z),
+            (p.max_speed_mps, 0.0, -p.max_yaw_rate_radps)
+        );
+        let t = ros_command(&cmd(f64::NAN, 0.0, f64::INFINITY), &p);
+        assert_eq!((t.linear.x, t.angular.z), (0.0, 0.0));
+        let t = ros_command(&cmd(0.1, 0.0, 0.2), &p);
+        assert_eq!((t.linear.x, t.angular.z), (0.1, 0.2));
+    }
+
+    #[test]
+    fn run_time_counts_from_the_first_stamp_and_maps_back() {
+        let mut c = RunClock::default();
+        let t0 = ros::Time {
+            sec: 1_700_000_000,
+            nanosec: 500_000_000,
+        };
+        assert_eq!(c.run_time_s(&t0), 0.0);
+        let t1 = ros::Time {
+            sec: 1_700_000_002,
+            nanosec: 0,
+        };
+        assert!((c.run_time_s(&t1) - 1.5).abs() < 1e-9);
+        assert_eq!(c.ros_time(1.5), t1);
+        assert!(
+            planar_pose(&ros::Pose::planar(1.0, 2.0, 0.3))
+                .is_some_and(|p| (p.rotation.angle() - 0.3).abs() < 1e-12)
+        );
+        let mut bad = ros::Pose::planar(1.0, 2.0, 0.3);
+        bad.orientation = ros::Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 0.0,
+        };
+        assert!(planar_pose(&bad).is_none());
+        bad.orientation.w = f64::NAN;
+        assert!(planar_pose(&bad).is_none());
+    }
+
+    #[test]
+    fn faults_log_the_first_of_each_kind_then_powers_of_two() {
+        let mut f = Faults::default();
+        let logged: Vec<bool> = (0..9).map(|_| f.count("a")).collect();
+        assert_eq!(
+            logged,
+            [true, true, false, true, false, false, false, true, false]
+        );
+        assert!(f.count("b"));
+        assert_eq!((f.of("a"), f.of("b"), f.of("c")), (9, 1, 0));
+    }
+}

@@ -1,0 +1,284 @@
+//! A ROS 2 robot end to end, without ROS: an independent TurtleBot3 Burger written in Python with
+//! Zenoh's own binding and rosbags' CDR (`tests/ros2_peer/turtlebot_sim.py`: nothing of Vantage's)
+//! is the rmw_zenoh router and the robot; `vantage up deploy/turtlebot-single.toml` runs the
+//! ros2-bridge and the pipeline against it. The peer judges the run: coverage of its ground truth
+//! from the `/vantage/map` it decoded, its body never against a wall, every `/vantage/*` sample
+//! decoded, the bridge in its ROS graph, the map's transient-local history answered, a zero
+//! `/cmd_vel` at the end.
+//!
+//! The peer's Python packages (`tests/ros2_peer/requirements.txt`) go into a virtual environment
+//! under cargo's target folder the first time (from PyPI); `VANTAGE_ROS2_PEER_PYTHON` names
+//! another interpreter that has them.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use vantage_runtime::world::WorldSpec;
+
+/// The Python of the peer: `VANTAGE_ROS2_PEER_PYTHON`, else a venv made (once) under the target
+/// folder with the pinned requirements.
+fn peer_python() -> PathBuf {
+    if let Ok(p) = std::env::var("VANTAGE_ROS2_PEER_PYTHON") {
+        return PathBuf::from(p);
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("ros2-peer-venv");
+    let python = venv.join("bin/python");
+    let ready = venv.join("ready");
+    let requirements = root.join("tests/ros2_peer/requirements.txt");
+    let wanted = std::fs::read_to_string(&requirements).expect("requirements");
+    if std::fs::read_to_string(&ready).ok().as_deref() == Some(wanted.as_str()) {
+        return python;
+    }
+    let run = |cmd: &mut Command, what: &str| {
+        let out = cmd
+            .output()
+            .unwrap_or_else(|e| panic!("{what}: cannot run: {e}"));
+        assert!(
+            out.status.success(),
+            "{what} failed ({}): {}\n{}\nThe ROS 2 test needs python3 with venv and PyPI (or \
+             VANTAGE_ROS2_PEER_PYTHON naming a Python with {}).",
+            out.status,
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr),
+            requirements.display()
+        );
+    };
+    let _ = std::fs::remove_dir_all(&venv);
+    run(
+        Command::new("python3").args(["-m", "venv"]).arg(&venv),
+        "python3 -m venv",
+    );
+    run(
+        Command::new(&python)
+            .args(["-m", "pip", "install", "-q", "-r"])
+            .arg(&requirements),
+        "pip install the peer's requirements",
+    );
+    std::fs::write(&ready, wanted).expect("venv marker");
+    python
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("vantage-ros2-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("scratch dir");
+    d
+}
+
+fn tail(path: &Path) -> String {
+    let s = std::fs::read_to_string(path).unwrap_or_default();
+    let lines: Vec<&str> = s.lines().collect();
+    lines[lines.len().saturating_sub(60)..].join("\n")
+}
+
+/// A child process killed (SIGTERM, then SIGKILL) when dropped.
+struct Proc {
+    child: Child,
+    log: PathBuf,
+}
+
+impl Proc {
+    fn start(cmd: &mut Command, log: PathBuf) -> Self {
+        let f = File::create(&log).expect("log");
+        let child = cmd
+            .stdout(Stdio::from(f.try_clone().expect("log")))
+            .stderr(Stdio::from(f))
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {cmd:?}: {e}"));
+        Self { child, log }
+    }
+
+    fn wait(&mut self, timeout: Duration) -> Option<i32> {
+        let t0 = Instant::now();
+        while t0.elapsed() < timeout {
+            if let Ok(Some(s)) = self.child.try_wait() {
+                return Some(s.code().unwrap_or(-1));
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        None
+    }
+
+    fn terminate(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = Command::new("kill")
+                .arg("-TERM")
+                .arg(self.child.id().to_string())
+                .status();
+        }
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.terminate();
+        if self.wait(Duration::from_secs(15)).is_none() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+#[test]
+fn a_ros2_turtlebot_over_rmw_zenoh_explores_a_maze_with_the_pipeline() {
+    let python = peer_python();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = scratch("single");
+    // The in-memory Burger test's maze (tests/services.rs), as a map_server file for the peer.
+    let (world, start) = WorldSpec::new("maze".into(), 5, 12.0, &[])
+        .expect("spec")
+        .load()
+        .expect("world");
+    let yaml = dir.join("world.yaml");
+    vantage_core::mapfile::save_map_yaml(&world.truth, &yaml).expect("save world");
+    let s = world.truth.map_pose_from_grid(&start);
+    let (ros_port, base_port) = (free_port(), 20_000 + (std::process::id() % 20_000) as u16);
+    let stats = dir.join("peer.json");
+    let mut peer = Proc::start(
+        Command::new(&python)
+            .arg(root.join("tests/ros2_peer/turtlebot_sim.py"))
+            .arg("--map")
+            .arg(&yaml)
+            .arg("--start")
+            .args([s.translation.x, s.translation.y, s.rotation.angle()].map(|v| v.to_string()))
+            .args([
+                "--listen",
+                &format!("tcp/127.0.0.1:{ros_port}"),
+                "--rtf",
+                "8",
+                "--max-wall-s",
+                "400",
+            ])
+            .arg("--stats")
+            .arg(&stats),
+        dir.join("peer.log"),
+    );
+    let out = dir.join("out");
+    let mut up = Proc::start(
+        Command::new(env!("CARGO_BIN_EXE_vantage"))
+            .arg("up")
+            .arg(root.join("deploy/turtlebot-single.toml"))
+            .arg("--out")
+            .arg(&out)
+            .env(
+                "VANTAGE_ROS2_BRIDGE__CONNECT",
+                format!("tcp/127.0.0.1:{ros_port}"),
+            )
+            .env("VANTAGE_UP__BASE_PORT", base_port.to_string())
+            .env("VANTAGE_UP__TIME_BUDGET_S", "360")
+            .env("VANTAGE_BUS__ICEORYX2__DOMAIN", format!("vros{base_port}"))
+            .env(
+                "VANTAGE_MAPPER__SNAPSHOT_PATH",
+                dir.join("snapshot.bin").display().to_string(),
+            ),
+        dir.join("up.log"),
+    );
+    let code = up.wait(Duration::from_secs(420));
+    peer.terminate();
+    let peer_code = peer.wait(Duration::from_secs(30));
+    let logs = format!(
+        "--- up.log\n{}\n--- peer.log\n{}",
+        tail(&up.log),
+        tail(&peer.log)
+    );
+    assert_eq!(code, Some(0), "vantage up did not complete:\n{logs}");
+    assert_eq!(peer_code, Some(0), "the peer failed:\n{logs}");
+    let st: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).expect("peer stats"))
+            .expect("stats json");
+    eprintln!("peer: {st:#}");
+    let f = |k: &str| st[k].as_f64().unwrap_or(f64::NAN);
+    let burger = vantage_core::motion::RobotProfile::turtlebot3_burger();
+    assert!(
+        f("explored_fraction") >= 0.95,
+        "explored {:.3} of the peer's ground truth\n{logs}",
+        f("explored_fraction")
+    );
+    assert_eq!(
+        f("blocked_steps"),
+        0.0,
+        "the body was driven against a wall\n{logs}"
+    );
+    assert!(
+        f("min_clearance_m") > burger.radius_m,
+        "closest wall {} m\n{logs}",
+        f("min_clearance_m")
+    );
+    assert!(f("cmd_vel_received") > 100.0, "{st}");
+    assert_eq!(
+        (f("cmd_vel_bad"), f("cmd_vel_without_attachment")),
+        (0.0, 0.0),
+        "{st}"
+    );
+    assert!(
+        f("max_cmd_v") <= burger.max_speed_mps + 1e-9
+            && f("max_cmd_w") <= burger.max_yaw_rate_radps + 1e-9,
+        "{st}"
+    );
+    assert!(
+        f("zeros_after_complete") >= 1.0,
+        "no zero /cmd_vel after completion: {st}"
+    );
+    for view in [
+        "map",
+        "candidates",
+        "next_best_view",
+        "global_path",
+        "status",
+    ] {
+        assert!(
+            st["views"][view].as_u64().unwrap_or(0) > 0,
+            "no /vantage/{view} decoded: {st}"
+        );
+    }
+    assert_eq!(
+        st["view_errors"],
+        serde_json::json!({}),
+        "undecodable /vantage/* samples: {st}"
+    );
+    assert!(st["status_complete"].as_bool().unwrap_or(false), "{st}");
+    assert!(
+        f("map_history_replies") >= 1.0,
+        "/vantage/map's transient-local history not answered: {st}"
+    );
+    let graph: Vec<&str> = st["graph"]
+        .as_array()
+        .expect("graph")
+        .iter()
+        .filter_map(|k| k.as_str())
+        .collect();
+    for needle in [
+        "/NN/%/%/vantage_bridge",
+        "/MS/%/%/vantage_bridge/%scan/sensor_msgs::msg::dds_::LaserScan_/RIHS01_64c19139",
+        "/MS/%/%/vantage_bridge/%odom/nav_msgs::msg::dds_::Odometry_/",
+        "/MP/%/%/vantage_bridge/%cmd_vel/geometry_msgs::msg::dds_::TwistStamped_/",
+        "/MP/%/%/vantage_bridge/%vantage%map/nav_msgs::msg::dds_::OccupancyGrid_/RIHS01_8d348150",
+    ] {
+        assert!(
+            graph.iter().any(|k| k.contains(needle)),
+            "the ROS graph lacks {needle}: {graph:#?}"
+        );
+    }
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).expect("metrics"))
+            .expect("json");
+    assert_eq!(metrics["summary"]["end_reason"], "complete");
+    assert!(
+        metrics["summary"]["explored_fraction"].is_null(),
+        "a real robot has no ground truth: {metrics}"
+    );
+    assert!(
+        metrics["summary"]["known_area_m2"].as_f64().unwrap_or(0.0) > 20.0,
+        "{metrics}"
+    );
+}
