@@ -122,6 +122,8 @@ fn allowed() -> BTreeMap<String, BTreeSet<&'static str>> {
     };
     set("vantage-core", &[]);
     set("vantage-msgs", &[]);
+    // ROS 2's wire (message structs, CDR, type hashes, rmw_zenoh keys): pure, nothing of ours.
+    set("vantage-ros2", &[]);
     set("vantage-bus", &["vantage-msgs"]);
     set("vantage-learn", &["vantage-core"]);
     set("vantage-train", &["vantage-core", "vantage-learn"]);
@@ -143,6 +145,7 @@ fn allowed() -> BTreeMap<String, BTreeSet<&'static str>> {
             "vantage-msgs",
             "vantage-bus",
             "vantage-runtime",
+            "vantage-ros2",
         ],
     );
     for s in SERVICES {
@@ -155,6 +158,9 @@ fn allowed() -> BTreeMap<String, BTreeSet<&'static str>> {
         let mut v: Vec<&'static str> = base.to_vec();
         if s == "sampler" || s == "gain" {
             v.push("vantage-learn");
+        }
+        if s == "ros2-bridge" {
+            v.push("vantage-ros2");
         }
         set(&format!("vantage-{s}"), &v);
     }
@@ -234,6 +240,11 @@ fn only_training_reaches_burn_and_only_the_runtime_reaches_a_transport() {
     let msgs = ws.reaches("vantage-msgs");
     for banned in ["zenoh", "iceoryx2", "tokio", "tract-onnx"] {
         assert!(!msgs.contains(banned), "vantage-msgs reaches {banned}");
+    }
+    // ROS 2's wire types are pure too: the bridge moves them, the recorder reuses them.
+    let ros2 = ws.reaches("vantage-ros2");
+    for banned in ["zenoh", "iceoryx2", "tokio"] {
+        assert!(!ros2.contains(banned), "vantage-ros2 reaches {banned}");
     }
 }
 

@@ -142,7 +142,8 @@ fn a_ros2_turtlebot_over_rmw_zenoh_explores_a_maze_with_the_pipeline() {
     let yaml = dir.join("world.yaml");
     vantage_core::mapfile::save_map_yaml(&world.truth, &yaml).expect("save world");
     let s = world.truth.map_pose_from_grid(&start);
-    let (ros_port, base_port) = (free_port(), 20_000 + (std::process::id() % 20_000) as u16);
+    // Vantage's own ports below the ephemeral range that free_port draws from.
+    let (ros_port, base_port) = (free_port(), 20_000 + (std::process::id() % 10_000) as u16);
     let stats = dir.join("peer.json");
     let mut peer = Proc::start(
         Command::new(&python)
@@ -228,6 +229,17 @@ fn a_ros2_turtlebot_over_rmw_zenoh_explores_a_maze_with_the_pipeline() {
     assert!(
         f("zeros_after_complete") >= 1.0,
         "no zero /cmd_vel after completion: {st}"
+    );
+    assert_eq!(
+        st["last_cmd"],
+        serde_json::json!([0.0, 0.0]),
+        "the last command was not a stop: {st}"
+    );
+    // The status reaches the peer within a tick of the empty global path; the tracker has stopped
+    // by then, at most one command in flight may still move.
+    assert!(
+        f("moving_after_complete_s") < 1.0,
+        "moving commands after completion: {st}"
     );
     for view in [
         "map",

@@ -240,7 +240,18 @@ fn the_access_control_table_lists_what_each_service_publishes() {
                 .expect("tracker")
                 .ports(),
         ),
+        (
+            "ros2-bridge",
+            vantage_ros2_bridge::Ros2Bridge::from_settings(&s)
+                .expect("ros2-bridge")
+                .ports(),
+        ),
     ];
+    assert_eq!(
+        ports.len(),
+        vantage_runtime::ALL_SERVICES.len(),
+        "a service without a row here"
+    );
     assert_eq!(
         vantage_runtime::SERVICE_PUBLISHES.map(|(s, _)| s),
         vantage_runtime::ALL_SERVICES

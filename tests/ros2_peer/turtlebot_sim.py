@@ -184,7 +184,7 @@ class Robot:
             "max_cmd_v": 0.0, "max_cmd_w": 0.0, "blocked_steps": 0, "min_clearance_m": 1e9,
             "distance_m": 0.0, "sim_time_s": 0.0, "views": {}, "view_errors": {},
             "map_history_replies": 0, "status_complete": False, "last_status": "",
-            "graph": [], "zeros_after_complete": 0, "explored_fraction": 0.0, "scans": 0, "odoms": 0,
+            "graph": [], "zeros_after_complete": 0, "moving_after_complete_s": 0.0, "last_cmd": None, "explored_fraction": 0.0, "scans": 0, "odoms": 0,
         }
         self.last_map = None
         self.noise = np.random.default_rng(7)
@@ -244,6 +244,10 @@ class Robot:
             self.stats["max_cmd_w"] = max(self.stats["max_cmd_w"], abs(w))
             if self.complete_at is not None and v == 0.0 and w == 0.0:
                 self.stats["zeros_after_complete"] += 1
+            if self.complete_at is not None and (v != 0.0 or w != 0.0):
+                self.stats["moving_after_complete_s"] = max(
+                    self.stats["moving_after_complete_s"], time.monotonic() - self.complete_at)
+            self.stats["last_cmd"] = [v, w]
             self.cmd = (v, w)
 
     def on_view(self, name, ty, sample):

@@ -57,6 +57,7 @@ struct Raw {
     cmd_vel_stamped: bool,
     base_frame: String,
     scan_from_base: Vec<f64>,
+    scan_stamp: String,
     cmd_timeout_s: f64,
     input_timeout_s: f64,
     publish_views: bool,
@@ -92,6 +93,9 @@ pub struct Ros2BridgeConfig {
     /// The lidar's pose on the base (x m, y m, yaw rad): TurtleBot3's `base_scan` is 3.2 cm
     /// behind `base_footprint`'s origin (URDF); the height does not matter.
     pub base_from_scan: Isometry2<f64>,
+    /// What a scan's `header.stamp` is: the first beam's time (the message definition; true of
+    /// most drivers) or the last beam's (a driver stamping when the turn is complete).
+    pub scan_stamp_is_last_beam: bool,
     /// No Vantage command for this long (s): send zero.
     pub cmd_timeout_s: f64,
     /// No `/scan` or `/odom` for this long (s): send zero and hold commands.
@@ -113,6 +117,18 @@ pub struct Ros2BridgeConfig {
 
 fn bad(key: &str, e: impl std::fmt::Display) -> RuntimeError {
     RuntimeError::config(key, e.to_string())
+}
+
+/// The longest timeout or period accepted, s.
+const MAX_PERIOD_S: f64 = 3600.0;
+
+/// A timeout or period: positive and at most an hour.
+fn seconds(key: &str, v: f64) -> Result<f64, RuntimeError> {
+    let v = positive(key, v)?;
+    if v > MAX_PERIOD_S {
+        return Err(bad(key, format!("{v} s is more than {MAX_PERIOD_S} s")));
+    }
+    Ok(v)
 }
 
 impl Ros2BridgeConfig {
@@ -201,15 +217,25 @@ impl Ros2BridgeConfig {
             cmd_vel_stamped: r.cmd_vel_stamped,
             base_frame: r.base_frame,
             base_from_scan: Isometry2::new(Vector2::new(x, y), yaw),
-            cmd_timeout_s: positive("ros2_bridge.cmd_timeout_s", r.cmd_timeout_s)?,
-            input_timeout_s: positive("ros2_bridge.input_timeout_s", r.input_timeout_s)?,
+            scan_stamp_is_last_beam: match r.scan_stamp.as_str() {
+                "first_beam" => false,
+                "last_beam" => true,
+                other => {
+                    return Err(bad(
+                        "ros2_bridge.scan_stamp",
+                        format!("{other:?}: \"first_beam\" or \"last_beam\""),
+                    ))
+                }
+            },
+            cmd_timeout_s: seconds("ros2_bridge.cmd_timeout_s", r.cmd_timeout_s)?,
+            input_timeout_s: seconds("ros2_bridge.input_timeout_s", r.input_timeout_s)?,
             publish_views: r.publish_views,
             view_frame: r.view_frame,
-            status_period_s: positive("ros2_bridge.status_period_s", r.status_period_s)?,
-            map_period_s: if r.map_period_s >= 0.0 && r.map_period_s.is_finite() {
+            status_period_s: seconds("ros2_bridge.status_period_s", r.status_period_s)?,
+            map_period_s: if (0.0..=MAX_PERIOD_S).contains(&r.map_period_s) {
                 r.map_period_s
             } else {
-                return Err(bad("ros2_bridge.map_period_s", "must be ≥ 0 s"));
+                return Err(bad("ros2_bridge.map_period_s", "must be 0–3600 s"));
             },
             profile: robot_profile(s)?,
         })
@@ -244,6 +270,22 @@ impl CmdPublisher {
         match self {
             Self::Stamped(p) => p.publish(&ros::TwistStamped { header, twist }),
             Self::Plain(p) => p.publish(&twist),
+        }
+    }
+}
+
+/// Sends a zero command when dropped: the robot is stopped however the service loop ends, a
+/// panic included.
+struct StopOnDrop<'a>(&'a CmdPublisher, &'a str);
+
+impl Drop for StopOnDrop<'_> {
+    fn drop(&mut self) {
+        let header = ros::Header {
+            stamp: ros::Time::from_secs_f64(wall_s()),
+            frame_id: self.1.to_owned(),
+        };
+        if let Err(e) = self.0.send(ros::Twist::default(), header) {
+            tracing::warn!("/cmd_vel (stop): {e}");
         }
     }
 }
@@ -285,6 +327,7 @@ struct State {
     last_cmd: Option<Instant>,
     zero_sends_left: u32,
     stopped_why: Option<&'static str>,
+    odometry_reset: bool,
     phase: Phase,
     last_map: Option<vantage_msgs::OccupancyGrid>,
     scan_seq: u64,
@@ -301,7 +344,9 @@ impl State {
     /// Why commands are held back now, if they are.
     fn hold_reason(&self, input_timeout: Duration) -> Option<&'static str> {
         let stale = |t: Option<Instant>| t.is_none_or(|t| t.elapsed() > input_timeout);
-        if stale(self.last_odom) {
+        if self.odometry_reset {
+            Some("odometry restarted from another origin: the map no longer lines up (restart the run)")
+        } else if stale(self.last_odom) {
             Some("no /odom")
         } else if stale(self.last_scan) {
             Some("no /scan")
@@ -311,7 +356,14 @@ impl State {
     }
 }
 
+/// Zero commands sent when the planner stops commanding (then the bridge is quiet, so a person
+/// may take over with a teleop); while the robot's input is stale, zero goes out at every tick.
 const ZERO_SENDS: u32 = 3;
+
+/// The largest `/scan` sample accepted: 100 000 beams of range and intensity, with room.
+const MAX_SCAN_BYTES: usize = 1 << 20;
+/// The largest `/odom` sample accepted (one is 700 bytes with frame names).
+const MAX_ODOM_BYTES: usize = 64 << 10;
 
 impl Service for Ros2Bridge {
     fn name(&self) -> &str {
@@ -350,22 +402,22 @@ impl Service for Ros2Bridge {
             .await
             .map_err(fail)?;
         let mut scans = ros
-            .subscriber::<ros::LaserScan>(&cfg.scan_topic, Qos::SENSOR_DATA)
+            .subscriber::<ros::LaserScan>(&cfg.scan_topic, Qos::SENSOR_DATA, MAX_SCAN_BYTES)
             .await
             .map_err(fail)?;
         let mut odoms = ros
-            .subscriber::<ros::Odometry>(&cfg.odom_topic, Qos::DEFAULT)
+            .subscriber::<ros::Odometry>(&cfg.odom_topic, Qos::DEFAULT, MAX_ODOM_BYTES)
             .await
             .map_err(fail)?;
         let cmd_out = if cfg.cmd_vel_stamped {
             CmdPublisher::Stamped(
-                ros.publisher(&cfg.cmd_vel_topic, Qos::DEFAULT)
+                ros.command_publisher(&cfg.cmd_vel_topic, Qos::DEFAULT)
                     .await
                     .map_err(fail)?,
             )
         } else {
             CmdPublisher::Plain(
-                ros.publisher(&cfg.cmd_vel_topic, Qos::DEFAULT)
+                ros.command_publisher(&cfg.cmd_vel_topic, Qos::DEFAULT)
                     .await
                     .map_err(fail)?,
             )
@@ -429,6 +481,7 @@ impl Service for Ros2Bridge {
             last_cmd: None,
             zero_sends_left: 0,
             stopped_why: Some("waiting for /scan and /odom"),
+            odometry_reset: false,
             phase: Phase::Stopped,
             last_map: None,
             scan_seq: 0,
@@ -446,6 +499,7 @@ impl Service for Ros2Bridge {
                 tracing::warn!("/cmd_vel: {e}");
             }
         };
+        let _stop_on_drop = StopOnDrop(&cmd_out, &cfg.base_frame);
         let mut tick = tokio::time::interval(Duration::from_millis(100));
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let mut next_status = Instant::now();
@@ -474,7 +528,9 @@ impl Service for Ros2Bridge {
                         Ok(m) => m,
                         Err(kind) => { st.fault(&cfg.scan_topic, kind); continue }
                     };
-                    let t_first = st.clock.run_time_s(&scan.header.stamp);
+                    let t_stamp = st.clock.run_time_s(&scan.header.stamp);
+                    let span = f64::from(scan.time_increment).abs() * scan.ranges.len().saturating_sub(1) as f64;
+                    let t_first = if cfg.scan_stamp_is_last_beam && span.is_finite() { t_stamp - span } else { t_stamp };
                     match deskew(&scan, t_first, &st.history, &cfg.base_from_scan) {
                         Ok(placed) => {
                             let n = placed.ranges_m.len();
@@ -521,6 +577,7 @@ impl Service for Ros2Bridge {
                         OdomVerdict::Reset => {
                             tracing::warn!(x = pose.translation.x, y = pose.translation.y, "odometry restarted from another origin: the map no longer lines up with it");
                             st.history.clear();
+                            st.odometry_reset = true;
                         }
                     }
                     st.history.push(t, pose);
@@ -604,14 +661,18 @@ impl Service for Ros2Bridge {
                         }
                     }
                     send_map_if_due(&st, &mut map_pending, &mut last_map_sent);
-                    if st.zero_sends_left > 0 {
-                        st.zero_sends_left -= 1;
+                    let blind = st.hold_reason(input_timeout).is_some() && st.last_cmd.is_some();
+                    if st.zero_sends_left > 0 || blind {
+                        st.zero_sends_left = st.zero_sends_left.saturating_sub(1);
                         send_cmd(&st, ros::Twist::default());
                     }
                     for (what, sub) in [("scan", &scans), ("odom", &odoms)] {
                         let lost = sub.take_dropped();
                         if lost > 0 {
                             tracing::warn!(topic = what, lost, "ROS samples dropped: the bridge fell behind");
+                        }
+                        for _ in 0..sub.take_oversize() {
+                            st.fault(what, "sample over the size limit");
                         }
                     }
                     if Instant::now() >= next_status {
@@ -649,4 +710,148 @@ fn wall_s() -> f64 {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs_f64())
         .unwrap_or(0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vantage_runtime::settings::from_toml;
+
+    #[test]
+    fn the_turtlebot_deploy_files_configure_the_bridge() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        for f in ["deploy/turtlebot-single.toml", "deploy/turtlebot.toml"] {
+            let s = vantage_runtime::settings::load(Some(&root.join(f))).expect(f);
+            let c = Ros2BridgeConfig::from_settings(&s).unwrap_or_else(|e| panic!("{f}: {e}"));
+            assert_eq!(c.key_mode, KeyMode::RmwZenoh { domain_id: 0 }, "{f}");
+            assert_eq!(
+                (c.scan_topic.as_str(), c.cmd_vel_topic.as_str()),
+                ("/scan", "/cmd_vel")
+            );
+            assert_eq!(c.profile.name, "turtlebot3-burger", "{f}");
+            assert!(c.cmd_vel_stamped);
+            let up = vantage_runtime::deploy::UpSpec::from_settings(&s).expect(f);
+            assert!(up.services.iter().any(|s| s == "ros2-bridge"), "{f}");
+        }
+    }
+
+    #[test]
+    fn bad_settings_name_their_key() {
+        for (toml, key) in [
+            ("[ros2_bridge]\nkey_mode = \"dds\"", "ros2_bridge.key_mode"),
+            ("[ros2_bridge]\ndomain_id = 300", "ros2_bridge.domain_id"),
+            (
+                "[ros2_bridge]\nnamespace = \"tb3\"",
+                "ros2_bridge.namespace",
+            ),
+            (
+                "[ros2_bridge]\nnamespace = \"/tb3/\"",
+                "ros2_bridge.namespace",
+            ),
+            (
+                "[ros2_bridge]\nnode_name = \"vantage-bridge\"",
+                "ros2_bridge.node_name",
+            ),
+            (
+                "[ros2_bridge]\nscan_topic = \"scan//x\"",
+                "ros2_bridge.scan_topic",
+            ),
+            ("[ros2_bridge]\nconnect = []", "ros2_bridge.connect"),
+            (
+                "[ros2_bridge]\nscan_from_base = [0.0, 0.0]",
+                "ros2_bridge.scan_from_base",
+            ),
+            (
+                "[ros2_bridge]\nscan_from_base = [0.0, 0.0, nan]",
+                "ros2_bridge.scan_from_base",
+            ),
+            (
+                "[ros2_bridge]\ncmd_timeout_s = 0.0",
+                "ros2_bridge.cmd_timeout_s",
+            ),
+            (
+                "[ros2_bridge]\ninput_timeout_s = -1.0",
+                "ros2_bridge.input_timeout_s",
+            ),
+            (
+                "[ros2_bridge]\nmap_period_s = inf",
+                "ros2_bridge.map_period_s",
+            ),
+            ("[ros2_bridge]\nview_frame = \"\"", "ros2_bridge.view_frame"),
+            (
+                "[ros2_bridge]\nscan_stamp = \"middle\"",
+                "ros2_bridge.scan_stamp",
+            ),
+            (
+                "[ros2_bridge]\ncmd_timeout_s = 1e300",
+                "ros2_bridge.cmd_timeout_s",
+            ),
+            (
+                "[ros2_bridge]\nstatus_period_s = 7200.0",
+                "ros2_bridge.status_period_s",
+            ),
+            ("[ros2_bridge]\nunknown_key = 1", "unknown_key"),
+        ] {
+            let s = from_toml(toml).expect("toml");
+            let e = Ros2BridgeConfig::from_settings(&s)
+                .err()
+                .unwrap_or_else(|| panic!("{toml} accepted"))
+                .to_string();
+            assert!(e.contains(key), "{toml}: {e}");
+        }
+        let s =
+            from_toml("[ros2_bridge]\nnamespace = \"/tb3\"\nodom_topic = \"/odom\"").expect("toml");
+        let c = Ros2BridgeConfig::from_settings(&s).expect("valid");
+        assert_eq!(
+            (c.scan_topic.as_str(), c.odom_topic.as_str()),
+            ("/tb3/scan", "/odom")
+        );
+        assert_eq!(c.view_prefix, "/vantage");
+    }
+
+    fn raw(payload: Vec<u8>, attachment: Option<Vec<u8>>) -> RawSample {
+        RawSample {
+            payload,
+            attachment,
+        }
+    }
+
+    #[test]
+    fn samples_without_the_attachment_or_with_bad_cdr_are_refused_by_kind() {
+        let good = vantage_ros2::encode(&ros::Odometry::default());
+        let att = Attachment {
+            sequence: 1,
+            source_timestamp_ns: 0,
+            gid: [1; 16],
+        }
+        .encode()
+        .to_vec();
+        assert!(take::<ros::Odometry>(&raw(good.clone(), Some(att.clone())), true).is_ok());
+        assert!(
+            take::<ros::Odometry>(&raw(good.clone(), None), false).is_ok(),
+            "ros2dds: no attachment"
+        );
+        assert_eq!(
+            take::<ros::Odometry>(&raw(good.clone(), None), true).err(),
+            Some("sample without the rmw_zenoh attachment")
+        );
+        assert_eq!(
+            take::<ros::Odometry>(&raw(good.clone(), Some(att[..20].to_vec())), true).err(),
+            Some("malformed attachment")
+        );
+        assert_eq!(
+            take::<ros::Odometry>(&raw(good[..40].to_vec(), Some(att.clone())), true).err(),
+            Some("CDR that does not decode as the type")
+        );
+        let mut other = good.clone();
+        other[1] = 3;
+        assert_eq!(
+            take::<ros::Odometry>(&raw(other, Some(att.clone())), true).err(),
+            Some("payload not plain CDR (wrong encapsulation)")
+        );
+        assert_eq!(
+            take::<ros::Odometry>(&raw(vec![0, 1], Some(att)), true).err(),
+            Some("payload shorter than the CDR header")
+        );
+    }
 }

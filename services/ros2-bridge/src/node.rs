@@ -173,6 +173,27 @@ impl RosNode {
         topic: &str,
         qos: Qos,
     ) -> Result<RosPublisher<T>, NodeError> {
+        self.publisher_with(topic, qos, zenoh::qos::Priority::default())
+            .await
+    }
+
+    /// A publisher for commands: Zenoh's real-time priority, sent at once (express), so a large
+    /// map on the same session never holds a stop command back.
+    pub async fn command_publisher<T: RosMessage>(
+        &self,
+        topic: &str,
+        qos: Qos,
+    ) -> Result<RosPublisher<T>, NodeError> {
+        self.publisher_with(topic, qos, zenoh::qos::Priority::RealTime)
+            .await
+    }
+
+    async fn publisher_with<T: RosMessage>(
+        &self,
+        topic: &str,
+        qos: Qos,
+        priority: zenoh::qos::Priority,
+    ) -> Result<RosPublisher<T>, NodeError> {
         let key = self.data_key(topic, T::TYPE_NAME)?;
         let (token, gid) = self
             .endpoint_token(EntityKind::Publisher, topic, T::TYPE_NAME, &qos)
@@ -181,6 +202,8 @@ impl RosNode {
             .session
             .declare_publisher(key.clone())
             .congestion_control(zenoh::qos::CongestionControl::Drop)
+            .priority(priority)
+            .express(priority == zenoh::qos::Priority::RealTime)
             .await
             .map_err(nerr("declaring a publisher on", &key))?;
         let last: LastSample = Arc::default();
@@ -235,6 +258,7 @@ impl RosNode {
         &self,
         topic: &str,
         qos: Qos,
+        max_bytes: usize,
     ) -> Result<RosSubscriber, NodeError> {
         let key = self.data_key(topic, T::TYPE_NAME)?;
         let (token, _) = self
@@ -242,11 +266,19 @@ impl RosNode {
             .await?;
         let (tx, rx) = mpsc::channel(QUEUE);
         let dropped = Arc::new(AtomicU32::new(0));
+        let oversize = Arc::new(AtomicU32::new(0));
         let lost = dropped.clone();
+        let too_large = oversize.clone();
         let subscriber = self
             .session
             .declare_subscriber(key.clone())
             .callback(move |sample| {
+                // Refused before it is copied: a bad publisher cannot make the bridge hold
+                // gigabytes in its queue.
+                if sample.payload().len() > max_bytes {
+                    too_large.fetch_add(1, Ordering::Relaxed);
+                    return;
+                }
                 let raw = RawSample {
                     payload: sample.payload().to_bytes().into_owned(),
                     attachment: sample.attachment().map(|a| a.to_bytes().into_owned()),
@@ -261,6 +293,7 @@ impl RosNode {
             rx,
             key,
             dropped,
+            oversize,
             _subscriber: subscriber,
             _token: token,
         })
@@ -327,6 +360,7 @@ pub struct RosSubscriber {
     rx: mpsc::Receiver<RawSample>,
     key: String,
     dropped: Arc<AtomicU32>,
+    oversize: Arc<AtomicU32>,
     _subscriber: zenoh::pubsub::Subscriber<()>,
     _token: Option<zenoh::liveliness::LivelinessToken>,
 }
@@ -345,5 +379,10 @@ impl RosSubscriber {
     /// Samples dropped because the queue was full, since the last call.
     pub fn take_dropped(&self) -> u32 {
         self.dropped.swap(0, Ordering::Relaxed)
+    }
+
+    /// Samples refused as larger than the subscription's limit, since the last call.
+    pub fn take_oversize(&self) -> u32 {
+        self.oversize.swap(0, Ordering::Relaxed)
     }
 }

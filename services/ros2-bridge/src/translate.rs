@@ -15,6 +15,7 @@
 //! frame the robot's odometry is in.
 
 use std::collections::{BTreeMap, VecDeque};
+use std::f64::consts::{PI, TAU};
 
 use nalgebra::{Isometry2, Point2, Vector2};
 use vantage_core::motion::RobotProfile;
@@ -84,6 +85,14 @@ impl PoseHistory {
         self.poses.clear();
     }
 
+    /// How far `t_s` lies outside the history (0 inside it), s; infinite when it is empty.
+    pub fn outside_by(&self, t_s: f64) -> f64 {
+        match (self.poses.front(), self.poses.back()) {
+            (Some(first), Some(last)) => (first.0 - t_s).max(t_s - last.0).max(0.0),
+            _ => f64::INFINITY,
+        }
+    }
+
     /// The newest pose and its time.
     pub fn latest(&self) -> Option<(f64, Isometry2<f64>)> {
         self.poses.back().copied()
@@ -91,6 +100,9 @@ impl PoseHistory {
 
     /// The pose at `t_s`: interpolated between the poses around it, the nearest end outside.
     pub fn at(&self, t_s: f64) -> Option<Isometry2<f64>> {
+        if !t_s.is_finite() {
+            return None;
+        }
         let (first, last) = (self.poses.front()?, self.poses.back()?);
         if t_s <= first.0 {
             return Some(first.1);
@@ -151,6 +163,13 @@ impl OdomFilter {
             return OdomVerdict::Accept;
         };
         if t_s < t0 {
+            // A clock that went back for good (the robot or the simulator restarted) is a reset too.
+            self.rejected += 1;
+            if self.rejected >= RESET_AFTER {
+                self.last = Some((t_s, pose));
+                self.rejected = 0;
+                return OdomVerdict::Reset;
+            }
             return OdomVerdict::Backwards;
         }
         let dt = t_s - t0;
@@ -187,7 +206,14 @@ pub enum ScanFault {
     IntensityCount,
     /// No odometry yet to place the scan.
     NoPose,
+    /// The scan's middle lies more than [`MAX_OUTSIDE_HISTORY_S`] outside the odometry history
+    /// (odometry lagging or stopped, or stamps from another clock).
+    OutsideHistory,
 }
+
+/// How far (s) a scan's middle may lie outside the odometry history and still be placed at the
+/// history's nearest end.
+pub const MAX_OUTSIDE_HISTORY_S: f64 = 0.25;
 
 impl ScanFault {
     /// A short name, for the fault counters.
@@ -198,6 +224,7 @@ impl ScanFault {
             Self::BadGeometry => "scan with non-finite or inconsistent angles or limits",
             Self::IntensityCount => "scan whose intensities do not match its ranges",
             Self::NoPose => "scan before any odometry",
+            Self::OutsideHistory => "scan whose time is outside the odometry history",
         }
     }
 }
@@ -243,7 +270,7 @@ pub fn deskew(
     let geometry_ok = a0.is_finite()
         && inc.is_finite()
         && inc != 0.0
-        && (inc * n as f64).abs() <= std::f64::consts::TAU + inc.abs() + 1e-3
+        && (inc * n as f64).abs() <= TAU + inc.abs() + 1e-3
         && dt.is_finite()
         && rmin.is_finite()
         && rmax.is_finite()
@@ -256,6 +283,9 @@ pub fn deskew(
     let t_mid = t_first_s + duration / 2.0;
     let sensor_at = |t: f64| history.at(t).map(|p| p * base_from_sensor);
     let reference = sensor_at(t_mid).ok_or(ScanFault::NoPose)?;
+    if history.outside_by(t_mid) > MAX_OUTSIDE_HISTORY_S {
+        return Err(ScanFault::OutsideHistory);
+    }
     if duration == 0.0 {
         return Ok(PlacedScan {
             t_s: t_mid,
@@ -263,33 +293,60 @@ pub fn deskew(
             ranges_m: scan.ranges.clone(),
         });
     }
-    let full_turn = (inc * n as f64).abs() >= std::f64::consts::TAU - inc.abs() * 1.5;
+    let full_turn = (inc * n as f64).abs() >= TAU - inc.abs() * 1.5;
+    let a_mid = a0 + inc * (n - 1) as f64 / 2.0;
     let ref_from_map = reference.inverse();
-    let usable = |r: f32| r.is_finite() && r >= rmin && r <= rmax && r > 0.0;
-    // Beams without a usable return keep their reading; usable beams move to their bin.
+    let hit = |r: f32| r.is_finite() && r >= rmin && r <= rmax && r > 0.0;
+    let no_return = |r: f32| r == f32::INFINITY || (r.is_finite() && r > rmax);
+    // Returns and no-return beams move to their bin as seen from the middle pose (a no-return
+    // beam along its direction at range_max); invalid beams (0, NaN, too near) mark nothing
+    // wherever they are, so they stay.
     let mut out: Vec<f32> = scan
         .ranges
         .iter()
-        .map(|&r| if usable(r) { f32::NAN } else { r })
+        .map(|&r| if hit(r) || no_return(r) { f32::NAN } else { r })
         .collect();
-    for (i, &r) in scan.ranges.iter().enumerate().filter(|(_, r)| usable(**r)) {
+    let mut place = |i: usize, r: f64, no_return_reading: Option<f32>| {
         let Some(sensor) = sensor_at(t_first_s + dt.abs() * i as f64) else {
-            continue;
+            return;
         };
         let a = a0 + inc * i as f64;
-        let hit_map = sensor * Point2::new(f64::from(r) * a.cos(), f64::from(r) * a.sin());
-        let p = ref_from_map * hit_map;
-        let mut k = ((p.y.atan2(p.x) - a0) / inc).round();
+        let p = ref_from_map * (sensor * Point2::new(r * a.cos(), r * a.sin()));
+        // The bin of p's direction, its angle taken within half a turn of the scan's middle.
+        let rel = (p.y.atan2(p.x) - a_mid + PI).rem_euclid(TAU) - PI;
+        let mut k = ((a_mid + rel - a0) / inc).round();
         if full_turn {
             k = k.rem_euclid(n as f64);
         }
         if !(0.0..n as f64).contains(&k) {
-            continue;
+            return;
         }
         let slot = &mut out[k as usize];
-        let range = p.coords.norm() as f32;
-        if slot.is_nan() || !usable(*slot) || range < *slot {
-            *slot = range;
+        match no_return_reading {
+            // A return: the nearer wins; one that moved outside the limits marks nothing.
+            None => {
+                let range = p.coords.norm() as f32;
+                let keep = range >= rmin && range <= rmax;
+                if keep && (slot.is_nan() || !hit(*slot) || range < *slot) {
+                    *slot = range;
+                }
+            }
+            // No return: only into a bin that nothing else reached.
+            Some(v) => {
+                if slot.is_nan() {
+                    *slot = v;
+                }
+            }
+        }
+    };
+    for (i, &r) in scan.ranges.iter().enumerate() {
+        if hit(r) {
+            place(i, f64::from(r), None);
+        }
+    }
+    for (i, &r) in scan.ranges.iter().enumerate() {
+        if no_return(r) {
+            place(i, f64::from(rmax), Some(r));
         }
     }
     Ok(PlacedScan {
@@ -581,6 +638,7 @@ mod tests {
         assert_eq!(f.check(0.0, at(0.0)), OdomVerdict::Accept);
         assert_eq!(f.check(0.1, at(0.02)), OdomVerdict::Accept);
         assert_eq!(f.check(0.05, at(0.02)), OdomVerdict::Backwards);
+        assert_eq!(f.check(0.12, at(0.02)), OdomVerdict::Accept);
         for k in 1..RESET_AFTER {
             assert_eq!(
                 f.check(0.1 + 0.1 * f64::from(k), at(5.0)),
@@ -643,6 +701,97 @@ mod tests {
         assert!(planar_pose(&bad).is_none());
         bad.orientation.w = f64::NAN;
         assert!(planar_pose(&bad).is_none());
+    }
+
+    #[test]
+    fn a_clock_that_goes_back_for_good_is_taken_as_a_reset() {
+        let mut f = OdomFilter::new(&RobotProfile::turtlebot3_burger());
+        let at = Isometry2::identity();
+        assert_eq!(f.check(100.0, at), OdomVerdict::Accept);
+        for k in 1..RESET_AFTER {
+            assert_eq!(f.check(f64::from(k) * 0.05, at), OdomVerdict::Backwards);
+        }
+        assert_eq!(f.check(0.3, at), OdomVerdict::Reset);
+        assert_eq!(f.check(0.35, at), OdomVerdict::Accept);
+    }
+
+    #[test]
+    fn scans_outside_the_odometry_history_are_refused() {
+        let mut h = PoseHistory::default();
+        h.push(0.0, Isometry2::identity());
+        h.push(1.0, Isometry2::identity());
+        let id = Isometry2::identity();
+        assert!(deskew(&scan_of(vec![1.0; 360], 0.0), 1.2, &h, &id).is_ok());
+        assert_eq!(
+            deskew(&scan_of(vec![1.0; 360], 0.0), 1.5, &h, &id),
+            Err(ScanFault::OutsideHistory)
+        );
+        assert_eq!(
+            deskew(&scan_of(vec![1.0; 360], 0.0), -0.5, &h, &id),
+            Err(ScanFault::OutsideHistory)
+        );
+        assert_eq!(h.outside_by(0.5), 0.0);
+        assert!(PoseHistory::default().at(f64::NAN).is_none());
+        assert!(h.at(f64::NAN).is_none());
+    }
+
+    #[test]
+    fn a_partial_scan_past_pi_and_its_no_return_beams_move_with_the_turn() {
+        // 270° from angle 0 (so past π), 270 beams over 0.2 s while turning at 2 rad/s.
+        let n = 270;
+        let inc = (1.5 * PI / (n - 1) as f64) as f32;
+        let dt = 0.2 / n as f64;
+        let mut h = PoseHistory::default();
+        for k in 0..=30 {
+            let t = f64::from(k) * 0.01;
+            h.push(t, Isometry2::new(Vector2::zeros(), 2.0 * t));
+        }
+        let mut ranges = vec![2.0f32; n];
+        for r in ranges.iter_mut().skip(200).take(20) {
+            *r = f32::INFINITY;
+        }
+        let scan = ros::LaserScan {
+            angle_min: 0.0,
+            angle_increment: inc,
+            time_increment: dt as f32,
+            range_min: 0.12,
+            range_max: 3.5,
+            ranges,
+            ..ros::LaserScan::default()
+        };
+        let placed = deskew(&scan, 0.0, &h, &Isometry2::identity()).expect("placed");
+        // Returns beyond π (beams 181–269) are kept, not lost to the atan2 wrap.
+        let beyond_pi = placed.ranges_m[181..].iter().filter(|r| **r == 2.0).count();
+        assert!(beyond_pi > 40, "{beyond_pi} returns kept past π");
+        // The no-return run moved by the turn (before the middle: later bins; after: earlier).
+        let inf: Vec<usize> = (0..n)
+            .filter(|&k| placed.ranges_m[k] == f32::INFINITY)
+            .collect();
+        assert!(!inf.is_empty());
+        let shift = (2.0 * (200.0 * dt - 0.1) / f64::from(inc)).round() as usize;
+        assert!(
+            inf[0] >= 200 + shift - 1 && inf[0] <= 200 + shift + 1,
+            "{inf:?} (shift {shift})"
+        );
+    }
+
+    #[test]
+    fn the_yaw_of_a_quaternion_that_is_not_unit() {
+        let q = ros::Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.5,
+            w: 0.5,
+        };
+        assert!((q.yaw() - PI / 2.0).abs() < 1e-12);
+        let q = ros::Quaternion::from_yaw(-2.5);
+        let scaled = ros::Quaternion {
+            x: q.x * 3.0,
+            y: q.y * 3.0,
+            z: q.z * 3.0,
+            w: q.w * 3.0,
+        };
+        assert!((scaled.yaw() + 2.5).abs() < 1e-12);
     }
 
     #[test]

@@ -86,23 +86,6 @@ fn benches(c: &mut Criterion) {
     fusion(c);
 }
 
-/// `g` at `factor` times finer cells (each cell copied into factor × factor), same origin.
-fn refined(g: &OccupancyGrid, factor: usize) -> OccupancyGrid {
-    let mut out = OccupancyGrid::new(
-        g.size_x() * factor,
-        g.size_y() * factor,
-        g.resolution_m() / factor as f64,
-        g.origin_m(),
-        Cell::Free,
-    );
-    for x in 0..out.size_x() {
-        for y in 0..out.size_y() {
-            out.set(x, y, g.get(x / factor, y / factor));
-        }
-    }
-    out
-}
-
 fn fusion(c: &mut Criterion) {
     let (world, start) = demo_maze().expect("demo maze");
     let limits = RangeLimits {
@@ -114,7 +97,7 @@ fn fusion(c: &mut Criterion) {
     let mut group = c.benchmark_group("fuse_lds01_scan");
     for (name, truth) in [
         ("0.2m", world.truth.clone()),
-        ("0.05m", refined(&world.truth, 4)),
+        ("0.05m", world.truth.refined(4)),
     ] {
         let pose = world.truth.map_pose_from_grid(&start);
         let ranges = laser_ranges(&truth, &pose, angles, 360, 3.5);
@@ -134,7 +117,7 @@ fn fusion(c: &mut Criterion) {
         });
     }
     group.finish();
-    let fine = refined(&world.truth, 4);
+    let fine = world.truth.refined(4);
     c.bench_function("coarsen_1000x1000_to_0.2m", |b| {
         b.iter(|| black_box(&fine).coarsened(4))
     });

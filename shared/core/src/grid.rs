@@ -151,6 +151,26 @@ impl OccupancyGrid {
         c
     }
 
+    /// The same area at `factor` times finer cells (each cell copied into `factor × factor`), same
+    /// origin; `factor` 0 or 1 gives a copy. For benchmarks and tests of fine maps: the caller
+    /// bounds the size (`size × factor` cells a side).
+    pub fn refined(&self, factor: usize) -> Self {
+        let f = factor.max(1);
+        let mut out = Self::new(
+            self.size_x * f,
+            self.size_y * f,
+            self.resolution_m / f as f64,
+            self.origin_m,
+            Cell::Unknown,
+        );
+        for y in 0..out.size_y {
+            for x in 0..out.size_x {
+                out.set(x, y, self.get(x / f, y / f));
+            }
+        }
+        out
+    }
+
     /// The same area at `factor` times coarser cells (planning resolution): coarse cell `(i, j)`
     /// covers fine cells `factor·i … factor·i + factor − 1` on each axis and is conservative:
     /// occupied if any of them is, else unknown if any is (ground beyond the fine grid's edge,
@@ -333,6 +353,16 @@ mod tests {
         let coarse = c.map_from_grid(Point2::new(0.0, 0.0));
         assert!((fine - coarse).norm() < 1e-12, "{fine} vs {coarse}");
         assert_eq!(g.coarsened(1), g);
+        // Refining copies each cell into factor × factor, and coarsening it back gives the grid.
+        let r = g.refined(3);
+        assert_eq!(
+            (r.size_x(), r.size_y(), r.origin_m()),
+            (15, 9, g.origin_m())
+        );
+        assert!((r.resolution_m() - 0.05 / 3.0).abs() < 1e-15);
+        assert_eq!((r.get(3, 3), r.get(5, 5), r.get(2, 2)), (O, O, F));
+        assert_eq!(r.coarsened(3), g);
+        assert_eq!(g.refined(0), g);
     }
 
     #[test]

@@ -22,6 +22,7 @@
 //! | `onnx` | `LearnedModel::from_parts` of the bytes with a card stamped for them |
 //! | `deploy_toml` | settings layering + `[bus]`, `[up]`, `[robot]`, `[sim_bridge]` world keys, `[gain]` evaluator |
 //! | `snapshot` | the mapper snapshot body: `decode::<OccupancyGrid>` + `convert::grid_from_msg` |
+//! | `ros2` | `vantage_ros2::decode` (CDR) of every ROS 2 message type the bridge speaks, and the rmw_zenoh attachment; what decodes re-encodes stably |
 
 use std::path::Path;
 use std::sync::OnceLock;
@@ -96,6 +97,10 @@ pub const TARGETS: &[Target] = &[
     Target {
         name: "deploy_toml",
         run: deploy_toml,
+    },
+    Target {
+        name: "ros2",
+        run: ros2,
     },
 ];
 

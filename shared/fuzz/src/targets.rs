@@ -47,6 +47,44 @@ pub fn wire(bytes: &[u8]) {
     wire_one::<Heartbeat>(bytes);
 }
 
+/// Decodes `bytes` as the ROS 2 message `T` (CDR); what decodes must encode to bytes that decode
+/// to the same message (CDR is canonical for these types, NaN aside: compared by encoding).
+fn ros2_one<T: vantage_ros2::RosMessage>(bytes: &[u8]) {
+    if let Ok(msg) = vantage_ros2::decode::<T>(bytes) {
+        let again = vantage_ros2::encode(&msg);
+        match vantage_ros2::decode::<T>(&again) {
+            Ok(back) => assert_eq!(
+                vantage_ros2::encode(&back),
+                again,
+                "{}: re-encoding is not stable",
+                T::TYPE_NAME
+            ),
+            Err(e) => panic!(
+                "{}: a decoded message does not decode again: {e}",
+                T::TYPE_NAME
+            ),
+        }
+    }
+}
+
+/// Every ROS 2 message type the bridge reads or writes, from CDR, and the rmw_zenoh attachment.
+pub fn ros2(bytes: &[u8]) {
+    use vantage_ros2::msg::*;
+    ros2_one::<LaserScan>(bytes);
+    ros2_one::<Odometry>(bytes);
+    ros2_one::<OccupancyGrid>(bytes);
+    ros2_one::<TfMessage>(bytes);
+    ros2_one::<Twist>(bytes);
+    ros2_one::<TwistStamped>(bytes);
+    ros2_one::<PoseArray>(bytes);
+    ros2_one::<PoseStamped>(bytes);
+    ros2_one::<Path>(bytes);
+    ros2_one::<StringMsg>(bytes);
+    if let Ok(a) = vantage_ros2::rmw::Attachment::decode(bytes) {
+        assert_eq!(vantage_ros2::rmw::Attachment::decode(&a.encode()), Ok(a));
+    }
+}
+
 /// A mapper snapshot: the run header (`vantage_runtime::run::unframe`, for the run `fuzz`), then an
 /// encoded `OccupancyGrid` turned into a core grid. Bytes without a header of run `fuzz` are taken
 /// as a body alone, so body-only seeds reach the decoder too.

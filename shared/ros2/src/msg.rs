@@ -140,10 +140,10 @@ impl Quaternion {
     }
 
     /// The yaw (rotation about z) of this rotation, radians in (−π, π]; the roll and pitch of a
-    /// ground robot are ignored.
+    /// ground robot are ignored. Correct for a quaternion of any norm (both terms scale alike).
     pub fn yaw(&self) -> f64 {
         let siny = 2.0 * (self.w * self.z + self.x * self.y);
-        let cosy = 1.0 - 2.0 * (self.y * self.y + self.z * self.z);
+        let cosy = self.w * self.w + self.x * self.x - self.y * self.y - self.z * self.z;
         siny.atan2(cosy)
     }
 }

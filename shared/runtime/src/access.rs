@@ -125,12 +125,23 @@ pub fn check_exposure(spec: &UpSpec, bus: &BusConfig) -> Result<(), RuntimeError
 /// (`vantage_msgs::topics::CMD_VEL` and `CMD_POSE`; a test checks the names.)
 pub const ACTUATOR_TOPICS: [&str; 2] = ["cmd_vel", "cmd_pose"];
 
-/// The services that run on the other host: those this host does not run.
+/// The two ways a robot is bridged in: simulated or a real ROS 2 robot. A deployment runs one, on
+/// the robot's host.
+const ROBOT_BRIDGES: [&str; 2] = ["sim-bridge", "ros2-bridge"];
+
+/// The services that run on the other host: those this host does not run, except that a host
+/// running a robot bridge leaves neither bridge to the other host (so the other host may never put
+/// the robot's scans or odometry).
 pub fn remote_services(spec: &UpSpec) -> Vec<&'static str> {
+    let runs = |s: &str| spec.services.iter().any(|l| l == s);
+    let bridged_here = ROBOT_BRIDGES.iter().any(|b| runs(b));
     ALL_SERVICES
         .iter()
         .copied()
-        .filter(|s| !spec.services.iter().any(|l| l == s))
+        .filter(|s| {
+            let other_bridge = bridged_here && ROBOT_BRIDGES.contains(s);
+            !(runs(s) || other_bridge)
+        })
         .collect()
 }
 
@@ -324,6 +335,29 @@ mod tests {
         );
         let spec = spec_of(&toml).expect("spec");
         assert_eq!(remote_services(&spec), ["sampler", "gain", "frontier"]);
+        // A TurtleBot host (the ROS 2 bridge in the sim bridge's place) leaves the same to the
+        // laptop: never the robot's scans or odometry.
+        let ros = toml.replace("\"sim-bridge\"", "\"ros2-bridge\"");
+        assert_eq!(
+            remote_services(&spec_of(&ros).expect("spec")),
+            ["sampler", "gain", "frontier"]
+        );
+        let p_ros = access_policy(&spec_of(&ros).expect("spec"), "tb3").expect("policy");
+        for robot_topic in ["scan", "odom", "clock", "cmd_vel"] {
+            assert!(
+                !p_ros
+                    .remote_put_keys
+                    .contains(&format!("vantage/tb3/{robot_topic}")),
+                "{robot_topic}"
+            );
+        }
+        // The laptop's side: the robot's services, whichever bridge it runs.
+        let laptop =
+            spec_of("[up]\nservices = [\"sampler\", \"gain\", \"frontier\"]\n").expect("spec");
+        assert_eq!(
+            remote_services(&laptop),
+            ["sim-bridge", "mapper", "cropper", "tracker", "ros2-bridge"]
+        );
         let p = access_policy(&spec, "tb3").expect("policy");
         assert_eq!(
             p.remote_put_keys,

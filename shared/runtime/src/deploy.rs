@@ -114,6 +114,13 @@ impl UpSpec {
                 ));
             }
         }
+        let bridges = ["sim-bridge", "ros2-bridge"];
+        if bridges.iter().all(|b| r.services.iter().any(|s| s == b)) {
+            return Err(RuntimeError::config(
+                "up.services",
+                "sim-bridge and ros2-bridge both listed: a run bridges one robot, simulated or real",
+            ));
+        }
         if usize::from(r.base_port) + ALL_SERVICES.len() > 65_535 || r.base_port == 0 {
             return Err(RuntimeError::config(
                 "up.base_port",
@@ -312,5 +319,16 @@ mod tests {
             .expect("settings");
         let e = UpSpec::from_settings(&bad).unwrap_err().to_string();
         assert!(e.contains("up.services[1]"), "{e}");
+        let both = crate::settings::from_toml(
+            "[up]\nservices = [\"sim-bridge\", \"mapper\", \"ros2-bridge\"]\n",
+        )
+        .expect("settings");
+        let e = UpSpec::from_settings(&both).unwrap_err().to_string();
+        assert!(e.contains("up.services") && e.contains("both"), "{e}");
+        // The ROS 2 bridge has its port after the seven of the pipeline.
+        let ros = crate::settings::from_toml("[up]\nservices = [\"ros2-bridge\", \"mapper\"]\n")
+            .expect("settings");
+        let spec = UpSpec::from_settings(&ros).expect("spec");
+        assert_eq!(spec.listen_endpoint("ros2-bridge"), "tcp/127.0.0.1:7457");
     }
 }

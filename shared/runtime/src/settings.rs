@@ -100,6 +100,7 @@ cmd_vel_topic = "cmd_vel"
 cmd_vel_stamped = true
 base_frame = "base_link"
 scan_from_base = [-0.032, 0.0, 0.0]
+scan_stamp = "first_beam"
 cmd_timeout_s = 0.5
 input_timeout_s = 1.0
 publish_views = true

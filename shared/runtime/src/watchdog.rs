@@ -155,11 +155,13 @@ impl Watchdog {
         let silent = |what: Heard| self.last(what).is_none_or(|t| now_s - t > self.timeout_s);
         let t = self.timeout_s;
         // A service heard once whose heartbeat stopped, first along the pipeline.
-        let order = |s: &str| {
-            crate::ALL_SERVICES
+        // The ROS 2 bridge comes first along the pipeline, where the sim bridge would.
+        let order = |s: &str| match s {
+            "ros2-bridge" => 0,
+            _ => crate::ALL_SERVICES
                 .iter()
                 .position(|x| *x == s)
-                .unwrap_or(usize::MAX)
+                .unwrap_or(usize::MAX),
         };
         if let Some((service, last)) = self
             .heartbeats
