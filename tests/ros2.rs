@@ -129,11 +129,23 @@ impl Drop for Proc {
     }
 }
 
-#[test]
-fn a_ros2_turtlebot_over_rmw_zenoh_explores_a_maze_with_the_pipeline() {
+/// The two explorations share the machine's cores: one at a time.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// What a run left: the peer's statistics, `vantage up`'s metrics, and both logs' tails.
+struct Run {
+    st: serde_json::Value,
+    metrics: serde_json::Value,
+    logs: String,
+}
+
+/// The 12 m maze of the in-memory Burger test explored through `deploy` by the Python TurtleBot
+/// (`--slam`: it also plays slam_toolbox, from a start yaw of 0).
+fn explore(name: &str, deploy: &str, slam: bool, env: &[(&str, &str)]) -> Run {
+    let _one = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let python = peer_python();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let dir = scratch("single");
+    let dir = scratch(name);
     // The in-memory Burger test's maze (tests/services.rs), as a map_server file for the peer.
     let (world, start) = WorldSpec::new("maze".into(), 5, 12.0, &[])
         .expect("spec")
@@ -142,48 +154,56 @@ fn a_ros2_turtlebot_over_rmw_zenoh_explores_a_maze_with_the_pipeline() {
     let yaml = dir.join("world.yaml");
     vantage_core::mapfile::save_map_yaml(&world.truth, &yaml).expect("save world");
     let s = world.truth.map_pose_from_grid(&start);
+    let yaw = if slam { 0.0 } else { s.rotation.angle() };
     // Vantage's own ports below the ephemeral range that free_port draws from.
-    let (ros_port, base_port) = (free_port(), 20_000 + (std::process::id() % 10_000) as u16);
+    let (ros_port, base_port) = (
+        free_port(),
+        20_000 + (std::process::id() % 10_000) as u16 + if slam { 10 } else { 0 },
+    );
     let stats = dir.join("peer.json");
-    let mut peer = Proc::start(
-        Command::new(&python)
-            .arg(root.join("tests/ros2_peer/turtlebot_sim.py"))
-            .arg("--map")
-            .arg(&yaml)
-            .arg("--start")
-            .args([s.translation.x, s.translation.y, s.rotation.angle()].map(|v| v.to_string()))
-            .args([
-                "--listen",
-                &format!("tcp/127.0.0.1:{ros_port}"),
-                "--rtf",
-                "8",
-                "--max-wall-s",
-                "400",
-            ])
-            .arg("--stats")
-            .arg(&stats),
-        dir.join("peer.log"),
-    );
+    let mut peer_cmd = Command::new(&python);
+    peer_cmd
+        .arg(root.join("tests/ros2_peer/turtlebot_sim.py"))
+        .arg("--map")
+        .arg(&yaml)
+        .arg("--start")
+        .args([s.translation.x, s.translation.y, yaw].map(|v| v.to_string()))
+        .args([
+            "--listen",
+            &format!("tcp/127.0.0.1:{ros_port}"),
+            "--rtf",
+            "8",
+            "--max-wall-s",
+            "400",
+        ])
+        .arg("--stats")
+        .arg(&stats);
+    if slam {
+        peer_cmd.arg("--slam");
+    }
+    let mut peer = Proc::start(&mut peer_cmd, dir.join("peer.log"));
     let out = dir.join("out");
-    let mut up = Proc::start(
-        Command::new(env!("CARGO_BIN_EXE_vantage"))
-            .arg("up")
-            .arg(root.join("deploy/turtlebot-single.toml"))
-            .arg("--out")
-            .arg(&out)
-            .env(
-                "VANTAGE_ROS2_BRIDGE__CONNECT",
-                format!("tcp/127.0.0.1:{ros_port}"),
-            )
-            .env("VANTAGE_UP__BASE_PORT", base_port.to_string())
-            .env("VANTAGE_UP__TIME_BUDGET_S", "360")
-            .env("VANTAGE_BUS__ICEORYX2__DOMAIN", format!("vros{base_port}"))
-            .env(
-                "VANTAGE_MAPPER__SNAPSHOT_PATH",
-                dir.join("snapshot.bin").display().to_string(),
-            ),
-        dir.join("up.log"),
-    );
+    let mut up_cmd = Command::new(env!("CARGO_BIN_EXE_vantage"));
+    up_cmd
+        .arg("up")
+        .arg(root.join(deploy))
+        .arg("--out")
+        .arg(&out)
+        .env(
+            "VANTAGE_ROS2_BRIDGE__CONNECT",
+            format!("tcp/127.0.0.1:{ros_port}"),
+        )
+        .env("VANTAGE_UP__BASE_PORT", base_port.to_string())
+        .env("VANTAGE_UP__TIME_BUDGET_S", "360")
+        .env("VANTAGE_BUS__ICEORYX2__DOMAIN", format!("vros{base_port}"))
+        .env(
+            "VANTAGE_MAPPER__SNAPSHOT_PATH",
+            dir.join("snapshot.bin").display().to_string(),
+        );
+    for (k, v) in env {
+        up_cmd.env(k, v);
+    }
+    let mut up = Proc::start(&mut up_cmd, dir.join("up.log"));
     let code = up.wait(Duration::from_secs(420));
     peer.terminate();
     let peer_code = peer.wait(Duration::from_secs(30));
@@ -198,6 +218,15 @@ fn a_ros2_turtlebot_over_rmw_zenoh_explores_a_maze_with_the_pipeline() {
         serde_json::from_str(&std::fs::read_to_string(&stats).expect("peer stats"))
             .expect("stats json");
     eprintln!("peer: {st:#}");
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).expect("metrics"))
+            .expect("json");
+    Run { st, metrics, logs }
+}
+
+/// What every run through the bridge must show, judged by the peer.
+fn judge(run: &Run, view_map_frame_graph: &str) {
+    let (st, logs) = (&run.st, &run.logs);
     let f = |k: &str| st[k].as_f64().unwrap_or(f64::NAN);
     let burger = vantage_core::motion::RobotProfile::turtlebot3_burger();
     assert!(
@@ -274,23 +303,51 @@ fn a_ros2_turtlebot_over_rmw_zenoh_explores_a_maze_with_the_pipeline() {
         "/MS/%/%/vantage_bridge/%scan/sensor_msgs::msg::dds_::LaserScan_/RIHS01_64c19139",
         "/MS/%/%/vantage_bridge/%odom/nav_msgs::msg::dds_::Odometry_/",
         "/MP/%/%/vantage_bridge/%cmd_vel/geometry_msgs::msg::dds_::TwistStamped_/",
-        "/MP/%/%/vantage_bridge/%vantage%map/nav_msgs::msg::dds_::OccupancyGrid_/RIHS01_8d348150",
+        view_map_frame_graph,
     ] {
         assert!(
             graph.iter().any(|k| k.contains(needle)),
             "the ROS graph lacks {needle}: {graph:#?}"
         );
     }
-    let metrics: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).expect("metrics"))
-            .expect("json");
-    assert_eq!(metrics["summary"]["end_reason"], "complete");
+    let m = &run.metrics;
+    assert_eq!(m["summary"]["end_reason"], "complete");
     assert!(
-        metrics["summary"]["explored_fraction"].is_null(),
-        "a real robot has no ground truth: {metrics}"
+        m["summary"]["explored_fraction"].is_null(),
+        "a real robot has no ground truth: {m}"
     );
     assert!(
-        metrics["summary"]["known_area_m2"].as_f64().unwrap_or(0.0) > 20.0,
-        "{metrics}"
+        m["summary"]["known_area_m2"].as_f64().unwrap_or(0.0) > 20.0,
+        "{m}"
+    );
+}
+
+#[test]
+fn a_ros2_turtlebot_over_rmw_zenoh_explores_a_maze_with_the_pipeline() {
+    let run = explore("single", "deploy/turtlebot-single.toml", false, &[]);
+    judge(
+        &run,
+        "/MP/%/%/vantage_bridge/%vantage%map/nav_msgs::msg::dds_::OccupancyGrid_/RIHS01_8d348150",
+    );
+}
+
+/// SLAM mode: the peer's odometry drifts and its own SLAM (`/map`, `/tf` map → odom) corrects it;
+/// Vantage plans on those, with no mapper, and must explore as well.
+#[test]
+fn with_slam_vantage_plans_on_the_slam_map_and_pose_and_explores_despite_odometry_drift() {
+    let run = explore(
+        "slam",
+        "deploy/turtlebot-slam.toml",
+        true,
+        &[("VANTAGE_MAPPER__RESOLUTION_M", "0.2")],
+    );
+    judge(
+        &run,
+        "/MS/%/%/vantage_bridge/%map/nav_msgs::msg::dds_::OccupancyGrid_/RIHS01_8d348150",
+    );
+    let drift = run.st["odom_drift_m"].as_f64().unwrap_or(0.0);
+    assert!(
+        drift > 0.3,
+        "the odometry should drift for this test to mean anything: {drift} m"
     );
 }

@@ -262,6 +262,21 @@ fn the_access_control_table_lists_what_each_service_publishes() {
         let mut listed = table.to_vec();
         real.sort_unstable();
         listed.sort_unstable();
-        assert_eq!(real, listed, "{name}: publishes ≠ SERVICE_PUBLISHES");
+        if *name == "ros2-bridge" {
+            // The bridge publishes scan + odom, or in SLAM mode odom + map: the table lists both.
+            let slam = test_settings("[ros2_bridge]\npose_source = \"slam\"\n");
+            let slam_ports = vantage_ros2_bridge::Ros2Bridge::from_settings(&slam)
+                .expect("ros2-bridge in SLAM mode")
+                .ports();
+            let mut both: Vec<&str> = real.iter().chain(&slam_ports.publishes).copied().collect();
+            both.sort_unstable();
+            both.dedup();
+            assert_eq!(
+                both, listed,
+                "{name}: publishes (both modes) ≠ SERVICE_PUBLISHES"
+            );
+        } else {
+            assert_eq!(real, listed, "{name}: publishes ≠ SERVICE_PUBLISHES");
+        }
     }
 }

@@ -13,6 +13,10 @@ It is the rmw_zenoh router (listens on --listen) and a ROS 2 robot on it:
     transient-local AdvancedSubscriber declared late, as rmw_zenoh does;
   * reads the ROS graph (liveliness tokens) like `ros2 node list` / `ros2 topic list`.
 
+With --slam it also plays slam_toolbox: its odometry drifts (3 % scale, a yaw bias), it publishes
+/tf map→odom correcting the drift (map = the start pose, yaw 0) and a growing /map (every 2 s,
+transient local: cells its beams crossed free, the cells they ended in occupied).
+
 Time runs --rtf times faster than the wall clock (like Gazebo with use_sim_time); stamps are
 1.7e9 s + simulated seconds. Stops on SIGTERM/SIGINT, after --max-wall-s, or 3 s after
 /vantage/status said "complete"; writes --stats (JSON).
@@ -133,7 +137,19 @@ class World:
         hit[inside] = self.blocked[cy[inside], cx[inside]]
         first = np.where(hit.any(axis=1), hit.argmax(axis=1), -1)
         r = np.where(first >= 0, steps[np.maximum(first, 0)], np.inf)
+        self.last_rays = (cx, cy, inside, first)
         return r
+
+    def mark(self, grid):
+        """What the last rays saw, into an occupancy grid (−1/0/100, row 0 = bottom)."""
+        cx, cy, inside, first = self.last_rays
+        idx = np.arange(cx.shape[1])[None, :]
+        before = np.where(first[:, None] >= 0, idx < first[:, None], True) & inside
+        grid[cy[before], cx[before]] = 0
+        rows = np.nonzero(first >= 0)[0]
+        hx, hy = cx[rows, first[rows]], cy[rows, first[rows]]
+        ok = (hx >= 0) & (hy >= 0) & (hx < self.w) & (hy < self.h)
+        grid[hy[ok], hx[ok]] = 100
 
     def reachable_free(self, x, y):
         """Free cells 4-connected to the start's cell (what can be explored)."""
@@ -174,6 +190,10 @@ class Robot:
         self.world = World(args.map)
         self.start = (args.start[0], args.start[1], args.start[2])
         self.x, self.y, self.yaw = self.start
+        self.slam = args.slam
+        assert not self.slam or self.start[2] == 0.0, "--slam needs a start yaw of 0 (map = start)"
+        self.odom = [0.0, 0.0, 0.0]  # the odometry's own pose (drifts with --slam)
+        self.slam_grid = np.full((self.world.h, self.world.w), -1, dtype=np.int8)
         self.v = self.w = 0.0
         self.cmd = (0.0, 0.0)
         self.t = 0.0
@@ -184,7 +204,7 @@ class Robot:
             "max_cmd_v": 0.0, "max_cmd_w": 0.0, "blocked_steps": 0, "min_clearance_m": 1e9,
             "distance_m": 0.0, "sim_time_s": 0.0, "views": {}, "view_errors": {},
             "map_history_replies": 0, "status_complete": False, "last_status": "",
-            "graph": [], "zeros_after_complete": 0, "moving_after_complete_s": 0.0, "last_cmd": None, "explored_fraction": 0.0, "scans": 0, "odoms": 0,
+            "graph": [], "zeros_after_complete": 0, "moving_after_complete_s": 0.0, "last_cmd": None, "odom_drift_m": 0.0, "explored_fraction": 0.0, "scans": 0, "odoms": 0,
         }
         self.last_map = None
         self.noise = np.random.default_rng(7)
@@ -201,9 +221,12 @@ class Robot:
         d = args.domain
         self.tokens = [self.session.liveliness().declare_token(f"@ros2_lv/{d}/{zid}/0/0/NN/%/%/turtlebot3_node")]
         self.pubs = {}
-        for eid, (topic, ty, qos) in enumerate([
-                ("/scan", "sensor_msgs/msg/LaserScan", "2::,5:,:,:,,"),
-                ("/odom", "nav_msgs/msg/Odometry", "::,10:,:,:,,")], start=1):
+        topics = [("/scan", "sensor_msgs/msg/LaserScan", "2::,5:,:,:,,"),
+                  ("/odom", "nav_msgs/msg/Odometry", "::,10:,:,:,,")]
+        if args.slam:
+            topics += [("/map", "nav_msgs/msg/OccupancyGrid", ":1:,1:,:,:,,"),
+                       ("/tf", "tf2_msgs/msg/TFMessage", "::,100:,:,:,,")]
+        for eid, (topic, ty, qos) in enumerate(topics, start=1):
             token = f"@ros2_lv/{d}/{zid}/0/{eid}/MP/%/%/turtlebot3_node/{topic.replace('/', '%')}/{dds(ty)}/{TS.hash_rihs01(ty)}/{qos}"
             self.tokens.append(self.session.liveliness().declare_token(token))
             self.pubs[topic] = (self.session.declare_publisher(data_key(d, topic, ty)), ty, os.urandom(16))
@@ -319,7 +342,16 @@ class Robot:
             self.stats["blocked_steps"] += 1
             self.v = 0.0
             nx, ny = self.x, self.y
-        self.stats["distance_m"] += math.hypot(nx - self.x, ny - self.y)
+        moved = math.hypot(nx - self.x, ny - self.y)
+        self.stats["distance_m"] += moved
+        # The odometry integrates the wheels: exact, or with --slam 3 % long and a yaw bias.
+        scale, bias = (1.03, 0.004) if self.slam else (1.0, 0.0)
+        oyaw = self.odom[2] + self.w * dt + bias * dt
+        step = scale * (moved if self.v >= 0.0 else -moved)
+        self.odom = [self.odom[0] + step * math.cos(oyaw), self.odom[1] + step * math.sin(oyaw), wrap(oyaw)]
+        if self.slam:  # how far the odometry alone would put the robot from the truth (start frame)
+            drift = math.hypot(self.odom[0] - (self.x - self.start[0]), self.odom[1] - (self.y - self.start[1]))
+            self.stats["odom_drift_m"] = max(self.stats["odom_drift_m"], drift)
         self.x, self.y, self.yaw = nx, ny, wrap(yaw)
         self.t += dt
         self.poses.append((self.t, self.x, self.y, self.yaw))
@@ -328,19 +360,40 @@ class Robot:
 
     def odom_msg(self):
         sx, sy, syaw = self.start
-        dx, dy = self.x - sx, self.y - sy
-        ox = math.cos(-syaw) * dx - math.sin(-syaw) * dy
-        oy = math.sin(-syaw) * dx + math.cos(-syaw) * dy
+        ox, oy, oyaw = self.odom
         cov = np.zeros(36)
         return T["nav_msgs/msg/Odometry"](
             header=header(self.t, "odom"), child_frame_id="base_footprint",
             pose=T["geometry_msgs/msg/PoseWithCovariance"](
                 pose=T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=ox, y=oy, z=0.0),
-                                                 orientation=quat(wrap(self.yaw - syaw))), covariance=cov),
+                                                 orientation=quat(oyaw)), covariance=cov),
             twist=T["geometry_msgs/msg/TwistWithCovariance"](
                 twist=T["geometry_msgs/msg/Twist"](linear=T["geometry_msgs/msg/Vector3"](x=self.v, y=0.0, z=0.0),
                                                    angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=self.w)),
                 covariance=cov))
+
+    def tf_msg(self):
+        """map → odom: the true pose in the map (start) frame composed with the odometry's inverse."""
+        mx, my, myaw = self.x - self.start[0], self.y - self.start[1], self.yaw
+        ox, oy, oyaw = self.odom
+        yaw = wrap(myaw - oyaw)
+        tx = mx - (math.cos(yaw) * ox - math.sin(yaw) * oy)
+        ty = my - (math.sin(yaw) * ox + math.cos(yaw) * oy)
+        V3 = T["geometry_msgs/msg/Vector3"]
+        tr = T["geometry_msgs/msg/TransformStamped"](
+            header=header(self.t, "map"), child_frame_id="odom",
+            transform=T["geometry_msgs/msg/Transform"](translation=V3(x=tx, y=ty, z=0.0), rotation=quat(yaw)))
+        return T["tf2_msgs/msg/TFMessage"](transforms=[tr])
+
+    def map_msg(self):
+        w = self.world
+        origin = T["geometry_msgs/msg/Pose"](
+            position=T["geometry_msgs/msg/Point"](x=w.origin[0] - self.start[0], y=w.origin[1] - self.start[1], z=0.0),
+            orientation=quat(0.0))
+        return T["nav_msgs/msg/OccupancyGrid"](
+            header=header(self.t, "map"),
+            info=T["nav_msgs/msg/MapMetaData"](map_load_time=stamp(0.0), resolution=w.res, width=w.w, height=w.h, origin=origin),
+            data=self.slam_grid.reshape(-1).copy())
 
     def scan_msg(self, t0, rng):
         dt = SCAN_PERIOD / BEAMS
@@ -351,6 +404,8 @@ class Robot:
         ys = y + SCAN_OFFSET_X * np.sin(yaw)
         angles = yaw + i * inc
         r = self.world.ranges(xs, ys, angles)
+        if self.slam:
+            self.world.mark(self.slam_grid)
         r = np.where(np.isfinite(r), r + self.noise.normal(0.0, 0.01, BEAMS), np.inf)
         r = np.where(r < RANGE_MIN, 0.0, r)
         r[[rng.randrange(BEAMS) for _ in range(3)]] = 0.0  # the LDS-01's failed returns
@@ -392,7 +447,7 @@ class Robot:
         signal.signal(signal.SIGINT, lambda *_: stop.set())
         rng = random.Random(7)
         wall0 = time.monotonic()
-        next_odom, next_scan = 0.0, SCAN_PERIOD
+        next_odom, next_scan, next_map = 0.0, SCAN_PERIOD, 1.0
         graph_read = map_declared = history_asked = False
         while not stop.is_set():
             wall = time.monotonic() - wall0
@@ -416,6 +471,11 @@ class Robot:
                     next_odom += ODOM_PERIOD
                     self.publish("/odom", self.odom_msg())
                     self.stats["odoms"] += 1
+                    if self.slam:
+                        self.publish("/tf", self.tf_msg())
+                if self.slam and self.t >= next_map:
+                    next_map += 2.0
+                    self.publish("/map", self.map_msg())
                 if self.t >= next_scan:
                     self.publish("/scan", self.scan_msg(next_scan - SCAN_PERIOD, rng))
                     next_scan += SCAN_PERIOD
@@ -437,6 +497,7 @@ def main():
     p.add_argument("--rtf", type=float, default=1.0)
     p.add_argument("--max-wall-s", type=float, default=600.0)
     p.add_argument("--stats", required=True)
+    p.add_argument("--slam", action="store_true", help="also publish /map and /tf, with drifting odometry")
     Robot(p.parse_args()).run()
 
 

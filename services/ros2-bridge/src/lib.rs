@@ -36,10 +36,10 @@ use vantage_ros2::{decode, RosMessage};
 use vantage_runtime::settings::{positive, robot_profile, section};
 use vantage_runtime::RuntimeError;
 
-use crate::node::{session_config, RawSample, RosNode, RosPublisher};
+use crate::node::{session_config, RawSample, RosNode, RosPublisher, RosSubscriber};
 use crate::translate::{
-    deskew, planar_pose, ros_command, ros_map, ros_path, ros_pose, ros_pose_array, status_text,
-    Faults, OdomFilter, OdomVerdict, Phase, PoseHistory, RunClock,
+    deskew, map_from_odom, planar_pose, ros_command, ros_map, ros_path, ros_pose, ros_pose_array,
+    status_text, vantage_map, Faults, OdomFilter, OdomVerdict, Phase, PoseHistory, RunClock,
 };
 
 #[derive(Debug, Clone, Deserialize)]
@@ -65,6 +65,11 @@ struct Raw {
     view_frame: String,
     status_period_s: f64,
     map_period_s: f64,
+    pose_source: String,
+    map_topic: String,
+    tf_topic: String,
+    map_frame: String,
+    odom_frame: String,
 }
 
 /// `[ros2_bridge]`, validated.
@@ -111,6 +116,9 @@ pub struct Ros2BridgeConfig {
     /// Shortest time between two `/vantage/map` (s): a 400² map is 160 kB, and rviz2 over Wi-Fi
     /// needs no more than one a second.
     pub map_period_s: f64,
+    /// SLAM mode (`pose_source = "slam"`): plan on SLAM's `/map` and the `map → odom` of `/tf`
+    /// (explore_lite's contract) instead of Vantage's mapper on `/scan`; `None`: odometry mode.
+    pub slam: Option<SlamTopics>,
     /// Limits, body and sensor.
     pub profile: RobotProfile,
 }
@@ -192,6 +200,16 @@ impl Ros2BridgeConfig {
                 && f.chars()
                     .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/')
         };
+        let frame = |key: &str, f: &str| {
+            if frame_ok(f) {
+                Ok(f.to_owned())
+            } else {
+                Err(bad(
+                    &format!("ros2_bridge.{key}"),
+                    format!("{f:?} is not a frame id"),
+                ))
+            }
+        };
         if !frame_ok(&r.base_frame) {
             return Err(bad(
                 "ros2_bridge.base_frame",
@@ -204,6 +222,21 @@ impl Ros2BridgeConfig {
                 format!("{:?} is not a frame id", r.view_frame),
             ));
         }
+        let slam = match r.pose_source.as_str() {
+                "odometry" => None,
+                "slam" => Some(SlamTopics {
+                    map_topic: topic("map_topic", &r.map_topic)?,
+                    tf_topic: topic("tf_topic", &r.tf_topic)?,
+                    map_frame: frame("map_frame", &r.map_frame)?,
+                    odom_frame: frame("odom_frame", &r.odom_frame)?,
+                }),
+                other => {
+                    return Err(bad(
+                        "ros2_bridge.pose_source",
+                        format!("{other:?}: \"odometry\" (Vantage maps /scan) or \"slam\" (plan on /map and /tf)"),
+                    ))
+                }
+            };
         Ok(Self {
             key_mode,
             scan_topic: topic("scan_topic", &r.scan_topic)?,
@@ -237,9 +270,23 @@ impl Ros2BridgeConfig {
             } else {
                 return Err(bad("ros2_bridge.map_period_s", "must be 0–3600 s"));
             },
+            slam,
             profile: robot_profile(s)?,
         })
     }
+}
+
+/// What SLAM mode reads.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SlamTopics {
+    /// `nav_msgs/OccupancyGrid`, transient local (slam_toolbox, cartographer).
+    pub map_topic: String,
+    /// `tf2_msgs/TFMessage` carrying `map → odom`.
+    pub tf_topic: String,
+    /// The SLAM map's frame.
+    pub map_frame: String,
+    /// The odometry frame.
+    pub odom_frame: String,
 }
 
 /// The ROS 2 bridge service.
@@ -332,6 +379,11 @@ struct State {
     last_map: Option<vantage_msgs::OccupancyGrid>,
     scan_seq: u64,
     odom_seq: u64,
+    map_seq: u64,
+    map_from_odom: Option<Isometry2<f64>>,
+    last_tf: Option<Instant>,
+    last_slam_map: Option<Instant>,
+    slam: bool,
 }
 
 impl State {
@@ -350,6 +402,10 @@ impl State {
             Some("no /odom")
         } else if stale(self.last_scan) {
             Some("no /scan")
+        } else if self.slam && self.last_slam_map.is_none() {
+            Some("no /map from SLAM yet")
+        } else if self.slam && stale(self.last_tf) {
+            Some("no map → odom on /tf")
         } else {
             None
         }
@@ -364,6 +420,18 @@ const ZERO_SENDS: u32 = 3;
 const MAX_SCAN_BYTES: usize = 1 << 20;
 /// The largest `/odom` sample accepted (one is 700 bytes with frame names).
 const MAX_ODOM_BYTES: usize = 64 << 10;
+/// The largest SLAM `/map` accepted: 10 000² cells (the decoder's limit) with room.
+const MAX_MAP_BYTES: usize = vantage_ros2::cdr::MAX_MESSAGE_BYTES;
+/// The largest `/tf` sample accepted.
+const MAX_TF_BYTES: usize = 256 << 10;
+
+/// The next sample of an optional subscription (never, without one).
+async fn next_sample(sub: Option<&mut RosSubscriber>) -> Option<RawSample> {
+    match sub {
+        Some(s) => s.recv().await,
+        None => std::future::pending().await,
+    }
+}
 
 impl Service for Ros2Bridge {
     fn name(&self) -> &str {
@@ -383,7 +451,11 @@ impl Service for Ros2Bridge {
         }
         ServicePorts {
             subscribes,
-            publishes: vec![topics::SCAN.name(), topics::ODOM.name()],
+            publishes: if self.cfg.slam.is_some() {
+                vec![topics::ODOM.name(), topics::MAP.name()]
+            } else {
+                vec![topics::SCAN.name(), topics::ODOM.name()]
+            },
             waits_for: vec![format!(
                 "{} and {} from the robot (via {})",
                 self.cfg.scan_topic,
@@ -462,6 +534,31 @@ impl Service for Ros2Bridge {
         let robot = bus.robot_id().to_string();
         let scan_pub = bus.publisher(topics::SCAN).await?;
         let odom_pub = bus.publisher(topics::ODOM).await?;
+        // SLAM mode: SLAM's map and map → odom in, Vantage's map out (no mapper runs).
+        let (mut slam_maps, mut slam_tfs, map_pub) = match &cfg.slam {
+            Some(sl) => (
+                Some(
+                    ros.subscriber::<ros::OccupancyGrid>(&sl.map_topic, Qos::MAP, MAX_MAP_BYTES)
+                        .await
+                        .map_err(fail)?,
+                ),
+                Some(
+                    ros.subscriber::<ros::TfMessage>(
+                        &sl.tf_topic,
+                        Qos {
+                            depth: 100,
+                            ..Qos::DEFAULT
+                        },
+                        MAX_TF_BYTES,
+                    )
+                    .await
+                    .map_err(fail)?,
+                ),
+                Some(bus.publisher(topics::MAP).await?),
+            ),
+            None => (None, None, None),
+        };
+        let mut next_latched_ask = Instant::now();
         let mut cmd_in = bus.subscriber(topics::CMD_VEL).await?;
         let mut maps = bus.subscriber(topics::MAP).await?;
         let mut candidates = bus.subscriber(topics::CANDIDATES).await?;
@@ -486,6 +583,11 @@ impl Service for Ros2Bridge {
             last_map: None,
             scan_seq: 0,
             odom_seq: 0,
+            map_seq: 0,
+            map_from_odom: None,
+            last_tf: None,
+            last_slam_map: None,
+            slam: cfg.slam.is_some(),
         };
         let header = |st: &State, frame: &str| ros::Header {
             stamp: st.history.latest().map_or_else(
@@ -528,6 +630,11 @@ impl Service for Ros2Bridge {
                         Ok(m) => m,
                         Err(kind) => { st.fault(&cfg.scan_topic, kind); continue }
                     };
+                    if cfg.slam.is_some() {
+                        // SLAM maps the scans; they only tell that the robot still sees.
+                        st.last_scan = Some(Instant::now());
+                        continue;
+                    }
                     let t_stamp = st.clock.run_time_s(&scan.header.stamp);
                     let span = f64::from(scan.time_increment).abs() * scan.ranges.len().saturating_sub(1) as f64;
                     let t_first = if cfg.scan_stamp_is_last_beam && span.is_finite() { t_stamp - span } else { t_stamp };
@@ -580,6 +687,15 @@ impl Service for Ros2Bridge {
                             st.odometry_reset = true;
                         }
                     }
+                    // The pose in Vantage's map frame: odom itself, or SLAM's map through map → odom.
+                    let pose = match (&cfg.slam, st.map_from_odom) {
+                        (None, _) => pose,
+                        (Some(_), Some(map_from_odom)) => map_from_odom * pose,
+                        (Some(_), None) => {
+                            st.last_odom = Some(Instant::now());
+                            continue;
+                        }
+                    };
                     st.history.push(t, pose);
                     st.last_odom = Some(Instant::now());
                     let msg = vantage_msgs::Odometry {
@@ -648,7 +764,58 @@ impl Service for Ros2Bridge {
                     }
                 }
                 s = statuses.recv() => { if s.is_none() { break } }
+                Some(raw) = next_sample(slam_maps.as_mut()) => {
+                    let topic = cfg.slam.as_ref().map_or("", |s| s.map_topic.as_str());
+                    let grid = match take::<ros::OccupancyGrid>(&raw, rmw) {
+                        Ok(m) => m,
+                        Err(kind) => { st.fault(topic, kind); continue }
+                    };
+                    // Stamped "as known now": the planners wait for a map at least as new as
+                    // their request, and SLAM's stamps lag by its update period.
+                    let now = st.history.latest().map_or(0.0, |(t, _)| t);
+                    match vantage_map(&grid, &robot, st.map_seq, now) {
+                        Ok(m) => {
+                            if st.last_slam_map.is_none() {
+                                tracing::info!(cells = %format!("{}×{}", m.info.width, m.info.height), resolution_m = m.info.resolution_m, "first map from SLAM");
+                            }
+                            st.map_seq += 1;
+                            st.last_slam_map = Some(Instant::now());
+                            if let Some(p) = &map_pub { p.publish_or_count(&m); }
+                        }
+                        Err(f) => st.fault(topic, f.kind()),
+                    }
+                }
+                Some(raw) = next_sample(slam_tfs.as_mut()) => {
+                    let Some(sl) = &cfg.slam else { continue };
+                    match take::<ros::TfMessage>(&raw, rmw) {
+                        Ok(tf) => {
+                            if let Some(m) = map_from_odom(&tf, &sl.map_frame, &sl.odom_frame) {
+                                st.map_from_odom = Some(m);
+                                st.last_tf = Some(Instant::now());
+                            }
+                        }
+                        Err(kind) => st.fault(&sl.tf_topic, kind),
+                    }
+                }
                 _ = tick.tick() => {
+                    // A map SLAM published before the bridge listened: ask its history.
+                    if let (Some(sl), None) = (&cfg.slam, st.last_slam_map) {
+                        if Instant::now() >= next_latched_ask {
+                            next_latched_ask = Instant::now() + Duration::from_secs(2);
+                            for raw in ros.latched::<ros::OccupancyGrid>(&sl.map_topic, MAX_MAP_BYTES).await {
+                                let now = st.history.latest().map_or(0.0, |(t, _)| t);
+                                match take::<ros::OccupancyGrid>(&raw, rmw).map(|g| vantage_map(&g, &robot, st.map_seq, now)) {
+                                    Ok(Ok(m)) => {
+                                        st.map_seq += 1;
+                                        st.last_slam_map = Some(Instant::now());
+                                        if let Some(p) = &map_pub { p.publish_or_count(&m); }
+                                    }
+                                    Ok(Err(f)) => st.fault(&sl.map_topic, f.kind()),
+                                    Err(kind) => st.fault(&sl.map_topic, kind),
+                                }
+                            }
+                        }
+                    }
                     let why = st.hold_reason(input_timeout).or_else(|| {
                         st.last_cmd.is_some_and(|t| t.elapsed() > cmd_timeout).then_some("no command from the planner")
                     });
@@ -720,7 +887,11 @@ mod tests {
     #[test]
     fn the_turtlebot_deploy_files_configure_the_bridge() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-        for f in ["deploy/turtlebot-single.toml", "deploy/turtlebot.toml"] {
+        for f in [
+            "deploy/turtlebot-single.toml",
+            "deploy/turtlebot.toml",
+            "deploy/turtlebot-slam.toml",
+        ] {
             let s = vantage_runtime::settings::load(Some(&root.join(f))).expect(f);
             let c = Ros2BridgeConfig::from_settings(&s).unwrap_or_else(|e| panic!("{f}: {e}"));
             assert_eq!(c.key_mode, KeyMode::RmwZenoh { domain_id: 0 }, "{f}");
@@ -732,12 +903,28 @@ mod tests {
             assert!(c.cmd_vel_stamped);
             let up = vantage_runtime::deploy::UpSpec::from_settings(&s).expect(f);
             assert!(up.services.iter().any(|s| s == "ros2-bridge"), "{f}");
+            // SLAM mode runs no mapper (the bridge publishes SLAM's map); odometry mode needs one.
+            let mapper = up.services.iter().any(|s| s == "mapper");
+            assert_eq!(c.slam.is_some(), f.ends_with("slam.toml"), "{f}");
+            assert_eq!(mapper, c.slam.is_none(), "{f}");
         }
     }
 
     #[test]
     fn bad_settings_name_their_key() {
         for (toml, key) in [
+            (
+                "[ros2_bridge]\npose_source = \"gps\"",
+                "ros2_bridge.pose_source",
+            ),
+            (
+                "[ros2_bridge]\npose_source = \"slam\"\nmap_frame = \"\"",
+                "ros2_bridge.map_frame",
+            ),
+            (
+                "[ros2_bridge]\npose_source = \"slam\"\ntf_topic = \"/tf/\"",
+                "ros2_bridge.tf_topic",
+            ),
             ("[ros2_bridge]\nkey_mode = \"dds\"", "ros2_bridge.key_mode"),
             ("[ros2_bridge]\ndomain_id = 300", "ros2_bridge.domain_id"),
             (

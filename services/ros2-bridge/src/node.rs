@@ -252,6 +252,36 @@ impl RosNode {
         })
     }
 
+    /// What a transient-local publisher of `T` on `topic` holds (the last sample of its history),
+    /// asked as rmw_zenoh's AdvancedSubscriber asks it: `<key>/@adv/**`, replies on the data key.
+    pub async fn latched<T: RosMessage>(&self, topic: &str, max_bytes: usize) -> Vec<RawSample> {
+        let Ok(key) = self.data_key(topic, T::TYPE_NAME) else {
+            return Vec::new();
+        };
+        let replies = self
+            .session
+            .get(format!("{key}/@adv/**?_max=1"))
+            .accept_replies(zenoh::query::ReplyKeyExpr::Any)
+            .consolidation(zenoh::query::ConsolidationMode::None)
+            .timeout(std::time::Duration::from_secs(1))
+            .await;
+        let Ok(replies) = replies else {
+            return Vec::new();
+        };
+        let mut out = Vec::new();
+        while let Ok(reply) = replies.recv_async().await {
+            if let Ok(sample) = reply.result() {
+                if sample.key_expr().as_str() == key && sample.payload().len() <= max_bytes {
+                    out.push(RawSample {
+                        payload: sample.payload().to_bytes().into_owned(),
+                        attachment: sample.attachment().map(|a| a.to_bytes().into_owned()),
+                    });
+                }
+            }
+        }
+        out
+    }
+
     /// A subscription to `T` on `topic` (fully qualified): raw samples, decoded by the caller (so
     /// it can count what is wrong with them).
     pub async fn subscriber<T: RosMessage>(

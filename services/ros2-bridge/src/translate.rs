@@ -9,10 +9,12 @@
 //!   the sensor frame at the scan's middle and bins it back on the scan's angles, so the mapper
 //!   fuses one consistent scan from one pose;
 //! * commands: Vantage's `cmd_vel` → `linear.x` and `angular.z` within the profile's limits;
-//! * views: Vantage's map, candidates, next-best view and path → rviz2's message types.
+//! * views: Vantage's map, candidates, next-best view and path → rviz2's message types;
+//! * SLAM mode: `map → odom` from `/tf` ([`map_from_odom`]) and SLAM's `/map` as Vantage's map
+//!   ([`vantage_map`]).
 //!
-//! Frames: Vantage's `map` frame is ROS's `odom` frame (odometry mode): the map is built in the
-//! frame the robot's odometry is in.
+//! Frames: Vantage's `map` frame is ROS's `odom` frame in odometry mode (the map is built in the
+//! frame the robot's odometry is in), and ROS's `map` frame in SLAM mode.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::f64::consts::{PI, TAU};
@@ -472,6 +474,104 @@ pub fn status_text(phase: Phase, map: Option<&vantage_msgs::OccupancyGrid>) -> S
     format!("{} explored_m2={area:.2} known_cells={known}", phase.word())
 }
 
+/// The planar `map → odom` transform in a `/tf` message (the last one from `map_frame` to
+/// `odom_frame`; frame names compared without a leading '/'), if any, and finite.
+pub fn map_from_odom(
+    tf: &ros::TfMessage,
+    map_frame: &str,
+    odom_frame: &str,
+) -> Option<Isometry2<f64>> {
+    let bare = |f: &str| f.trim_start_matches('/').to_owned();
+    let (parent, child) = (bare(map_frame), bare(odom_frame));
+    tf.transforms
+        .iter()
+        .rev()
+        .find(|t| bare(&t.header.frame_id) == parent && bare(&t.child_frame_id) == child)
+        .and_then(|t| {
+            let pose = ros::Pose {
+                position: ros::Point {
+                    x: t.transform.translation.x,
+                    y: t.transform.translation.y,
+                    z: 0.0,
+                },
+                orientation: t.transform.rotation,
+            };
+            planar_pose(&pose)
+        })
+}
+
+/// Why a SLAM map is not used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MapFault {
+    /// `data` does not hold `width × height` cells.
+    DataLength,
+    /// No cells, or more than [`MAX_MAP_SIDE`] a side.
+    Size,
+    /// A resolution that is not finite and in (0, 10] m, or an origin that is not finite.
+    Geometry,
+}
+
+impl MapFault {
+    /// A short name, for the fault counters.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::DataLength => "map whose data length is not width × height",
+            Self::Size => "map with no cells or more than 10 000 a side",
+            Self::Geometry => "map with a bad resolution or origin",
+        }
+    }
+}
+
+/// The largest SLAM map side accepted, cells (500 m at 0.05 m).
+pub const MAX_MAP_SIDE: u32 = 10_000;
+
+/// Vantage's map of a SLAM map (`/map`): the same cells, values made conservative as map_server
+/// reads them — ≥ 65 occupied (100), ≤ 25 free (0), anything between or negative unknown (−1).
+pub fn vantage_map(
+    m: &ros::OccupancyGrid,
+    robot_id: &str,
+    seq: u64,
+    t_s: f64,
+) -> Result<vantage_msgs::OccupancyGrid, MapFault> {
+    let (w, h) = (m.info.width, m.info.height);
+    if w == 0 || h == 0 || w > MAX_MAP_SIDE || h > MAX_MAP_SIDE {
+        return Err(MapFault::Size);
+    }
+    if m.data.len() != w as usize * h as usize {
+        return Err(MapFault::DataLength);
+    }
+    let res = f64::from(m.info.resolution);
+    let origin = planar_pose(&m.info.origin).ok_or(MapFault::Geometry)?;
+    // Vantage's planners take axis-aligned grids (SLAM maps are).
+    if !(res.is_finite() && res > 0.0 && res <= 10.0) || origin.rotation.angle().abs() > 1e-9 {
+        return Err(MapFault::Geometry);
+    }
+    let data = m
+        .data
+        .iter()
+        .map(|&v| match v {
+            65..=100 => 100,
+            0..=25 => 0,
+            _ => -1,
+        })
+        .collect();
+    Ok(vantage_msgs::OccupancyGrid {
+        header: vantage_msgs::Header::new(
+            robot_id,
+            seq,
+            vantage_msgs::Stamp::sim(t_s),
+            vantage_msgs::frames::MAP,
+        ),
+        info: vantage_msgs::MapMetaData {
+            resolution_m: res,
+            width: w,
+            height: h,
+            map_from_grid: origin,
+        },
+        data,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -792,6 +892,64 @@ mod tests {
             w: q.w * 3.0,
         };
         assert!((scaled.yaw() + 2.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn slam_maps_are_checked_and_made_conservative() {
+        let mut m = ros::OccupancyGrid::default();
+        m.info.width = 3;
+        m.info.height = 2;
+        m.info.resolution = 0.05;
+        m.info.origin = ros::Pose::planar(-1.0, 2.0, 0.0);
+        m.data = vec![-1, 0, 25, 26, 64, 100];
+        let v = vantage_map(&m, "tb3", 4, 1.5).expect("map");
+        assert_eq!(v.data, [-1, 0, 0, -1, -1, 100]);
+        assert_eq!(
+            (v.header.seq, v.header.stamp.time_s, v.info.width),
+            (4, 1.5, 3)
+        );
+        assert!((v.info.map_from_grid.translation.x + 1.0).abs() < 1e-12);
+        let mut short = m.clone();
+        short.data.pop();
+        assert_eq!(
+            vantage_map(&short, "tb3", 0, 0.0),
+            Err(MapFault::DataLength)
+        );
+        let mut huge = m.clone();
+        huge.info.width = MAX_MAP_SIDE + 1;
+        assert_eq!(vantage_map(&huge, "tb3", 0, 0.0), Err(MapFault::Size));
+        let mut bad = m.clone();
+        bad.info.resolution = f32::NAN;
+        assert_eq!(vantage_map(&bad, "tb3", 0, 0.0), Err(MapFault::Geometry));
+        let mut turned = m;
+        turned.info.origin = ros::Pose::planar(0.0, 0.0, 0.3);
+        assert_eq!(vantage_map(&turned, "tb3", 0, 0.0), Err(MapFault::Geometry));
+    }
+
+    #[test]
+    fn map_to_odom_is_read_from_tf() {
+        let t = |parent: &str, child: &str, x: f64| ros::TransformStamped {
+            header: ros::Header {
+                frame_id: parent.into(),
+                ..Default::default()
+            },
+            child_frame_id: child.into(),
+            transform: ros::Transform {
+                translation: ros::Vector3 { x, y: 0.5, z: 0.0 },
+                rotation: ros::Quaternion::from_yaw(0.2),
+            },
+        };
+        let tf = ros::TfMessage {
+            transforms: vec![t("odom", "base_footprint", 9.0), t("/map", "odom", 1.0)],
+        };
+        let mo = map_from_odom(&tf, "map", "odom").expect("map → odom");
+        assert!(
+            (mo.translation.x - 1.0).abs() < 1e-12 && (mo.rotation.angle() - 0.2).abs() < 1e-12
+        );
+        assert!(map_from_odom(&tf, "map", "base_link").is_none());
+        let mut nan = tf.clone();
+        nan.transforms[1].transform.translation.x = f64::NAN;
+        assert!(map_from_odom(&nan, "map", "odom").is_none());
     }
 
     #[test]

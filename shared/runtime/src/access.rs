@@ -129,9 +129,13 @@ pub const ACTUATOR_TOPICS: [&str; 2] = ["cmd_vel", "cmd_pose"];
 /// the robot's host.
 const ROBOT_BRIDGES: [&str; 2] = ["sim-bridge", "ros2-bridge"];
 
+/// What runs only beside a robot bridge: the mapper (its scans never leave the robot; in SLAM
+/// mode the ROS 2 bridge publishes the map in its place).
+const BESIDE_THE_BRIDGE: [&str; 1] = ["mapper"];
+
 /// The services that run on the other host: those this host does not run, except that a host
-/// running a robot bridge leaves neither bridge to the other host (so the other host may never put
-/// the robot's scans or odometry).
+/// running a robot bridge leaves neither bridge nor the mapper to the other host (so the other
+/// host may never put the robot's scans, odometry or map).
 pub fn remote_services(spec: &UpSpec) -> Vec<&'static str> {
     let runs = |s: &str| spec.services.iter().any(|l| l == s);
     let bridged_here = ROBOT_BRIDGES.iter().any(|b| runs(b));
@@ -139,7 +143,8 @@ pub fn remote_services(spec: &UpSpec) -> Vec<&'static str> {
         .iter()
         .copied()
         .filter(|s| {
-            let other_bridge = bridged_here && ROBOT_BRIDGES.contains(s);
+            let other_bridge =
+                bridged_here && (ROBOT_BRIDGES.contains(s) || BESIDE_THE_BRIDGE.contains(s));
             !(runs(s) || other_bridge)
         })
         .collect()

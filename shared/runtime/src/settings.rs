@@ -108,6 +108,11 @@ view_prefix = "/vantage"
 view_frame = "odom"
 status_period_s = 1.0
 map_period_s = 1.0
+pose_source = "odometry"
+map_topic = "map"
+tf_topic = "tf"
+map_frame = "map"
+odom_frame = "odom"
 
 [tracker]
 goal_tolerance_m = 0.05
