@@ -264,7 +264,8 @@ fn the_access_control_table_lists_what_each_service_publishes() {
         listed.sort_unstable();
         if *name == "ros2-bridge" {
             // The bridge publishes scan + odom, or in SLAM mode odom + map: the table lists both.
-            let slam = test_settings("[ros2_bridge]\npose_source = \"slam\"\n");
+            let slam =
+                test_settings("[ros2_bridge]\npose_source = \"slam\"\nview_frame = \"map\"\n");
             let slam_ports = vantage_ros2_bridge::Ros2Bridge::from_settings(&slam)
                 .expect("ros2-bridge in SLAM mode")
                 .ports();

@@ -70,6 +70,7 @@ struct Raw {
     tf_topic: String,
     map_frame: String,
     odom_frame: String,
+    slam_map_timeout_s: f64,
 }
 
 /// `[ros2_bridge]`, validated.
@@ -229,6 +230,7 @@ impl Ros2BridgeConfig {
                     tf_topic: topic("tf_topic", &r.tf_topic)?,
                     map_frame: frame("map_frame", &r.map_frame)?,
                     odom_frame: frame("odom_frame", &r.odom_frame)?,
+                    map_timeout_s: seconds("ros2_bridge.slam_map_timeout_s", r.slam_map_timeout_s)?,
                 }),
                 other => {
                     return Err(bad(
@@ -237,7 +239,18 @@ impl Ros2BridgeConfig {
                     ))
                 }
             };
-        Ok(Self {
+        if let Some(sl) = &slam {
+            if r.view_frame != sl.map_frame {
+                return Err(bad(
+                    "ros2_bridge.view_frame",
+                    format!(
+                        "{:?}: in SLAM mode Vantage's map frame is SLAM's ({:?})",
+                        r.view_frame, sl.map_frame
+                    ),
+                ));
+            }
+        }
+        let cfg = Self {
             key_mode,
             scan_topic: topic("scan_topic", &r.scan_topic)?,
             odom_topic: topic("odom_topic", &r.odom_topic)?,
@@ -272,12 +285,70 @@ impl Ros2BridgeConfig {
             },
             slam,
             profile: robot_profile(s)?,
-        })
+        };
+        cfg.check_topics_apart()?;
+        cfg.check_host(s)?;
+        Ok(cfg)
+    }
+
+    /// The `/vantage/*` topics must not be any topic the bridge reads (a `view_prefix` of `/`
+    /// would publish `/map` onto SLAM's own).
+    fn check_topics_apart(&self) -> Result<(), RuntimeError> {
+        let mut read = vec![
+            self.scan_topic.as_str(),
+            self.odom_topic.as_str(),
+            self.cmd_vel_topic.as_str(),
+        ];
+        if let Some(sl) = &self.slam {
+            read.extend([sl.map_topic.as_str(), sl.tf_topic.as_str()]);
+        }
+        for view in VIEWS {
+            let t = self.view_topic(view);
+            if read.contains(&t.as_str()) {
+                return Err(bad(
+                    "ros2_bridge.view_prefix",
+                    format!("{t} is also a topic the bridge reads or commands"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// On the host that runs the bridge: odometry mode needs Vantage's mapper beside it, SLAM mode
+    /// must not run one (SLAM's map is the map).
+    fn check_host(&self, s: &Settings) -> Result<(), RuntimeError> {
+        let Ok(up) = vantage_runtime::deploy::UpSpec::from_settings(s) else {
+            return Ok(());
+        };
+        let runs = |name: &str| up.services.iter().any(|x| x == name);
+        if !runs("ros2-bridge") {
+            return Ok(());
+        }
+        match (&self.slam, runs("mapper")) {
+            (None, false) => Err(bad(
+                "ros2_bridge.pose_source",
+                "\"odometry\" needs the mapper on this host (up.services), or \"slam\"",
+            )),
+            (Some(_), true) => Err(bad(
+                "ros2_bridge.pose_source",
+                "\"slam\" plans on SLAM's map: leave the mapper out of up.services",
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// The fully qualified name of view topic `name` (`map` → `/vantage/map`).
+    pub fn view_topic(&self, name: &str) -> String {
+        if self.view_prefix == "/" {
+            format!("/{name}")
+        } else {
+            format!("{}/{name}", self.view_prefix)
+        }
     }
 }
 
 /// What SLAM mode reads.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct SlamTopics {
     /// `nav_msgs/OccupancyGrid`, transient local (slam_toolbox, cartographer).
     pub map_topic: String,
@@ -287,6 +358,8 @@ pub struct SlamTopics {
     pub map_frame: String,
     /// The odometry frame.
     pub odom_frame: String,
+    /// No map from SLAM for this long (s): the robot is stopped (SLAM died, or stopped mapping).
+    pub map_timeout_s: f64,
 }
 
 /// The ROS 2 bridge service.
@@ -383,6 +456,7 @@ struct State {
     map_from_odom: Option<Isometry2<f64>>,
     last_tf: Option<Instant>,
     last_slam_map: Option<Instant>,
+    slam_map_timeout: Duration,
     slam: bool,
 }
 
@@ -404,6 +478,12 @@ impl State {
             Some("no /scan")
         } else if self.slam && self.last_slam_map.is_none() {
             Some("no /map from SLAM yet")
+        } else if self.slam
+            && self
+                .last_slam_map
+                .is_some_and(|t| t.elapsed() > self.slam_map_timeout)
+        {
+            Some("no /map from SLAM for slam_map_timeout_s")
         } else if self.slam && stale(self.last_tf) {
             Some("no map → odom on /tf")
         } else {
@@ -420,7 +500,16 @@ const ZERO_SENDS: u32 = 3;
 const MAX_SCAN_BYTES: usize = 1 << 20;
 /// The largest `/odom` sample accepted (one is 700 bytes with frame names).
 const MAX_ODOM_BYTES: usize = 64 << 10;
-/// The largest SLAM `/map` accepted: 10 000² cells (the decoder's limit) with room.
+/// The `/vantage/*` topics, under `view_prefix`.
+const VIEWS: [&str; 5] = [
+    "map",
+    "candidates",
+    "next_best_view",
+    "global_path",
+    "status",
+];
+
+/// The largest SLAM `/map` accepted: the decoder's 64 MiB (about 8000² cells).
 const MAX_MAP_BYTES: usize = vantage_ros2::cdr::MAX_MESSAGE_BYTES;
 /// The largest `/tf` sample accepted.
 const MAX_TF_BYTES: usize = 256 << 10;
@@ -494,13 +583,7 @@ impl Service for Ros2Bridge {
                     .map_err(fail)?,
             )
         };
-        let view_topic = |t: &str| {
-            if cfg.view_prefix == "/" {
-                format!("/{t}")
-            } else {
-                format!("{}/{t}", cfg.view_prefix)
-            }
-        };
+        let view_topic = |t: &str| cfg.view_topic(t);
         let views = if cfg.publish_views {
             Some(Views {
                 map: ros
@@ -587,6 +670,9 @@ impl Service for Ros2Bridge {
             map_from_odom: None,
             last_tf: None,
             last_slam_map: None,
+            slam_map_timeout: Duration::from_secs_f64(
+                cfg.slam.as_ref().map_or(MAX_PERIOD_S, |s| s.map_timeout_s),
+            ),
             slam: cfg.slam.is_some(),
         };
         let header = |st: &State, frame: &str| ros::Header {
@@ -773,6 +859,11 @@ impl Service for Ros2Bridge {
                     // Stamped "as known now": the planners wait for a map at least as new as
                     // their request, and SLAM's stamps lag by its update period.
                     let now = st.history.latest().map_or(0.0, |(t, _)| t);
+                    let expected = cfg.slam.as_ref().map_or("map", |s| s.map_frame.as_str());
+                    if grid.header.frame_id.trim_start_matches('/') != expected.trim_start_matches('/') {
+                        st.fault(topic, "map in another frame than map_frame");
+                        continue;
+                    }
                     match vantage_map(&grid, &robot, st.map_seq, now) {
                         Ok(m) => {
                             if st.last_slam_map.is_none() {
@@ -833,7 +924,9 @@ impl Service for Ros2Bridge {
                         st.zero_sends_left = st.zero_sends_left.saturating_sub(1);
                         send_cmd(&st, ros::Twist::default());
                     }
-                    for (what, sub) in [("scan", &scans), ("odom", &odoms)] {
+                    let slam_subs = [("map", slam_maps.as_ref()), ("tf", slam_tfs.as_ref())];
+                    let extra = slam_subs.into_iter().filter_map(|(w, s)| s.map(|s| (w, s)));
+                    for (what, sub) in [("scan", &scans), ("odom", &odoms)].into_iter().chain(extra) {
                         let lost = sub.take_dropped();
                         if lost > 0 {
                             tracing::warn!(topic = what, lost, "ROS samples dropped: the bridge fell behind");
@@ -984,6 +1077,18 @@ mod tests {
                 .err()
                 .unwrap_or_else(|| panic!("{toml} accepted"))
                 .to_string();
+            assert!(e.contains(key), "{toml}: {e}");
+        }
+        // A view topic onto an input, SLAM views in another frame, a host without its mapper.
+        for (toml, key) in [
+            ("[ros2_bridge]\npose_source = \"slam\"\nview_frame = \"map\"\nview_prefix = \"/\"", "ros2_bridge.view_prefix"),
+            ("[ros2_bridge]\npose_source = \"slam\"", "ros2_bridge.view_frame"),
+            ("[ros2_bridge]\npose_source = \"slam\"\nview_frame = \"map\"\nslam_map_timeout_s = 0.0", "ros2_bridge.slam_map_timeout_s"),
+            ("[up]\nservices = [\"ros2-bridge\", \"cropper\"]\n", "ros2_bridge.pose_source"),
+            ("[up]\nservices = [\"ros2-bridge\", \"mapper\"]\n[ros2_bridge]\npose_source = \"slam\"\nview_frame = \"map\"", "ros2_bridge.pose_source"),
+        ] {
+            let s = from_toml(toml).expect("toml");
+            let e = Ros2BridgeConfig::from_settings(&s).err().unwrap_or_else(|| panic!("{toml} accepted")).to_string();
             assert!(e.contains(key), "{toml}: {e}");
         }
         let s =

@@ -33,8 +33,10 @@ pub struct RawSample {
 /// The last sample a publisher put (payload, attachment), which its history queryable answers.
 type LastSample = Arc<Mutex<Option<(Vec<u8>, Vec<u8>)>>>;
 
-/// Samples queued per subscription before new ones are dropped (counted by the caller).
+/// Samples queued per subscription before new ones are dropped (counted by the caller)...
 const QUEUE: usize = 32;
+/// ... and at most this many bytes' worth of them (a SLAM map queue holds one).
+const QUEUE_BYTES: usize = 64 << 20;
 
 /// Why the ROS side could not be set up.
 #[derive(Debug, thiserror::Error)]
@@ -253,7 +255,8 @@ impl RosNode {
     }
 
     /// What a transient-local publisher of `T` on `topic` holds (the last sample of its history),
-    /// asked as rmw_zenoh's AdvancedSubscriber asks it: `<key>/@adv/**`, replies on the data key.
+    /// asked as rmw_zenoh's AdvancedSubscriber asks it: `<key>/@adv/**`, replies on the data key;
+    /// the first reply that fits `max_bytes`, waiting at most 0.3 s.
     pub async fn latched<T: RosMessage>(&self, topic: &str, max_bytes: usize) -> Vec<RawSample> {
         let Ok(key) = self.data_key(topic, T::TYPE_NAME) else {
             return Vec::new();
@@ -263,23 +266,24 @@ impl RosNode {
             .get(format!("{key}/@adv/**?_max=1"))
             .accept_replies(zenoh::query::ReplyKeyExpr::Any)
             .consolidation(zenoh::query::ConsolidationMode::None)
-            .timeout(std::time::Duration::from_secs(1))
+            .timeout(std::time::Duration::from_millis(300))
             .await;
         let Ok(replies) = replies else {
             return Vec::new();
         };
-        let mut out = Vec::new();
+        // The first fitting reply only: one map is what is wanted, and a queryable answering
+        // many (or huge) ones must not make the bridge hold them all.
         while let Ok(reply) = replies.recv_async().await {
             if let Ok(sample) = reply.result() {
                 if sample.key_expr().as_str() == key && sample.payload().len() <= max_bytes {
-                    out.push(RawSample {
+                    return vec![RawSample {
                         payload: sample.payload().to_bytes().into_owned(),
                         attachment: sample.attachment().map(|a| a.to_bytes().into_owned()),
-                    });
+                    }];
                 }
             }
         }
-        out
+        Vec::new()
     }
 
     /// A subscription to `T` on `topic` (fully qualified): raw samples, decoded by the caller (so
@@ -294,7 +298,7 @@ impl RosNode {
         let (token, _) = self
             .endpoint_token(EntityKind::Subscription, topic, T::TYPE_NAME, &qos)
             .await?;
-        let (tx, rx) = mpsc::channel(QUEUE);
+        let (tx, rx) = mpsc::channel((QUEUE_BYTES / max_bytes.max(1)).clamp(1, QUEUE));
         let dropped = Arc::new(AtomicU32::new(0));
         let oversize = Arc::new(AtomicU32::new(0));
         let lost = dropped.clone();

@@ -542,6 +542,9 @@ pub fn vantage_map(
     }
     let res = f64::from(m.info.resolution);
     let origin = planar_pose(&m.info.origin).ok_or(MapFault::Geometry)?;
+    if origin.translation.vector.norm() > 1e6 {
+        return Err(MapFault::Geometry);
+    }
     // Vantage's planners take axis-aligned grids (SLAM maps are).
     if !(res.is_finite() && res > 0.0 && res <= 10.0) || origin.rotation.angle().abs() > 1e-9 {
         return Err(MapFault::Geometry);

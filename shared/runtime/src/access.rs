@@ -356,6 +356,23 @@ mod tests {
                 "{robot_topic}"
             );
         }
+        // A SLAM robot host (no mapper: the bridge publishes SLAM's map) never takes a map from
+        // the laptop either.
+        let slam = toml.replace("\"sim-bridge\", \"mapper\", ", "\"ros2-bridge\", ");
+        let slam_spec = spec_of(&slam).expect("spec");
+        assert!(
+            !remote_services(&slam_spec).contains(&"mapper"),
+            "{:?}",
+            remote_services(&slam_spec)
+        );
+        let p_slam = access_policy(&slam_spec, "tb3").expect("policy");
+        assert!(
+            !p_slam
+                .remote_put_keys
+                .contains(&"vantage/tb3/map".to_string()),
+            "{:?}",
+            p_slam.remote_put_keys
+        );
         // The laptop's side: the robot's services, whichever bridge it runs.
         let laptop =
             spec_of("[up]\nservices = [\"sampler\", \"gain\", \"frontier\"]\n").expect("spec");

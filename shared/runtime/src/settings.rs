@@ -113,6 +113,7 @@ map_topic = "map"
 tf_topic = "tf"
 map_frame = "map"
 odom_frame = "odom"
+slam_map_timeout_s = 15.0
 
 [tracker]
 goal_tolerance_m = 0.05
