@@ -183,7 +183,13 @@ impl Watchdog {
             );
         }
         if silent(Heard::Odometry) {
-            return stall("sim-bridge", format!("no odometry for {t:.0} s"));
+            // The robot's bridge: the ROS 2 one once it has been heard, else the sim bridge.
+            let bridge = if self.heartbeats.iter().any(|(s, _)| s == "ros2-bridge") {
+                "ros2-bridge"
+            } else {
+                "sim-bridge"
+            };
+            return stall(bridge, format!("no odometry for {t:.0} s"));
         }
         if silent(Heard::Map) {
             return stall("mapper", format!("no map for {t:.0} s"));
@@ -285,6 +291,16 @@ mod tests {
         let stage = |w: &Watchdog, now: f64| w.check(now).map(|s| s.stage);
         // Everything quiet: the sim bridge is first.
         assert_eq!(stage(&running(), 20.0), Some("sim-bridge"));
+        // On a real robot, the ROS 2 bridge whose heartbeats still come (its robot went quiet).
+        let mut ros = running();
+        ros.heartbeat("ros2-bridge", 19.5);
+        let s = ros.check(20.0).expect("stalled");
+        assert_eq!(
+            (s.stage, s.why.contains("no odometry")),
+            ("ros2-bridge", true),
+            "{}",
+            s.why
+        );
         // Odometry and maps flow, no requests: the tracker.
         let mut w = running();
         w.pose(0.0, 0.0, 0.0, 19.0);
