@@ -467,6 +467,46 @@ impl State {
         }
     }
 
+    /// A SLAM map sample (live or from its history) as Vantage's map: decoded, in `map_frame`,
+    /// checked and made conservative ([`vantage_map`]), stamped "as known now" — the planners wait
+    /// for a map at least as new as their request, and SLAM's own stamps lag by its update period.
+    /// A bad one is counted as a fault.
+    fn slam_map(
+        &mut self,
+        raw: &RawSample,
+        rmw: bool,
+        sl: &SlamTopics,
+        robot: &str,
+    ) -> Option<vantage_msgs::OccupancyGrid> {
+        let grid = match take::<ros::OccupancyGrid>(raw, rmw) {
+            Ok(m) => m,
+            Err(kind) => {
+                self.fault(&sl.map_topic, kind);
+                return None;
+            }
+        };
+        if grid.header.frame_id.trim_start_matches('/') != sl.map_frame.trim_start_matches('/') {
+            self.fault(&sl.map_topic, "map in another frame than map_frame");
+            return None;
+        }
+        let now = self.history.latest().map_or(0.0, |(t, _)| t);
+        match vantage_map(&grid, robot, self.map_seq, now) {
+            Ok(m) => {
+                if self.last_slam_map.is_none() {
+                    tracing::info!(cells = %format!("{}×{}", m.info.width, m.info.height),
+                        resolution_m = m.info.resolution_m, "first map from SLAM");
+                }
+                self.map_seq += 1;
+                self.last_slam_map = Some(Instant::now());
+                Some(m)
+            }
+            Err(f) => {
+                self.fault(&sl.map_topic, f.kind());
+                None
+            }
+        }
+    }
+
     /// Why commands are held back now, if they are.
     fn hold_reason(&self, input_timeout: Duration) -> Option<&'static str> {
         let stale = |t: Option<Instant>| t.is_none_or(|t| t.elapsed() > input_timeout);
@@ -583,27 +623,26 @@ impl Service for Ros2Bridge {
                     .map_err(fail)?,
             )
         };
-        let view_topic = |t: &str| cfg.view_topic(t);
         let views = if cfg.publish_views {
             Some(Views {
                 map: ros
-                    .publisher(&view_topic("map"), Qos::MAP)
+                    .publisher(&cfg.view_topic("map"), Qos::MAP)
                     .await
                     .map_err(fail)?,
                 candidates: ros
-                    .publisher(&view_topic("candidates"), Qos::DEFAULT)
+                    .publisher(&cfg.view_topic("candidates"), Qos::DEFAULT)
                     .await
                     .map_err(fail)?,
                 next_best_view: ros
-                    .publisher(&view_topic("next_best_view"), Qos::DEFAULT)
+                    .publisher(&cfg.view_topic("next_best_view"), Qos::DEFAULT)
                     .await
                     .map_err(fail)?,
                 global_path: ros
-                    .publisher(&view_topic("global_path"), Qos::DEFAULT)
+                    .publisher(&cfg.view_topic("global_path"), Qos::DEFAULT)
                     .await
                     .map_err(fail)?,
                 status: ros
-                    .publisher(&view_topic("status"), Qos::DEFAULT)
+                    .publisher(&cfg.view_topic("status"), Qos::DEFAULT)
                     .await
                     .map_err(fail)?,
             })
@@ -851,29 +890,9 @@ impl Service for Ros2Bridge {
                 }
                 s = statuses.recv() => { if s.is_none() { break } }
                 Some(raw) = next_sample(slam_maps.as_mut()) => {
-                    let topic = cfg.slam.as_ref().map_or("", |s| s.map_topic.as_str());
-                    let grid = match take::<ros::OccupancyGrid>(&raw, rmw) {
-                        Ok(m) => m,
-                        Err(kind) => { st.fault(topic, kind); continue }
-                    };
-                    // Stamped "as known now": the planners wait for a map at least as new as
-                    // their request, and SLAM's stamps lag by its update period.
-                    let now = st.history.latest().map_or(0.0, |(t, _)| t);
-                    let expected = cfg.slam.as_ref().map_or("map", |s| s.map_frame.as_str());
-                    if grid.header.frame_id.trim_start_matches('/') != expected.trim_start_matches('/') {
-                        st.fault(topic, "map in another frame than map_frame");
-                        continue;
-                    }
-                    match vantage_map(&grid, &robot, st.map_seq, now) {
-                        Ok(m) => {
-                            if st.last_slam_map.is_none() {
-                                tracing::info!(cells = %format!("{}×{}", m.info.width, m.info.height), resolution_m = m.info.resolution_m, "first map from SLAM");
-                            }
-                            st.map_seq += 1;
-                            st.last_slam_map = Some(Instant::now());
-                            if let Some(p) = &map_pub { p.publish_or_count(&m); }
-                        }
-                        Err(f) => st.fault(topic, f.kind()),
+                    let Some(sl) = &cfg.slam else { continue };
+                    if let (Some(m), Some(p)) = (st.slam_map(&raw, rmw, sl, &robot), &map_pub) {
+                        p.publish_or_count(&m);
                     }
                 }
                 Some(raw) = next_sample(slam_tfs.as_mut()) => {
@@ -894,15 +913,8 @@ impl Service for Ros2Bridge {
                         if Instant::now() >= next_latched_ask {
                             next_latched_ask = Instant::now() + Duration::from_secs(2);
                             for raw in ros.latched::<ros::OccupancyGrid>(&sl.map_topic, MAX_MAP_BYTES).await {
-                                let now = st.history.latest().map_or(0.0, |(t, _)| t);
-                                match take::<ros::OccupancyGrid>(&raw, rmw).map(|g| vantage_map(&g, &robot, st.map_seq, now)) {
-                                    Ok(Ok(m)) => {
-                                        st.map_seq += 1;
-                                        st.last_slam_map = Some(Instant::now());
-                                        if let Some(p) = &map_pub { p.publish_or_count(&m); }
-                                    }
-                                    Ok(Err(f)) => st.fault(&sl.map_topic, f.kind()),
-                                    Err(kind) => st.fault(&sl.map_topic, kind),
+                                if let (Some(m), Some(p)) = (st.slam_map(&raw, rmw, sl, &robot), &map_pub) {
+                                    p.publish_or_count(&m);
                                 }
                             }
                         }
