@@ -141,6 +141,7 @@ impl Service for Cropper {
                     plan_seq: req.plan_seq,
                     reason: req.reason,
                     scope: PlanScope::Global,
+                    goal: None,
                 });
             }
         }

@@ -4,13 +4,18 @@
 //! path means no reachable frontier is left: exploration is complete. The path keeps the robot's
 //! body (the profile's radius plus margin, `[robot] profile`) in known free space.
 //!
+//! A `plan_request` of scope `Home` (the tracker's `return_to_start`) is answered the same way
+//! with a path to the request's goal instead of a frontier (kind `Home`; empty when the goal cannot
+//! be reached in known free space).
+//!
 //! Path poses: one per straight segment end, heading along the segment, the last facing the
-//! frontier (as the lab drives it); a single pose at the robot's position when it only has to turn.
+//! frontier (as the lab drives it) or with the goal's heading; a single pose at the robot's
+//! position when it only has to turn.
 
 use serde::Deserialize;
 use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
 use vantage_core::footprint::{free_space, planning_radius_vox};
-use vantage_core::global::{plan_drive, GlobalParams};
+use vantage_core::global::{plan_drive, plan_drive_to, GlobalParams};
 use vantage_core::motion::RobotProfile;
 use vantage_core::sim::SegmentCheck;
 use vantage_core::{GridPose, OccupancyGrid};
@@ -44,6 +49,27 @@ pub fn frontier_path(
     let radius = planning_radius_vox(profile, map.resolution_m());
     let fs = free_space(map, radius, Some(pose.position));
     let path = plan_drive(map, &fs, radius, pose, params, SegmentCheck::ExactTraversal)?;
+    Some(
+        path.legs()
+            .iter()
+            .map(|leg| map.map_pose_from_grid(leg))
+            .collect(),
+    )
+}
+
+/// Path poses (map frame) from `pose` to the map-frame pose `goal` through the configuration space
+/// of a robot of `profile` on `map` (the core's [`plan_drive_to`]), or `None` when it cannot be
+/// reached.
+pub fn home_path(
+    map: &OccupancyGrid,
+    pose: &GridPose,
+    goal: &nalgebra::Isometry2<f64>,
+    profile: &RobotProfile,
+) -> Option<Vec<nalgebra::Isometry2<f64>>> {
+    let radius = planning_radius_vox(profile, map.resolution_m());
+    let fs = free_space(map, radius, Some(pose.position));
+    let goal = map.grid_pose_from_map(goal);
+    let path = plan_drive_to(&fs, pose, &goal, SegmentCheck::ExactTraversal)?;
     Some(
         path.legs()
             .iter()
@@ -113,7 +139,7 @@ impl Service for Frontier {
         loop {
             tokio::select! {
                 r = requests.recv() => match r {
-                    Some(r) if r.scope == PlanScope::Global && answered != Some(r.plan_seq) => inputs.request(r),
+                    Some(r) if r.scope != PlanScope::Local && answered != Some(r.plan_seq) => inputs.request(r),
                     Some(_) => continue,
                     None => break,
                 },
@@ -125,28 +151,31 @@ impl Service for Frontier {
                 continue;
             };
             let pose = grid.grid_pose_from_map(&o.map_from_robot);
-            let poses =
-                frontier_path(&grid, &pose, &self.params, &self.profile).unwrap_or_default();
-            if poses.is_empty() {
-                let left = frontiers_left(&grid, &pose, &self.params);
-                if left > 0 && self.profile.inflation_m() > 0.0 {
-                    tracing::warn!(
-                        plan = req.plan_seq,
-                        frontier_cells = left,
-                        radius_m = self.profile.radius_m,
-                        margin_m = self.profile.safety_margin_m,
-                        "frontiers remain, but every way to them is narrower than the robot's body: exploration ends out of reach"
-                    );
-                } else {
-                    tracing::info!(
-                        plan = req.plan_seq,
-                        "no reachable frontier left: exploration complete"
-                    );
-                }
-            } else {
-                tracing::info!(plan = req.plan_seq, reason = ?req.reason, waypoints = poses.len(), "frontier path");
-            }
             answered = Some(req.plan_seq);
+            let (kind, poses) = match (req.scope, req.goal) {
+                (PlanScope::Home, Some(goal)) => {
+                    let poses = home_path(&grid, &pose, &goal, &self.profile).unwrap_or_default();
+                    if poses.is_empty() {
+                        tracing::warn!(
+                            plan = req.plan_seq,
+                            x_m = goal.translation.x,
+                            y_m = goal.translation.y,
+                            "no way back to the start through known free space"
+                        );
+                    } else {
+                        tracing::info!(
+                            plan = req.plan_seq,
+                            waypoints = poses.len(),
+                            "path back to the start"
+                        );
+                    }
+                    (PathKind::Home, poses)
+                }
+                _ => (
+                    PathKind::GlobalFrontier,
+                    self.frontier_answer(&grid, &pose, &req),
+                ),
+            };
             path_pub.publish_or_count(&Path {
                 header: Header::new(
                     &robot,
@@ -155,11 +184,43 @@ impl Service for Frontier {
                     frames::MAP,
                 ),
                 plan_seq: req.plan_seq,
-                kind: PathKind::GlobalFrontier,
+                kind,
                 poses,
             });
         }
         Ok(())
+    }
+}
+
+impl Frontier {
+    /// The path to the nearest reachable frontier for `req` (empty: none left), logged.
+    fn frontier_answer(
+        &self,
+        grid: &OccupancyGrid,
+        pose: &GridPose,
+        req: &vantage_msgs::PlanRequest,
+    ) -> Vec<nalgebra::Isometry2<f64>> {
+        let poses = frontier_path(grid, pose, &self.params, &self.profile).unwrap_or_default();
+        if poses.is_empty() {
+            let left = frontiers_left(grid, pose, &self.params);
+            if left > 0 && self.profile.inflation_m() > 0.0 {
+                tracing::warn!(
+                    plan = req.plan_seq,
+                    frontier_cells = left,
+                    radius_m = self.profile.radius_m,
+                    margin_m = self.profile.safety_margin_m,
+                    "frontiers remain, but every way to them is narrower than the robot's body: exploration ends out of reach"
+                );
+            } else {
+                tracing::info!(
+                    plan = req.plan_seq,
+                    "no reachable frontier left: exploration complete"
+                );
+            }
+        } else {
+            tracing::info!(plan = req.plan_seq, reason = ?req.reason, waypoints = poses.len(), "frontier path");
+        }
+        poses
     }
 }
 
@@ -223,6 +284,27 @@ mod tests {
                 Cell::Free
             );
         }
+    }
+
+    #[test]
+    fn the_way_home_keeps_a_burger_to_the_corridor_middle_and_ends_with_the_start_heading() {
+        let g = corridor();
+        let burger = RobotProfile::turtlebot3_burger();
+        let here = GridPose::new(Point2::new(25.0, 10.0), 0.0);
+        let start = g.map_pose_from_grid(&GridPose::new(Point2::new(3.0, 10.0), 2.0));
+        let poses = home_path(&g, &here, &start, &burger).expect("reachable");
+        let end = g.grid_pose_from_map(poses.last().expect("a pose"));
+        assert!(
+            (end.position - Point2::new(3.0, 10.0)).norm() < 1e-6,
+            "{end:?}"
+        );
+        assert!((end.yaw_rad - 2.0).abs() < 1e-9, "{end:?}");
+        for p in &poses {
+            assert!((g.grid_pose_from_map(p).position.y - 10.0).abs() < 1e-6);
+        }
+        // Beyond the known corridor (in the unknown): no way there.
+        let beyond = g.map_pose_from_grid(&GridPose::new(Point2::new(35.0, 10.0), 0.0));
+        assert!(home_path(&g, &here, &beyond, &burger).is_none());
     }
 
     #[test]

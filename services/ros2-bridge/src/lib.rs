@@ -29,7 +29,7 @@ use nalgebra::{Isometry2, Vector2};
 use serde::Deserialize;
 use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
 use vantage_core::motion::RobotProfile;
-use vantage_msgs::{frames, topics, Header, Stamp};
+use vantage_msgs::{frames, topics, Exploration, Header, Stamp};
 use vantage_ros2::msg as ros;
 use vantage_ros2::rmw::{check_name, qualified_topic, Attachment, KeyMode, Qos};
 use vantage_ros2::{decode, RosMessage};
@@ -39,7 +39,7 @@ use vantage_runtime::RuntimeError;
 use crate::node::{session_config, RawSample, RosNode, RosPublisher, RosSubscriber};
 use crate::translate::{
     deskew, map_from_odom, planar_pose, ros_command, ros_map, ros_path, ros_pose, ros_pose_array,
-    status_text, vantage_map, Faults, OdomFilter, OdomVerdict, Phase, PoseHistory, RunClock,
+    status_text, status_word, vantage_map, Faults, OdomFilter, OdomVerdict, PoseHistory, RunClock,
 };
 
 #[derive(Debug, Clone, Deserialize)]
@@ -71,6 +71,7 @@ struct Raw {
     map_frame: String,
     odom_frame: String,
     slam_map_timeout_s: f64,
+    control_topic: String,
 }
 
 /// `[ros2_bridge]`, validated.
@@ -120,6 +121,9 @@ pub struct Ros2BridgeConfig {
     /// SLAM mode (`pose_source = "slam"`): plan on SLAM's `/map` and the `map → odom` of `/tf`
     /// (explore_lite's contract) instead of Vantage's mapper on `/scan`; `None`: odometry mode.
     pub slam: Option<SlamTopics>,
+    /// Fully qualified `std_msgs/String` topic of operators' `start` / `stop` / `resume`
+    /// (`None`: the bridge takes no requests from ROS).
+    pub control_topic: Option<String>,
     /// Limits, body and sensor.
     pub profile: RobotProfile,
 }
@@ -250,6 +254,11 @@ impl Ros2BridgeConfig {
                 ));
             }
         }
+        let control_topic = if r.control_topic.is_empty() {
+            None
+        } else {
+            Some(topic("control_topic", &r.control_topic)?)
+        };
         let cfg = Self {
             key_mode,
             scan_topic: topic("scan_topic", &r.scan_topic)?,
@@ -284,6 +293,7 @@ impl Ros2BridgeConfig {
                 return Err(bad("ros2_bridge.map_period_s", "must be 0–3600 s"));
             },
             slam,
+            control_topic,
             profile: robot_profile(s)?,
         };
         cfg.check_topics_apart()?;
@@ -301,6 +311,9 @@ impl Ros2BridgeConfig {
         ];
         if let Some(sl) = &self.slam {
             read.extend([sl.map_topic.as_str(), sl.tf_topic.as_str()]);
+        }
+        if let Some(c) = &self.control_topic {
+            read.push(c.as_str());
         }
         for view in VIEWS {
             let t = self.view_topic(view);
@@ -448,7 +461,8 @@ struct State {
     zero_sends_left: u32,
     stopped_why: Option<&'static str>,
     odometry_reset: bool,
-    phase: Phase,
+    /// The tracker's last word on the exploration, and when it came.
+    tracker: Option<(Exploration, Instant)>,
     last_map: Option<vantage_msgs::OccupancyGrid>,
     scan_seq: u64,
     odom_seq: u64,
@@ -461,6 +475,16 @@ struct State {
 }
 
 impl State {
+    /// The `/vantage/status` word now: the tracker's (a status older than
+    /// [`TRACKER_STATUS_STALE_S`] counts as none), `stopped` while the robot's input is stale.
+    fn status_word(&self, input_timeout: Duration) -> &'static str {
+        let tracker = self
+            .tracker
+            .filter(|(_, at)| at.elapsed().as_secs_f64() < TRACKER_STATUS_STALE_S)
+            .map(|(e, _)| e);
+        status_word(tracker, self.hold_reason(input_timeout).is_some())
+    }
+
     fn fault(&mut self, topic: &str, kind: &'static str) {
         if self.faults.count(kind) {
             tracing::warn!(topic, count = self.faults.of(kind), "dropped: {kind}");
@@ -549,6 +573,11 @@ const VIEWS: [&str; 5] = [
     "status",
 ];
 
+/// The largest control sample accepted (a word).
+const MAX_CONTROL_BYTES: usize = 4 << 10;
+/// A tracker status older than this (s) says nothing: the tracker is gone.
+const TRACKER_STATUS_STALE_S: f64 = 5.0;
+
 /// The largest SLAM `/map` accepted: the decoder's 64 MiB (about 8000² cells).
 const MAX_MAP_BYTES: usize = vantage_ros2::cdr::MAX_MESSAGE_BYTES;
 /// The largest `/tf` sample accepted.
@@ -578,13 +607,17 @@ impl Service for Ros2Bridge {
                 topics::TRACKER_STATUS.name(),
             ]);
         }
+        let mut publishes = if self.cfg.slam.is_some() {
+            vec![topics::ODOM.name(), topics::MAP.name()]
+        } else {
+            vec![topics::SCAN.name(), topics::ODOM.name()]
+        };
+        if self.cfg.control_topic.is_some() {
+            publishes.push(topics::EXPLORE_REQUEST.name());
+        }
         ServicePorts {
             subscribes,
-            publishes: if self.cfg.slam.is_some() {
-                vec![topics::ODOM.name(), topics::MAP.name()]
-            } else {
-                vec![topics::SCAN.name(), topics::ODOM.name()]
-            },
+            publishes,
             waits_for: vec![format!(
                 "{} and {} from the robot (via {})",
                 self.cfg.scan_topic,
@@ -652,8 +685,22 @@ impl Service for Ros2Bridge {
         tracing::info!(zid = %ros.zid(), mode = ?cfg.key_mode, scan = %scans.key(), odom = %odoms.key(),
             "ROS 2 node {}{}{} up", cfg.namespace, if cfg.namespace == "/" { "" } else { "/" }, cfg.node_name);
 
+        let mut controls = match &cfg.control_topic {
+            Some(t) => Some(
+                ros.subscriber::<ros::StringMsg>(t, Qos::DEFAULT, MAX_CONTROL_BYTES)
+                    .await
+                    .map_err(fail)?,
+            ),
+            None => None,
+        };
+
         let bus = &ctx.bus;
         let robot = bus.robot_id().to_string();
+        let explore_pub = match &cfg.control_topic {
+            Some(_) => Some(bus.publisher(topics::EXPLORE_REQUEST).await?),
+            None => None,
+        };
+        let mut explore_seq = 0u64;
         let scan_pub = bus.publisher(topics::SCAN).await?;
         let odom_pub = bus.publisher(topics::ODOM).await?;
         // SLAM mode: SLAM's map and map → odom in, Vantage's map out (no mapper runs).
@@ -701,7 +748,7 @@ impl Service for Ros2Bridge {
             zero_sends_left: 0,
             stopped_why: Some("waiting for /scan and /odom"),
             odometry_reset: false,
-            phase: Phase::Stopped,
+            tracker: None,
             last_map: None,
             scan_seq: 0,
             odom_seq: 0,
@@ -848,9 +895,7 @@ impl Service for Ros2Bridge {
                     }
                     send_cmd(&st, ros_command(&c, &cfg.profile));
                     st.zero_sends_left = 0;
-                    if st.stopped_why.take().is_some() && st.phase == Phase::Stopped {
-                        st.phase = Phase::Exploring;
-                    }
+                    st.stopped_why = None;
                 }
                 m = maps.recv() => {
                     let Some(m) = m else { break };
@@ -870,25 +915,45 @@ impl Service for Ros2Bridge {
                         let msg = ros::PoseStamped { header: header(&st, &cfg.view_frame), pose: ros_pose(&n.map_from_goal) };
                         let _ = v.next_best_view.publish(&msg);
                     }
-                    if st.phase == Phase::Global { st.phase = Phase::Exploring; }
                 }
                 p = paths.recv() => {
                     let Some(p) = p else { break };
-                    if p.poses.is_empty() {
-                        st.phase = Phase::Complete;
-                        if let Some(v) = &views {
-                            let text = status_text(st.phase, st.last_map.as_ref());
-                            tracing::info!("exploration complete: {text}");
-                            let _ = v.status.publish(&ros::StringMsg { data: text });
-                        }
-                    } else if st.phase != Phase::Complete {
-                        st.phase = Phase::Global;
-                    }
                     if let Some(v) = &views {
                         let _ = v.global_path.publish(&ros_path(&p, header(&st, &cfg.view_frame)));
                     }
                 }
-                s = statuses.recv() => { if s.is_none() { break } }
+                s = statuses.recv() => {
+                    let Some(s) = s else { break };
+                    let was = st.tracker.map(|(e, _)| e);
+                    st.tracker = Some((s.exploration, Instant::now()));
+                    if was != Some(s.exploration) {
+                        // A change goes out at once (rviz2, scripts and the operator see it now).
+                        let text = status_text(st.status_word(input_timeout), st.last_map.as_ref());
+                        tracing::info!("exploration: {text}");
+                        if let Some(v) = &views {
+                            let _ = v.status.publish(&ros::StringMsg { data: text });
+                        }
+                    }
+                }
+                Some(raw) = next_sample(controls.as_mut()) => {
+                    let (Some(topic), Some(out)) = (&cfg.control_topic, &explore_pub) else { continue };
+                    let word = match take::<ros::StringMsg>(&raw, rmw) {
+                        Ok(m) => m.data,
+                        Err(kind) => { st.fault(topic, kind); continue }
+                    };
+                    let Some(command) = vantage_msgs::ExploreCommand::parse(&word) else {
+                        st.fault(topic, "control word not start, stop or resume");
+                        continue;
+                    };
+                    explore_seq += 1;
+                    let id = (wall_s() * 1e9) as u64 ^ explore_seq;
+                    tracing::info!(?command, "{topic}: operator request");
+                    out.publish_or_count(&vantage_msgs::ExploreRequest {
+                        header: Header::new(&robot, explore_seq, Stamp::wall(wall_s()), frames::MAP),
+                        request_id: id.max(1),
+                        command,
+                    });
+                }
                 Some(raw) = next_sample(slam_maps.as_mut()) => {
                     let Some(sl) = &cfg.slam else { continue };
                     if let (Some(m), Some(p)) = (st.slam_map(&raw, rmw, sl, &robot), &map_pub) {
@@ -927,7 +992,6 @@ impl Service for Ros2Bridge {
                             tracing::warn!("stopping the robot: {why}");
                             st.zero_sends_left = ZERO_SENDS;
                             st.stopped_why = Some(why);
-                            if st.phase != Phase::Complete { st.phase = Phase::Stopped; }
                         }
                     }
                     send_map_if_due(&st, &mut map_pending, &mut last_map_sent);
@@ -950,7 +1014,7 @@ impl Service for Ros2Bridge {
                     if Instant::now() >= next_status {
                         next_status = Instant::now() + Duration::from_secs_f64(cfg.status_period_s);
                         if let Some(v) = &views {
-                            let text = status_text(st.phase, st.last_map.as_ref());
+                            let text = status_text(st.status_word(input_timeout), st.last_map.as_ref());
                             let _ = v.status.publish(&ros::StringMsg { data: text });
                         }
                     }
@@ -963,10 +1027,9 @@ impl Service for Ros2Bridge {
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
         if let Some(v) = &views {
-            let last = if st.phase == Phase::Complete {
-                Phase::Complete
-            } else {
-                Phase::Stopped
+            let last = match st.tracker {
+                Some((Exploration::Complete, _)) => "complete",
+                _ => "stopped",
             };
             let _ = v.status.publish(&ros::StringMsg {
                 data: status_text(last, st.last_map.as_ref()),

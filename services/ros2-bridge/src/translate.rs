@@ -21,6 +21,7 @@ use std::f64::consts::{PI, TAU};
 
 use nalgebra::{Isometry2, Point2, Vector2};
 use vantage_core::motion::RobotProfile;
+use vantage_msgs::Exploration;
 use vantage_ros2::msg as ros;
 
 /// Run time from ROS stamps: seconds since the first stamp the bridge saw.
@@ -436,34 +437,22 @@ pub fn ros_path(p: &vantage_msgs::Path, header: ros::Header) -> ros::Path {
     ros::Path { header, poses }
 }
 
-/// What the exploration is doing, for `/vantage/status`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Phase {
-    /// Driving to local next-best views.
-    Exploring,
-    /// Driving a global path to a frontier.
-    Global,
-    /// Nothing left to explore.
-    Complete,
-    /// Not moving the robot: input stale, commands stale or stopped.
-    Stopped,
-}
-
-impl Phase {
-    /// The word published.
-    pub fn word(&self) -> &'static str {
-        match self {
-            Self::Exploring => "exploring",
-            Self::Global => "global",
-            Self::Complete => "complete",
-            Self::Stopped => "stopped",
-        }
+/// The `/vantage/status` word: the tracker's word on the exploration
+/// ([`Exploration::word`]: `waiting`, `exploring`, `global`, `stopped`, `halted`, `returning`,
+/// `complete`), but `stopped` while the robot's input is stale (the bridge holds the robot) or no
+/// tracker is heard; `complete` stays `complete`.
+pub fn status_word(tracker: Option<Exploration>, input_stale: bool) -> &'static str {
+    match tracker {
+        Some(Exploration::Complete) => Exploration::Complete.word(),
+        _ if input_stale => Exploration::Stopped.word(),
+        Some(e) => e.word(),
+        None => Exploration::Stopped.word(),
     }
 }
 
 /// The `/vantage/status` text: `<phase> explored_m2=<area> known_cells=<n>` (one line, stable
 /// keys, so `ros2 topic echo` and scripts read it alike).
-pub fn status_text(phase: Phase, map: Option<&vantage_msgs::OccupancyGrid>) -> String {
+pub fn status_text(word: &str, map: Option<&vantage_msgs::OccupancyGrid>) -> String {
     let (known, area) = map.map_or((0, 0.0), |m| {
         let known = m.data.iter().filter(|v| **v >= 0).count();
         (
@@ -471,7 +460,7 @@ pub fn status_text(phase: Phase, map: Option<&vantage_msgs::OccupancyGrid>) -> S
             known as f64 * m.info.resolution_m * m.info.resolution_m,
         )
     });
-    format!("{} explored_m2={area:.2} known_cells={known}", phase.word())
+    format!("{word} explored_m2={area:.2} known_cells={known}")
 }
 
 /// The planar `map → odom` transform in a `/tf` message (the last one from `map_frame` to

@@ -198,6 +198,7 @@ impl Service for SamplerService {
                         plan_seq,
                         reason: PlanReason::GoalUnreachable,
                         scope: PlanScope::Global,
+                        goal: None,
                     });
                 }
                 Ok(poses) => {

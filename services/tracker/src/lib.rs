@@ -40,6 +40,8 @@ struct Raw {
     startup_grace_s: f64,
     status_period_s: f64,
     heartbeat_timeout_s: f64,
+    autostart: bool,
+    return_to_start: bool,
 }
 
 /// `[tracker]`, validated.
@@ -66,6 +68,10 @@ pub struct TrackerConfig {
     /// Wall seconds without a heartbeat from a service of `wait_for` before the robot is halted
     /// (0: never).
     pub heartbeat_timeout_s: f64,
+    /// Start exploring as soon as the services are up (false: wait for a start request).
+    pub autostart: bool,
+    /// When no frontier is left, drive back to where the exploration started before ending.
+    pub return_to_start: bool,
     /// Limits.
     pub profile: RobotProfile,
 }
@@ -116,6 +122,8 @@ impl TrackerConfig {
             startup_grace_s: r.startup_grace_s,
             status_period_s: positive("tracker.status_period_s", r.status_period_s)?,
             heartbeat_timeout_s: t,
+            autostart: r.autostart,
+            return_to_start: r.return_to_start,
             profile: robot_profile(s)?,
         })
     }
@@ -159,6 +167,7 @@ impl Service for Tracker {
                 topics::NEXT_BEST_VIEW.name(),
                 topics::GLOBAL_PATH.name(),
                 topics::HEALTH.name(),
+                topics::EXPLORE_REQUEST.name(),
             ],
             publishes: vec![
                 topics::PLAN_REQUEST.name(),
@@ -178,6 +187,7 @@ impl Service for Tracker {
         let mut nbvs = bus.subscriber(topics::NEXT_BEST_VIEW).await?;
         let mut paths = bus.subscriber(topics::GLOBAL_PATH).await?;
         let mut beats = bus.subscriber(topics::HEALTH).await?;
+        let mut explore = bus.subscriber(topics::EXPLORE_REQUEST).await?;
         let req_pub = bus.publisher(topics::PLAN_REQUEST).await?;
         let cmd_pub = bus.publisher(topics::CMD_VEL).await?;
         let status_pub = bus.publisher(topics::TRACKER_STATUS).await?;
@@ -187,6 +197,8 @@ impl Service for Tracker {
         let mut seqs = Seqs::default();
         let mut tick = tokio::time::interval(Duration::from_millis(20));
         let mut last_status = Instant::now();
+        let mut status_due = false;
+        let mut last_exploration = machine.exploration();
         let mut pending = vec![Event::Tick];
         loop {
             while let Some(event) = pending.pop() {
@@ -197,12 +209,14 @@ impl Service for Tracker {
                             plan_seq,
                             scope,
                             reason,
+                            goal,
                         } => {
                             req_pub.publish_or_count(&PlanRequest {
                                 header: Header::new(&robot, seqs.request, now, frames::MAP),
                                 plan_seq,
                                 reason,
                                 scope,
+                                goal,
                             });
                             seqs.request += 1;
                         }
@@ -227,7 +241,14 @@ impl Service for Tracker {
                     }
                 }
             }
-            if last_status.elapsed() >= status_period {
+            // After an operator's request, and when the exploration changes (stopped, complete,
+            // …), the status goes out at once: it acknowledges the request and ends the run.
+            if status_due
+                || last_status.elapsed() >= status_period
+                || machine.exploration() != last_exploration
+            {
+                status_due = false;
+                last_exploration = machine.exploration();
                 last_status = Instant::now();
                 let (plan_seq, state, distance_to_goal_m, stuck_moves) = machine.status();
                 let msg = TrackerStatus {
@@ -241,6 +262,8 @@ impl Service for Tracker {
                     state,
                     distance_to_goal_m,
                     stuck_moves,
+                    exploration: machine.exploration(),
+                    request_id: machine.last_request_id(),
                 };
                 seqs.status += 1;
                 status_pub.publish_or_count(&msg);
@@ -264,6 +287,13 @@ impl Service for Tracker {
                 },
                 h = beats.recv() => match h {
                     Some(h) => Event::Heartbeat { service: h.service },
+                    None => break,
+                },
+                e = explore.recv() => match e {
+                    Some(e) => {
+                        status_due = true;
+                        Event::Explore { request_id: e.request_id, command: e.command }
+                    }
                     None => break,
                 },
                 _ = tick.tick() => Event::Tick,

@@ -12,6 +12,13 @@
 //! request is repeated after `plan_timeout_s` (wall) with a new seq. An empty global path ends the
 //! exploration.
 //!
+//! Operator requests ([`Event::Explore`]): `Stop` holds the robot still at once (zero velocity,
+//! repeated every [`HALT_STOP_PERIOD_S`]) and gives the plan up; `Resume` (or `Start`) goes on with
+//! a new local plan. With `autostart = false` the tracker waits for a `Start` once the services are
+//! up. With `return_to_start`, an empty global path does not end the exploration: the tracker asks
+//! the frontier planner for a path back to where the exploration started (scope `Home`), drives it
+//! and then ends (after [`HOME_ATTEMPTS`] failed tries, or at once when no way back is known).
+//!
 //! Watchdog: once the services are up, a service of `wait_for` that sends no heartbeat for
 //! `heartbeat_timeout_s` (wall; a planner on a laptop whose link is gone, a crashed mapper) halts
 //! the robot: zero velocity at once and every [`HALT_STOP_PERIOD_S`] while halted, the plan given
@@ -22,7 +29,9 @@ use std::collections::BTreeMap;
 use nalgebra::{Isometry2, Vector2};
 use vantage_core::episode::StuckCounter;
 use vantage_core::motion::shortest_yaw_diff;
-use vantage_msgs::{Odometry, PathKind, PlanReason, PlanScope, TrackState};
+use vantage_msgs::{
+    Exploration, ExploreCommand, Odometry, PathKind, PlanReason, PlanScope, TrackState,
+};
 
 use crate::control::{control, ramp_time_s};
 use crate::TrackerConfig;
@@ -35,6 +44,9 @@ pub const HALT_STOP_PERIOD_S: f64 = 0.05;
 
 /// Wall seconds between two "still halted" warnings.
 const HALT_LOG_PERIOD_S: f64 = 5.0;
+
+/// Tries at driving back to the start before the exploration ends away from it.
+pub const HOME_ATTEMPTS: u32 = 3;
 
 /// Below these speeds the robot counts as at rest (m/s, rad/s).
 const AT_REST_MPS: f64 = 0.05;
@@ -75,6 +87,13 @@ pub enum Event {
         /// Its name.
         service: String,
     },
+    /// An operator's request (`vantage-ctl explore`, the ROS 2 bridge's control topic).
+    Explore {
+        /// The request's id, echoed in the status.
+        request_id: u64,
+        /// What to do.
+        command: ExploreCommand,
+    },
     /// A timer tick (the control period).
     Tick,
 }
@@ -90,6 +109,8 @@ pub enum Command {
         scope: PlanScope,
         /// Why.
         reason: PlanReason,
+        /// Where to go (map frame): the start, for scope `Home` only.
+        goal: Option<Isometry2<f64>>,
     },
     /// Publish a `cmd_vel` (base frame; zero = stop).
     Velocity {
@@ -120,11 +141,15 @@ pub enum Phase {
         /// Wall seconds.
         since_s: f64,
     },
+    /// They are alive and no start request is wanted yet (`autostart = false`).
+    Waiting,
     /// They are alive; the first request goes out at wall second `until_s` (once odometry and a
-    /// map have arrived).
+    /// map have arrived), for `reason`.
     Grace {
         /// Wall seconds.
         until_s: f64,
+        /// Why the request will be made (`Start`, or `Manual` after a start / resume request).
+        reason: PlanReason,
     },
     /// Waiting for the answer to plan `seq`, asked at wall second `at_s`.
     Requested {
@@ -172,7 +197,12 @@ pub enum Phase {
         /// The silent services.
         silent: Vec<String>,
     },
-    /// No frontier left: exploration complete.
+    /// Stopped by an operator's request at wall second `since_s`: the robot is held still.
+    Stopped {
+        /// Wall seconds.
+        since_s: f64,
+    },
+    /// No frontier left (and back at the start, where asked): exploration complete.
     Complete,
 }
 
@@ -196,12 +226,27 @@ pub struct TrackerMachine {
     watch_since_s: Option<f64>,
     last_halt_stop_s: f64,
     last_halt_log_s: f64,
+    /// Whether the operator wants the exploration to run (`autostart`, then start / stop).
+    start_wanted: bool,
+    /// The last operator request acted on (0: none).
+    last_request_id: u64,
+    /// Where the exploration started (map frame): the first plan's pose.
+    home: Option<Isometry2<f64>>,
+    /// No frontier is left; what remains is the way back to the start.
+    frontiers_done: bool,
+    /// Failed tries at driving back to the start.
+    home_attempts: u32,
 }
 
 impl TrackerMachine {
     /// A tracker starting at wall second `now_s`, waiting for its services.
     pub fn new(cfg: TrackerConfig, now_s: f64) -> Self {
         Self {
+            start_wanted: cfg.autostart,
+            last_request_id: 0,
+            home: None,
+            frontiers_done: false,
+            home_attempts: 0,
             cfg,
             phase: Phase::WaitServices { since_s: now_s },
             next_seq: 1,
@@ -233,6 +278,39 @@ impl TrackerMachine {
     /// Whether exploration is complete.
     pub fn is_complete(&self) -> bool {
         self.phase == Phase::Complete
+    }
+
+    /// Where the exploration stands (for the status report).
+    pub fn exploration(&self) -> Exploration {
+        let by_kind = |k: PathKind| match k {
+            PathKind::Local => Exploration::Exploring,
+            PathKind::GlobalFrontier => Exploration::Global,
+            PathKind::Home => Exploration::Returning,
+        };
+        match &self.phase {
+            Phase::WaitServices { .. } | Phase::Waiting => Exploration::Waiting,
+            Phase::Grace { .. } if self.frontiers_done => Exploration::Returning,
+            Phase::Grace { .. } => Exploration::Exploring,
+            Phase::Requested { scope, .. } => match scope {
+                PlanScope::Local => Exploration::Exploring,
+                PlanScope::Global => Exploration::Global,
+                PlanScope::Home => Exploration::Returning,
+            },
+            Phase::Following { kind, .. } | Phase::Settling { kind, .. } => by_kind(*kind),
+            Phase::Stopped { .. } => Exploration::Stopped,
+            Phase::Halted { .. } => Exploration::Halted,
+            Phase::Complete => Exploration::Complete,
+        }
+    }
+
+    /// The last operator request acted on (0: none yet).
+    pub fn last_request_id(&self) -> u64 {
+        self.last_request_id
+    }
+
+    /// Where the exploration started (map frame), once it has.
+    pub fn home(&self) -> Option<Isometry2<f64>> {
+        self.home
     }
 
     /// What the status report says now: plan seq, state, distance to the goal (m), stuck moves
@@ -307,15 +385,26 @@ impl TrackerMachine {
                 kind,
                 poses,
             } => {
+                let home = matches!(self.phase, Phase::Requested { scope: PlanScope::Home, seq, .. } if seq == plan_seq);
                 if !self.awaits(plan_seq) {
+                } else if home && poses.is_empty() {
+                    tracing::warn!(
+                        plan = plan_seq,
+                        "no way back to the start through known free space: exploration complete here"
+                    );
+                    out.push(Command::stop());
+                    self.phase = Phase::Complete;
+                } else if home {
+                    self.follow(plan_seq, PathKind::Home, poses);
                 } else if poses.is_empty() {
                     tracing::info!(
                         plan = plan_seq,
                         sim_time_s = self.sim_time_s(),
-                        "exploration complete: no frontier left"
+                        "no frontier left"
                     );
                     out.push(Command::stop());
-                    self.phase = Phase::Complete;
+                    self.frontiers_done = true;
+                    self.go_home_or_finish(now_s, out);
                 } else {
                     self.stuck.reset();
                     self.follow(plan_seq, kind, poses);
@@ -334,8 +423,14 @@ impl TrackerMachine {
                         if !missing.is_empty() {
                             tracing::warn!(?missing, "services still missing: starting anyway");
                         }
-                        self.phase = Phase::Grace {
-                            until_s: now_s + self.cfg.startup_grace_s,
+                        self.phase = if self.start_wanted {
+                            Phase::Grace {
+                                until_s: now_s + self.cfg.startup_grace_s,
+                                reason: PlanReason::Start,
+                            }
+                        } else {
+                            tracing::info!("services up: waiting for a start request (vantage-ctl explore start, or the ROS 2 control topic)");
+                            Phase::Waiting
                         };
                         self.watch_since_s = Some(now_s);
                     }
@@ -344,7 +439,93 @@ impl TrackerMachine {
             Event::Heartbeat { service } => {
                 self.last_heard_s.insert(service, now_s);
             }
+            Event::Explore {
+                request_id,
+                command,
+            } => {
+                self.last_request_id = request_id;
+                match command {
+                    ExploreCommand::Stop => self.stop_by_request(now_s, out),
+                    ExploreCommand::Start | ExploreCommand::Resume => {
+                        self.resume_by_request(command, now_s)
+                    }
+                }
+            }
             Event::Tick => {}
+        }
+    }
+
+    /// An operator's stop: hold the robot still, give the plan up.
+    fn stop_by_request(&mut self, now_s: f64, out: &mut Vec<Command>) {
+        self.start_wanted = false;
+        match self.phase {
+            Phase::Complete => tracing::info!("stop request: the exploration is already complete"),
+            Phase::WaitServices { .. } | Phase::Waiting | Phase::Stopped { .. } => {}
+            _ => {
+                tracing::info!(
+                    sim_time_s = self.sim_time_s(),
+                    exploration = self.exploration().word(),
+                    "stop request: holding the robot still"
+                );
+                out.push(Command::stop());
+                self.last_halt_stop_s = now_s;
+                self.phase = Phase::Stopped { since_s: now_s };
+            }
+        }
+    }
+
+    /// An operator's start or resume: go on with a new plan where the robot is stopped or waiting.
+    fn resume_by_request(&mut self, command: ExploreCommand, now_s: f64) {
+        self.start_wanted = true;
+        match self.phase {
+            Phase::Stopped { since_s } => {
+                tracing::info!(
+                    ?command,
+                    stopped_s = now_s - since_s,
+                    "resuming with a new plan"
+                );
+                self.phase = Phase::Grace {
+                    until_s: now_s,
+                    reason: PlanReason::Manual,
+                };
+            }
+            Phase::Waiting => {
+                tracing::info!(?command, "starting the exploration");
+                self.phase = Phase::Grace {
+                    until_s: now_s,
+                    reason: PlanReason::Manual,
+                };
+            }
+            Phase::Complete => {
+                tracing::info!(?command, "the exploration is complete: nothing to start")
+            }
+            _ => tracing::debug!(?command, "already running"),
+        }
+    }
+
+    /// No frontier is left: drive back to the start (`return_to_start`) or end here.
+    fn go_home_or_finish(&mut self, now_s: f64, out: &mut Vec<Command>) {
+        let away = match (self.home, self.odom.as_ref()) {
+            (Some(h), Some(o)) if self.cfg.return_to_start => {
+                let p = o.map_from_robot;
+                let d = (h.translation.vector - p.translation.vector).norm();
+                let dpsi = shortest_yaw_diff(p.rotation.angle(), h.rotation.angle()).abs();
+                d >= self.cfg.goal_tolerance_m || dpsi >= self.cfg.yaw_tolerance_rad
+            }
+            _ => false,
+        };
+        if away && self.home_attempts < HOME_ATTEMPTS {
+            tracing::info!(sim_time_s = self.sim_time_s(), "returning to the start");
+            self.request(PlanScope::Home, PlanReason::ReturnToStart, now_s, out);
+        } else {
+            if away {
+                tracing::warn!(
+                    attempts = self.home_attempts,
+                    "the start was not reached: exploration complete here"
+                );
+            }
+            tracing::info!(sim_time_s = self.sim_time_s(), "exploration complete");
+            self.phase = Phase::Complete;
         }
     }
 
@@ -371,13 +552,19 @@ impl TrackerMachine {
         }
         let silent = self.silent(now_s, since_s);
         match &self.phase {
-            Phase::Complete | Phase::WaitServices { .. } => {}
+            Phase::Complete
+            | Phase::WaitServices { .. }
+            | Phase::Waiting
+            | Phase::Stopped { .. } => {}
             Phase::Halted { since_s: at, .. } if silent.is_empty() => {
                 tracing::info!(
                     halted_s = now_s - at,
                     "every service is heard again: resuming with a new plan"
                 );
-                self.phase = Phase::Grace { until_s: now_s };
+                self.phase = Phase::Grace {
+                    until_s: now_s,
+                    reason: PlanReason::Start,
+                };
             }
             Phase::Halted { since_s: at, .. }
                 if now_s - self.last_halt_log_s >= HALT_LOG_PERIOD_S =>
@@ -419,10 +606,18 @@ impl TrackerMachine {
                     out.push(Command::CheckServices);
                 }
             }
-            Phase::Grace { until_s } => {
+            Phase::Waiting => {}
+            Phase::Grace { until_s, reason } => {
                 if now_s >= until_s && self.odom.is_some() && self.have_map {
                     self.known_at_decision = self.map_known;
-                    self.request(PlanScope::Local, PlanReason::Start, now_s, out);
+                    if self.home.is_none() {
+                        self.home = self.odom.as_ref().map(|o| o.map_from_robot);
+                    }
+                    if self.frontiers_done {
+                        self.go_home_or_finish(now_s, out);
+                    } else {
+                        self.request(PlanScope::Local, reason, now_s, out);
+                    }
                 }
             }
             Phase::Requested {
@@ -455,7 +650,7 @@ impl TrackerMachine {
                     self.after_move(seq, kind, reached, now_s, out);
                 }
             }
-            Phase::Halted { .. } => {
+            Phase::Halted { .. } | Phase::Stopped { .. } => {
                 if now_s - self.last_halt_stop_s >= HALT_STOP_PERIOD_S {
                     self.last_halt_stop_s = now_s;
                     out.push(Command::stop());
@@ -543,6 +738,18 @@ impl TrackerMachine {
     ) {
         let newly = self.map_known.saturating_sub(self.known_at_decision);
         self.known_at_decision = self.map_known;
+        if kind == PathKind::Home {
+            if reached {
+                tracing::info!(plan = seq, "back at the start");
+                self.home_attempts = 0;
+                self.phase = Phase::Complete;
+                tracing::info!(sim_time_s = self.sim_time_s(), "exploration complete");
+            } else {
+                self.home_attempts += 1;
+                self.go_home_or_finish(now_s, out);
+            }
+            return;
+        }
         if kind == PathKind::Local {
             self.stuck.record_move(newly);
         }
@@ -588,6 +795,11 @@ impl TrackerMachine {
             plan_seq: seq,
             scope,
             reason,
+            goal: if scope == PlanScope::Home {
+                self.home
+            } else {
+                None
+            },
         });
         self.phase = Phase::Requested {
             seq,
@@ -638,6 +850,8 @@ mod tests {
             startup_grace_s: 1.0,
             status_period_s: 0.5,
             heartbeat_timeout_s: 0.0,
+            autostart: true,
+            return_to_start: false,
             profile: RobotProfile::paper(),
         }
     }
@@ -670,6 +884,7 @@ mod tests {
                     plan_seq,
                     scope,
                     reason,
+                    ..
                 } => Some((*plan_seq, *scope, *reason)),
                 _ => None,
             })
@@ -689,7 +904,13 @@ mod tests {
             Event::ServicesAlive(vec!["mapper".into(), "gain".into()]),
             0.5,
         );
-        assert_eq!(m.phase(), &Phase::Grace { until_s: 1.5 });
+        assert_eq!(
+            m.phase(),
+            &Phase::Grace {
+                until_s: 1.5,
+                reason: PlanReason::Start
+            }
+        );
         // Grace over, but no odometry or map yet: nothing.
         assert!(m.step(Event::Tick, 1.6).is_empty());
         m.step(odom(1.0, 1.0, 0.0, 0.0, false), 1.7);
@@ -730,7 +951,13 @@ mod tests {
         m.step(Event::ServicesAlive(vec![]), 30.0);
         assert!(matches!(m.phase(), Phase::WaitServices { .. }));
         m.step(Event::ServicesAlive(vec![]), 61.0);
-        assert_eq!(m.phase(), &Phase::Grace { until_s: 62.0 });
+        assert_eq!(
+            m.phase(),
+            &Phase::Grace {
+                until_s: 62.0,
+                reason: PlanReason::Start
+            }
+        );
     }
 
     #[test]
@@ -1040,5 +1267,248 @@ mod tests {
             requests(&cmds),
             vec![(2, PlanScope::Local, PlanReason::Start)]
         );
+    }
+
+    fn explore(command: ExploreCommand, request_id: u64) -> Event {
+        Event::Explore {
+            request_id,
+            command,
+        }
+    }
+
+    fn velocities(cmds: &[Command]) -> Vec<(Vector2<f64>, f64)> {
+        cmds.iter()
+            .filter_map(|c| match c {
+                Command::Velocity {
+                    linear_mps,
+                    angular_radps,
+                } => Some((*linear_mps, *angular_radps)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_stop_request_holds_the_robot_mid_move_and_resume_asks_a_new_plan() {
+        let mut m = started();
+        let goal = Isometry2::new(Vector2::new(3.0, 1.0), 0.0);
+        m.step(
+            Event::NextBestView {
+                plan_seq: 1,
+                map_from_goal: goal,
+            },
+            2.1,
+        );
+        let driving = m.step(odom(1.5, 1.0, 0.0, 0.5, true), 2.2);
+        assert!(
+            velocities(&driving).iter().any(|(v, _)| v.norm() > 0.0),
+            "{driving:?}"
+        );
+        assert_eq!(m.exploration(), Exploration::Exploring);
+        let cmds = m.step(explore(ExploreCommand::Stop, 41), 2.3);
+        assert_eq!(cmds, vec![Command::stop()]);
+        assert_eq!(m.exploration(), Exploration::Stopped);
+        assert_eq!(m.last_request_id(), 41);
+        // Held: only zero velocities, no plan, whatever arrives (the old plan's answer too).
+        for k in 0..40 {
+            let t = 2.4 + 0.05 * k as f64;
+            let mut cmds = m.step(odom(1.5, 1.0, 0.0, 0.5 + 0.05 * k as f64, false), t);
+            cmds.extend(m.step(
+                Event::NextBestView {
+                    plan_seq: 1,
+                    map_from_goal: goal,
+                },
+                t,
+            ));
+            assert!(requests(&cmds).is_empty(), "{cmds:?}");
+            assert!(velocities(&cmds)
+                .iter()
+                .all(|(v, w)| v.norm() == 0.0 && *w == 0.0));
+        }
+        let zeros = m.step(Event::Tick, 10.0);
+        assert_eq!(zeros, vec![Command::stop()], "the hold repeats its zero");
+        // A second stop and a start while stopped of the wrong kind change nothing else.
+        assert!(requests(&m.step(explore(ExploreCommand::Stop, 42), 10.01)).is_empty());
+        let cmds = m.step(explore(ExploreCommand::Resume, 43), 10.1);
+        assert_eq!(
+            requests(&cmds),
+            vec![(2, PlanScope::Local, PlanReason::Manual)]
+        );
+        assert_eq!(m.exploration(), Exploration::Exploring);
+        assert_eq!(m.last_request_id(), 43);
+        // Resume while running is a no-op.
+        assert!(m.step(explore(ExploreCommand::Resume, 44), 10.2).is_empty());
+        assert!(matches!(m.phase(), Phase::Requested { seq: 2, .. }));
+    }
+
+    #[test]
+    fn without_autostart_it_waits_for_a_start_request() {
+        let mut c = cfg();
+        c.autostart = false;
+        let mut m = TrackerMachine::new(c, 0.0);
+        m.step(odom(1.0, 1.0, 0.0, 0.0, false), 0.1);
+        m.step(map(100, 0.0), 0.2);
+        m.step(
+            Event::ServicesAlive(vec!["mapper".into(), "gain".into()]),
+            0.5,
+        );
+        assert_eq!(m.phase(), &Phase::Waiting);
+        assert_eq!(m.exploration(), Exploration::Waiting);
+        for t in [1.0, 5.0, 100.0] {
+            assert!(
+                m.step(Event::Tick, t).is_empty(),
+                "nothing before the start"
+            );
+        }
+        // A stop while waiting keeps it waiting.
+        assert!(m.step(explore(ExploreCommand::Stop, 1), 100.1).is_empty());
+        let cmds = m.step(explore(ExploreCommand::Start, 2), 101.0);
+        assert_eq!(
+            requests(&cmds),
+            vec![(1, PlanScope::Local, PlanReason::Manual)]
+        );
+        assert_eq!(m.home().map(|h| h.translation.x), Some(1.0));
+        // A start that comes before the services are up is remembered.
+        let mut c = cfg();
+        c.autostart = false;
+        let mut m = TrackerMachine::new(c, 0.0);
+        m.step(explore(ExploreCommand::Start, 3), 0.1);
+        m.step(
+            Event::ServicesAlive(vec!["mapper".into(), "gain".into()]),
+            0.5,
+        );
+        assert!(matches!(m.phase(), Phase::Grace { .. }));
+    }
+
+    /// A tracker with `return_to_start` that has explored to (4, 1) and hears there is no frontier
+    /// left: it asks for the way home (plan 2) and returns the request's commands.
+    fn no_frontier_left_away_from_home() -> (TrackerMachine, Vec<Command>) {
+        let mut c = cfg();
+        c.return_to_start = true;
+        let mut m = TrackerMachine::new(c, 0.0);
+        m.step(
+            Event::ServicesAlive(vec!["mapper".into(), "gain".into()]),
+            0.5,
+        );
+        m.step(odom(1.0, 1.0, 0.5, 0.0, false), 1.6);
+        let cmds = m.step(map(100, 0.0), 2.0);
+        assert_eq!(
+            requests(&cmds),
+            vec![(1, PlanScope::Local, PlanReason::Start)]
+        );
+        m.step(odom(4.0, 1.0, 0.0, 9.0, false), 2.1);
+        let cmds = m.step(
+            Event::GlobalPath {
+                plan_seq: 1,
+                kind: PathKind::GlobalFrontier,
+                poses: vec![],
+            },
+            2.2,
+        );
+        (m, cmds)
+    }
+
+    #[test]
+    fn with_return_to_start_it_drives_home_before_it_completes() {
+        let (mut m, cmds) = no_frontier_left_away_from_home();
+        assert!(cmds.contains(&Command::stop()));
+        let home = Isometry2::new(Vector2::new(1.0, 1.0), 0.5);
+        assert!(
+            cmds.contains(&Command::Request {
+                plan_seq: 2,
+                scope: PlanScope::Home,
+                reason: PlanReason::ReturnToStart,
+                goal: Some(home),
+            }),
+            "{cmds:?}"
+        );
+        assert!(!m.is_complete());
+        assert_eq!(m.exploration(), Exploration::Returning);
+        // A stop on the way home, then resume: it asks for the way home again, not a view.
+        m.step(explore(ExploreCommand::Stop, 5), 2.3);
+        assert_eq!(m.exploration(), Exploration::Stopped);
+        let cmds = m.step(explore(ExploreCommand::Resume, 6), 2.4);
+        assert_eq!(
+            requests(&cmds),
+            vec![(3, PlanScope::Home, PlanReason::ReturnToStart)]
+        );
+        m.step(
+            Event::GlobalPath {
+                plan_seq: 3,
+                kind: PathKind::Home,
+                poses: vec![home],
+            },
+            2.5,
+        );
+        assert_eq!(m.exploration(), Exploration::Returning);
+        let cmds = arrive(&mut m, 1.0, 1.0, 0.5, 20.0, 100);
+        assert!(requests(&cmds).is_empty(), "{cmds:?}");
+        assert!(m.is_complete());
+        assert_eq!(m.exploration(), Exploration::Complete);
+    }
+
+    #[test]
+    fn no_way_home_or_failed_tries_end_the_exploration_where_the_robot_is() {
+        let (mut m, _) = no_frontier_left_away_from_home();
+        m.step(
+            Event::GlobalPath {
+                plan_seq: 2,
+                kind: PathKind::Home,
+                poses: vec![],
+            },
+            2.3,
+        );
+        assert!(m.is_complete(), "{:?}", m.phase());
+        // Tries that end short of home count; after HOME_ATTEMPTS the exploration ends.
+        let (mut m, _) = no_frontier_left_away_from_home();
+        let far = Isometry2::new(Vector2::new(1.0, 1.0), 0.5);
+        for attempt in 0..HOME_ATTEMPTS {
+            let seq = 2 + u64::from(attempt);
+            assert!(
+                matches!(m.phase(), Phase::Requested { seq: s, scope: PlanScope::Home, .. } if *s == seq),
+                "{:?}",
+                m.phase()
+            );
+            m.step(
+                Event::GlobalPath {
+                    plan_seq: seq,
+                    kind: PathKind::Home,
+                    poses: vec![far],
+                },
+                3.0,
+            );
+            // The leg overruns its budget where it stands: unreachable.
+            m.step(
+                odom(4.0, 1.0, 0.0, 9.0 + 100.0 * f64::from(attempt + 1), false),
+                4.0,
+            );
+            assert!(
+                matches!(m.phase(), Phase::Settling { reached: false, .. }),
+                "{:?}",
+                m.phase()
+            );
+            m.step(map(100, 9.0 + 100.0 * f64::from(attempt + 1)), 4.1);
+        }
+        assert!(m.is_complete(), "{:?}", m.phase());
+        // Already home when the frontiers run out: complete at once.
+        let mut c = cfg();
+        c.return_to_start = true;
+        let mut m = TrackerMachine::new(c, 0.0);
+        m.step(
+            Event::ServicesAlive(vec!["mapper".into(), "gain".into()]),
+            0.5,
+        );
+        m.step(odom(1.0, 1.0, 0.5, 0.0, false), 1.6);
+        m.step(map(100, 0.0), 2.0);
+        let cmds = m.step(
+            Event::GlobalPath {
+                plan_seq: 1,
+                kind: PathKind::GlobalFrontier,
+                poses: vec![],
+            },
+            2.2,
+        );
+        assert!(requests(&cmds).is_empty());
+        assert!(m.is_complete());
     }
 }

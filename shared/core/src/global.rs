@@ -172,7 +172,7 @@ pub fn plan_drive(
     let (sx, sy) = pose.cell(observed);
     let start = observed.index(sx, sy);
     let goal_test = GoalTest::new(observed, &is_frontier, radius_vox);
-    let (goal, parent) = dijkstra_to_goal(free_space, start, &goal_test)?;
+    let (goal, parent) = dijkstra_to_goal(free_space, start, |i| goal_test.is_goal(i))?;
     let frontier_idx = goal_test.frontier_of(goal)?;
     let cells = reconstruct(&parent, start, goal, ny);
     let mut waypoints = vec![pose.position];
@@ -189,6 +189,53 @@ pub fn plan_drive(
         waypoints,
         final_yaw_rad,
         frontier_cell,
+    })
+}
+
+/// Cells (Chebyshev) around the goal's cell where a path home may end when the goal's own cell is
+/// not free in the configuration space (the map grew a wall's inflation over it since the start).
+pub const HOME_SLACK_CELLS: i64 = 2;
+
+/// A collision-free path from `pose` to `goal` (grid coordinates) through the free cells of
+/// `free_space` (the robot's configuration space, as for [`plan_drive`]): Dijkstra, 8-connected, no
+/// corner cutting, shortened by line-of-sight checks, ending at the goal's cell (or the nearest
+/// free cell within [`HOME_SLACK_CELLS`] of it) with the goal's heading. `None` when no such cell
+/// is reachable. The returned path's `frontier_cell` is the goal's cell.
+pub fn plan_drive_to(
+    free_space: &OccupancyGrid,
+    pose: &GridPose,
+    goal: &GridPose,
+    check: SegmentCheck,
+) -> Option<GlobalPath> {
+    let (nx, ny) = (free_space.size_x() as i64, free_space.size_y() as i64);
+    let (gx, gy) = (goal.position.x.round(), goal.position.y.round());
+    if !(gx.is_finite() && gy.is_finite()) || gx < 0.0 || gy < 0.0 {
+        return None;
+    }
+    let (gx, gy) = (gx as i64, gy as i64);
+    if gx >= nx || gy >= ny {
+        return None;
+    }
+    let (sx, sy) = pose.cell(free_space);
+    let start = free_space.index(sx, sy);
+    let goal_cell = free_space.index(gx as usize, gy as usize);
+    let exact_free = free_space.get(gx as usize, gy as usize) == Cell::Free;
+    let is_goal = |i: usize| {
+        let (x, y) = ((i as i64) / ny, (i as i64) % ny);
+        if exact_free {
+            i == goal_cell
+        } else {
+            (x - gx).abs().max((y - gy).abs()) <= HOME_SLACK_CELLS
+        }
+    };
+    let (end, parent) = dijkstra_to_goal(free_space, start, is_goal)?;
+    let cells = reconstruct(&parent, start, end, ny as usize);
+    let mut waypoints = vec![pose.position];
+    waypoints.extend(shortcut(free_space, pose.position, &cells, check));
+    Some(GlobalPath {
+        waypoints,
+        final_yaw_rad: goal.yaw_rad.rem_euclid(TAU),
+        frontier_cell: (gx as usize, gy as usize),
     })
 }
 
@@ -305,12 +352,12 @@ impl<'a> GoalTest<'a> {
     }
 }
 
-/// Dijkstra over free cells from `start` until the first settled goal cell. Returns (goal cell,
-/// parents).
+/// Dijkstra over free cells from `start` until the first settled cell that `is_goal`. Returns
+/// (goal cell, parents).
 fn dijkstra_to_goal(
     g: &OccupancyGrid,
     start: usize,
-    goals: &GoalTest<'_>,
+    is_goal: impl Fn(usize) -> bool,
 ) -> Option<(usize, Vec<u32>)> {
     let ny = g.size_y() as i64;
     let mut dist = vec![u32::MAX; g.cells().len()];
@@ -323,7 +370,7 @@ fn dijkstra_to_goal(
         if d > dist[i] {
             continue;
         }
-        if goals.is_goal(i) {
+        if is_goal(i) {
             return Some((i, parent));
         }
         let (x, y) = ((i as i64) / ny, (i as i64) % ny);
@@ -494,6 +541,44 @@ mod tests {
             path.length_vox() > (goal - pose.position).norm() + 0.5,
             "the path detours through the door"
         );
+    }
+
+    #[test]
+    fn the_way_home_goes_around_walls_to_the_goal_cell_with_its_heading() {
+        let g = fixture(ROOMS);
+        let pose = GridPose::new(Point2::new(2.0, 2.0), 0.0);
+        let home = GridPose::new(Point2::new(1.0, 10.0), -1.0);
+        let path =
+            plan_drive_to(&g, &pose, &home, SegmentCheck::ExactTraversal).expect("reachable");
+        assert_eq!(path.waypoints[0], pose.position);
+        assert_eq!(path.waypoints.last(), Some(&Point2::new(1.0, 10.0)));
+        assert!((path.final_yaw_rad - (TAU - 1.0)).abs() < 1e-12);
+        for w in path.waypoints.windows(2) {
+            assert!(
+                is_safe(&g, w[0], w[1] - w[0], SegmentCheck::ExactTraversal),
+                "{w:?}"
+            );
+        }
+        assert!(
+            path.length_vox() > 9.0,
+            "through the door in row 4: {path:?}"
+        );
+        // A goal whose cell is no longer free: the nearest free cell within the slack.
+        let in_wall = GridPose::new(Point2::new(0.0, 10.0), 0.0);
+        let path = plan_drive_to(&g, &pose, &in_wall, SegmentCheck::ExactTraversal).expect("slack");
+        let end = path.waypoints.last().expect("an end");
+        assert_eq!(g.get(end.x as usize, end.y as usize), Cell::Free);
+        assert!((end.x - 0.0).abs().max((end.y - 10.0).abs()) <= HOME_SLACK_CELLS as f64);
+        // Walled off, outside the grid, or not a number: no path.
+        let mut closed = g.clone();
+        for x in 1..5 {
+            closed.set(x, 6, Cell::Occupied);
+        }
+        assert!(plan_drive_to(&closed, &pose, &home, SegmentCheck::ExactTraversal).is_none());
+        for bad in [(99.0, 1.0), (-3.0, 1.0), (f64::NAN, 1.0)] {
+            let goal = GridPose::new(Point2::new(bad.0, bad.1), 0.0);
+            assert!(plan_drive_to(&g, &pose, &goal, SegmentCheck::ExactTraversal).is_none());
+        }
     }
 
     #[test]

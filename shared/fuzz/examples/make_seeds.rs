@@ -92,6 +92,8 @@ fn main() {
     msg("next_best_view", &f::next_best_view(r, 10));
     msg("path", &f::path(r, 11));
     msg("plan_request", &f::plan_request(r, 12));
+    msg("plan_request_home", &f::plan_request_home(r, 17));
+    msg("explore_request", &f::explore_request(r, 18));
     msg("tracker_status", &f::tracker_status(r, 13));
     msg("gain_swap_request", &f::gain_swap_request(r, 14));
     msg("gain_swap_ack", &f::gain_swap_ack(r, 15));

@@ -41,6 +41,7 @@ pub fn wire(bytes: &[u8]) {
     wire_one::<NextBestView>(bytes);
     wire_one::<Path>(bytes);
     wire_one::<PlanRequest>(bytes);
+    wire_one::<ExploreRequest>(bytes);
     wire_one::<TrackerStatus>(bytes);
     wire_one::<GainSwapRequest>(bytes);
     wire_one::<GainSwapAck>(bytes);

@@ -8,8 +8,8 @@ use crate::control::{
 use crate::header::{frames, Header, Stamp};
 use crate::map::{CellChange, LocalMap, MapMetaData, OccupancyGrid, OccupancyGridDelta};
 use crate::plan::{
-    NextBestView, Path, PathKind, PlanReason, PlanRequest, PlanScope, PoseArray, TrackState,
-    TrackerStatus,
+    Exploration, ExploreCommand, ExploreRequest, NextBestView, Path, PathKind, PlanReason,
+    PlanRequest, PlanScope, PoseArray, TrackState, TrackerStatus,
 };
 use crate::sensor::{Clock, LaserScan, Odometry, PoseStamped, Twist};
 
@@ -190,6 +190,27 @@ pub fn plan_request(robot_id: &str, seq: u64) -> PlanRequest {
         plan_seq: seq,
         reason: PlanReason::GoalReached,
         scope: PlanScope::Local,
+        goal: None,
+    }
+}
+
+/// A request home, to the start pose.
+pub fn plan_request_home(robot_id: &str, seq: u64) -> PlanRequest {
+    PlanRequest {
+        header: header(robot_id, seq, frames::MAP),
+        plan_seq: seq,
+        reason: PlanReason::ReturnToStart,
+        scope: PlanScope::Home,
+        goal: Some(pose(0.5, -1.0, 1.0)),
+    }
+}
+
+/// An operator's stop request.
+pub fn explore_request(robot_id: &str, seq: u64) -> ExploreRequest {
+    ExploreRequest {
+        header: header(robot_id, seq, frames::MAP),
+        request_id: seq.max(1),
+        command: ExploreCommand::Stop,
     }
 }
 
@@ -224,6 +245,8 @@ pub fn tracker_status(robot_id: &str, seq: u64) -> TrackerStatus {
         state: TrackState::Following,
         distance_to_goal_m: 1.25,
         stuck_moves: 2,
+        exploration: Exploration::Global,
+        request_id: 7,
     }
 }
 

@@ -41,8 +41,8 @@ pub use map::{
     LOCAL_OCCUPIED, LOCAL_UNKNOWN, MAX_GRID_CELLS, OCC_FREE, OCC_OCCUPIED, OCC_UNKNOWN,
 };
 pub use plan::{
-    NextBestView, Path, PathKind, PlanReason, PlanRequest, PlanScope, PoseArray, TrackState,
-    TrackerStatus,
+    Exploration, ExploreCommand, ExploreRequest, NextBestView, Path, PathKind, PlanReason,
+    PlanRequest, PlanScope, PoseArray, TrackState, TrackerStatus,
 };
 pub use sensor::{Clock, LaserScan, Odometry, PoseStamped, Twist};
 pub use topics::{validate_robot_id, Delivery, Encoded, Topic, ZeroCopy};

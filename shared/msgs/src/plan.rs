@@ -66,6 +66,8 @@ pub enum PathKind {
     Local,
     /// Through known free space to a frontier (the global planner, after a local minimum).
     GlobalFrontier,
+    /// Through known free space back to the start, after the exploration (`tracker.return_to_start`).
+    Home,
 }
 
 /// A path to follow (`nav_msgs/Path`, with poses instead of stamped poses). Frame `map`.
@@ -101,8 +103,10 @@ pub enum PlanReason {
     Stuck,
     /// The previous plan took too long.
     Timeout,
-    /// Asked for by an operator or a test.
+    /// Asked for by an operator or a test (a start or resume request).
     Manual,
+    /// The exploration is over and the robot returns to its start (`tracker.return_to_start`).
+    ReturnToStart,
 }
 
 /// Which planner a [`PlanRequest`] is for.
@@ -112,6 +116,8 @@ pub enum PlanScope {
     Local,
     /// Local minimum: plan to a frontier on the full map.
     Global,
+    /// A path on the full map to [`PlanRequest::goal`] (the frontier planner answers it).
+    Home,
 }
 
 /// The trigger for the next plan (from the tracker, or the cropper on a local minimum).
@@ -125,11 +131,18 @@ pub struct PlanRequest {
     pub reason: PlanReason,
     /// For which planner.
     pub scope: PlanScope,
+    /// Where to go, map frame: set for [`PlanScope::Home`] only (the pose to return to).
+    pub goal: Option<Isometry2<f64>>,
 }
 
 impl PlanRequest {
     fn check(&self) -> Result<(), InvalidField> {
-        Ok(())
+        match (&self.scope, &self.goal) {
+            (PlanScope::Home, Some(g)) => check_pose("goal", g),
+            (PlanScope::Home, None) => Err(InvalidField::new("goal", "missing for scope Home")),
+            (_, Some(_)) => Err(InvalidField::new("goal", "set for a scope other than Home")),
+            (_, None) => Ok(()),
+        }
     }
 }
 wire_message!(PlanRequest, 23);
@@ -147,6 +160,93 @@ pub enum TrackState {
     Stuck,
 }
 
+/// Where the exploration stands, as the tracker runs it (the operator's view: `vantage-ctl
+/// status`, the ROS 2 bridge's `/vantage/status`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Exploration {
+    /// Waiting for the services, or for a start request (`tracker.autostart = false`).
+    Waiting,
+    /// Driving to local next-best views (and asking for them).
+    Exploring,
+    /// Driving a global path to a frontier.
+    Global,
+    /// Stopped by a request: the robot is held still until a resume request.
+    Stopped,
+    /// A service it waits for fell silent: the robot is held still until it is heard again.
+    Halted,
+    /// No frontier left; driving back to the start (`tracker.return_to_start`).
+    Returning,
+    /// Done: no frontier left (and back at the start where asked).
+    Complete,
+}
+
+impl Exploration {
+    /// The word operators read (`waiting`, `exploring`, `global`, `stopped`, `halted`,
+    /// `returning`, `complete`).
+    pub fn word(&self) -> &'static str {
+        match self {
+            Self::Waiting => "waiting",
+            Self::Exploring => "exploring",
+            Self::Global => "global",
+            Self::Stopped => "stopped",
+            Self::Halted => "halted",
+            Self::Returning => "returning",
+            Self::Complete => "complete",
+        }
+    }
+}
+
+/// What an [`ExploreRequest`] asks of the tracker.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ExploreCommand {
+    /// Start exploring (with `tracker.autostart = false` the tracker waits for this); resumes a
+    /// stopped exploration too.
+    Start,
+    /// Stop the robot now and hold it still; the plan is given up.
+    Stop,
+    /// Go on after a stop, with a new local plan.
+    Resume,
+}
+
+impl ExploreCommand {
+    /// The command named by `word` (`start`, `stop`, `resume`; case and surrounding blanks
+    /// ignored), or `None`.
+    pub fn parse(word: &str) -> Option<Self> {
+        match word.trim().to_ascii_lowercase().as_str() {
+            "start" => Some(Self::Start),
+            "stop" => Some(Self::Stop),
+            "resume" => Some(Self::Resume),
+            _ => None,
+        }
+    }
+}
+
+/// An operator's request to start, stop or resume the exploration (from `vantage-ctl explore`
+/// or the ROS 2 bridge's control topic). The tracker echoes `request_id` in its
+/// [`TrackerStatus`] once it has acted on it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExploreRequest {
+    /// Sender's header.
+    pub header: Header,
+    /// Chosen by the sender, non-zero; echoed in [`TrackerStatus::request_id`].
+    pub request_id: u64,
+    /// What to do.
+    pub command: ExploreCommand,
+}
+
+impl ExploreRequest {
+    fn check(&self) -> Result<(), InvalidField> {
+        if self.request_id == 0 {
+            return Err(InvalidField::new(
+                "request_id",
+                "0 is reserved for no request",
+            ));
+        }
+        Ok(())
+    }
+}
+wire_message!(ExploreRequest, 25);
+
 /// The tracker's progress on the current plan.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrackerStatus {
@@ -160,6 +260,10 @@ pub struct TrackerStatus {
     pub distance_to_goal_m: f64,
     /// Stuck moves counted in this episode so far.
     pub stuck_moves: u32,
+    /// Where the exploration stands.
+    pub exploration: Exploration,
+    /// The last [`ExploreRequest`] acted on (0: none yet).
+    pub request_id: u64,
 }
 
 impl TrackerStatus {

@@ -123,6 +123,8 @@ fn every_wire_type_round_trips_and_rejects_bad_bytes() {
     check_codec(fx::next_best_view(r, 10));
     check_codec(fx::path(r, 11));
     check_codec(fx::plan_request(r, 12));
+    check_codec(fx::plan_request_home(r, 17));
+    check_codec(fx::explore_request(r, 18));
     check_codec(fx::gain_swap_request(r, 13));
     check_codec(fx::gain_swap_ack(r, 14));
     check_codec(fx::tracker_status(r, 15));
@@ -144,6 +146,7 @@ fn wire_ids_are_unique() {
         crate::NextBestView::WIRE_ID,
         crate::Path::WIRE_ID,
         crate::PlanRequest::WIRE_ID,
+        crate::ExploreRequest::WIRE_ID,
         crate::GainSwapRequest::WIRE_ID,
         crate::GainSwapAck::WIRE_ID,
         crate::TrackerStatus::WIRE_ID,

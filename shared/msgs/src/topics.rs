@@ -10,7 +10,7 @@ use std::marker::PhantomData;
 
 use crate::control::{GainSwapAck, GainSwapRequest, Heartbeat};
 use crate::map::{LocalMap, OccupancyGrid, OccupancyGridDelta};
-use crate::plan::{NextBestView, Path, PlanRequest, PoseArray, TrackerStatus};
+use crate::plan::{ExploreRequest, NextBestView, Path, PlanRequest, PoseArray, TrackerStatus};
 use crate::sensor::{Clock, LaserScan, Odometry, PoseStamped, Twist};
 use crate::validate::{check_name, InvalidField};
 
@@ -137,6 +137,9 @@ pub const GAIN_SWAP_REQUEST: Topic<GainSwapRequest> = Topic::new("gain_swap_requ
 pub const GAIN_SWAP_ACK: Topic<GainSwapAck> = Topic::new("gain_swap_ack");
 /// Tracker progress.
 pub const TRACKER_STATUS: Topic<TrackerStatus> = Topic::state("tracker_status");
+/// Operators' start / stop / resume requests (`vantage-ctl explore`, the ROS 2 bridge's control
+/// topic) to the tracker.
+pub const EXPLORE_REQUEST: Topic<ExploreRequest> = Topic::new("explore_request");
 /// Heartbeats of every service.
 pub const HEALTH: Topic<Heartbeat> = Topic::new("health");
 
@@ -157,6 +160,7 @@ pub const ALL_TOPIC_NAMES: &[&str] = &[
     "gain_swap_request",
     "gain_swap_ack",
     "tracker_status",
+    "explore_request",
     "health",
 ];
 

@@ -399,6 +399,7 @@ mod tests {
             "map",
             "scan",
             "gain_swap_request",
+            "explore_request",
         ] {
             assert!(
                 !p.remote_put_keys

@@ -1,6 +1,8 @@
 //! `vantage-ctl`: talks to a running deployment as one more Zenoh peer (it dials every service the
 //! deploy file lists). `swap-gain` asks the gain service to switch evaluators and prints the
-//! acknowledgement; `inject` publishes malformed bytes on every topic it can (fault injection).
+//! acknowledgement; `explore` starts, stops or resumes the exploration (acknowledged by the
+//! tracker's status); `status` prints where the exploration stands and where the robot is;
+//! `inject` publishes malformed bytes on every topic it can (fault injection).
 
 use std::path::Path;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -9,8 +11,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vantage_bus::{Bus, BusError, Carrier};
 use vantage_msgs::{
-    encode, fixtures, frames, topics, GainSwapAck, GainSwapRequest, Header, Stamp, SwapOutcome,
-    Topic, WireMessage, WIRE_VERSION,
+    encode, fixtures, frames, topics, ExploreCommand, ExploreRequest, GainSwapAck, GainSwapRequest,
+    Header, Odometry, Stamp, SwapOutcome, Topic, TrackerStatus, WireMessage, WIRE_VERSION,
 };
 
 use crate::deploy::client_settings;
@@ -31,10 +33,7 @@ pub async fn swap_gain(
     let evaluator = parse_evaluator(evaluator, "").map_err(anyhow::Error::msg)?;
     let mut acks = bus.subscriber(topics::GAIN_SWAP_ACK).await?;
     let req_pub = bus.publisher(topics::GAIN_SWAP_REQUEST).await?;
-    let id = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(1);
+    let id = request_id();
     let req = GainSwapRequest {
         header: Header::new(bus.robot_id(), id, Stamp::wall(0.0), frames::MAP),
         request_id: id,
@@ -57,6 +56,95 @@ pub async fn swap_gain(
         "no acknowledgement from the gain service within {:.0} s",
         timeout.as_secs_f64()
     )
+}
+
+/// A request id from the wall clock (nanoseconds; never 0).
+fn request_id() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(1)
+        .max(1)
+}
+
+/// Sends an exploration `command` to the tracker until a status of the tracker acknowledges it
+/// (its request id), or `timeout`; that status. The tracker takes these requests only from this
+/// robot's own host (the access control of a split deployment: see docs/security.md) or from the
+/// ROS 2 bridge's control topic.
+pub async fn explore(
+    bus: &Bus,
+    command: ExploreCommand,
+    timeout: Duration,
+) -> anyhow::Result<TrackerStatus> {
+    let mut statuses = bus.subscriber(topics::TRACKER_STATUS).await?;
+    let req_pub = bus.publisher(topics::EXPLORE_REQUEST).await?;
+    let id = request_id();
+    let req = ExploreRequest {
+        header: Header::new(bus.robot_id(), id, Stamp::wall(0.0), frames::MAP),
+        request_id: id,
+        command,
+    };
+    let t0 = Instant::now();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    while t0.elapsed() < timeout {
+        req_pub.publish(&req)?;
+        let until = Instant::now() + Duration::from_millis(700);
+        while Instant::now() < until {
+            if let Some(st) = statuses.recv_timeout(until - Instant::now()).await {
+                if st.request_id == id {
+                    return Ok(st);
+                }
+            }
+        }
+    }
+    anyhow::bail!(
+        "the tracker did not acknowledge the {command:?} request within {:.0} s (is the deployment up, \
+         and is this the robot's host? requests from another host are refused)",
+        timeout.as_secs_f64()
+    )
+}
+
+/// The tracker's next status and the latest odometry (if any arrives with it) within `timeout`.
+pub async fn status(
+    bus: &Bus,
+    timeout: Duration,
+) -> anyhow::Result<(TrackerStatus, Option<Odometry>)> {
+    let mut statuses = bus.subscriber(topics::TRACKER_STATUS).await?;
+    let mut odoms = bus.subscriber(topics::ODOM).await?;
+    let Some(st) = statuses.recv_timeout(timeout).await else {
+        anyhow::bail!(
+            "no status from the tracker within {:.0} s (is the deployment up?)",
+            timeout.as_secs_f64()
+        );
+    };
+    let odom = odoms.recv_timeout(Duration::from_millis(500)).await;
+    Ok((st, odom))
+}
+
+/// One line for a person: `<exploration> plan=<seq> state=<state> distance_to_goal_m=<m>
+/// stuck_moves=<n> request=<id>`, then ` pose=<x>,<y>,<yaw> sim_time_s=<t>` where an odometry
+/// came (map frame, metres and radians).
+pub fn status_line(st: &TrackerStatus, odom: Option<&Odometry>) -> String {
+    let mut line = format!(
+        "{} plan={} state={:?} distance_to_goal_m={:.2} stuck_moves={} request={}",
+        st.exploration.word(),
+        st.plan_seq,
+        st.state,
+        st.distance_to_goal_m,
+        st.stuck_moves,
+        st.request_id
+    );
+    if let Some(o) = odom {
+        let p = &o.map_from_robot;
+        line.push_str(&format!(
+            " pose={:.3},{:.3},{:.3} sim_time_s={:.2}",
+            p.translation.x,
+            p.translation.y,
+            p.rotation.angle(),
+            o.header.stamp.time_s
+        ));
+    }
+    line
 }
 
 /// Whether an acknowledgement accepted the swap.
@@ -224,6 +312,15 @@ pub async fn inject(bus: &Bus, rounds: usize, seed: u64) -> anyhow::Result<Vec<S
         bus,
         topics::CMD_POSE,
         fixtures::pose_stamped(r, 0),
+        rounds,
+        &mut rng,
+        &mut report,
+    )
+    .await?;
+    inject_topic(
+        bus,
+        topics::EXPLORE_REQUEST,
+        fixtures::explore_request(r, 0),
         rounds,
         &mut rng,
         &mut report,

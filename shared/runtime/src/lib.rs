@@ -123,5 +123,5 @@ pub const SERVICE_PUBLISHES: [(&str, &[&str]); 8] = [
     ("gain", &["next_best_view", "gain_swap_ack"]),
     ("frontier", &["global_path"]),
     ("tracker", &["plan_request", "cmd_vel", "tracker_status"]),
-    ("ros2-bridge", &["scan", "odom", "map"]),
+    ("ros2-bridge", &["scan", "odom", "map", "explore_request"]),
 ];

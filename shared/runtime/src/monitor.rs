@@ -9,7 +9,7 @@ use std::time::Instant;
 use serde::Serialize;
 use tokio::sync::watch;
 use vantage_bus::Bus;
-use vantage_msgs::{topics, OccupancyGrid};
+use vantage_msgs::{topics, Exploration, OccupancyGrid};
 
 use crate::convert::{grid_from_msg, known_cells};
 use crate::watchdog::{Heard, Stall, Watchdog};
@@ -42,9 +42,13 @@ struct State {
     series: Vec<(f64, usize)>,
     last_map: Option<OccupancyGrid>,
     odom_last: Option<(f64, f64)>,
+    end_pose: Option<[f64; 3]>,
+    exploration: Option<Exploration>,
+    stops_by_request: usize,
     distance_m: f64,
     local_plans: usize,
     global_paths: usize,
+    home_paths: usize,
     plan_evaluators: Vec<(u64, String)>,
     end_time_s: f64,
     complete: bool,
@@ -85,10 +89,15 @@ fn mask_lost(before: &OccupancyGrid, after: &OccupancyGrid) -> usize {
 impl Monitor {
     /// Subscribes on `bus` and starts watching; `watchdog_s` > 0 arms the progress watchdog
     /// ([`Monitor::stalled`]) with that many wall seconds, `startup_s` before the first progress.
+    /// The exploration is complete when the tracker's status says so, or at once on an empty
+    /// global path unless `return_to_start` (the tracker then drives back first). While the
+    /// tracker holds the robot by an operator's request (stopped, or waiting for a start) the
+    /// watchdog does not count the time.
     pub async fn start(
         bus: Bus,
         watchdog_s: f64,
         startup_s: f64,
+        return_to_start: bool,
     ) -> Result<Self, vantage_bus::BusError> {
         let started = Instant::now();
         let mut requests = bus.subscriber(topics::PLAN_REQUEST).await?;
@@ -102,6 +111,7 @@ impl Monitor {
         let mut paths = bus.subscriber(topics::GLOBAL_PATH).await?;
         let mut nbvs = bus.subscriber(topics::NEXT_BEST_VIEW).await?;
         let mut acks = bus.subscriber(topics::GAIN_SWAP_ACK).await?;
+        let mut statuses = bus.subscriber(topics::TRACKER_STATUS).await?;
         let state = Arc::new(Mutex::new(State {
             watchdog: (watchdog_s > 0.0).then(|| Watchdog::new(watchdog_s, startup_s, 0.0)),
             ..State::default()
@@ -122,7 +132,7 @@ impl Monitor {
                         let Some(r) = r else { break };
                         heard(&st, match r.scope {
                             vantage_msgs::PlanScope::Local => Heard::LocalRequest,
-                            vantage_msgs::PlanScope::Global => Heard::GlobalRequest,
+                            vantage_msgs::PlanScope::Global | vantage_msgs::PlanScope::Home => Heard::GlobalRequest,
                         });
                     }
                     l = locals.recv() => { if l.is_none() { break } heard(&st, Heard::LocalMap); }
@@ -167,6 +177,7 @@ impl Monitor {
                             s.distance_m += ((x - px).powi(2) + (y - py).powi(2)).sqrt();
                         }
                         s.odom_last = Some((x, y));
+                        s.end_pose = Some([x, y, o.map_from_robot.rotation.angle()]);
                         s.end_time_s = s.end_time_s.max(o.header.stamp.time_s);
                         if let Some(w) = s.watchdog.as_mut() {
                             w.pose(x, y, o.map_from_robot.rotation.angle(), now());
@@ -178,10 +189,12 @@ impl Monitor {
                         if let Some(w) = s.watchdog.as_mut() {
                             w.heard(Heard::GlobalPath, now());
                         }
-                        if p.poses.is_empty() {
+                        if p.poses.is_empty() && !return_to_start {
                             s.complete = true;
                             let _ = tx.send(true);
-                        } else {
+                        } else if p.kind == vantage_msgs::PathKind::Home {
+                            s.home_paths += 1;
+                        } else if !p.poses.is_empty() {
                             s.global_paths += 1;
                         }
                     }
@@ -193,6 +206,24 @@ impl Monitor {
                         }
                         s.local_plans += 1;
                         s.plan_evaluators.push((n.plan_seq, format!("{:?}", n.evaluator)));
+                    }
+                    t = statuses.recv() => {
+                        let Some(t) = t else { break };
+                        let mut s = lock(&st);
+                        let held = matches!(t.exploration, Exploration::Stopped | Exploration::Waiting);
+                        if held {
+                            if let Some(w) = s.watchdog.as_mut() {
+                                w.grace(now());
+                            }
+                        }
+                        if t.exploration == Exploration::Stopped && s.exploration != Some(Exploration::Stopped) {
+                            s.stops_by_request += 1;
+                        }
+                        s.exploration = Some(t.exploration);
+                        if t.exploration == Exploration::Complete && !s.complete {
+                            s.complete = true;
+                            let _ = tx.send(true);
+                        }
                     }
                     a = acks.recv() => {
                         let Some(a) = a else { break };
@@ -312,6 +343,10 @@ impl Monitor {
             "distance_m": s.distance_m,
             "local_steps": s.local_plans,
             "global_paths": s.global_paths,
+            "home_paths": s.home_paths,
+            "end_pose": s.end_pose,
+            "last_exploration": s.exploration.map(|e| e.word()),
+            "stops_by_request": s.stops_by_request,
             "wall_s": self.started.elapsed().as_secs_f64(),
             "restarts": s.restarts.len(),
         });

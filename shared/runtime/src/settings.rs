@@ -105,6 +105,7 @@ cmd_timeout_s = 0.5
 input_timeout_s = 1.0
 publish_views = true
 view_prefix = "/vantage"
+control_topic = "/vantage/control"
 view_frame = "odom"
 status_period_s = 1.0
 map_period_s = 1.0
@@ -126,6 +127,8 @@ wait_for_timeout_s = 60.0
 startup_grace_s = 1.0
 status_period_s = 0.5
 heartbeat_timeout_s = 3.0
+autostart = true
+return_to_start = false
 "#;
 
 /// Loads defaults → `deploy_file` → environment.

@@ -424,6 +424,7 @@ async fn run_inner(
                 bus,
                 spec.watchdog_s,
                 startup_allowance_s(&settings, spec.watchdog_s),
+                crate::settings::section(&settings, "tracker.return_to_start")?,
             )
             .await
             .map_err(|e| RuntimeError::BadMessage(e.to_string()))?,
