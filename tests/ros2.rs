@@ -137,11 +137,13 @@ struct Run {
     st: serde_json::Value,
     metrics: serde_json::Value,
     logs: String,
+    /// The whole of `vantage up`'s log.
+    up_log: String,
 }
 
 /// The 12 m maze of the in-memory Burger test explored through `deploy` by the Python TurtleBot
-/// (`--slam`: it also plays slam_toolbox, from a start yaw of 0).
-fn explore(name: &str, deploy: &str, slam: bool, env: &[(&str, &str)]) -> Run {
+/// (`--slam`: it also plays slam_toolbox, from a start yaw of 0; `peer_args` go to the peer).
+fn explore(name: &str, deploy: &str, slam: bool, env: &[(&str, &str)], peer_args: &[&str]) -> Run {
     let _one = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let python = peer_python();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -181,6 +183,7 @@ fn explore(name: &str, deploy: &str, slam: bool, env: &[(&str, &str)]) -> Run {
     if slam {
         peer_cmd.arg("--slam");
     }
+    peer_cmd.args(peer_args);
     let mut peer = Proc::start(&mut peer_cmd, dir.join("peer.log"));
     let out = dir.join("out");
     let mut up_cmd = Command::new(env!("CARGO_BIN_EXE_vantage"));
@@ -221,7 +224,13 @@ fn explore(name: &str, deploy: &str, slam: bool, env: &[(&str, &str)]) -> Run {
     let metrics: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).expect("metrics"))
             .expect("json");
-    Run { st, metrics, logs }
+    let up_log = std::fs::read_to_string(&up.log).unwrap_or_default();
+    Run {
+        st,
+        metrics,
+        logs,
+        up_log,
+    }
 }
 
 /// What every run through the bridge must show, judged by the peer.
@@ -322,12 +331,51 @@ fn judge(run: &Run, view_map_frame_graph: &str) {
     );
 }
 
+/// The peer's operator stops the robot on `/vantage/control` at 60 s (sim) for 24 s and resumes;
+/// with `return_to_start` the exploration ends back at the start.
 #[test]
-fn a_ros2_turtlebot_over_rmw_zenoh_explores_a_maze_with_the_pipeline() {
-    let run = explore("single", "deploy/turtlebot-single.toml", false, &[]);
+fn a_ros2_turtlebot_over_rmw_zenoh_explores_a_maze_with_the_pipeline_stopped_once_and_returns_home()
+{
+    let run = explore(
+        "single",
+        "deploy/turtlebot-single.toml",
+        false,
+        &[("VANTAGE_TRACKER__RETURN_TO_START", "true")],
+        &["--pause-at-s", "60", "--pause-for-s", "24"],
+    );
     judge(
         &run,
         "/MP/%/%/vantage_bridge/%vantage%map/nav_msgs::msg::dds_::OccupancyGrid_/RIHS01_8d348150",
+    );
+    let (st, logs) = (&run.st, &run.logs);
+    let f = |k: &str| st[k].as_f64().unwrap_or(f64::NAN);
+    assert!(
+        f("pause_moved_m") < 0.01 && f("pause_turned_rad") < 0.01,
+        "the robot moved while stopped: {st}\n{logs}"
+    );
+    assert_eq!(
+        f("pause_moving_cmds"),
+        0.0,
+        "moving commands while stopped: {st}"
+    );
+    let words = st["status_words"].to_string();
+    for w in ["exploring", "stopped", "returning", "complete"] {
+        assert!(words.contains(w), "/vantage/status never said {w}: {words}");
+    }
+    assert!(
+        f("end_offset_m") < 0.1,
+        "the run ended {} m from the start: {st}\n{logs}",
+        f("end_offset_m")
+    );
+    assert!(
+        run.up_log
+            .contains("control word not start, stop or resume"),
+        "the bad control word was not reported:\n{logs}"
+    );
+    assert_eq!(
+        run.metrics["summary"]["stops_by_request"], 1,
+        "{}",
+        run.metrics
     );
 }
 
@@ -340,6 +388,7 @@ fn with_slam_vantage_plans_on_the_slam_map_and_pose_and_explores_despite_odometr
         "deploy/turtlebot-slam.toml",
         true,
         &[("VANTAGE_MAPPER__RESOLUTION_M", "0.2")],
+        &[],
     );
     judge(
         &run,

@@ -345,16 +345,74 @@ fn single_host_seven_processes_explore_a_maze_twice_from_one_deploy_file() {
     }
 }
 
+/// The pose (x, y, yaw) in a `vantage-ctl status` line.
+fn status_pose(line: &str) -> [f64; 3] {
+    let p = line
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix("pose="))
+        .unwrap_or_else(|| panic!("no pose in {line:?}"));
+    let v: Vec<f64> = p.split(',').map(|x| x.parse().expect("a number")).collect();
+    [v[0], v[1], v[2]]
+}
+
+/// The sim time in a `vantage-ctl status` line.
+fn status_sim_time(line: &str) -> f64 {
+    line.split_whitespace()
+        .find_map(|w| w.strip_prefix("sim_time_s="))
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no sim time in {line:?}"))
+}
+
 #[test]
-fn gain_swaps_mid_run_are_acknowledged_and_exploration_completes() {
+fn operator_requests_and_gain_swaps_mid_run_are_acknowledged_and_the_robot_returns_home() {
     let _g = serial();
     let bins = bin_dir();
     let dir = scratch("swap");
     let (world, start) = write_world(&dir, 12);
-    let deploy = single_host(&dir, 17470, &world, start, "");
+    let deploy = single_host(
+        &dir,
+        17470,
+        &world,
+        start,
+        "[tracker]\nautostart = false\nreturn_to_start = true\n",
+    );
     let out = dir.join("out");
     let mut up = Up::start(&deploy, &out, dir.join("up.log"), None, &[]);
+    let ctl = |args: &[&str]| {
+        let o = Command::new(bins.join("vantage-ctl"))
+            .arg(args[0])
+            .arg(&deploy)
+            .args(&args[1..])
+            .output()
+            .expect("vantage-ctl");
+        let text =
+            String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(0), "vantage-ctl {args:?}: {text}");
+        text
+    };
+    // autostart = false: the robot waits where it was put until a start request.
+    up.wait_log("waiting for a start request", 1, Duration::from_secs(60));
+    std::thread::sleep(Duration::from_secs(2));
+    let waiting = ctl(&["status"]);
+    assert!(waiting.starts_with("waiting"), "{waiting}");
+    // No command yet: the sim clock has not started and the robot is where it was put.
+    assert_eq!(status_sim_time(&waiting), 0.0, "{waiting}");
+    let p = status_pose(&waiting);
+    assert!(
+        (p[0] - start[0]).hypot(p[1] - start[1]) < 1e-6,
+        "moved before the start: {waiting}"
+    );
+    let started = ctl(&["explore", "start"]);
+    assert!(started.starts_with("exploring"), "{started}");
     up.wait_log("the sim clock starts", 1, Duration::from_secs(60));
+    let bad = Command::new(bins.join("vantage-ctl"))
+        .args(["explore"])
+        .arg(&deploy)
+        .arg("go")
+        .output()
+        .expect("vantage-ctl");
+    assert_eq!(bad.status.code(), Some(2), "a bad word is a usage error");
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("not start, stop or resume"));
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/published/gain_estimator.onnx");
     let swap = |evaluator: String| {
         let o = Command::new(bins.join("vantage-ctl"))
@@ -380,10 +438,50 @@ fn gain_swaps_mid_run_are_acknowledged_and_exploration_completes() {
     );
     let (code, text) = swap("raycast".into());
     assert_eq!(code, Some(0), "{text}");
+    // A stop holds the robot still while the sim clock runs on; resume goes on exploring.
+    let stopped = ctl(&["explore", "stop"]);
+    assert!(stopped.starts_with("stopped"), "{stopped}");
+    std::thread::sleep(Duration::from_millis(500));
+    let a = ctl(&["status"]);
+    std::thread::sleep(Duration::from_secs(3));
+    let b = ctl(&["status"]);
+    assert!(
+        a.starts_with("stopped") && b.starts_with("stopped"),
+        "{a} / {b}"
+    );
+    assert!(
+        status_sim_time(&b) > status_sim_time(&a) + 20.0,
+        "{a} / {b}"
+    );
+    let (pa, pb) = (status_pose(&a), status_pose(&b));
+    assert!(
+        (pa[0] - pb[0]).hypot(pa[1] - pb[1]) < 1e-3 && (pa[2] - pb[2]).abs() < 1e-3,
+        "the robot moved while stopped: {a} / {b}"
+    );
+    let resumed = ctl(&["explore", "resume"]);
+    assert!(!resumed.starts_with("stopped"), "{resumed}");
     let code = up.wait(EXPLORE_TIMEOUT);
     assert_eq!(code, 0, "{}", tail(&up.log()));
     let m = metrics(&out);
     assert!(explored(&m) >= 0.95, "explored {}", explored(&m));
+    // return_to_start: the run ends back where it began (within the goal tolerance).
+    let s = &m["summary"];
+    assert_eq!(s["last_exploration"], "complete", "{s}");
+    assert_eq!(s["stops_by_request"], 1, "{s}");
+    assert!(s["home_paths"].as_u64().unwrap_or(0) >= 1, "{s}");
+    let end: Vec<f64> = s["end_pose"]
+        .as_array()
+        .expect("an end pose")
+        .iter()
+        .filter_map(|v| v.as_f64())
+        .collect();
+    let off = (end[0] - start[0]).hypot(end[1] - start[1]);
+    assert!(off < 0.1, "ended {off} m from the start: {s}");
+    assert!(
+        up.log().contains("back at the start"),
+        "{}",
+        tail(&up.log())
+    );
     assert_eq!(
         m["gain_swaps"].as_array().map(Vec::len),
         Some(3),

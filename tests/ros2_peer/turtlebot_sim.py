@@ -17,6 +17,10 @@ With --slam it also plays slam_toolbox: its odometry drifts (3 % scale, a yaw bi
 /tf map→odom correcting the drift (map = the start pose, yaw 0) and a growing /map (every 2 s,
 transient local: cells its beams crossed free, the cells they ended in occupied).
 
+With --pause-at-s T it plays an operator: at simulated second T it publishes a word that is not a
+command and then "stop" on /vantage/control (std_msgs/String), measures how far the robot moves
+while held (from 3 s after the stop), and publishes "resume" --pause-for-s later.
+
 Time runs --rtf times faster than the wall clock (like Gazebo with use_sim_time); stamps are
 1.7e9 s + simulated seconds. Stops on SIGTERM/SIGINT, after --max-wall-s, or 3 s after
 /vantage/status said "complete"; writes --stats (JSON).
@@ -204,11 +208,13 @@ class Robot:
             "max_cmd_v": 0.0, "max_cmd_w": 0.0, "blocked_steps": 0, "min_clearance_m": 1e9,
             "distance_m": 0.0, "sim_time_s": 0.0, "views": {}, "view_errors": {},
             "map_history_replies": 0, "status_complete": False, "last_status": "",
-            "graph": [], "zeros_after_complete": 0, "moving_after_complete_s": 0.0, "last_cmd": None, "odom_drift_m": 0.0, "explored_fraction": 0.0, "scans": 0, "odoms": 0,
+            "graph": [], "status_words": [], "pause_moved_m": None, "pause_turned_rad": None,
+            "pause_moving_cmds": 0, "end_offset_m": None, "zeros_after_complete": 0, "moving_after_complete_s": 0.0, "last_cmd": None, "odom_drift_m": 0.0, "explored_fraction": 0.0, "scans": 0, "odoms": 0,
         }
         self.last_map = None
         self.noise = np.random.default_rng(7)
         self.complete_at = None
+        self.pause = None  # (phase, sim second of the stop, held pose)
         self.seq = {}
         conf = zenoh.Config()
         conf.insert_json5("mode", '"router"')
@@ -226,6 +232,8 @@ class Robot:
         if args.slam:
             topics += [("/map", "nav_msgs/msg/OccupancyGrid", ":1:,1:,:,:,,"),
                        ("/tf", "tf2_msgs/msg/TFMessage", "::,100:,:,:,,")]
+        if args.pause_at_s > 0:
+            topics += [("/vantage/control", "std_msgs/msg/String", "::,10:,:,:,,")]
         for eid, (topic, ty, qos) in enumerate(topics, start=1):
             token = f"@ros2_lv/{d}/{zid}/0/{eid}/MP/%/%/turtlebot3_node/{topic.replace('/', '%')}/{dds(ty)}/{TS.hash_rihs01(ty)}/{qos}"
             self.tokens.append(self.session.liveliness().declare_token(token))
@@ -267,6 +275,8 @@ class Robot:
             self.stats["max_cmd_w"] = max(self.stats["max_cmd_w"], abs(w))
             if self.complete_at is not None and v == 0.0 and w == 0.0:
                 self.stats["zeros_after_complete"] += 1
+            if self.pause is not None and self.pause[0] == "held" and (v != 0.0 or w != 0.0):
+                self.stats["pause_moving_cmds"] += 1
             if self.complete_at is not None and (v != 0.0 or w != 0.0):
                 self.stats["moving_after_complete_s"] = max(
                     self.stats["moving_after_complete_s"], time.monotonic() - self.complete_at)
@@ -287,6 +297,9 @@ class Robot:
             self.stats["views"][name] = self.stats["views"].get(name, 0) + 1
             if name == "status":
                 self.stats["last_status"] = msg.data
+                word = msg.data.split(" ")[0]
+                if word not in self.stats["status_words"]:
+                    self.stats["status_words"].append(word)
                 if msg.data.startswith("complete") and self.complete_at is None:
                     self.stats["status_complete"] = True
                     self.complete_at = time.monotonic()
@@ -440,6 +453,25 @@ class Robot:
         known[inside] = data[cj[inside], ci[inside]] >= 0
         return float(known.mean()) if len(known) else 0.0
 
+    def operate(self):
+        """The operator's stop and resume on /vantage/control (see --pause-at-s)."""
+        a = self.args
+        String = T["std_msgs/msg/String"]
+        if a.pause_at_s <= 0:
+            return
+        if self.pause is None and self.t >= a.pause_at_s:
+            self.publish("/vantage/control", String(data="dance"))
+            self.publish("/vantage/control", String(data="stop"))
+            self.pause = ("stopping", self.t, None)
+        elif self.pause is not None and self.pause[0] == "stopping" and self.t >= self.pause[1] + 3.0:
+            self.pause = ("held", self.pause[1], (self.x, self.y, self.yaw))
+        elif self.pause is not None and self.pause[0] == "held" and self.t >= self.pause[1] + a.pause_for_s:
+            x, y, yaw = self.pause[2]
+            self.stats["pause_moved_m"] = math.hypot(self.x - x, self.y - y)
+            self.stats["pause_turned_rad"] = abs(wrap(self.yaw - yaw))
+            self.publish("/vantage/control", String(data="resume"))
+            self.pause = ("resumed", self.pause[1], None)
+
     def run(self):
         args = self.args
         stop = threading.Event()
@@ -467,6 +499,7 @@ class Robot:
             target = wall * args.rtf
             while self.t + STEP <= target:
                 self.step(STEP)
+                self.operate()
                 if self.t >= next_odom:
                     next_odom += ODOM_PERIOD
                     self.publish("/odom", self.odom_msg())
@@ -482,6 +515,7 @@ class Robot:
                     self.stats["scans"] += 1
             time.sleep(0.002)
         self.stats["sim_time_s"] = self.t
+        self.stats["end_offset_m"] = math.hypot(self.x - self.start[0], self.y - self.start[1])
         self.stats["explored_fraction"] = self.coverage()
         with open(args.stats, "w") as f:
             json.dump(self.stats, f, indent=1)
@@ -498,6 +532,8 @@ def main():
     p.add_argument("--max-wall-s", type=float, default=600.0)
     p.add_argument("--stats", required=True)
     p.add_argument("--slam", action="store_true", help="also publish /map and /tf, with drifting odometry")
+    p.add_argument("--pause-at-s", type=float, default=0.0, help="send stop on /vantage/control at this sim second (0: never)")
+    p.add_argument("--pause-for-s", type=float, default=30.0, help="sim seconds until resume")
     Robot(p.parse_args()).run()
 
 

@@ -198,8 +198,9 @@ pub const HOME_SLACK_CELLS: i64 = 2;
 
 /// A collision-free path from `pose` to `goal` (grid coordinates) through the free cells of
 /// `free_space` (the robot's configuration space, as for [`plan_drive`]): Dijkstra, 8-connected, no
-/// corner cutting, shortened by line-of-sight checks, ending at the goal's cell (or the nearest
-/// free cell within [`HOME_SLACK_CELLS`] of it) with the goal's heading. `None` when no such cell
+/// corner cutting, shortened by line-of-sight checks, ending at the goal (where its cell is free
+/// and the last segment to it is safe; else its cell's centre, or the nearest free cell within
+/// [`HOME_SLACK_CELLS`] of it) with the goal's heading. `None` when no such cell
 /// is reachable. The returned path's `frontier_cell` is the goal's cell.
 pub fn plan_drive_to(
     free_space: &OccupancyGrid,
@@ -232,6 +233,14 @@ pub fn plan_drive_to(
     let cells = reconstruct(&parent, start, end, ny as usize);
     let mut waypoints = vec![pose.position];
     waypoints.extend(shortcut(free_space, pose.position, &cells, check));
+    // End on the goal itself, not its cell's centre, where the last segment allows.
+    if exact_free {
+        let n = waypoints.len();
+        let from = waypoints[n.saturating_sub(2)];
+        if is_safe(free_space, from, goal.position - from, check) {
+            waypoints[n - 1] = goal.position;
+        }
+    }
     Some(GlobalPath {
         waypoints,
         final_yaw_rad: goal.yaw_rad.rem_euclid(TAU),
@@ -563,6 +572,10 @@ mod tests {
             path.length_vox() > 9.0,
             "through the door in row 4: {path:?}"
         );
+        // Off a cell's centre: the path ends on the goal itself.
+        let off = GridPose::new(Point2::new(1.3, 9.8), 0.0);
+        let path = plan_drive_to(&g, &pose, &off, SegmentCheck::ExactTraversal).expect("reachable");
+        assert_eq!(path.waypoints.last(), Some(&off.position));
         // A goal whose cell is no longer free: the nearest free cell within the slack.
         let in_wall = GridPose::new(Point2::new(0.0, 10.0), 0.0);
         let path = plan_drive_to(&g, &pose, &in_wall, SegmentCheck::ExactTraversal).expect("slack");
