@@ -17,6 +17,10 @@ use std::time::{Duration, Instant};
 
 use vantage_runtime::world::WorldSpec;
 
+#[path = "support/netns.rs"]
+mod netns;
+use netns::{make_certs, tls_env, Netns};
+
 /// The Python of the peer: `VANTAGE_ROS2_PEER_PYTHON`, else a venv made (once) under the target
 /// folder with the pinned requirements.
 fn peer_python() -> PathBuf {
@@ -137,13 +141,36 @@ struct Run {
     st: serde_json::Value,
     metrics: serde_json::Value,
     logs: String,
-    /// The whole of `vantage up`'s log.
+    /// The whole of `vantage up`'s log (the robot's, in a split).
     up_log: String,
+    /// The whole of the laptop's `vantage up` log (empty on one host).
+    laptop_log: String,
+}
+
+/// `cmd` run inside network namespace `ns`, or as it is.
+fn in_netns(ns: Option<&str>, program: &Path) -> Command {
+    match ns {
+        Some(ns) => {
+            let mut c = Command::new("ip");
+            c.args(["netns", "exec", ns]).arg(program);
+            c
+        }
+        None => Command::new(program),
+    }
 }
 
 /// The 12 m maze of the in-memory Burger test explored through `deploy` by the Python TurtleBot
 /// (`--slam`: it also plays slam_toolbox, from a start yaw of 0; `peer_args` go to the peer).
-fn explore(name: &str, deploy: &str, slam: bool, env: &[(&str, &str)], peer_args: &[&str]) -> Run {
+/// With `laptop`, the robot/laptop split: the peer and `deploy` in a robot namespace, `laptop` in
+/// a laptop namespace, mutual TLS between them (certificates from `vantage certs`).
+fn explore(
+    name: &str,
+    deploy: &str,
+    slam: bool,
+    env: &[(&str, &str)],
+    peer_args: &[&str],
+    laptop: Option<&str>,
+) -> Run {
     let _one = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let python = peer_python();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -163,7 +190,12 @@ fn explore(name: &str, deploy: &str, slam: bool, env: &[(&str, &str)], peer_args
         20_000 + (std::process::id() % 10_000) as u16 + if slam { 10 } else { 0 },
     );
     let stats = dir.join("peer.json");
-    let mut peer_cmd = Command::new(&python);
+    let split = laptop.map(|_| (Netns::create(), make_certs(&dir).0));
+    let (robot_ns, laptop_ns) = match &split {
+        Some((ns, _)) => (Some(ns.names[0].as_str()), Some(ns.names[1].as_str())),
+        None => (None, None),
+    };
+    let mut peer_cmd = in_netns(robot_ns, &python);
     peer_cmd
         .arg(root.join("tests/ros2_peer/turtlebot_sim.py"))
         .arg("--map")
@@ -186,7 +218,22 @@ fn explore(name: &str, deploy: &str, slam: bool, env: &[(&str, &str)], peer_args
     peer_cmd.args(peer_args);
     let mut peer = Proc::start(&mut peer_cmd, dir.join("peer.log"));
     let out = dir.join("out");
-    let mut up_cmd = Command::new(env!("CARGO_BIN_EXE_vantage"));
+    let vantage = Path::new(env!("CARGO_BIN_EXE_vantage"));
+    // The laptop first (its services wait for the robot's; either side may start first).
+    let mut laptop_up = match (laptop, &split) {
+        (Some(laptop_deploy), Some((_, certs))) => {
+            let mut c = in_netns(laptop_ns, vantage);
+            c.arg("up")
+                .arg(root.join(laptop_deploy))
+                .arg("--out")
+                .arg(dir.join("laptop-out"))
+                .env("VANTAGE_BUS__ICEORYX2__DOMAIN", format!("vrl{base_port}"))
+                .envs(tls_env(certs, "laptop"));
+            Some(Proc::start(&mut c, dir.join("laptop.log")))
+        }
+        _ => None,
+    };
+    let mut up_cmd = in_netns(robot_ns, vantage);
     up_cmd
         .arg("up")
         .arg(root.join(deploy))
@@ -196,13 +243,21 @@ fn explore(name: &str, deploy: &str, slam: bool, env: &[(&str, &str)], peer_args
             "VANTAGE_ROS2_BRIDGE__CONNECT",
             format!("tcp/127.0.0.1:{ros_port}"),
         )
-        .env("VANTAGE_UP__BASE_PORT", base_port.to_string())
         .env("VANTAGE_UP__TIME_BUDGET_S", "360")
         .env("VANTAGE_BUS__ICEORYX2__DOMAIN", format!("vros{base_port}"))
         .env(
             "VANTAGE_MAPPER__SNAPSHOT_PATH",
             dir.join("snapshot.bin").display().to_string(),
         );
+    match &split {
+        // The split's ports are the deploy files' (each host has its own loopback).
+        Some((_, certs)) => {
+            up_cmd.envs(tls_env(certs, "robot"));
+        }
+        None => {
+            up_cmd.env("VANTAGE_UP__BASE_PORT", base_port.to_string());
+        }
+    }
     for (k, v) in env {
         up_cmd.env(k, v);
     }
@@ -210,13 +265,23 @@ fn explore(name: &str, deploy: &str, slam: bool, env: &[(&str, &str)], peer_args
     let code = up.wait(Duration::from_secs(420));
     peer.terminate();
     let peer_code = peer.wait(Duration::from_secs(30));
-    let logs = format!(
+    let laptop_code = laptop_up.as_mut().map(|l| {
+        l.terminate();
+        l.wait(Duration::from_secs(30))
+    });
+    let mut logs = format!(
         "--- up.log\n{}\n--- peer.log\n{}",
         tail(&up.log),
         tail(&peer.log)
     );
+    if let Some(l) = &laptop_up {
+        logs.push_str(&format!("\n--- laptop.log\n{}", tail(&l.log)));
+    }
     assert_eq!(code, Some(0), "vantage up did not complete:\n{logs}");
     assert_eq!(peer_code, Some(0), "the peer failed:\n{logs}");
+    if let Some(c) = laptop_code {
+        assert_eq!(c, Some(0), "the laptop's vantage up failed:\n{logs}");
+    }
     let st: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&stats).expect("peer stats"))
             .expect("stats json");
@@ -225,16 +290,31 @@ fn explore(name: &str, deploy: &str, slam: bool, env: &[(&str, &str)], peer_args
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).expect("metrics"))
             .expect("json");
     let up_log = std::fs::read_to_string(&up.log).unwrap_or_default();
+    let laptop_log = laptop_up
+        .as_ref()
+        .map(|l| std::fs::read_to_string(&l.log).unwrap_or_default())
+        .unwrap_or_default();
     Run {
         st,
         metrics,
         logs,
         up_log,
+        laptop_log,
     }
 }
 
-/// What every run through the bridge must show, judged by the peer.
-fn judge(run: &Run, view_map_frame_graph: &str) {
+/// Every `/vantage/*` view.
+const ALL_VIEWS: [&str; 5] = [
+    "map",
+    "candidates",
+    "next_best_view",
+    "global_path",
+    "status",
+];
+
+/// What every run through the bridge must show, judged by the peer (`views`: the `/vantage/*`
+/// topics it must have decoded).
+fn judge(run: &Run, view_map_frame_graph: &str, views: &[&str]) {
     let (st, logs) = (&run.st, &run.logs);
     let f = |k: &str| st[k].as_f64().unwrap_or(f64::NAN);
     let burger = vantage_core::motion::RobotProfile::turtlebot3_burger();
@@ -279,13 +359,7 @@ fn judge(run: &Run, view_map_frame_graph: &str) {
         f("moving_after_complete_s") < 1.0,
         "moving commands after completion: {st}"
     );
-    for view in [
-        "map",
-        "candidates",
-        "next_best_view",
-        "global_path",
-        "status",
-    ] {
+    for view in views {
         assert!(
             st["views"][view].as_u64().unwrap_or(0) > 0,
             "no /vantage/{view} decoded: {st}"
@@ -342,10 +416,12 @@ fn a_ros2_turtlebot_over_rmw_zenoh_explores_a_maze_with_the_pipeline_stopped_onc
         false,
         &[("VANTAGE_TRACKER__RETURN_TO_START", "true")],
         &["--pause-at-s", "60", "--pause-for-s", "24"],
+        None,
     );
     judge(
         &run,
         "/MP/%/%/vantage_bridge/%vantage%map/nav_msgs::msg::dds_::OccupancyGrid_/RIHS01_8d348150",
+        &ALL_VIEWS,
     );
     let (st, logs) = (&run.st, &run.logs);
     let f = |k: &str| st[k].as_f64().unwrap_or(f64::NAN);
@@ -389,14 +465,57 @@ fn with_slam_vantage_plans_on_the_slam_map_and_pose_and_explores_despite_odometr
         true,
         &[("VANTAGE_MAPPER__RESOLUTION_M", "0.2")],
         &[],
+        None,
     );
     judge(
         &run,
         "/MS/%/%/vantage_bridge/%map/nav_msgs::msg::dds_::OccupancyGrid_/RIHS01_8d348150",
+        &ALL_VIEWS,
     );
     let drift = run.st["odom_drift_m"].as_f64().unwrap_or(0.0);
     assert!(
         drift > 0.3,
         "the odometry should drift for this test to mean anything: {drift} m"
     );
+}
+
+/// The TurtleBot split of the design: the peer (the robot's ROS 2 side) and
+/// `deploy/turtlebot.toml` (bridge, mapper, cropper, tracker) in a robot network namespace,
+/// `deploy/turtlebot-laptop.toml` (sampler, gain, frontier) in a laptop namespace, mutual TLS
+/// between the two over a veth pair. Needs root (network namespaces), as the runtime's split tests.
+#[test]
+fn a_ros2_turtlebot_split_between_robot_and_laptop_namespaces_explores_over_mutual_tls() {
+    let run = explore(
+        "split",
+        "deploy/turtlebot.toml",
+        false,
+        &[],
+        &[],
+        Some("deploy/turtlebot-laptop.toml"),
+    );
+    judge(
+        &run,
+        "/MP/%/%/vantage_bridge/%vantage%map/nav_msgs::msg::dds_::OccupancyGrid_/RIHS01_8d348150",
+        // Not candidates: in the split they go sampler → gain over iceoryx2 on the laptop
+        // (deploy/turtlebot-laptop.toml) and never reach the robot's bridge.
+        &["map", "next_best_view", "global_path", "status"],
+    );
+    let (rlog, llog) = (&run.up_log, &run.laptop_log);
+    // The planners ran on the laptop and answered over TLS; nothing plain crossed the link.
+    for s in ["[sampler]", "[gain]", "[frontier]"] {
+        assert!(
+            llog.contains(s),
+            "{s} did not run on the laptop:\n{}",
+            run.logs
+        );
+        assert!(!rlog.contains(&format!("{s} ")), "{s} ran on the robot");
+    }
+    assert!(
+        rlog.contains("tls/10.42.0.1:7467") && rlog.contains("tls/10.42.0.2:7464"),
+        "the robot does not listen for / dial the laptop over TLS:\n{}",
+        run.logs
+    );
+    assert!(!rlog.contains("tcp/10.42.0.") && !llog.contains("tcp/10.42.0."));
+    let local_steps = run.metrics["summary"]["local_steps"].as_u64().unwrap_or(0);
+    assert!(local_steps > 3, "{}", run.metrics);
 }

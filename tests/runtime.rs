@@ -810,46 +810,6 @@ fn bad_input_is_dropped_and_bad_deploy_files_are_refused() {
     );
 }
 
-/// Two network namespaces joined by a veth pair (10.42.0.1 robot, 10.42.0.2 laptop); removed on drop.
-struct Netns {
-    names: [String; 2],
-}
-
-impl Netns {
-    fn create() -> Self {
-        let id = std::process::id() % 10_000;
-        let names = [format!("vtrobot{id}"), format!("vtlaptop{id}")];
-        let run = |args: &[&str]| {
-            let o = Command::new("ip").args(args).output().unwrap_or_else(|e| panic!("cannot run `ip {}`: {e}; network namespaces are needed (run as root with iproute2)", args.join(" ")));
-            assert!(o.status.success(), "cannot create the network namespaces for the split test (`ip {}`: {}); this test needs root and iproute2", args.join(" "), String::from_utf8_lossy(&o.stderr));
-        };
-        let ns = Self {
-            names: names.clone(),
-        };
-        let (a, b) = (&names[0], &names[1]);
-        let (va, vb) = (format!("vta{id}"), format!("vtb{id}"));
-        run(&["netns", "add", a]);
-        run(&["netns", "add", b]);
-        run(&["link", "add", &va, "type", "veth", "peer", "name", &vb]);
-        run(&["link", "set", &va, "netns", a]);
-        run(&["link", "set", &vb, "netns", b]);
-        for (n, v, ip) in [(a, &va, "10.42.0.1/24"), (b, &vb, "10.42.0.2/24")] {
-            run(&["-n", n, "addr", "add", ip, "dev", v]);
-            run(&["-n", n, "link", "set", v, "up"]);
-            run(&["-n", n, "link", "set", "lo", "up"]);
-        }
-        ns
-    }
-}
-
-impl Drop for Netns {
-    fn drop(&mut self) {
-        for n in &self.names {
-            let _ = Command::new("ip").args(["netns", "del", n]).status();
-        }
-    }
-}
-
 /// The lab runner's explored fraction at `t` (held after the end) from a metrics.json progress list.
 fn fraction_at(progress: &[serde_json::Value], t: f64) -> f64 {
     let mut f = 0.0;
@@ -939,78 +899,13 @@ fn runtime_and_lab_explore_comparably() {
 // and laptop namespaces, a lossy, delayed link with a partition mid-run.
 // ---------------------------------------------------------------------------------------------
 
-impl Netns {
-    /// The number in this pair's names (`vtrobot<id>`).
-    fn id(&self) -> String {
-        self.names[0].trim_start_matches("vtrobot").to_string()
-    }
-}
-
 /// The link with faults of the namespace tests (`tests/support/faulty_link.rs`).
 #[path = "support/faulty_link.rs"]
 mod faulty_link;
 
-/// Certificates as a user makes them, with `vantage certs`: the pair's CA with the robot
-/// (10.42.0.1), the laptop (10.42.0.2) and an `intruder` (valid, but a name no host accepts), and
-/// a foreign CA with its own `laptop`.
-fn make_certs(dir: &Path) -> (PathBuf, PathBuf) {
-    let vantage = PathBuf::from(env!("CARGO_BIN_EXE_vantage"));
-    let (pair, foreign) = (dir.join("certs"), dir.join("foreign"));
-    for (out, hosts) in [
-        (
-            &pair,
-            &["robot=10.42.0.1", "laptop=10.42.0.2", "intruder=10.42.0.2"][..],
-        ),
-        (&foreign, &["laptop=10.42.0.2"][..]),
-    ] {
-        let mut cmd = Command::new(&vantage);
-        cmd.arg("certs").arg("--out").arg(out);
-        for h in hosts {
-            cmd.arg("--host").arg(h);
-        }
-        let o = cmd.output().expect("vantage certs");
-        assert!(
-            o.status.success(),
-            "vantage certs: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-    }
-    // Keys are the owner's only.
-    use std::os::unix::fs::PermissionsExt;
-    let mode = std::fs::metadata(pair.join("robot.key"))
-        .expect("robot.key")
-        .permissions()
-        .mode();
-    assert_eq!(mode & 0o077, 0, "robot.key is readable by others: {mode:o}");
-    (pair, foreign)
-}
-
-/// `VANTAGE_BUS__ZENOH__TLS__…` overrides naming host `name`'s files in `certs`.
-fn tls_env(certs: &Path, name: &str) -> Vec<(&'static str, String)> {
-    let f = |file: String| certs.join(file).display().to_string();
-    vec![
-        (
-            "VANTAGE_BUS__ZENOH__TLS__ROOT_CA_CERTIFICATE",
-            f("ca.pem".into()),
-        ),
-        (
-            "VANTAGE_BUS__ZENOH__TLS__LISTEN_CERTIFICATE",
-            f(format!("{name}.pem")),
-        ),
-        (
-            "VANTAGE_BUS__ZENOH__TLS__LISTEN_PRIVATE_KEY",
-            f(format!("{name}.key")),
-        ),
-        (
-            "VANTAGE_BUS__ZENOH__TLS__CONNECT_CERTIFICATE",
-            f(format!("{name}.pem")),
-        ),
-        (
-            "VANTAGE_BUS__ZENOH__TLS__CONNECT_PRIVATE_KEY",
-            f(format!("{name}.key")),
-        ),
-    ]
-}
+#[path = "support/netns.rs"]
+mod netns;
+use netns::{make_certs, tls_env, Netns};
 
 /// The robot's endpoints for the laptop (deploy/robot.toml: `tls/10.42.0.1:7460 + k`).
 const ROBOT_TLS: [&str; 4] = [
