@@ -453,6 +453,20 @@ fn a_ros2_turtlebot_over_rmw_zenoh_explores_a_maze_with_the_pipeline_stopped_onc
         "{}",
         run.metrics
     );
+    // The bridge hop of issue 8 (a /scan sample in → the fused map back), stated in its log.
+    let hop = run
+        .up_log
+        .lines()
+        .find(|l| l.contains("scan → map hop"))
+        .unwrap_or_else(|| panic!("no scan → map hop in the bridge's log:\n{logs}"));
+    eprintln!("{hop}");
+    let scans: u64 = hop
+        .split("scans=")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
+    assert!(scans > 500, "only {scans} scans measured: {hop}");
 }
 
 /// SLAM mode: the peer's odometry drifts and its own SLAM (`/map`, `/tf` map → odom) corrects it;

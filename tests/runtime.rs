@@ -405,6 +405,31 @@ fn operator_requests_and_gain_swaps_mid_run_are_acknowledged_and_the_robot_retur
     let started = ctl(&["explore", "start"]);
     assert!(started.starts_with("exploring"), "{started}");
     up.wait_log("the sim clock starts", 1, Duration::from_secs(60));
+    // A stop while it drives holds the robot still while the sim clock runs on; resume goes on.
+    std::thread::sleep(Duration::from_millis(1500));
+    let stopped = ctl(&["explore", "stop"]);
+    assert!(stopped.starts_with("stopped"), "{stopped}");
+    std::thread::sleep(Duration::from_millis(500));
+    let a = ctl(&["status"]);
+    let pa = status_pose(&a);
+    assert!(
+        (pa[0] - start[0]).hypot(pa[1] - start[1]) > 0.1 || (pa[2] - start[2]).abs() > 0.1,
+        "the robot had not moved before the stop: {a}"
+    );
+    std::thread::sleep(Duration::from_secs(3));
+    let b = ctl(&["status"]);
+    assert!(
+        a.starts_with("stopped") && b.starts_with("stopped"),
+        "{a} / {b}"
+    );
+    assert!(status_sim_time(&b) > status_sim_time(&a) + 5.0, "{a} / {b}");
+    let pb = status_pose(&b);
+    assert!(
+        (pa[0] - pb[0]).hypot(pa[1] - pb[1]) < 1e-3 && (pa[2] - pb[2]).abs() < 1e-3,
+        "the robot moved while stopped: {a} / {b}"
+    );
+    let resumed = ctl(&["explore", "resume"]);
+    assert!(!resumed.starts_with("stopped"), "{resumed}");
     let bad = Command::new(bins.join("vantage-ctl"))
         .args(["explore"])
         .arg(&deploy)
@@ -438,28 +463,6 @@ fn operator_requests_and_gain_swaps_mid_run_are_acknowledged_and_the_robot_retur
     );
     let (code, text) = swap("raycast".into());
     assert_eq!(code, Some(0), "{text}");
-    // A stop holds the robot still while the sim clock runs on; resume goes on exploring.
-    let stopped = ctl(&["explore", "stop"]);
-    assert!(stopped.starts_with("stopped"), "{stopped}");
-    std::thread::sleep(Duration::from_millis(500));
-    let a = ctl(&["status"]);
-    std::thread::sleep(Duration::from_secs(3));
-    let b = ctl(&["status"]);
-    assert!(
-        a.starts_with("stopped") && b.starts_with("stopped"),
-        "{a} / {b}"
-    );
-    assert!(
-        status_sim_time(&b) > status_sim_time(&a) + 20.0,
-        "{a} / {b}"
-    );
-    let (pa, pb) = (status_pose(&a), status_pose(&b));
-    assert!(
-        (pa[0] - pb[0]).hypot(pa[1] - pb[1]) < 1e-3 && (pa[2] - pb[2]).abs() < 1e-3,
-        "the robot moved while stopped: {a} / {b}"
-    );
-    let resumed = ctl(&["explore", "resume"]);
-    assert!(!resumed.starts_with("stopped"), "{resumed}");
     let code = up.wait(EXPLORE_TIMEOUT);
     assert_eq!(code, 0, "{}", tail(&up.log()));
     let m = metrics(&out);

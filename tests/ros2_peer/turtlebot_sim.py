@@ -462,10 +462,17 @@ class Robot:
         if self.pause is None and self.t >= a.pause_at_s:
             self.publish("/vantage/control", String(data="dance"))
             self.publish("/vantage/control", String(data="stop"))
-            self.pause = ("stopping", self.t, None)
-        elif self.pause is not None and self.pause[0] == "stopping" and self.t >= self.pause[1] + 3.0:
-            self.pause = ("held", self.pause[1], (self.x, self.y, self.yaw))
-        elif self.pause is not None and self.pause[0] == "held" and self.t >= self.pause[1] + a.pause_for_s:
+            with self.lock:
+                self.stats["last_status"] = ""
+            self.pause = ("stopping", self.t, time.monotonic())
+        elif self.pause is not None and self.pause[0] == "stopping":
+            # Held from when Vantage says so (its status), 3 s simulated and 0.5 s wall after the
+            # stop: time to brake, however the simulation catches up in bursts.
+            with self.lock:
+                said = self.stats["last_status"].startswith("stopped")
+            if said and self.t >= self.pause[1] + 3.0 and time.monotonic() - self.pause[2] >= 0.5:
+                self.pause = ("held", self.t, (self.x, self.y, self.yaw))
+        elif self.pause is not None and self.pause[0] == "held" and self.t >= self.pause[1] + a.pause_for_s - 3.0:
             x, y, yaw = self.pause[2]
             self.stats["pause_moved_m"] = math.hypot(self.x - x, self.y - y)
             self.stats["pause_turned_rad"] = abs(wrap(self.yaw - yaw))

@@ -14,8 +14,8 @@
 
 use serde::Deserialize;
 use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
-use vantage_core::footprint::{free_space, planning_radius_vox};
-use vantage_core::global::{plan_drive, plan_drive_to, GlobalParams};
+use vantage_core::footprint::{body_radius_vox, disc_sweep_clear, free_space, planning_radius_vox};
+use vantage_core::global::{plan_drive, plan_drive_to, GlobalParams, HOME_SLACK_CELLS};
 use vantage_core::motion::RobotProfile;
 use vantage_core::sim::SegmentCheck;
 use vantage_core::{GridPose, OccupancyGrid};
@@ -69,13 +69,22 @@ pub fn home_path(
     let radius = planning_radius_vox(profile, map.resolution_m());
     let fs = free_space(map, radius, Some(pose.position));
     let goal = map.grid_pose_from_map(goal);
-    let path = plan_drive_to(&fs, pose, &goal, SegmentCheck::ExactTraversal)?;
-    Some(
-        path.legs()
-            .iter()
-            .map(|leg| map.map_pose_from_grid(leg))
-            .collect(),
-    )
+    // A start beside a wall (a dock) lies in the wall's inflation, outside the configuration
+    // space: the path may end anywhere within the inflation of it, and a last straight hop takes
+    // the body to the start itself where it sweeps only known free cells (the robot stood there).
+    let slack = (radius + 1.0).ceil().max(HOME_SLACK_CELLS as f64) as i64;
+    let path = plan_drive_to(&fs, pose, &goal, slack, SegmentCheck::ExactTraversal)?;
+    let mut legs = path.legs();
+    let last = legs.last().map_or(pose.position, |l| l.position);
+    let body = body_radius_vox(profile, map.resolution_m());
+    if (last - goal.position).norm() > 1e-9
+        && disc_sweep_clear(map, last, goal.position - last, body, |c| {
+            c != vantage_core::Cell::Free
+        })
+    {
+        legs.push(goal);
+    }
+    Some(legs.iter().map(|leg| map.map_pose_from_grid(leg)).collect())
 }
 
 /// Frontier cells a point robot at `pose` could still reach on `map` (the explanation of an empty
@@ -302,6 +311,15 @@ mod tests {
         for p in &poses {
             assert!((g.grid_pose_from_map(p).position.y - 10.0).abs() < 1e-6);
         }
+        // A start beside the wall, in its inflation (the corridor's middle row is the only free
+        // row of a Burger's configuration space): the way home still ends next to it.
+        let by_wall = g.map_pose_from_grid(&GridPose::new(Point2::new(3.0, 9.0), 0.0));
+        let poses = home_path(&g, &here, &by_wall, &burger).expect("a way next to the start");
+        let end = g.grid_pose_from_map(poses.last().expect("a pose"));
+        assert!(
+            (end.position - Point2::new(3.0, 9.0)).norm() <= 1.0 + 1e-9,
+            "{end:?}"
+        );
         // Beyond the known corridor (in the unknown): no way there.
         let beyond = g.map_pose_from_grid(&GridPose::new(Point2::new(35.0, 10.0), 0.0));
         assert!(home_path(&g, &here, &beyond, &burger).is_none());

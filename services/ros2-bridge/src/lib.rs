@@ -39,7 +39,8 @@ use vantage_runtime::RuntimeError;
 use crate::node::{session_config, RawSample, RosNode, RosPublisher, RosSubscriber};
 use crate::translate::{
     deskew, map_from_odom, planar_pose, ros_command, ros_map, ros_path, ros_pose, ros_pose_array,
-    status_text, status_word, vantage_map, Faults, OdomFilter, OdomVerdict, PoseHistory, RunClock,
+    status_text, status_word, vantage_map, Faults, HopLatency, OdomFilter, OdomVerdict,
+    PoseHistory, RunClock,
 };
 
 #[derive(Debug, Clone, Deserialize)]
@@ -124,6 +125,9 @@ pub struct Ros2BridgeConfig {
     /// Fully qualified `std_msgs/String` topic of operators' `start` / `stop` / `resume`
     /// (`None`: the bridge takes no requests from ROS).
     pub control_topic: Option<String>,
+    /// The tracker's `return_to_start`: without it an empty global path is the end (the bridge
+    /// says `complete` at once, as `vantage up` ends the run), with it the tracker's status says when.
+    pub return_to_start: bool,
     /// Limits, body and sensor.
     pub profile: RobotProfile,
 }
@@ -294,6 +298,7 @@ impl Ros2BridgeConfig {
             },
             slam,
             control_topic,
+            return_to_start: section(s, "tracker.return_to_start")?,
             profile: robot_profile(s)?,
         };
         cfg.check_topics_apart()?;
@@ -463,6 +468,8 @@ struct State {
     odometry_reset: bool,
     /// The tracker's last word on the exploration, and when it came.
     tracker: Option<(Exploration, Instant)>,
+    /// Scan arrival → fused map (odometry mode).
+    hop: HopLatency,
     last_map: Option<vantage_msgs::OccupancyGrid>,
     scan_seq: u64,
     odom_seq: u64,
@@ -476,11 +483,15 @@ struct State {
 
 impl State {
     /// The `/vantage/status` word now: the tracker's (a status older than
-    /// [`TRACKER_STATUS_STALE_S`] counts as none), `stopped` while the robot's input is stale.
+    /// [`TRACKER_STATUS_STALE_S`] counts as none, but `complete` stays), `stopped` while the
+    /// robot's input is stale.
     fn status_word(&self, input_timeout: Duration) -> &'static str {
+        // `complete` stays; anything else from a tracker gone quiet says nothing.
         let tracker = self
             .tracker
-            .filter(|(_, at)| at.elapsed().as_secs_f64() < TRACKER_STATUS_STALE_S)
+            .filter(|(e, at)| {
+                *e == Exploration::Complete || at.elapsed().as_secs_f64() < TRACKER_STATUS_STALE_S
+            })
             .map(|(e, _)| e);
         status_word(tracker, self.hold_reason(input_timeout).is_some())
     }
@@ -749,6 +760,7 @@ impl Service for Ros2Bridge {
             stopped_why: Some("waiting for /scan and /odom"),
             odometry_reset: false,
             tracker: None,
+            hop: HopLatency::default(),
             last_map: None,
             scan_seq: 0,
             odom_seq: 0,
@@ -798,6 +810,7 @@ impl Service for Ros2Bridge {
                 _ = ctx.shutdown.wait() => break,
                 s = scans.recv() => {
                     let Some(s) = s else { break };
+                    let arrived = Instant::now();
                     let scan = match take::<ros::LaserScan>(&s, rmw) {
                         Ok(m) => m,
                         Err(kind) => { st.fault(&cfg.scan_topic, kind); continue }
@@ -828,6 +841,7 @@ impl Service for Ros2Bridge {
                             };
                             st.scan_seq += 1;
                             st.last_scan = Some(Instant::now());
+                            st.hop.scan_forwarded(placed.t_s, arrived);
                             scan_pub.publish_or_count(&msg);
                         }
                         Err(f) => st.fault(&cfg.scan_topic, f.kind()),
@@ -899,6 +913,7 @@ impl Service for Ros2Bridge {
                 }
                 m = maps.recv() => {
                     let Some(m) = m else { break };
+                    st.hop.map_received(m.header.stamp.time_s, Instant::now());
                     st.last_map = Some(m);
                     map_pending = true;
                     send_map_if_due(&st, &mut map_pending, &mut last_map_sent);
@@ -918,6 +933,15 @@ impl Service for Ros2Bridge {
                 }
                 p = paths.recv() => {
                     let Some(p) = p else { break };
+                    if p.poses.is_empty() && !cfg.return_to_start {
+                        // No frontier left is the end: say so now, before `vantage up` stops us.
+                        st.tracker = Some((Exploration::Complete, Instant::now()));
+                        let text = status_text(st.status_word(input_timeout), st.last_map.as_ref());
+                        tracing::info!("exploration: {text}");
+                        if let Some(v) = &views {
+                            let _ = v.status.publish(&ros::StringMsg { data: text });
+                        }
+                    }
                     if let Some(v) = &views {
                         let _ = v.global_path.publish(&ros_path(&p, header(&st, &cfg.view_frame)));
                     }
@@ -925,6 +949,9 @@ impl Service for Ros2Bridge {
                 s = statuses.recv() => {
                     let Some(s) = s else { break };
                     let was = st.tracker.map(|(e, _)| e);
+                    if was == Some(Exploration::Complete) {
+                        continue;
+                    }
                     st.tracker = Some((s.exploration, Instant::now()));
                     if was != Some(s.exploration) {
                         // A change goes out at once (rviz2, scripts and the operator see it now).
@@ -1026,6 +1053,12 @@ impl Service for Ros2Bridge {
             send_cmd(&st, ros::Twist::default());
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
+        // A status that came with the stop (the tracker's `complete` ends the run) counts.
+        while let Some(s) = statuses.try_recv() {
+            if st.tracker.map(|(e, _)| e) != Some(Exploration::Complete) {
+                st.tracker = Some((s.exploration, Instant::now()));
+            }
+        }
         if let Some(v) = &views {
             let last = match st.tracker {
                 Some((Exploration::Complete, _)) => "complete",
@@ -1034,6 +1067,12 @@ impl Service for Ros2Bridge {
             let _ = v.status.publish(&ros::StringMsg {
                 data: status_text(last, st.last_map.as_ref()),
             });
+        }
+        if let Some((n, p50, p95, max)) = st.hop.summary() {
+            tracing::info!(
+                scans = n,
+                "scan → map hop (a /scan sample in → the mapper's map with it back at the bridge): p50 {p50:.1} ms, p95 {p95:.1} ms, max {max:.1} ms"
+            );
         }
         tracing::info!(faults = ?st.faults.all(), "ros2 bridge stopping: zero /cmd_vel sent");
         Ok(())

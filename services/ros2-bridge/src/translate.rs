@@ -359,6 +359,55 @@ pub fn deskew(
     })
 }
 
+/// The bridge hop of a scan: wall time from its arrival at the bridge to the first Vantage map
+/// that holds it (the mapper stamps each map with its newest scan's time, so a map answers every
+/// forwarded scan up to its stamp). For the p50 / p95 the bridge logs when it stops.
+#[derive(Debug, Clone, Default)]
+pub struct HopLatency {
+    pending: VecDeque<(f64, std::time::Instant)>,
+    samples_ms: Vec<f64>,
+}
+
+/// Forwarded scans awaiting their map (older ones are dropped: the mapper fell behind or lost them).
+const HOP_PENDING: usize = 64;
+/// Samples kept (about 55 h at 5 Hz).
+const HOP_SAMPLES: usize = 1 << 20;
+
+impl HopLatency {
+    /// A scan stamped `stamp_s` (Vantage's seconds) that arrived at `arrived` went to the mapper.
+    pub fn scan_forwarded(&mut self, stamp_s: f64, arrived: std::time::Instant) {
+        if self.pending.len() >= HOP_PENDING {
+            self.pending.pop_front();
+        }
+        self.pending.push_back((stamp_s, arrived));
+    }
+
+    /// A map stamped `stamp_s` came back at `at`: every pending scan up to that stamp is in it.
+    pub fn map_received(&mut self, stamp_s: f64, at: std::time::Instant) {
+        while let Some(&(t, arrived)) = self.pending.front() {
+            if t > stamp_s {
+                break;
+            }
+            self.pending.pop_front();
+            if self.samples_ms.len() < HOP_SAMPLES {
+                self.samples_ms
+                    .push(at.saturating_duration_since(arrived).as_secs_f64() * 1e3);
+            }
+        }
+    }
+
+    /// (scans measured, p50 ms, p95 ms, max ms), or `None` before any.
+    pub fn summary(&self) -> Option<(usize, f64, f64, f64)> {
+        if self.samples_ms.is_empty() {
+            return None;
+        }
+        let mut s = self.samples_ms.clone();
+        s.sort_by(f64::total_cmp);
+        let at = |q: f64| s[((s.len() - 1) as f64 * q).round() as usize];
+        Some((s.len(), at(0.5), at(0.95), s[s.len() - 1]))
+    }
+}
+
 /// Counts bad input by kind and says when to log: the first of each kind, then at every power
 /// of two (so a flood logs a handful of lines, and every kind is seen).
 #[derive(Debug, Clone, Default)]
@@ -567,6 +616,29 @@ pub fn vantage_map(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_map_answers_every_forwarded_scan_up_to_its_stamp() {
+        let t0 = std::time::Instant::now();
+        let ms = |k: u64| t0 + std::time::Duration::from_millis(k);
+        let mut h = HopLatency::default();
+        assert_eq!(h.summary(), None);
+        h.scan_forwarded(1.0, ms(0));
+        h.scan_forwarded(1.2, ms(200));
+        h.scan_forwarded(1.4, ms(400));
+        // A map of scan 1.2 (the mapper fused two at once): scans 1.0 and 1.2 measured.
+        h.map_received(1.2, ms(210));
+        // An older map again measures nothing; scan 1.4's map does.
+        h.map_received(1.2, ms(300));
+        h.map_received(1.4, ms(430));
+        let (n, p50, p95, max) = h.summary().expect("three");
+        assert_eq!(n, 3);
+        assert!((p50 - 30.0).abs() < 1e-6, "{p50}");
+        assert!(
+            (max - 210.0).abs() < 1e-6 && (p95 - 210.0).abs() < 1e-6,
+            "{p95} {max}"
+        );
+    }
     use std::f64::consts::{PI, TAU};
 
     fn scan_of(ranges: Vec<f32>, time_increment: f32) -> ros::LaserScan {

@@ -45,6 +45,9 @@ pub const HALT_STOP_PERIOD_S: f64 = 0.05;
 /// Wall seconds between two "still halted" warnings.
 const HALT_LOG_PERIOD_S: f64 = 5.0;
 
+/// Operator request ids remembered, so that repeated copies of one are acted on once.
+const RECENT_REQUESTS: usize = 32;
+
 /// Tries at driving back to the start before the exploration ends away from it.
 pub const HOME_ATTEMPTS: u32 = 3;
 
@@ -228,7 +231,7 @@ pub struct TrackerMachine {
     last_halt_log_s: f64,
     /// Whether the operator wants the exploration to run (`autostart`, then start / stop).
     start_wanted: bool,
-    /// The last operator request acted on (0: none).
+    /// The last operator request received (0: none).
     last_request_id: u64,
     /// Where the exploration started (map frame): the first plan's pose.
     home: Option<Isometry2<f64>>,
@@ -236,6 +239,8 @@ pub struct TrackerMachine {
     frontiers_done: bool,
     /// Failed tries at driving back to the start.
     home_attempts: u32,
+    /// The ids of the last operator requests acted on.
+    recent_requests: std::collections::VecDeque<u64>,
 }
 
 impl TrackerMachine {
@@ -247,6 +252,7 @@ impl TrackerMachine {
             home: None,
             frontiers_done: false,
             home_attempts: 0,
+            recent_requests: std::collections::VecDeque::new(),
             cfg,
             phase: Phase::WaitServices { since_s: now_s },
             next_seq: 1,
@@ -303,7 +309,7 @@ impl TrackerMachine {
         }
     }
 
-    /// The last operator request acted on (0: none yet).
+    /// The last operator request received (0: none yet), whether or not it changed anything.
     pub fn last_request_id(&self) -> u64 {
         self.last_request_id
     }
@@ -406,6 +412,11 @@ impl TrackerMachine {
                     self.frontiers_done = true;
                     self.go_home_or_finish(now_s, out);
                 } else {
+                    // The kind follows what was asked: only a home request is driven as the way home.
+                    let kind = match kind {
+                        PathKind::Home => PathKind::GlobalFrontier,
+                        k => k,
+                    };
                     self.stuck.reset();
                     self.follow(plan_seq, kind, poses);
                 }
@@ -444,6 +455,15 @@ impl TrackerMachine {
                 command,
             } => {
                 self.last_request_id = request_id;
+                // A sender repeats its request until the status echoes it: act on each id once,
+                // so a late copy of an old resume cannot undo a newer stop.
+                if self.recent_requests.contains(&request_id) {
+                    return;
+                }
+                if self.recent_requests.len() >= RECENT_REQUESTS {
+                    self.recent_requests.pop_front();
+                }
+                self.recent_requests.push_back(request_id);
                 match command {
                     ExploreCommand::Stop => self.stop_by_request(now_s, out),
                     ExploreCommand::Start | ExploreCommand::Resume => {

@@ -192,20 +192,21 @@ pub fn plan_drive(
     })
 }
 
-/// Cells (Chebyshev) around the goal's cell where a path home may end when the goal's own cell is
-/// not free in the configuration space (the map grew a wall's inflation over it since the start).
+/// The least slack (cells, Chebyshev) around the goal's cell where a path home may end when the
+/// goal's own cell is not free in the configuration space (a wall's inflation covers it).
 pub const HOME_SLACK_CELLS: i64 = 2;
 
 /// A collision-free path from `pose` to `goal` (grid coordinates) through the free cells of
 /// `free_space` (the robot's configuration space, as for [`plan_drive`]): Dijkstra, 8-connected, no
 /// corner cutting, shortened by line-of-sight checks, ending at the goal (where its cell is free
-/// and the last segment to it is safe; else its cell's centre, or the nearest free cell within
-/// [`HOME_SLACK_CELLS`] of it) with the goal's heading. `None` when no such cell
+/// and the last segment to it is safe; else its cell's centre, or the free cell within
+/// `slack_cells` (Chebyshev) of it nearest by path from the robot) with the goal's heading. `None` when no such cell
 /// is reachable. The returned path's `frontier_cell` is the goal's cell.
 pub fn plan_drive_to(
     free_space: &OccupancyGrid,
     pose: &GridPose,
     goal: &GridPose,
+    slack_cells: i64,
     check: SegmentCheck,
 ) -> Option<GlobalPath> {
     let (nx, ny) = (free_space.size_x() as i64, free_space.size_y() as i64);
@@ -221,15 +222,28 @@ pub fn plan_drive_to(
     let start = free_space.index(sx, sy);
     let goal_cell = free_space.index(gx as usize, gy as usize);
     let exact_free = free_space.get(gx as usize, gy as usize) == Cell::Free;
-    let is_goal = |i: usize| {
-        let (x, y) = ((i as i64) / ny, (i as i64) % ny);
-        if exact_free {
-            i == goal_cell
-        } else {
-            (x - gx).abs().max((y - gy).abs()) <= HOME_SLACK_CELLS
+    // To the goal's cell; or every cell the robot can reach, then the free one within the slack
+    // nearest the goal.
+    let (found, parent) = dijkstra(free_space, start, |i| exact_free && i == goal_cell);
+    let end = if exact_free {
+        found?
+    } else {
+        let reachable = |i: usize| i == start || parent[i] != u32::MAX;
+        let mut best: Option<(i64, usize)> = None;
+        for x in (gx - slack_cells).max(0)..=(gx + slack_cells).min(nx - 1) {
+            for y in (gy - slack_cells).max(0)..=(gy + slack_cells).min(ny - 1) {
+                let i = (x * ny + y) as usize;
+                let d2 = (x - gx).pow(2) + (y - gy).pow(2);
+                if free_space.cells()[i] == Cell::Free
+                    && reachable(i)
+                    && best.is_none_or(|(b, _)| d2 < b)
+                {
+                    best = Some((d2, i));
+                }
+            }
         }
+        best?.1
     };
-    let (end, parent) = dijkstra_to_goal(free_space, start, is_goal)?;
     let cells = reconstruct(&parent, start, end, ny as usize);
     let mut waypoints = vec![pose.position];
     waypoints.extend(shortcut(free_space, pose.position, &cells, check));
@@ -368,6 +382,18 @@ fn dijkstra_to_goal(
     start: usize,
     is_goal: impl Fn(usize) -> bool,
 ) -> Option<(usize, Vec<u32>)> {
+    let (goal, parent) = dijkstra(g, start, is_goal);
+    goal.map(|goal| (goal, parent))
+}
+
+/// Dijkstra over free cells from `start` until the first settled cell that `is_goal` (or every
+/// reachable cell settled). Returns (that cell, parents: `u32::MAX` for cells not reached and for
+/// `start`).
+fn dijkstra(
+    g: &OccupancyGrid,
+    start: usize,
+    is_goal: impl Fn(usize) -> bool,
+) -> (Option<usize>, Vec<u32>) {
     let ny = g.size_y() as i64;
     let mut dist = vec![u32::MAX; g.cells().len()];
     let mut parent = vec![u32::MAX; g.cells().len()];
@@ -380,7 +406,7 @@ fn dijkstra_to_goal(
             continue;
         }
         if is_goal(i) {
-            return Some((i, parent));
+            return (Some(i), parent);
         }
         let (x, y) = ((i as i64) / ny, (i as i64) % ny);
         for ddx in -1i64..=1 {
@@ -402,7 +428,7 @@ fn dijkstra_to_goal(
             }
         }
     }
-    None
+    (None, parent)
 }
 
 fn reconstruct(parent: &[u32], start: usize, goal: usize, ny: usize) -> Vec<Point2<f64>> {
@@ -557,8 +583,14 @@ mod tests {
         let g = fixture(ROOMS);
         let pose = GridPose::new(Point2::new(2.0, 2.0), 0.0);
         let home = GridPose::new(Point2::new(1.0, 10.0), -1.0);
-        let path =
-            plan_drive_to(&g, &pose, &home, SegmentCheck::ExactTraversal).expect("reachable");
+        let path = plan_drive_to(
+            &g,
+            &pose,
+            &home,
+            HOME_SLACK_CELLS,
+            SegmentCheck::ExactTraversal,
+        )
+        .expect("reachable");
         assert_eq!(path.waypoints[0], pose.position);
         assert_eq!(path.waypoints.last(), Some(&Point2::new(1.0, 10.0)));
         assert!((path.final_yaw_rad - (TAU - 1.0)).abs() < 1e-12);
@@ -574,11 +606,25 @@ mod tests {
         );
         // Off a cell's centre: the path ends on the goal itself.
         let off = GridPose::new(Point2::new(1.3, 9.8), 0.0);
-        let path = plan_drive_to(&g, &pose, &off, SegmentCheck::ExactTraversal).expect("reachable");
+        let path = plan_drive_to(
+            &g,
+            &pose,
+            &off,
+            HOME_SLACK_CELLS,
+            SegmentCheck::ExactTraversal,
+        )
+        .expect("reachable");
         assert_eq!(path.waypoints.last(), Some(&off.position));
         // A goal whose cell is no longer free: the nearest free cell within the slack.
         let in_wall = GridPose::new(Point2::new(0.0, 10.0), 0.0);
-        let path = plan_drive_to(&g, &pose, &in_wall, SegmentCheck::ExactTraversal).expect("slack");
+        let path = plan_drive_to(
+            &g,
+            &pose,
+            &in_wall,
+            HOME_SLACK_CELLS,
+            SegmentCheck::ExactTraversal,
+        )
+        .expect("slack");
         let end = path.waypoints.last().expect("an end");
         assert_eq!(g.get(end.x as usize, end.y as usize), Cell::Free);
         assert!((end.x - 0.0).abs().max((end.y - 10.0).abs()) <= HOME_SLACK_CELLS as f64);
@@ -587,10 +633,24 @@ mod tests {
         for x in 1..5 {
             closed.set(x, 6, Cell::Occupied);
         }
-        assert!(plan_drive_to(&closed, &pose, &home, SegmentCheck::ExactTraversal).is_none());
+        assert!(plan_drive_to(
+            &closed,
+            &pose,
+            &home,
+            HOME_SLACK_CELLS,
+            SegmentCheck::ExactTraversal
+        )
+        .is_none());
         for bad in [(99.0, 1.0), (-3.0, 1.0), (f64::NAN, 1.0)] {
             let goal = GridPose::new(Point2::new(bad.0, bad.1), 0.0);
-            assert!(plan_drive_to(&g, &pose, &goal, SegmentCheck::ExactTraversal).is_none());
+            assert!(plan_drive_to(
+                &g,
+                &pose,
+                &goal,
+                HOME_SLACK_CELLS,
+                SegmentCheck::ExactTraversal
+            )
+            .is_none());
         }
     }
 

@@ -327,7 +327,9 @@ pub struct RangeScan<'a> {
 }
 
 /// A mapper's fusion: the rule, and for log-odds the evidence of every cell (one `f32` a cell, 0 =
-/// no evidence) with the per-scan scratch lists. Owned beside the grid it updates.
+/// no evidence) with the per-scan scratch: the hit and passed cells, and a mark a cell (one byte)
+/// saying whether this scan has already hit or passed it, so each cell is collected once without
+/// sorting. Owned beside the grid it updates.
 #[derive(Clone, Debug)]
 pub struct ScanFuser {
     rule: FusionRule,
@@ -335,7 +337,14 @@ pub struct ScanFuser {
     hits: Vec<usize>,
     misses: Vec<usize>,
     walk: Vec<(usize, usize)>,
+    /// Per cell: `2·scan` (passed by scan number `scan`) or `2·scan + 1` (hit), 0 = neither.
+    marks: Vec<u8>,
+    /// This scan's number, 1..=[`MAX_MARK_SCAN`].
+    scan: u8,
 }
+
+/// Scans numbered before the marks are cleared and the count starts over.
+const MAX_MARK_SCAN: u8 = 127;
 
 impl ScanFuser {
     /// A fuser for `map`, whose known cells start as certain as the clamps allow (an occupied
@@ -362,6 +371,8 @@ impl ScanFuser {
             hits: Vec::new(),
             misses: Vec::new(),
             walk: Vec::new(),
+            marks: Vec::new(),
+            scan: 0,
         }
     }
 
@@ -422,6 +433,8 @@ impl ScanFuser {
             hits: Vec::new(),
             misses: Vec::new(),
             walk: Vec::new(),
+            marks: Vec::new(),
+            scan: 0,
         })
     }
 
@@ -501,6 +514,13 @@ impl ScanFuser {
         let clear_vox = model.no_return_clear_m.min(scan.limits.range_max_m) / res;
         self.hits.clear();
         self.misses.clear();
+        if self.marks.len() != map.cells().len() || self.scan >= MAX_MARK_SCAN {
+            self.marks.clear();
+            self.marks.resize(map.cells().len(), 0);
+            self.scan = 0;
+        }
+        self.scan += 1;
+        let (passed_mark, hit_mark) = (2 * self.scan, 2 * self.scan + 1);
         for (i, r) in scan.ranges_m.iter().enumerate() {
             let (dx, dy) = rays.dir(i);
             let (length, end) = match classify_range(*r, scan.limits) {
@@ -538,16 +558,23 @@ impl ScanFuser {
             } else {
                 &self.walk[..]
             };
-            self.misses
-                .extend(passed.iter().map(|&(x, y)| map.index(x, y)));
+            for &(x, y) in passed {
+                let i = map.index(x, y);
+                let m = &mut self.marks[i];
+                if *m != passed_mark && *m != hit_mark {
+                    *m = passed_mark;
+                    self.misses.push(i);
+                }
+            }
             if let Some((x, y)) = hit {
-                self.hits.push(map.index(x, y));
+                let i = map.index(x, y);
+                if self.marks[i] != hit_mark {
+                    self.marks[i] = hit_mark;
+                    self.hits.push(i);
+                }
             }
         }
-        self.hits.sort_unstable();
-        self.hits.dedup();
-        self.misses.sort_unstable();
-        self.misses.dedup();
+        // Each cell once: a hit wins over a pass of any beam of the scan.
         let mut newly = 0;
         let (hits, misses) = (
             std::mem::take(&mut self.hits),
@@ -557,7 +584,7 @@ impl ScanFuser {
             newly += self.update(map, model, i, model.hit);
         }
         for &i in &misses {
-            if hits.binary_search(&i).is_err() {
+            if self.marks[i] == passed_mark {
                 newly += self.update(map, model, i, model.miss);
             }
         }

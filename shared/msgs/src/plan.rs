@@ -262,7 +262,8 @@ pub struct TrackerStatus {
     pub stuck_moves: u32,
     /// Where the exploration stands.
     pub exploration: Exploration,
-    /// The last [`ExploreRequest`] acted on (0: none yet).
+    /// The last [`ExploreRequest`] received (0: none yet), whether or not it changed anything (a
+    /// `start` after the end, a `resume` while running).
     pub request_id: u64,
 }
 

@@ -193,7 +193,7 @@ impl Monitor {
                             s.complete = true;
                             let _ = tx.send(true);
                         } else if p.kind == vantage_msgs::PathKind::Home {
-                            s.home_paths += 1;
+                            s.home_paths += usize::from(!p.poses.is_empty());
                         } else if !p.poses.is_empty() {
                             s.global_paths += 1;
                         }
