@@ -428,8 +428,36 @@ fn operator_requests_and_gain_swaps_mid_run_are_acknowledged_and_the_robot_retur
         (pa[0] - pb[0]).hypot(pa[1] - pb[1]) < 1e-3 && (pa[2] - pb[2]).abs() < 1e-3,
         "the robot moved while stopped: {a} / {b}"
     );
+    // The tracker dies while stopped: the restarted one holds the robot too (it waits for a
+    // resume) and keeps the start for return_to_start.
+    let tracker = up.pid_of("tracker");
+    assert!(Command::new("kill")
+        .args(["-9", &tracker.to_string()])
+        .status()
+        .expect("kill")
+        .success());
+    up.wait_log(
+        "restarting tracker with VANTAGE_TRACKER__AUTOSTART=false",
+        1,
+        Duration::from_secs(30),
+    );
+    up.wait_log("[up] started tracker (pid", 2, Duration::from_secs(30));
+    up.wait_log("waiting for a start request", 2, Duration::from_secs(60));
+    let c = ctl(&["status"]);
+    assert!(c.starts_with("waiting"), "{c}");
+    let pc = status_pose(&c);
+    assert!(
+        (pa[0] - pc[0]).hypot(pa[1] - pc[1]) < 1e-3,
+        "the robot moved after the tracker's restart: {a} / {c}"
+    );
+    assert!(up
+        .log()
+        .contains("restarting tracker with VANTAGE_TRACKER__HOME="));
     let resumed = ctl(&["explore", "resume"]);
-    assert!(!resumed.starts_with("stopped"), "{resumed}");
+    assert!(
+        !resumed.starts_with("stopped") && !resumed.starts_with("waiting"),
+        "{resumed}"
+    );
     let bad = Command::new(bins.join("vantage-ctl"))
         .args(["explore"])
         .arg(&deploy)
@@ -496,7 +524,7 @@ fn operator_requests_and_gain_swaps_mid_run_are_acknowledged_and_the_robot_retur
         evaluators.contains("LearnedMlp"),
         "no plan scored by the learned model: {evaluators}"
     );
-    assert_eq!(m["summary"]["restarts"], 0);
+    assert_eq!(m["summary"]["restarts"], 1, "the tracker, once");
 }
 
 #[test]

@@ -1053,10 +1053,18 @@ impl Service for Ros2Bridge {
             send_cmd(&st, ros::Twist::default());
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
-        // A status that came with the stop (the tracker's `complete` ends the run) counts.
-        while let Some(s) = statuses.try_recv() {
-            if st.tracker.map(|(e, _)| e) != Some(Exploration::Complete) {
+        // What came with the stop counts: the tracker's `complete` (it ends the run), or the empty
+        // global path that is the end without return_to_start.
+        let settle = Instant::now() + Duration::from_millis(300);
+        while st.tracker.map(|(e, _)| e) != Some(Exploration::Complete) && Instant::now() < settle {
+            if let Some(s) = statuses.try_recv() {
                 st.tracker = Some((s.exploration, Instant::now()));
+            } else if let Some(p) = paths.try_recv() {
+                if p.poses.is_empty() && !cfg.return_to_start {
+                    st.tracker = Some((Exploration::Complete, Instant::now()));
+                }
+            } else {
+                tokio::time::sleep(Duration::from_millis(10)).await;
             }
         }
         if let Some(v) = &views {

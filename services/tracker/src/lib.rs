@@ -42,6 +42,25 @@ struct Raw {
     heartbeat_timeout_s: f64,
     autostart: bool,
     return_to_start: bool,
+    home: Vec<Number>,
+}
+
+/// A number in the settings: TOML's, or the text of one (a list from the environment,
+/// `VANTAGE_TRACKER__HOME=1.5,2,0.3`, arrives as strings).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+enum Number {
+    Value(f64),
+    Text(String),
+}
+
+impl Number {
+    fn value(&self) -> Option<f64> {
+        match self {
+            Self::Value(v) => Some(*v),
+            Self::Text(t) => t.trim().parse().ok(),
+        }
+    }
 }
 
 /// `[tracker]`, validated.
@@ -72,6 +91,9 @@ pub struct TrackerConfig {
     pub autostart: bool,
     /// When no frontier is left, drive back to where the exploration started before ending.
     pub return_to_start: bool,
+    /// Where the exploration started (map frame), when it is known before this tracker starts:
+    /// `vantage up` passes a restarted tracker the home its predecessor reported.
+    pub home: Option<nalgebra::Isometry2<f64>>,
     /// Limits.
     pub profile: RobotProfile,
 }
@@ -124,6 +146,24 @@ impl TrackerConfig {
             heartbeat_timeout_s: t,
             autostart: r.autostart,
             return_to_start: r.return_to_start,
+            home: match r
+                .home
+                .iter()
+                .map(Number::value)
+                .collect::<Vec<_>>()
+                .as_slice()
+            {
+                [] => None,
+                [Some(x), Some(y), Some(yaw)] if [x, y, yaw].iter().all(|v| v.is_finite()) => Some(
+                    nalgebra::Isometry2::new(nalgebra::Vector2::new(*x, *y), *yaw),
+                ),
+                _ => {
+                    return Err(RuntimeError::config(
+                        "tracker.home",
+                        format!("{:?}: [] or [x_m, y_m, yaw_rad], finite numbers", r.home),
+                    ))
+                }
+            },
             profile: robot_profile(s)?,
         })
     }
@@ -264,6 +304,7 @@ impl Service for Tracker {
                     stuck_moves,
                     exploration: machine.exploration(),
                     request_id: machine.last_request_id(),
+                    home: machine.home(),
                 };
                 seqs.status += 1;
                 status_pub.publish_or_count(&msg);
@@ -323,5 +364,47 @@ impl Service for Tracker {
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(tracker: &str) -> Result<TrackerConfig, RuntimeError> {
+        let s = vantage_runtime::settings::from_toml(&format!("[tracker]\n{tracker}"))?;
+        TrackerConfig::from_settings(&s)
+    }
+
+    #[test]
+    fn home_is_none_three_numbers_or_their_text_and_nothing_else() {
+        assert_eq!(config("").expect("defaults").home, None);
+        let h = config("home = [1.5, -2, 0.25]").expect("numbers").home;
+        assert_eq!(
+            h,
+            Some(nalgebra::Isometry2::new(
+                nalgebra::Vector2::new(1.5, -2.0),
+                0.25
+            ))
+        );
+        // As a list from the environment arrives: text.
+        let h = config("home = [\"1.5\", \" -2\", \"0.25\"]")
+            .expect("text")
+            .home;
+        assert_eq!(
+            h,
+            Some(nalgebra::Isometry2::new(
+                nalgebra::Vector2::new(1.5, -2.0),
+                0.25
+            ))
+        );
+        for bad in [
+            "home = [1.0, 2.0]",
+            "home = [\"x\", 1, 2]",
+            "home = [1, 2, nan]",
+        ] {
+            let e = config(bad).expect_err(bad).to_string();
+            assert!(e.contains("tracker.home"), "{bad}: {e}");
+        }
     }
 }

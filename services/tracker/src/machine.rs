@@ -249,7 +249,7 @@ impl TrackerMachine {
         Self {
             start_wanted: cfg.autostart,
             last_request_id: 0,
-            home: None,
+            home: cfg.home,
             frontiers_done: false,
             home_attempts: 0,
             recent_requests: std::collections::VecDeque::new(),
@@ -872,6 +872,7 @@ mod tests {
             heartbeat_timeout_s: 0.0,
             autostart: true,
             return_to_start: false,
+            home: None,
             profile: RobotProfile::paper(),
         }
     }

@@ -51,6 +51,7 @@ const ENV_LIST_KEYS: &[&str] = &[
     "bus.zenoh.connect",
     "ros2_bridge.connect",
     "ros2_bridge.listen",
+    "tracker.home",
 ];
 
 /// A settings or validation error; each names its key (or file).

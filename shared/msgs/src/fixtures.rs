@@ -247,6 +247,7 @@ pub fn tracker_status(robot_id: &str, seq: u64) -> TrackerStatus {
         stuck_moves: 2,
         exploration: Exploration::Global,
         request_id: 7,
+        home: Some(pose(0.5, -1.0, 1.0)),
     }
 }
 

@@ -265,11 +265,17 @@ pub struct TrackerStatus {
     /// The last [`ExploreRequest`] received (0: none yet), whether or not it changed anything (a
     /// `start` after the end, a `resume` while running).
     pub request_id: u64,
+    /// Where the exploration started (map frame), once it has: where `return_to_start` goes.
+    pub home: Option<Isometry2<f64>>,
 }
 
 impl TrackerStatus {
     fn check(&self) -> Result<(), InvalidField> {
-        check_finite("distance_to_goal_m", self.distance_to_goal_m)
+        check_finite("distance_to_goal_m", self.distance_to_goal_m)?;
+        match &self.home {
+            Some(h) => check_pose("home", h),
+            None => Ok(()),
+        }
     }
 }
 wire_message!(TrackerStatus, 24);

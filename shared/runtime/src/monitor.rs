@@ -44,6 +44,7 @@ struct State {
     odom_last: Option<(f64, f64)>,
     end_pose: Option<[f64; 3]>,
     exploration: Option<Exploration>,
+    tracker_home: Option<nalgebra::Isometry2<f64>>,
     stops_by_request: usize,
     distance_m: f64,
     local_plans: usize,
@@ -69,6 +70,9 @@ pub struct Monitor {
     robot: String,
     _task: tokio::task::JoinHandle<()>,
 }
+
+/// Settings (environment) for a service that is started again, computed at its restart.
+pub type RestartEnv = std::sync::Arc<dyn Fn() -> Vec<(String, String)> + Send + Sync>;
 
 fn lock(s: &Mutex<State>) -> std::sync::MutexGuard<'_, State> {
     s.lock().unwrap_or_else(|p| p.into_inner())
@@ -220,6 +224,9 @@ impl Monitor {
                             s.stops_by_request += 1;
                         }
                         s.exploration = Some(t.exploration);
+                        if t.home.is_some() {
+                            s.tracker_home = t.home;
+                        }
                         if t.exploration == Exploration::Complete && !s.complete {
                             s.complete = true;
                             let _ = tx.send(true);
@@ -239,6 +246,35 @@ impl Monitor {
             stop_pub,
             robot,
             _task: task,
+        })
+    }
+
+    /// What a restarted tracker must be told so that the run goes on as it was: hold still if an
+    /// operator had stopped it (`tracker.autostart = false`: it waits for a resume), and where the
+    /// exploration started (`tracker.home`), as the last status of its predecessor said.
+    pub fn tracker_restart_env(&self) -> RestartEnv {
+        let state = self.state.clone();
+        std::sync::Arc::new(move || {
+            let s = lock(&state);
+            let mut env = Vec::new();
+            if s.exploration == Some(Exploration::Stopped) {
+                env.push((
+                    "VANTAGE_TRACKER__AUTOSTART".to_string(),
+                    "false".to_string(),
+                ));
+            }
+            if let Some(h) = s.tracker_home {
+                env.push((
+                    "VANTAGE_TRACKER__HOME".to_string(),
+                    format!(
+                        "{},{},{}",
+                        h.translation.x,
+                        h.translation.y,
+                        h.rotation.angle()
+                    ),
+                ));
+            }
+            env
         })
     }
 

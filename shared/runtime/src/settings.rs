@@ -129,6 +129,7 @@ status_period_s = 0.5
 heartbeat_timeout_s = 3.0
 autostart = true
 return_to_start = false
+home = []
 "#;
 
 /// Loads defaults → `deploy_file` → environment.

@@ -59,6 +59,9 @@ async fn stopped(rx: &mut watch::Receiver<bool>) {
     let _ = rx.wait_for(|s| *s).await;
 }
 
+/// How long the services get to hear the end of the exploration before they are stopped.
+const END_SETTLE: Duration = Duration::from_millis(500);
+
 /// Sends `sig` to child `pid`; never to pid 0 or below (which would signal a process group).
 fn signal_child(pid: u32, sig: nix::sys::signal::Signal) {
     match i32::try_from(pid) {
@@ -79,6 +82,7 @@ async fn supervise(
     grace: Duration,
     mut stop: watch::Receiver<bool>,
     events: mpsc::Sender<Event>,
+    restart_env: Option<crate::monitor::RestartEnv>,
 ) {
     let mut crashes: Vec<Instant> = Vec::new();
     let mut backoff = spec.restart_backoff_s;
@@ -98,6 +102,12 @@ async fn supervise(
             .stderr(Stdio::piped())
             .process_group(0)
             .kill_on_drop(true);
+        if let (false, Some(extra)) = (first, &restart_env) {
+            for (k, v) in extra() {
+                say(&format!("restarting {service} with {k}={v}"));
+                cmd.env(k, v);
+            }
+        }
         let mut child = match cmd.spawn() {
             Ok(c) => c,
             Err(e) => {
@@ -445,6 +455,10 @@ async fn run_inner(
             grace,
             stop_rx.clone(),
             ev_tx.clone(),
+            monitor
+                .as_ref()
+                .filter(|_| s == "tracker")
+                .map(|m| m.tracker_restart_env()),
         )));
     }
     drop(ev_tx);
@@ -476,6 +490,10 @@ async fn run_inner(
         tokio::select! {
             _ = complete => {
                 say("exploration complete: stopping the services");
+                // Let every service hear the end first (the robot bridge says `complete` on the
+                // robot's side; the last global path crosses from the laptop to more than one
+                // session).
+                tokio::time::sleep(END_SETTLE).await;
                 break End::Complete;
             }
             _ = &mut deadline => {
