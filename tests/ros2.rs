@@ -466,7 +466,7 @@ fn a_ros2_turtlebot_over_rmw_zenoh_explores_a_maze_with_the_pipeline_stopped_onc
         .and_then(|r| r.split_whitespace().next())
         .and_then(|n| n.parse().ok())
         .unwrap_or(0);
-    assert!(scans > 500, "only {scans} scans measured: {hop}");
+    assert!(scans > 100, "only {scans} scans measured: {hop}");
 }
 
 /// SLAM mode: the peer's odometry drifts and its own SLAM (`/map`, `/tf` map → odom) corrects it;

@@ -406,14 +406,25 @@ fn operator_requests_and_gain_swaps_mid_run_are_acknowledged_and_the_robot_retur
     assert!(started.starts_with("exploring"), "{started}");
     up.wait_log("the sim clock starts", 1, Duration::from_secs(60));
     // A stop while it drives holds the robot still while the sim clock runs on; resume goes on.
-    std::thread::sleep(Duration::from_millis(1500));
+    let t0 = Instant::now();
+    loop {
+        let p = status_pose(&ctl(&["status"]));
+        if (p[0] - start[0]).hypot(p[1] - start[1]) > 0.3 {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "the robot never drove off"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
     let stopped = ctl(&["explore", "stop"]);
     assert!(stopped.starts_with("stopped"), "{stopped}");
     std::thread::sleep(Duration::from_millis(500));
     let a = ctl(&["status"]);
     let pa = status_pose(&a);
     assert!(
-        (pa[0] - start[0]).hypot(pa[1] - start[1]) > 0.1 || (pa[2] - start[2]).abs() > 0.1,
+        (pa[0] - start[0]).hypot(pa[1] - start[1]) > 0.3,
         "the robot had not moved before the stop: {a}"
     );
     std::thread::sleep(Duration::from_secs(3));

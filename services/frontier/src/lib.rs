@@ -82,6 +82,11 @@ pub fn home_path(
             c != vantage_core::Cell::Free
         })
     {
+        // Arrive heading along the hop, so that it is driven straight, then turn to the start's.
+        let hop = goal.position - last;
+        if let Some(l) = legs.last_mut() {
+            l.yaw_rad = hop.y.atan2(hop.x);
+        }
         legs.push(goal);
     }
     Some(legs.iter().map(|leg| map.map_pose_from_grid(leg)).collect())
@@ -323,6 +328,50 @@ mod tests {
         // Beyond the known corridor (in the unknown): no way there.
         let beyond = g.map_pose_from_grid(&GridPose::new(Point2::new(35.0, 10.0), 0.0));
         assert!(home_path(&g, &here, &beyond, &burger).is_none());
+    }
+
+    #[test]
+    fn a_start_in_a_walls_inflation_is_reached_by_a_straight_last_hop_along_it() {
+        // 0.1 m cells, a corridor of free rows 1..=9 between walls in rows 0 and 10. A Burger's
+        // configuration space needs 1.25 + 0.71 cells to a wall; its body 1.05: a start in row 2
+        // (1.5 cells from the wall's edge) is outside the configuration space but the body fits.
+        let mut g = OccupancyGrid::new(40, 11, 0.1, Point2::origin(), Cell::Free);
+        for x in 0..40 {
+            g.set(x, 0, Cell::Occupied);
+            g.set(x, 10, Cell::Occupied);
+        }
+        for y in 0..11 {
+            g.set(0, y, Cell::Occupied);
+            g.set(39, y, Cell::Occupied);
+        }
+        let burger = RobotProfile::turtlebot3_burger();
+        let here = GridPose::new(Point2::new(30.0, 5.0), 0.0);
+        let start = g.map_pose_from_grid(&GridPose::new(Point2::new(5.0, 2.0), 1.0));
+        let poses = home_path(&g, &here, &start, &burger).expect("a way home");
+        let n = poses.len();
+        let end = g.grid_pose_from_map(&poses[n - 1]);
+        assert!(
+            (end.position - Point2::new(5.0, 2.0)).norm() < 1e-9,
+            "{end:?}"
+        );
+        assert!((end.yaw_rad - 1.0).abs() < 1e-9);
+        let before = g.grid_pose_from_map(&poses[n - 2]);
+        let hop = end.position - before.position;
+        assert!(hop.norm() > 0.5 && hop.norm() < 3.0, "{before:?} → {end:?}");
+        let heading = vantage_core::motion::shortest_yaw_diff(hop.y.atan2(hop.x), before.yaw_rad);
+        assert!(
+            heading.abs() < 1e-9,
+            "the hop is driven straight: {before:?}"
+        );
+        // Where the body does not fit (a start against the wall, row 1), no hop: the path ends at
+        // the nearest cell of the configuration space.
+        let against = g.map_pose_from_grid(&GridPose::new(Point2::new(5.0, 1.0), 1.0));
+        let poses = home_path(&g, &here, &against, &burger).expect("a way next to it");
+        let end = g.grid_pose_from_map(poses.last().expect("a pose"));
+        assert!(
+            end.position.y >= 2.0 && (end.position - Point2::new(5.0, 1.0)).norm() < 3.5,
+            "{end:?}"
+        );
     }
 
     #[test]

@@ -948,10 +948,9 @@ impl Service for Ros2Bridge {
                 }
                 s = statuses.recv() => {
                     let Some(s) = s else { break };
+                    // The tracker's word replaces the bridge's own guess (`complete` from an
+                    // empty path) too.
                     let was = st.tracker.map(|(e, _)| e);
-                    if was == Some(Exploration::Complete) {
-                        continue;
-                    }
                     st.tracker = Some((s.exploration, Instant::now()));
                     if was != Some(s.exploration) {
                         // A change goes out at once (rviz2, scripts and the operator see it now).

@@ -1363,6 +1363,40 @@ mod tests {
     }
 
     #[test]
+    fn a_late_copy_of_a_resume_does_not_undo_a_newer_stop_and_only_a_home_request_drives_home() {
+        let mut m = started();
+        m.step(explore(ExploreCommand::Stop, 45), 2.1);
+        m.step(explore(ExploreCommand::Resume, 46), 2.2);
+        assert_eq!(m.exploration(), Exploration::Exploring);
+        m.step(explore(ExploreCommand::Stop, 47), 2.3);
+        // The sender of 46 resends it: acted on once already, so the robot stays stopped.
+        let cmds = m.step(explore(ExploreCommand::Resume, 46), 2.4);
+        assert!(requests(&cmds).is_empty(), "{cmds:?}");
+        assert_eq!(m.exploration(), Exploration::Stopped);
+        assert_eq!(m.last_request_id(), 46, "still echoed");
+        // An answer to a global request that calls itself Home is driven as a frontier path.
+        let cmds = m.step(explore(ExploreCommand::Resume, 48), 2.5);
+        let (seq, _, _) = requests(&cmds)[0];
+        let goal = Isometry2::new(Vector2::new(3.0, 1.0), 0.0);
+        m.step(
+            Event::GlobalPath {
+                plan_seq: seq,
+                kind: PathKind::Home,
+                poses: vec![goal],
+            },
+            2.6,
+        );
+        assert_eq!(m.exploration(), Exploration::Global);
+        assert!(matches!(
+            m.phase(),
+            Phase::Following {
+                kind: PathKind::GlobalFrontier,
+                ..
+            }
+        ));
+    }
+
+    #[test]
     fn without_autostart_it_waits_for_a_start_request() {
         let mut c = cfg();
         c.autostart = false;

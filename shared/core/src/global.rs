@@ -199,8 +199,9 @@ pub const HOME_SLACK_CELLS: i64 = 2;
 /// A collision-free path from `pose` to `goal` (grid coordinates) through the free cells of
 /// `free_space` (the robot's configuration space, as for [`plan_drive`]): Dijkstra, 8-connected, no
 /// corner cutting, shortened by line-of-sight checks, ending at the goal (where its cell is free
-/// and the last segment to it is safe; else its cell's centre, or the free cell within
-/// `slack_cells` (Chebyshev) of it nearest by path from the robot) with the goal's heading. `None` when no such cell
+/// and the last segment to it is safe; else its cell's centre; or, where that cell is not free or
+/// not reachable, the reachable free cell within `slack_cells` (Chebyshev) of it nearest the goal
+/// in a straight line) with the goal's heading. `None` when no such cell
 /// is reachable. The returned path's `frontier_cell` is the goal's cell.
 pub fn plan_drive_to(
     free_space: &OccupancyGrid,
@@ -225,8 +226,9 @@ pub fn plan_drive_to(
     // To the goal's cell; or every cell the robot can reach, then the free one within the slack
     // nearest the goal.
     let (found, parent) = dijkstra(free_space, start, |i| exact_free && i == goal_cell);
-    let end = if exact_free {
-        found?
+    let slack_cells = slack_cells.clamp(0, nx.max(ny));
+    let end = if let Some(end) = found {
+        end
     } else {
         let reachable = |i: usize| i == start || parent[i] != u32::MAX;
         let mut best: Option<(i64, usize)> = None;

@@ -675,6 +675,46 @@ mod tests {
     }
 
     #[test]
+    fn the_per_scan_marks_count_each_cell_once_across_their_wrap() {
+        // The same 300 noisy scans into two maps: one fuser keeps its marks (they wrap after
+        // MAX_MARK_SCAN scans), the other starts every scan with fresh marks. They must agree
+        // cell for cell, evidence and all, after every scan.
+        let truth = room(40, 0.1);
+        let angles = ScanAngles::spread(std::f64::consts::TAU, 90);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut ma, mut mb) = (truth.like(Cell::Unknown), truth.like(Cell::Unknown));
+        let mut a = ScanFuser::new(log_odds(), &ma);
+        let mut b = a.clone();
+        for k in 0..300 {
+            let pose = Isometry2::new(
+                Vector2::new(rng.gen_range(0.4..2.6), rng.gen_range(0.4..3.5)),
+                rng.gen_range(-3.1..3.1),
+            );
+            let mut ranges = laser_ranges(&truth, &pose, angles, 90, 3.5);
+            for r in ranges.iter_mut() {
+                *r += rng.gen_range(-0.03..0.03);
+                if rng.gen_bool(0.05) {
+                    *r = [0.0, f32::INFINITY, f32::NAN][rng.gen_range(0..3)];
+                }
+            }
+            let scan = RangeScan {
+                map_from_sensor: pose,
+                angles,
+                limits: LDS01,
+                ranges_m: &ranges,
+            };
+            b.marks.clear();
+            b.scan = 0;
+            let (ra, rb) = (a.fuse(&mut ma, &scan), b.fuse(&mut mb, &scan));
+            assert_eq!(ra, rb, "scan {k}");
+            assert_eq!(a.evidence, b.evidence, "scan {k}");
+            assert_eq!(ma.cells(), mb.cells(), "scan {k}");
+        }
+        // 300 scans: numbers 1..=127, 1..=127, 1..=46.
+        assert_eq!(a.scan, 46, "the marks wrapped twice");
+    }
+
+    #[test]
     fn ranges_are_classified_as_rep_117_and_the_lds01_say() {
         let c = |r: f32| classify_range(r, LDS01);
         assert_eq!(c(1.0), Beam::Hit(1.0));

@@ -15,7 +15,7 @@ use crate::validate::InvalidField;
 /// First two bytes of every encoded message.
 pub const MAGIC: [u8; 2] = *b"VT";
 /// Version of the wire format; bumped on any change to a message's fields.
-pub const WIRE_VERSION: u8 = 2;
+pub const WIRE_VERSION: u8 = 3;
 /// Length of the prefix in front of the bincode body.
 pub const PREFIX_LEN: usize = 4;
 /// Largest body bincode will allocate for while decoding (64 MiB: a 4096×4096 grid fits).

@@ -45,6 +45,9 @@ struct State {
     end_pose: Option<[f64; 3]>,
     exploration: Option<Exploration>,
     tracker_home: Option<nalgebra::Isometry2<f64>>,
+    /// Whether a restarted tracker must hold (an operator's stop stands) or go on (it was
+    /// running); `None` before it ever ran.
+    tracker_held: Option<bool>,
     stops_by_request: usize,
     distance_m: f64,
     local_plans: usize,
@@ -88,6 +91,57 @@ fn mask_lost(before: &OccupancyGrid, after: &OccupancyGrid) -> usize {
         .zip(&after.data)
         .filter(|(b, a)| **b >= 0 && **a < 0)
         .count()
+}
+
+impl State {
+    /// The tracker's `status` at `now_s` (wall seconds of the run).
+    fn note_status(&mut self, t: &vantage_msgs::TrackerStatus, now_s: f64) {
+        if matches!(t.exploration, Exploration::Stopped | Exploration::Waiting) {
+            if let Some(w) = self.watchdog.as_mut() {
+                w.grace(now_s);
+            }
+        }
+        if t.exploration == Exploration::Stopped && self.exploration != Some(Exploration::Stopped) {
+            self.stops_by_request += 1;
+        }
+        // What a restarted tracker must do: hold while an operator's stop stands (a restarted
+        // tracker reports waiting), go on while it was running.
+        match t.exploration {
+            Exploration::Stopped => self.tracker_held = Some(true),
+            Exploration::Exploring
+            | Exploration::Global
+            | Exploration::Returning
+            | Exploration::Halted => self.tracker_held = Some(false),
+            Exploration::Waiting | Exploration::Complete => {}
+        }
+        self.exploration = Some(t.exploration);
+        if t.home.is_some() {
+            self.tracker_home = t.home;
+        }
+    }
+
+    /// The settings a restarted tracker gets (see [`Monitor::tracker_restart_env`]).
+    fn tracker_restart_env(&self) -> Vec<(String, String)> {
+        let mut env = Vec::new();
+        if let Some(held) = self.tracker_held {
+            env.push((
+                "VANTAGE_TRACKER__AUTOSTART".to_string(),
+                (!held).to_string(),
+            ));
+        }
+        if let Some(h) = self.tracker_home {
+            env.push((
+                "VANTAGE_TRACKER__HOME".to_string(),
+                format!(
+                    "{},{},{}",
+                    h.translation.x,
+                    h.translation.y,
+                    h.rotation.angle()
+                ),
+            ));
+        }
+        env
+    }
 }
 
 impl Monitor {
@@ -214,19 +268,7 @@ impl Monitor {
                     t = statuses.recv() => {
                         let Some(t) = t else { break };
                         let mut s = lock(&st);
-                        let held = matches!(t.exploration, Exploration::Stopped | Exploration::Waiting);
-                        if held {
-                            if let Some(w) = s.watchdog.as_mut() {
-                                w.grace(now());
-                            }
-                        }
-                        if t.exploration == Exploration::Stopped && s.exploration != Some(Exploration::Stopped) {
-                            s.stops_by_request += 1;
-                        }
-                        s.exploration = Some(t.exploration);
-                        if t.home.is_some() {
-                            s.tracker_home = t.home;
-                        }
+                        s.note_status(&t, now());
                         if t.exploration == Exploration::Complete && !s.complete {
                             s.complete = true;
                             let _ = tx.send(true);
@@ -249,33 +291,14 @@ impl Monitor {
         })
     }
 
-    /// What a restarted tracker must be told so that the run goes on as it was: hold still if an
-    /// operator had stopped it (`tracker.autostart = false`: it waits for a resume), and where the
-    /// exploration started (`tracker.home`), as the last status of its predecessor said.
+    /// What a restarted tracker must be told so that the run goes on as it was: hold still while
+    /// an operator's stop stands (`tracker.autostart = false`: it waits for a resume, however often
+    /// it is restarted), go on if it was running (`true`, whatever the deploy file says), and where
+    /// the exploration started (`tracker.home`), as its predecessors' statuses said. Only the host
+    /// that runs the monitor (`up.end_on_complete`, the tracker's) restarts it so.
     pub fn tracker_restart_env(&self) -> RestartEnv {
         let state = self.state.clone();
-        std::sync::Arc::new(move || {
-            let s = lock(&state);
-            let mut env = Vec::new();
-            if s.exploration == Some(Exploration::Stopped) {
-                env.push((
-                    "VANTAGE_TRACKER__AUTOSTART".to_string(),
-                    "false".to_string(),
-                ));
-            }
-            if let Some(h) = s.tracker_home {
-                env.push((
-                    "VANTAGE_TRACKER__HOME".to_string(),
-                    format!(
-                        "{},{},{}",
-                        h.translation.x,
-                        h.translation.y,
-                        h.rotation.angle()
-                    ),
-                ));
-            }
-            env
-        })
+        std::sync::Arc::new(move || lock(&state).tracker_restart_env())
     }
 
     /// The stall, if the watchdog is armed and nothing progressed for its timeout.
@@ -411,5 +434,43 @@ impl Monitor {
             }
         }
         Ok(summary)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vantage_msgs::fixtures;
+
+    fn status(e: Exploration) -> vantage_msgs::TrackerStatus {
+        let mut t = fixtures::tracker_status("tb3", 1);
+        t.exploration = e;
+        t
+    }
+
+    #[test]
+    fn a_restarted_tracker_holds_while_a_stop_stands_and_goes_on_when_it_was_running() {
+        let mut s = State::default();
+        // Before it ever ran: the deploy file's autostart; no home yet.
+        s.note_status(
+            &vantage_msgs::TrackerStatus {
+                home: None,
+                ..status(Exploration::Waiting)
+            },
+            0.0,
+        );
+        assert!(s.tracker_restart_env().is_empty());
+        s.note_status(&status(Exploration::Exploring), 1.0);
+        let env = s.tracker_restart_env();
+        assert_eq!(env[0], ("VANTAGE_TRACKER__AUTOSTART".into(), "true".into()));
+        assert!(env[1].1.starts_with("0.5,-1,"), "{env:?}");
+        s.note_status(&status(Exploration::Stopped), 2.0);
+        assert_eq!(s.tracker_restart_env()[0].1, "false");
+        // The restarted tracker reports waiting: the stop still stands at the next restart.
+        s.note_status(&status(Exploration::Waiting), 3.0);
+        assert_eq!(s.tracker_restart_env()[0].1, "false");
+        assert_eq!(s.stops_by_request, 1);
+        s.note_status(&status(Exploration::Global), 4.0);
+        assert_eq!(s.tracker_restart_env()[0].1, "true");
     }
 }
