@@ -39,24 +39,43 @@ pub async fn swap_gain(
         request_id: id,
         evaluator,
     };
+    let answer = request_until(&req_pub, &req, &mut acks, |a| a.request_id == id, timeout).await?;
+    answer.ok_or_else(|| {
+        anyhow::anyhow!(
+            "no acknowledgement from the gain service within {:.0} s",
+            timeout.as_secs_f64()
+        )
+    })
+}
+
+/// Publishes `req` (after a moment for the subscriptions to match) and again every
+/// [`RESEND_PERIOD`] until a message on `answers` satisfies `is_answer`, or `timeout`; that
+/// answer, or `None`.
+async fn request_until<Q: WireMessage, A: WireMessage>(
+    publisher: &vantage_bus::Publisher<Q>,
+    req: &Q,
+    answers: &mut vantage_bus::Subscriber<A>,
+    is_answer: impl Fn(&A) -> bool,
+    timeout: Duration,
+) -> anyhow::Result<Option<A>> {
     let t0 = Instant::now();
-    tokio::time::sleep(Duration::from_millis(500)).await;
+    tokio::time::sleep(Duration::from_millis(400)).await;
     while t0.elapsed() < timeout {
-        req_pub.publish(&req)?;
-        let until = Instant::now() + Duration::from_millis(500);
+        publisher.publish(req)?;
+        let until = Instant::now() + RESEND_PERIOD;
         while Instant::now() < until {
-            if let Some(a) = acks.recv_timeout(until - Instant::now()).await {
-                if a.request_id == id {
-                    return Ok(a);
+            if let Some(a) = answers.recv_timeout(until - Instant::now()).await {
+                if is_answer(&a) {
+                    return Ok(Some(a));
                 }
             }
         }
     }
-    anyhow::bail!(
-        "no acknowledgement from the gain service within {:.0} s",
-        timeout.as_secs_f64()
-    )
+    Ok(None)
 }
+
+/// How long a client waits for an answer before it sends its request again.
+const RESEND_PERIOD: Duration = Duration::from_millis(600);
 
 /// A request id from the wall clock (nanoseconds; never 0).
 fn request_id() -> u64 {
@@ -84,24 +103,21 @@ pub async fn explore(
         request_id: id,
         command,
     };
-    let t0 = Instant::now();
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    while t0.elapsed() < timeout {
-        req_pub.publish(&req)?;
-        let until = Instant::now() + Duration::from_millis(700);
-        while Instant::now() < until {
-            if let Some(st) = statuses.recv_timeout(until - Instant::now()).await {
-                if st.request_id == id {
-                    return Ok(st);
-                }
-            }
-        }
-    }
-    anyhow::bail!(
-        "the tracker did not acknowledge the {command:?} request within {:.0} s (is the deployment up, \
-         and is this the robot's host? requests from another host are refused)",
-        timeout.as_secs_f64()
+    let answer = request_until(
+        &req_pub,
+        &req,
+        &mut statuses,
+        |st| st.request_id == id,
+        timeout,
     )
+    .await?;
+    answer.ok_or_else(|| {
+        anyhow::anyhow!(
+            "the tracker did not acknowledge the {command:?} request within {:.0} s (is the deployment up, \
+             and is this the robot's host? requests from another host are refused)",
+            timeout.as_secs_f64()
+        )
+    })
 }
 
 /// The tracker's next status and the latest odometry (if any arrives with it) within `timeout`.
