@@ -805,6 +805,16 @@ impl Service for Ros2Bridge {
                 }
             }
         };
+        // `/vantage/status` now; a change of the exploration's state is logged too.
+        let publish_status = |st: &State, changed: bool| {
+            let text = status_text(st.status_word(input_timeout), st.last_map.as_ref());
+            if changed {
+                tracing::info!("exploration: {text}");
+            }
+            if let Some(v) = &views {
+                let _ = v.status.publish(&ros::StringMsg { data: text });
+            }
+        };
         loop {
             tokio::select! {
                 _ = ctx.shutdown.wait() => break,
@@ -936,11 +946,7 @@ impl Service for Ros2Bridge {
                     if p.poses.is_empty() && !cfg.return_to_start {
                         // No frontier left is the end: say so now, before `vantage up` stops us.
                         st.tracker = Some((Exploration::Complete, Instant::now()));
-                        let text = status_text(st.status_word(input_timeout), st.last_map.as_ref());
-                        tracing::info!("exploration: {text}");
-                        if let Some(v) = &views {
-                            let _ = v.status.publish(&ros::StringMsg { data: text });
-                        }
+                        publish_status(&st, true);
                     }
                     if let Some(v) = &views {
                         let _ = v.global_path.publish(&ros_path(&p, header(&st, &cfg.view_frame)));
@@ -954,11 +960,7 @@ impl Service for Ros2Bridge {
                     st.tracker = Some((s.exploration, Instant::now()));
                     if was != Some(s.exploration) {
                         // A change goes out at once (rviz2, scripts and the operator see it now).
-                        let text = status_text(st.status_word(input_timeout), st.last_map.as_ref());
-                        tracing::info!("exploration: {text}");
-                        if let Some(v) = &views {
-                            let _ = v.status.publish(&ros::StringMsg { data: text });
-                        }
+                        publish_status(&st, true);
                     }
                 }
                 Some(raw) = next_sample(controls.as_mut()) => {
@@ -1039,10 +1041,7 @@ impl Service for Ros2Bridge {
                     }
                     if Instant::now() >= next_status {
                         next_status = Instant::now() + Duration::from_secs_f64(cfg.status_period_s);
-                        if let Some(v) = &views {
-                            let text = status_text(st.status_word(input_timeout), st.last_map.as_ref());
-                            let _ = v.status.publish(&ros::StringMsg { data: text });
-                        }
+                        publish_status(&st, false);
                     }
                 }
             }
