@@ -2,7 +2,7 @@
 //! `metrics.json` and `map.png`.
 
 use crate::methods::{self, MethodOptions};
-use crate::{render, worlds};
+use crate::{record, render, worlds};
 use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -13,6 +13,9 @@ use std::path::PathBuf;
 use std::time::Instant;
 use vantage_core::motion::RobotProfile;
 use vantage_core::{run_episode, EpisodeConfig, EpisodeResult, Preset};
+
+/// Simulated seconds per wall-clock second of a live-viewed episode (`--view` without `--pace`).
+const DEFAULT_VIEW_PACE: f64 = 10.0;
 
 /// Arguments of `vantage explore`.
 #[derive(Args, Debug)]
@@ -66,6 +69,19 @@ pub struct ExploreArgs {
     /// Print one JSON object instead of the summary.
     #[arg(long)]
     pub json: bool,
+    /// Record the episode as an MCAP file of ROS 2 messages (map, odometry, scans, TF,
+    /// candidates, next-best view, global path, status), stamped with simulated time; `ros2 bag
+    /// play`, Foxglove and `vantage replay` open it.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
+    /// Serve the episode live to Foxglove (WebSocket) on HOST:PORT (default 127.0.0.1:8765,
+    /// loopback only; port 0 picks one). Paces the episode (see --pace).
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = vantage_record::DEFAULT_VIEW)]
+    pub view: Option<String>,
+    /// Run at most this many simulated seconds per wall-clock second (default: 10 with --view,
+    /// as fast as it goes without).
+    #[arg(long, value_name = "FACTOR")]
+    pub pace: Option<f64>,
 }
 
 /// The headline numbers of one episode (the `--json` object, a CSV row, the top of metrics.json).
@@ -195,6 +211,22 @@ pub fn run(args: ExploreArgs) -> Result<()> {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     bar.set_message(format!("{} N={samples} on {}", planner.name(), world.name));
+    let pace = match (args.pace, &args.view) {
+        (Some(p), _) if !(p.is_finite() && p > 0.0) => {
+            anyhow::bail!("--pace {p}: expected a positive factor (simulated seconds per second)")
+        }
+        (Some(p), _) => Some(p),
+        (None, Some(_)) => Some(DEFAULT_VIEW_PACE),
+        (None, None) => None,
+    };
+    let recorder = record::start(args.record.clone(), args.view.as_deref())?;
+    let run_info = serde_json::json!({
+        "world": world.name, "method": planner.name(), "samples": samples, "seed": args.seed,
+        "preset": args.preset, "robot": args.robot, "resolution_m": world.truth.resolution_m(),
+    });
+    let mut lab = recorder
+        .as_ref()
+        .map(|r| record::LabRecorder::new(r, &world, &cfg, run_info));
     let t0 = Instant::now();
     let result = run_episode(
         &world,
@@ -202,10 +234,23 @@ pub fn run(args: ExploreArgs) -> Result<()> {
         planner.as_mut(),
         &cfg,
         &mut ChaCha8Rng::seed_from_u64(args.seed),
-        &mut |p| bar.set_position((p.fraction.min(1.0) * 1000.0) as u64),
+        &mut |p| {
+            bar.set_position((p.fraction.min(1.0) * 1000.0) as u64);
+            if let Some(lab) = lab.as_mut() {
+                lab.observe(&p);
+            }
+            if let Some(pace) = pace {
+                record::pace(t0, p.time_s, pace);
+            }
+        },
     )?;
     bar.finish_and_clear();
     let summary = Summary::of(&result, samples, args.seed, t0.elapsed().as_secs_f64());
+    if let Some(lab) = &lab {
+        lab.finish(result.end_time_s, &summary);
+    }
+    drop(lab);
+    let recorded = recorder.map(|r| r.finish()).transpose()?;
     if let Some(dir) = &args.out {
         write_result_folder(dir, &summary, &result, &world)?;
     }
@@ -220,6 +265,9 @@ pub fn run(args: ExploreArgs) -> Result<()> {
                 dir.display()
             );
         }
+    }
+    if let Some(stats) = &recorded {
+        eprintln!("{}", record::describe(stats, args.record.as_deref()));
     }
     Ok(())
 }

@@ -11,7 +11,9 @@ mod explore;
 mod learning;
 mod methods;
 mod plot;
+mod record;
 mod render;
+mod replay;
 mod soak;
 mod up;
 mod worlds;
@@ -47,6 +49,8 @@ enum Command {
     Soak(soak::SoakArgs),
     /// Start the runtime services that a deploy file assigns to this host, and supervise them.
     Up(up::UpArgs),
+    /// Turn a recording (`--record`, or a rosbag2 MCAP of a robot) into metrics.json and map.png.
+    Replay(replay::ReplayArgs),
     /// Make the CA and host certificates for mutual TLS between a robot and a laptop.
     Certs(certs::CertsArgs),
 }
@@ -74,5 +78,6 @@ fn run(cli: Cli) -> Result<()> {
         Command::Soak(args) => soak::run(args),
         Command::Up(args) => up::run(args),
         Command::Certs(args) => certs::run(args),
+        Command::Replay(args) => replay::run(args),
     }
 }

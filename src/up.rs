@@ -1,4 +1,4 @@
-//! `vantage up DEPLOY.toml [--out DIR] [--resume]`: brings up this host's runtime services.
+//! `vantage up DEPLOY.toml [--out DIR] [--resume] [--record FILE.mcap] [--view [HOST:PORT]]`: brings up this host's runtime services.
 //!
 //! The supervisor lives in `vantage-runtime` (the `vantage-up` binary next to this one, which needs
 //! the bus and an async runtime); this command replaces itself with it (`exec`), so signals sent to
@@ -23,6 +23,14 @@ pub struct UpArgs {
     /// map snapshot) instead of starting a new one.
     #[arg(long)]
     pub resume: bool,
+    /// Record what crosses this host's bus (map, odometry, scans, TF, candidates, next-best view,
+    /// global path, cmd_vel, status, metrics) as an MCAP file of ROS 2 messages.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
+    /// Serve the run live to Foxglove (WebSocket) on HOST:PORT (default 127.0.0.1:8765, loopback
+    /// only; port 0 picks one).
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = vantage_record::DEFAULT_VIEW)]
+    pub view: Option<String>,
 }
 
 /// Runs `vantage up`: execs `vantage-up` from the folder of this executable.
@@ -43,6 +51,12 @@ pub fn run(args: UpArgs) -> Result<()> {
     }
     if args.resume {
         cmd.arg("--resume");
+    }
+    if let Some(file) = &args.record {
+        cmd.arg("--record").arg(file);
+    }
+    if let Some(view) = &args.view {
+        cmd.arg(format!("--view={view}"));
     }
     let err = cmd.exec();
     bail!("cannot run {}: {err}", supervisor.display())

@@ -122,18 +122,34 @@ fn allowed() -> BTreeMap<String, BTreeSet<&'static str>> {
     };
     set("vantage-core", &[]);
     set("vantage-msgs", &[]);
-    // ROS 2's wire (message structs, CDR, type hashes, rmw_zenoh keys): pure, nothing of ours.
-    set("vantage-ros2", &[]);
+    // ROS 2's wire (message structs, CDR, type hashes, rmw_zenoh keys, Vantage's messages as
+    // ROS 2's): pure.
+    set("vantage-ros2", &["vantage-msgs"]);
+    // The view/record seam (MCAP, Foxglove's WebSocket server): ROS 2 messages, no transport.
+    set("vantage-record", &["vantage-ros2"]);
     set("vantage-bus", &["vantage-msgs"]);
     set("vantage-learn", &["vantage-core"]);
     set("vantage-train", &["vantage-core", "vantage-learn"]);
     set(
         "vantage-runtime",
-        &["vantage-core", "vantage-msgs", "vantage-bus"],
+        &[
+            "vantage-core",
+            "vantage-msgs",
+            "vantage-bus",
+            "vantage-record",
+            "vantage-ros2",
+        ],
     );
     set(
         "vantage",
-        &["vantage-core", "vantage-learn", "vantage-train"],
+        &[
+            "vantage-core",
+            "vantage-learn",
+            "vantage-train",
+            "vantage-record",
+            "vantage-ros2",
+            "vantage-msgs",
+        ],
     );
     // The fuzz targets' bodies: every decoder of outside data, from the map files to the runtime's
     // deploy files (so it reaches the transports through the runtime; no binary links it).
@@ -245,6 +261,11 @@ fn only_training_reaches_burn_and_only_the_runtime_reaches_a_transport() {
     let ros2 = ws.reaches("vantage-ros2");
     for banned in ["zenoh", "iceoryx2", "tokio"] {
         assert!(!ros2.contains(banned), "vantage-ros2 reaches {banned}");
+    }
+    // The recorder serves Foxglove (tokio, WebSocket) but reaches no transport of the bus.
+    let record = ws.reaches("vantage-record");
+    for banned in ["zenoh", "iceoryx2", "burn", "tract-onnx"] {
+        assert!(!record.contains(banned), "vantage-record reaches {banned}");
     }
 }
 

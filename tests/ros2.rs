@@ -19,51 +19,10 @@ use vantage_runtime::world::WorldSpec;
 
 #[path = "support/netns.rs"]
 mod netns;
+#[path = "support/python.rs"]
+mod python;
 use netns::{make_certs, tls_env, Netns};
-
-/// The Python of the peer: `VANTAGE_ROS2_PEER_PYTHON`, else a venv made (once) under the target
-/// folder with the pinned requirements.
-fn peer_python() -> PathBuf {
-    if let Ok(p) = std::env::var("VANTAGE_ROS2_PEER_PYTHON") {
-        return PathBuf::from(p);
-    }
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("ros2-peer-venv");
-    let python = venv.join("bin/python");
-    let ready = venv.join("ready");
-    let requirements = root.join("tests/ros2_peer/requirements.txt");
-    let wanted = std::fs::read_to_string(&requirements).expect("requirements");
-    if std::fs::read_to_string(&ready).ok().as_deref() == Some(wanted.as_str()) {
-        return python;
-    }
-    let run = |cmd: &mut Command, what: &str| {
-        let out = cmd
-            .output()
-            .unwrap_or_else(|e| panic!("{what}: cannot run: {e}"));
-        assert!(
-            out.status.success(),
-            "{what} failed ({}): {}\n{}\nThe ROS 2 test needs python3 with venv and PyPI (or \
-             VANTAGE_ROS2_PEER_PYTHON naming a Python with {}).",
-            out.status,
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr),
-            requirements.display()
-        );
-    };
-    let _ = std::fs::remove_dir_all(&venv);
-    run(
-        Command::new("python3").args(["-m", "venv"]).arg(&venv),
-        "python3 -m venv",
-    );
-    run(
-        Command::new(&python)
-            .args(["-m", "pip", "install", "-q", "-r"])
-            .arg(&requirements),
-        "pip install the peer's requirements",
-    );
-    std::fs::write(&ready, wanted).expect("venv marker");
-    python
-}
+use python::peer_python;
 
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")

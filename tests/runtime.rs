@@ -580,8 +580,11 @@ fn killed_services_are_restarted_and_the_map_survives() {
     assert!(log.contains("replayed the scan journal") || log.contains("restored the map snapshot"));
 }
 
+#[path = "support/python.rs"]
+mod python;
+
 #[test]
-fn the_cvae_sampler_service_explores_a_maze() {
+fn the_cvae_sampler_service_explores_a_maze_recorded_and_viewed_live() {
     let _g = serial();
     bin_dir();
     let dir = scratch("cvae");
@@ -589,7 +592,8 @@ fn the_cvae_sampler_service_explores_a_maze() {
     let deploy = single_host(&dir, 17570, &world, start, "");
     let out = dir.join("out");
     let model = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/cvae.onnx");
-    let mut up = Up::start(
+    let file = dir.join("up.mcap");
+    let mut up = Up::start_with(
         &deploy,
         &out,
         dir.join("up.log"),
@@ -597,6 +601,11 @@ fn the_cvae_sampler_service_explores_a_maze() {
         &[
             ("VANTAGE_SAMPLER__KIND", "cvae".into()),
             ("VANTAGE_SAMPLER__MODEL_PATH", model.display().to_string()),
+        ],
+        &[
+            "--record",
+            file.to_str().expect("path"),
+            "--view=127.0.0.1:0",
         ],
     );
     let code = up.wait(EXPLORE_TIMEOUT);
@@ -611,6 +620,81 @@ fn the_cvae_sampler_service_explores_a_maze() {
     assert_eq!(m["summary"]["end_reason"], "complete");
     assert!(explored(&m) >= 0.95, "explored {}", explored(&m));
     assert_eq!(m["summary"]["restarts"], 0, "{}", tail(&log));
+    assert!(log.contains("live view: ws://127.0.0.1:"), "{}", tail(&log));
+    assert!(log.contains("recorded "), "{}", tail(&log));
+
+    // The recording, read by the independent reader: what crossed the bus, as ROS 2 messages.
+    let r = python::read_mcap(&file, false);
+    assert_eq!(r["errors"], 0, "{r}");
+    let w = vantage_runtime::world::WorldSpec {
+        world: world.display().to_string(),
+        seed: 0,
+        size_m: 20.0,
+        start: Some(start),
+    }
+    .load()
+    .expect("world")
+    .0;
+    let map = &r["last_map"];
+    assert_eq!(map["width"], w.truth.size_x() as u64, "{map}");
+    assert_eq!(map["height"], w.truth.size_y() as u64, "{map}");
+    assert!((map["resolution"].as_f64().unwrap() - w.truth.resolution_m()).abs() < 1e-6);
+    assert_eq!(r["schemas"]["/cmd_vel"], "geometry_msgs/msg/TwistStamped");
+    assert!(r["cmd_vel"].as_u64().unwrap() > 10, "{r}");
+    assert!(r["scans"]["count"].as_u64().unwrap() > 10, "{r}");
+    assert!(r["last_candidates"]["poses"].as_u64().unwrap() >= 1, "{r}");
+    assert!(r["last_global_path"]["poses"].is_u64(), "{r}");
+    for tf in ["map->base_link", "map->base_scan"] {
+        assert!(
+            r["tf"].as_array().unwrap().iter().any(|t| t == tf),
+            "{tf}: {r}"
+        );
+    }
+    let end = m["summary"]["end_pose"]
+        .as_array()
+        .expect("end pose")
+        .clone();
+    let odom = &r["last_odom"];
+    assert!(
+        (odom["x"].as_f64().unwrap() - end[0].as_f64().unwrap()).abs() < 0.05,
+        "{odom} vs {end:?}"
+    );
+    assert!(
+        (odom["y"].as_f64().unwrap() - end[1].as_f64().unwrap()).abs() < 0.05,
+        "{odom} vs {end:?}"
+    );
+    assert_eq!(
+        r["metrics"]["explored_fraction"],
+        m["summary"]["explored_fraction"]
+    );
+    assert_eq!(r["run"]["source"], "vantage up");
+    assert_eq!(r["last_status"]["exploration"], "complete", "{r}");
+
+    // Replay of it: vantage up's explored fraction and time to 90 %, within a map period.
+    let replayed = dir.join("replay");
+    let o = Command::new(env!("CARGO_BIN_EXE_vantage"))
+        .args([
+            "replay",
+            file.to_str().unwrap(),
+            "--out",
+            replayed.to_str().unwrap(),
+            "--json",
+        ])
+        .output()
+        .expect("replay");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = metrics(&replayed)["summary"].clone();
+    assert_eq!(s["explorable_from"], "explorable_cells of /vantage/run");
+    let (a, b) = (s["explored_fraction"].as_f64().unwrap(), explored(&m));
+    assert!((a - b).abs() < 0.005, "replayed {a} vs the run's {b}");
+    let (a, b) = (
+        s["time_to_90_s"].as_f64().unwrap(),
+        m["summary"]["time_to_90_s"].as_f64().unwrap(),
+    );
+    assert!(
+        (a - b).abs() <= 2.0,
+        "time to 90 %: replayed {a} s vs the run's {b} s"
+    );
 }
 
 /// Whether process `pid` is still running (a zombie waiting for a reaper counts as gone).

@@ -19,10 +19,12 @@
 use std::collections::{BTreeMap, VecDeque};
 use std::f64::consts::{PI, TAU};
 
-use nalgebra::{Isometry2, Point2, Vector2};
+use nalgebra::{Isometry2, Point2};
 use vantage_core::motion::RobotProfile;
 use vantage_msgs::Exploration;
 use vantage_ros2::msg as ros;
+
+pub use vantage_ros2::convert::{planar_pose, ros_map, ros_path, ros_pose, ros_pose_array};
 
 /// Run time from ROS stamps: seconds since the first stamp the bridge saw.
 #[derive(Debug, Clone, Copy, Default)]
@@ -43,23 +45,6 @@ impl RunClock {
         let ns = self.epoch_ns.unwrap_or(0) as f64 + t_s * 1e9;
         ros::Time::from_secs_f64(ns * 1e-9)
     }
-}
-
-/// The planar pose of a ROS pose (x, y, yaw), if every number is finite and the quaternion is
-/// not degenerate.
-pub fn planar_pose(p: &ros::Pose) -> Option<Isometry2<f64>> {
-    let q = &p.orientation;
-    let finite = [p.position.x, p.position.y, q.x, q.y, q.z, q.w]
-        .iter()
-        .all(|v| v.is_finite());
-    let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
-    (finite && norm > 1e-6)
-        .then(|| Isometry2::new(Vector2::new(p.position.x, p.position.y), q.yaw()))
-}
-
-/// A ROS pose of a planar pose.
-pub fn ros_pose(p: &Isometry2<f64>) -> ros::Pose {
-    ros::Pose::planar(p.translation.x, p.translation.y, p.rotation.angle())
 }
 
 /// A pose at a time, interpolated in a short history.
@@ -450,42 +435,6 @@ pub fn ros_command(cmd: &vantage_msgs::Twist, profile: &RobotProfile) -> ros::Tw
     )
 }
 
-/// rviz2's OccupancyGrid of Vantage's map, in `frame`.
-pub fn ros_map(m: &vantage_msgs::OccupancyGrid, header: ros::Header) -> ros::OccupancyGrid {
-    ros::OccupancyGrid {
-        header,
-        info: ros::MapMetaData {
-            map_load_time: ros::Time::default(),
-            resolution: m.info.resolution_m as f32,
-            width: m.info.width,
-            height: m.info.height,
-            origin: ros_pose(&m.info.map_from_grid),
-        },
-        data: m.data.clone(),
-    }
-}
-
-/// rviz2's PoseArray of Vantage's candidates.
-pub fn ros_pose_array(c: &vantage_msgs::PoseArray, header: ros::Header) -> ros::PoseArray {
-    ros::PoseArray {
-        header,
-        poses: c.poses.iter().map(ros_pose).collect(),
-    }
-}
-
-/// rviz2's Path of Vantage's path (every pose stamped with the path's header).
-pub fn ros_path(p: &vantage_msgs::Path, header: ros::Header) -> ros::Path {
-    let poses = p
-        .poses
-        .iter()
-        .map(|q| ros::PoseStamped {
-            header: header.clone(),
-            pose: ros_pose(q),
-        })
-        .collect();
-    ros::Path { header, poses }
-}
-
 /// The `/vantage/status` word: the tracker's word on the exploration
 /// ([`Exploration::word`]: `waiting`, `exploring`, `global`, `stopped`, `halted`, `returning`,
 /// `complete`), but `stopped` while the robot's input is stale (the bridge holds the robot) or no
@@ -616,6 +565,7 @@ pub fn vantage_map(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector2;
 
     #[test]
     fn a_map_answers_every_forwarded_scan_up_to_its_stamp() {

@@ -332,24 +332,42 @@ fn mean(v: &[f64]) -> f64 {
     }
 }
 
-/// Progress reported to an observer once per loop iteration.
+/// What an observer sees once per loop iteration and once at the end (progress bars, the
+/// recorder): numbers, and the running episode's state borrowed for the call.
 #[derive(Clone, Copy, Debug)]
-pub struct Progress {
+pub struct Progress<'a> {
     /// Simulated time (s).
     pub time_s: f64,
     /// Explored fraction.
     pub fraction: f64,
+    /// Known cells of the explorable area.
+    pub known_cells: usize,
+    /// Explorable cells from the start.
+    pub explorable_cells: usize,
+    /// The robot's pose (grid coordinates).
+    pub pose: GridPose,
+    /// The robot's map.
+    pub map: &'a OccupancyGrid,
+    /// Which cells are explorable, indexed as `map.cells()`.
+    pub explorable: &'a [bool],
+    /// The last local plan and the pose it was made from, if any.
+    pub last_plan: Option<&'a (GridPose, LocalPlan)>,
+    /// The poses of the last global move (a drive's legs, or a teleport's goal), robot first;
+    /// empty before any.
+    pub global_path: &'a [GridPose],
+    /// Whether this is the last call (the episode has ended).
+    pub done: bool,
 }
 
 /// Runs one episode of `planner` in `world` from `start` (grid coordinates), with every random draw from
-/// `rng`. `observe` is called once per loop iteration (for progress bars).
+/// `rng`. `observe` is called once per loop iteration and once at the end ([`Progress::done`]).
 pub fn run_episode(
     world: &World,
     start: GridPose,
     planner: &mut dyn LocalPlanner,
     config: &EpisodeConfig,
     rng: &mut dyn RngCore,
-    observe: &mut dyn FnMut(Progress),
+    observe: &mut dyn FnMut(Progress<'_>),
 ) -> Result<EpisodeResult, CoreError> {
     config.validate()?;
     world.check_start(&start)?;
@@ -409,6 +427,7 @@ pub fn run_episode(
             teleported: false,
         }],
         last_plan: None,
+        last_global: Vec::new(),
     };
     let mut raycast = RaycastGain::default();
     let mut free_space_cache = FreeSpaceCache::default();
@@ -420,10 +439,7 @@ pub fn run_episode(
             time_s: state.time_s,
             known_cells: known,
         });
-        observe(Progress {
-            time_s: state.time_s,
-            fraction: known as f64 / explorable.max(1) as f64,
-        });
+        observe(state.progress(&robot, known, &mask, explorable, false));
         if state.time_s > state.max_time_s {
             break EndReason::TimeLimit;
         }
@@ -490,10 +506,12 @@ pub fn run_episode(
             GlobalOutcome::OutOfReach => break EndReason::OutOfReach,
         }
     };
+    let known = explored(&robot);
     state.series.push(ProgressPoint {
         time_s: state.time_s,
-        known_cells: explored(&robot),
+        known_cells: known,
     });
+    observe(state.progress(&robot, known, &mask, explorable, true));
     Ok(EpisodeResult {
         method: planner.name(),
         world: world.name.clone(),
@@ -666,9 +684,33 @@ struct Runner {
     collisions: usize,
     trajectory: Vec<TrajectoryPoint>,
     last_plan: Option<(GridPose, LocalPlan)>,
+    last_global: Vec<GridPose>,
 }
 
 impl Runner {
+    /// What the observer is shown now.
+    fn progress<'a>(
+        &'a self,
+        robot: &'a Robot,
+        known: usize,
+        mask: &'a [bool],
+        explorable: usize,
+        done: bool,
+    ) -> Progress<'a> {
+        Progress {
+            time_s: self.time_s,
+            fraction: known as f64 / explorable.max(1) as f64,
+            known_cells: known,
+            explorable_cells: explorable,
+            pose: robot.pose,
+            map: &robot.observed,
+            explorable: mask,
+            last_plan: self.last_plan.as_ref(),
+            global_path: &self.last_global,
+            done,
+        }
+    }
+
     fn execute_local(
         &mut self,
         robot: &mut Robot,
@@ -708,6 +750,7 @@ impl Runner {
                 else {
                     return why_no_goal(robot, config, ReachableFrom::FlooredCellPaperQuirk);
                 };
+                self.last_global = vec![robot.pose, goal];
                 robot.teleport(&world.truth, goal);
                 self.trajectory.push(TrajectoryPoint {
                     pose: goal,
@@ -726,7 +769,11 @@ impl Runner {
                 ) else {
                     return why_no_goal(robot, config, ReachableFrom::Cell);
                 };
-                for leg in path.legs() {
+                let legs = path.legs();
+                self.last_global = std::iter::once(robot.pose)
+                    .chain(legs.iter().copied())
+                    .collect();
+                for leg in legs {
                     let delta = leg.position - robot.pose.position;
                     let out = robot.execute_move(&world.truth, delta, leg.yaw_rad);
                     if out.collided {

@@ -26,7 +26,32 @@ impl Cell {
     pub fn code(self) -> u8 {
         self as u8
     }
+
+    /// This cell as an occupancy value (`nav_msgs/OccupancyGrid`, Vantage's wire map): 0 free,
+    /// 100 occupied, −1 unknown.
+    pub fn occupancy(self) -> i8 {
+        match self {
+            Cell::Free => 0,
+            Cell::Occupied => 100,
+            Cell::Unknown => -1,
+        }
+    }
+
+    /// The cell of an occupancy value: negative unknown, at least [`OCCUPIED_FROM`] occupied,
+    /// anything else free.
+    pub fn from_occupancy(v: i8) -> Self {
+        if v < 0 {
+            Cell::Unknown
+        } else if v >= OCCUPIED_FROM {
+            Cell::Occupied
+        } else {
+            Cell::Free
+        }
+    }
 }
+
+/// Occupancy values at or above this are occupied (map_server's 0.65 threshold, in percent).
+pub const OCCUPIED_FROM: i8 = 65;
 
 /// Counts of each cell state in a grid.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -87,6 +112,40 @@ impl OccupancyGrid {
     /// Map-frame position (m) of the outer corner of cell (0, 0).
     pub fn origin_m(&self) -> Point2<f64> {
         self.origin_m
+    }
+
+    /// The cells as occupancy values ([`Cell::occupancy`]), row-major from cell (0, 0) as
+    /// `nav_msgs/OccupancyGrid` and Vantage's wire map have them (`index = y * size_x + x`).
+    pub fn occupancy_row_major(&self) -> Vec<i8> {
+        let (w, h) = (self.size_x, self.size_y);
+        let mut data = vec![Cell::Unknown.occupancy(); w * h];
+        for x in 0..w {
+            for y in 0..h {
+                data[y * w + x] = self.cells[self.index(x, y)].occupancy();
+            }
+        }
+        data
+    }
+
+    /// A grid of row-major occupancy values ([`Cell::from_occupancy`]); `None` if `data` does not
+    /// hold `size_x × size_y` values.
+    pub fn from_occupancy_row_major(
+        size_x: usize,
+        size_y: usize,
+        resolution_m: f64,
+        origin_m: Point2<f64>,
+        data: &[i8],
+    ) -> Option<Self> {
+        if size_x.checked_mul(size_y) != Some(data.len()) {
+            return None;
+        }
+        let mut g = Self::new(size_x, size_y, resolution_m, origin_m, Cell::Unknown);
+        for y in 0..size_y {
+            for x in 0..size_x {
+                g.set(x, y, Cell::from_occupancy(data[y * size_x + x]));
+            }
+        }
+        Some(g)
     }
 
     /// All cells, x-major (`index = x * size_y + y`).

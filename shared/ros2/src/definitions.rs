@@ -30,6 +30,10 @@ pub const DEFINITIONS: &[Definition] = &[
         text: "string data",
     },
     Definition {
+        name: "std_msgs/msg/Float64",
+        text: "float64 data",
+    },
+    Definition {
         name: "geometry_msgs/msg/Point",
         text: "float64 x\nfloat64 y\nfloat64 z",
     },

@@ -6,6 +6,8 @@
 //! * [`cdr`] — CDR with the 4-byte encapsulation header, as rmw implementations exchange it.
 //! * [`definitions`] and [`typehash`] — the `.msg` definitions and their REP-2016 (RIHS01) type
 //!   hashes, computed by the REP's algorithm.
+//! * [`convert`] — Vantage's wire messages as ROS 2 messages (the bridge's view topics, the
+//!   recorder's channels).
 //! * [`rmw`] — rmw_zenoh's key expressions, the sample attachment and the liveliness tokens that
 //!   make the bridge a ROS 2 node (`ros2 node list`, `ros2 topic info -v`), plus the plain keys of
 //!   `zenoh-bridge-ros2dds`.
@@ -15,6 +17,7 @@
 //! never panics.
 
 pub mod cdr;
+pub mod convert;
 pub mod definitions;
 pub mod msg;
 pub mod rmw;

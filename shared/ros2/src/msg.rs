@@ -77,6 +77,14 @@ pub struct StringMsg {
 }
 ros_message!(StringMsg, "std_msgs/msg/String");
 
+/// `std_msgs/msg/Float64`: one number (the recorder's explored fraction, which Foxglove plots).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Float64 {
+    /// The number.
+    pub data: f64,
+}
+ros_message!(Float64, "std_msgs/msg/Float64");
+
 /// `geometry_msgs/msg/Point`, metres.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Point {

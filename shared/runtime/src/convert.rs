@@ -6,37 +6,25 @@ use vantage_core::encoding::LocalMap as CoreLocal;
 use vantage_core::{Cell, GridPose, OccupancyGrid as CoreGrid};
 use vantage_msgs::{
     frames, Header, LocalMap, MapMetaData, OccupancyGrid, Stamp, LOCAL_FREE, LOCAL_OCCUPIED,
-    LOCAL_UNKNOWN, OCC_FREE, OCC_OCCUPIED, OCC_UNKNOWN,
+    LOCAL_UNKNOWN,
 };
 
 use crate::RuntimeError;
 
-/// Occupancy values at or above this are occupied (as `map_server`'s 0.65 threshold, in percent).
-pub const OCCUPIED_FROM: i8 = 65;
+pub use vantage_core::grid::OCCUPIED_FROM;
 
 /// The wire form of a core grid; `seq` is the map version, `stamp_s` the sim time of its newest scan.
 pub fn grid_to_msg(grid: &CoreGrid, robot_id: &str, seq: u64, stamp_s: f64) -> OccupancyGrid {
-    let (w, h) = (grid.size_x(), grid.size_y());
-    let mut data = vec![OCC_UNKNOWN; w * h];
-    for x in 0..w {
-        for y in 0..h {
-            data[y * w + x] = match grid.get(x, y) {
-                Cell::Free => OCC_FREE,
-                Cell::Occupied => OCC_OCCUPIED,
-                Cell::Unknown => OCC_UNKNOWN,
-            };
-        }
-    }
     let o = grid.origin_m();
     OccupancyGrid {
         header: Header::new(robot_id, seq, Stamp::sim(stamp_s), frames::MAP),
         info: MapMetaData {
             resolution_m: grid.resolution_m(),
-            width: w as u32,
-            height: h as u32,
+            width: grid.size_x() as u32,
+            height: grid.size_y() as u32,
             map_from_grid: Isometry2::new(Vector2::new(o.x, o.y), 0.0),
         },
-        data,
+        data: grid.occupancy_row_major(),
     }
 }
 
@@ -58,27 +46,14 @@ pub fn grid_from_msg(msg: &OccupancyGrid) -> Result<CoreGrid, RuntimeError> {
         )));
     }
     let t = info.map_from_grid.translation.vector;
-    let mut g = CoreGrid::new(
-        w,
-        h,
-        info.resolution_m,
-        Point2::new(t.x, t.y),
-        Cell::Unknown,
-    );
-    for y in 0..h {
-        for x in 0..w {
-            let v = msg.data[y * w + x];
-            let c = if v < 0 {
-                Cell::Unknown
-            } else if v >= OCCUPIED_FROM {
-                Cell::Occupied
-            } else {
-                Cell::Free
-            };
-            g.set(x, y, c);
-        }
-    }
-    Ok(g)
+    CoreGrid::from_occupancy_row_major(w, h, info.resolution_m, Point2::new(t.x, t.y), &msg.data)
+        .ok_or_else(|| {
+            RuntimeError::BadMessage(format!(
+                "map seq {}: {} cells of data for a {w}×{h} grid",
+                msg.header.seq,
+                msg.data.len()
+            ))
+        })
 }
 
 /// Number of known (not unknown) cells of a wire map.
@@ -231,6 +206,19 @@ pub fn xy_yaw(p: &Isometry2<f64>) -> (f64, f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use vantage_msgs::{OCC_FREE, OCC_OCCUPIED, OCC_UNKNOWN};
+
+    #[test]
+    fn the_cores_occupancy_values_are_the_wires() {
+        assert_eq!(Cell::Free.occupancy(), OCC_FREE);
+        assert_eq!(Cell::Occupied.occupancy(), OCC_OCCUPIED);
+        assert_eq!(Cell::Unknown.occupancy(), OCC_UNKNOWN);
+        for v in [OCC_FREE, OCC_OCCUPIED, OCC_UNKNOWN] {
+            assert_eq!(Cell::from_occupancy(v).occupancy(), v);
+        }
+        assert_eq!(Cell::from_occupancy(OCCUPIED_FROM - 1), Cell::Free);
+        assert_eq!(Cell::from_occupancy(OCCUPIED_FROM), Cell::Occupied);
+    }
 
     #[test]
     fn the_grid_cache_converts_each_map_version_once() {

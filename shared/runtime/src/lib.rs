@@ -37,6 +37,7 @@ pub mod convert;
 pub mod ctl;
 pub mod deploy;
 pub mod monitor;
+pub mod record;
 pub mod run;
 pub mod settings;
 pub mod situation;

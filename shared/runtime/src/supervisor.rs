@@ -334,8 +334,13 @@ fn run_env(run: &RunRecord) -> Vec<(String, String)> {
 }
 
 /// Runs `vantage up DEPLOY [--out DIR] [--resume]`.
-pub async fn run(deploy: &Path, out: Option<PathBuf>, resume: bool) -> ExitCode {
-    match run_inner(deploy, out, resume).await {
+pub async fn run(
+    deploy: &Path,
+    out: Option<PathBuf>,
+    resume: bool,
+    record: vantage_record::RecordOptions,
+) -> ExitCode {
+    match run_inner(deploy, out, resume, record).await {
         Ok(code) => code,
         Err(e) => {
             eprintln!("vantage up: refusing to start: {}: {e}", deploy.display());
@@ -348,6 +353,7 @@ async fn run_inner(
     deploy: &Path,
     out: Option<PathBuf>,
     resume: bool,
+    record: vantage_record::RecordOptions,
 ) -> Result<ExitCode, RuntimeError> {
     let t0 = Instant::now();
     let settings = crate::settings::load(Some(deploy))?;
@@ -441,6 +447,20 @@ async fn run_inner(
         );
     }
 
+    let recorder = start_recorder(
+        record,
+        &bus_cfg,
+        serde_json::json!({
+            "source": "vantage up",
+            "host": spec.host,
+            "deploy": deploy.display().to_string(),
+            "run_id": run.run_id,
+            "world": world_info.as_ref().map(|(w, _)| w.clone()),
+            "explorable_cells": world_info.as_ref().and_then(|(_, e)| *e),
+        }),
+    )
+    .await?;
+
     let grace = Duration::from_secs_f64(bus_cfg.stop_grace_s + 1.0);
     let (stop_tx, stop_rx) = watch::channel(false);
     let (ev_tx, mut ev_rx) = mpsc::channel(64);
@@ -530,6 +550,7 @@ async fn run_inner(
         let _ = t.await;
     }
     say("all services stopped");
+    let mut summary_of_run = None;
     if let (Some(m), Some((world, explorable))) = (&monitor, &world_info) {
         let reason = match end {
             End::Complete => "complete",
@@ -546,12 +567,36 @@ async fn run_inner(
         };
         let extra = serde_json::json!({ "host": spec.host, "services": spec.services, "deploy": deploy.display().to_string(), "up_wall_s": t0.elapsed().as_secs_f64(), "run_id": run.run_id, "resumed": run.resumed, "stall": stall });
         match m.write_results(&dir, world, *explorable, reason, extra) {
-            Ok(summary) => say(&format!(
-                "wrote {}/metrics.json: {}",
-                dir.display(),
-                summary
-            )),
+            Ok(summary) => {
+                say(&format!(
+                    "wrote {}/metrics.json: {}",
+                    dir.display(),
+                    summary
+                ));
+                summary_of_run = Some(summary);
+            }
             Err(e) => say(&format!("cannot write the result folder: {e}")),
+        }
+    }
+    if let Some(r) = recorder {
+        let end_s = summary_of_run
+            .as_ref()
+            .and_then(|s| s.get("end_time_s"))
+            .and_then(serde_json::Value::as_f64)
+            .unwrap_or(0.0);
+        match r.finish(end_s, summary_of_run.as_ref()).await {
+            Ok(stats) => say(&format!(
+                "recorded {} messages on {} channels ({:.1} MB CDR){}",
+                stats.messages,
+                stats.channels,
+                stats.bytes as f64 / 1e6,
+                if stats.dropped > 0 {
+                    format!(", {} dropped (the recorder fell behind)", stats.dropped)
+                } else {
+                    String::new()
+                }
+            )),
+            Err(e) => say(&format!("the recording did not close cleanly: {e}")),
         }
     }
     Ok(match end {
@@ -560,4 +605,30 @@ async fn run_inner(
         End::Failed => ExitCode::from(EXIT_FAILED),
         End::Stalled(_) => ExitCode::from(EXIT_STALLED),
     })
+}
+
+/// The recorder of `--record` / `--view`, subscribed to this host's bus, if either was given.
+async fn start_recorder(
+    options: vantage_record::RecordOptions,
+    bus_cfg: &vantage_bus::BusConfig,
+    run_info: serde_json::Value,
+) -> Result<Option<crate::record::UpRecorder>, RuntimeError> {
+    if !options.is_active() {
+        return Ok(None);
+    }
+    let view = options.view.clone();
+    let recorder = vantage_record::Recorder::start(options)
+        .map_err(|e| RuntimeError::config("--record/--view", e.to_string()))?;
+    if let (Some((host, _)), Some(port)) = (view, recorder.view_port()) {
+        say(&format!(
+            "live view: ws://{host}:{port} (Foxglove: Open connection → Foxglove WebSocket; layout docs/foxglove-layout.json)"
+        ));
+    }
+    let bus = vantage_bus::Bus::open(bus_cfg.clone(), "up-recorder")
+        .await
+        .map_err(|e| RuntimeError::BadMessage(e.to_string()))?;
+    let up = crate::record::UpRecorder::start(bus, recorder, run_info)
+        .await
+        .map_err(|e| RuntimeError::BadMessage(e.to_string()))?;
+    Ok(Some(up))
 }
