@@ -250,7 +250,6 @@ pub fn run(args: ExploreArgs) -> Result<()> {
         lab.finish(result.end_time_s, &summary);
     }
     drop(lab);
-    let recorded = recorder.map(|r| r.finish()).transpose()?;
     if let Some(dir) = &args.out {
         write_result_folder(dir, &summary, &result, &world)?;
     }
@@ -266,8 +265,11 @@ pub fn run(args: ExploreArgs) -> Result<()> {
             );
         }
     }
-    if let Some(stats) = &recorded {
-        eprintln!("{}", record::describe(stats, args.record.as_deref()));
+    // Closed after the result folder is written: a recording that fails to close loses nothing
+    // else.
+    if let Some(r) = recorder {
+        let stats = r.finish()?;
+        eprintln!("{}", record::describe(&stats, args.record.as_deref()));
     }
     Ok(())
 }

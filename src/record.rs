@@ -141,8 +141,15 @@ impl<'a> LabRecorder<'a> {
                 );
             }
         }
-        if self.last_known != Some(p.known_cells) || p.done {
-            self.last_known = Some(p.known_cells);
+        // Every change of the map (walls seen outside the explorable area too): its known cells.
+        let known_all = p
+            .map
+            .cells()
+            .iter()
+            .filter(|c| **c != Cell::Unknown)
+            .count();
+        if self.last_known != Some(known_all) || p.done {
+            self.last_known = Some(known_all);
             r.log(topics::MAP, t, &ros_grid(p.map, t));
             r.log(
                 topics::EXPLORED_FRACTION,

@@ -76,6 +76,13 @@ impl Canvas {
 
     /// A line of `width` pixels; `dash` > 0 draws `dash` on, `dash` off.
     fn line(&mut self, a: (f64, f64), b: (f64, f64), width: f64, c: Rgb, dash: f64) {
+        // A segment far off the canvas (a pose a glitch put kilometres away) is not walked.
+        let far = 4.0 * (self.width + self.height) as f64;
+        let off =
+            |p: (f64, f64)| p.0.is_nan() || p.1.is_nan() || p.0.abs() > far || p.1.abs() > far;
+        if off(a) || off(b) {
+            return;
+        }
         let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
         let steps = (len * 2.0).ceil().max(1.0) as usize;
         for i in 0..=steps {
@@ -329,7 +336,7 @@ fn draw_scale_bar(canvas: &mut Canvas, m_per_px: f64, map_w: usize, map_h: usize
         .into_iter()
         .rfind(|m| *m <= map_w_m / 5.0)
         .unwrap_or(0.1);
-    let len = (bar_m / m_per_px).round();
+    let len = (bar_m / m_per_px).round().clamp(1.0, map_w.max(1) as f64);
     let (x0, y0) = (8.0, map_h as f64 - 10.0);
     // A white backing so the bar reads on any map.
     for x in 4..(len as i64 + 40) {

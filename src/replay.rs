@@ -101,6 +101,13 @@ impl Gathered {
                 .and_then(|o| {
                     let p = vantage_ros2::convert::planar_pose(&o.pose.pose)
                         .ok_or("a pose that is not finite")?;
+                    // A robot's odometry is in `odom`: into the map frame through SLAM's latest
+                    // `map → odom`, where the recording has one.
+                    let in_odom = o.header.frame_id.trim_start_matches('/') == "odom";
+                    let p = match self.map_from_odom {
+                        Some(m) if in_odom => m * p,
+                        _ => p,
+                    };
                     self.odom.push((t, p));
                     Ok(())
                 })
@@ -185,19 +192,29 @@ impl Gathered {
         }
     }
 
-    /// The robot's poses over time: odometry if recorded, else the transforms.
+    /// The robot's poses over time in the map frame: the transforms (`map → base_*`, directly or
+    /// through `odom`) if recorded, else odometry (through `map → odom` where known).
     fn poses(&self) -> &[(f64, Isometry2<f64>)] {
-        if self.odom.is_empty() {
-            &self.tf
-        } else {
+        if self.tf.is_empty() {
             &self.odom
+        } else {
+            &self.tf
         }
     }
 }
 
+/// The most cells a replayed map may have (a 400 m × 400 m floor at 0.05 m).
+const MAX_MAP_CELLS: usize = 64_000_000;
+
 /// A core grid of a recorded `nav_msgs/OccupancyGrid` (the core's occupancy rule: ≥ 65 occupied).
 fn decode_grid(data: &[u8], t: f64) -> Result<OccupancyGrid, String> {
     let m = vantage_ros2::decode::<ros::OccupancyGrid>(data).map_err(|e| e.to_string())?;
+    if m.data.len() > MAX_MAP_CELLS {
+        return Err(format!(
+            "a map of {} cells (at most {MAX_MAP_CELLS})",
+            m.data.len()
+        ));
+    }
     let wire = vantage_ros2::convert::wire_map(&m, t)?;
     if wire.info.map_from_grid.rotation.angle().abs() > 1e-9 {
         return Err(format!(
@@ -247,10 +264,19 @@ fn known_inside(map: &OccupancyGrid, mask: &OccupancyGrid) -> usize {
     n
 }
 
-/// The pose at `t` (the last one at or before it, else the first).
+/// A scan is fused only with a pose at most this far from it in time, seconds.
+const MAX_POSE_GAP_S: f64 = 0.25;
+
+/// The pose nearest in time to `t`, if one is within [`MAX_POSE_GAP_S`].
 fn pose_at(poses: &[(f64, Isometry2<f64>)], t: f64) -> Option<Isometry2<f64>> {
     let i = poses.partition_point(|p| p.0 <= t);
-    poses.get(i.saturating_sub(1)).map(|p| p.1)
+    [i.checked_sub(1), Some(i)]
+        .into_iter()
+        .flatten()
+        .filter_map(|j| poses.get(j))
+        .filter(|p| (p.0 - t).abs() <= MAX_POSE_GAP_S)
+        .min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs()))
+        .map(|p| p.1)
 }
 
 /// Fuses the recording's scans into a map (second pass), for a recording without one.
@@ -281,14 +307,17 @@ fn fuse_scans(args: &ReplayArgs, g: &mut Gathered) -> Result<()> {
         hi = hi.sup(&p.translation.vector);
     }
     let (lo, hi) = (lo.add_scalar(-reach), hi.add_scalar(reach));
-    let size = ((hi - lo) / args.resolution).map(|v| v.ceil() as usize + 1);
-    if size.x * size.y > 64_000_000 {
+    let cells = ((hi - lo) / args.resolution).map(|v| v.ceil() + 1.0);
+    let n = cells.x * cells.y;
+    if n.is_nan() || n > MAX_MAP_CELLS as f64 {
         bail!(
-            "a map fused from these scans would be {}×{} cells: the poses span too far",
-            size.x,
-            size.y
+            "a map fused from these scans would be {:.0}×{:.0} cells at {} m: the poses span too far",
+            cells.x,
+            cells.y,
+            args.resolution
         );
     }
+    let size = cells.map(|v| v as usize);
     let mut map = OccupancyGrid::new(
         size.x,
         size.y,
@@ -333,7 +362,7 @@ fn fuse_scans(args: &ReplayArgs, g: &mut Gathered) -> Result<()> {
     if bad > 0 {
         g.bad(
             &args.scan_topic,
-            format!("{bad} scans undecodable or before the first pose"),
+            format!("{bad} scans undecodable or without a pose within {MAX_POSE_GAP_S} s"),
         );
     }
     g.series = series;

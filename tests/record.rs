@@ -266,7 +266,7 @@ fn next_op(ws: &mut tungstenite::WebSocket<std::net::TcpStream>, op: &str) -> se
 #[test]
 fn the_live_view_speaks_foxglove_websocket_and_streams_map_and_pose() {
     let started = Instant::now();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_vantage"))
+    let child = Command::new(env!("CARGO_BIN_EXE_vantage"))
         .args([
             "explore",
             "--world",
@@ -285,7 +285,8 @@ fn the_live_view_speaks_foxglove_websocket_and_streams_map_and_pose() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("vantage explore --view");
-    let mut stderr = BufReader::new(child.stderr.take().expect("stderr"));
+    let mut child = KillOnDrop(child);
+    let mut stderr = BufReader::new(child.0.stderr.take().expect("stderr"));
     let mut line = String::new();
     let port: u16 = loop {
         line.clear();
@@ -355,14 +356,24 @@ fn the_live_view_speaks_foxglove_websocket_and_streams_map_and_pose() {
             }
         }
     }
+    // The stated time: map and pose reach a viewer within 60 s of the command's start (on an idle
+    // machine, within a second).
     let waited = started.elapsed();
     assert!(
-        waited < Duration::from_secs(30),
+        waited < Duration::from_secs(60),
         "map and pose after {waited:?}"
     );
     let _ = ws.close(None);
-    let _ = child.kill();
-    let _ = child.wait();
+}
+
+/// Kills the paced episode when the test ends, passing or not.
+struct KillOnDrop(std::process::Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
 }
 
 #[test]
@@ -425,4 +436,72 @@ fn the_foxglove_layout_shows_only_channels_the_recorder_writes() {
     placed.sort();
     configured.sort();
     assert_eq!(placed, configured);
+}
+
+#[test]
+fn a_robots_rosbag2_recording_replays_from_its_scans_or_from_its_slam_map() {
+    let dir = scratch("robot-bag");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/mcap_reader/write_robot_bag.py");
+    for mode in ["scan", "map"] {
+        let bag = dir.join(format!("{mode}.mcap"));
+        let o = Command::new(python::peer_python())
+            .arg(&script)
+            .arg(&bag)
+            .arg(mode)
+            .output()
+            .expect("write the bag");
+        ok(&o, "write_robot_bag.py");
+        let out = dir.join(mode);
+        let o = vantage(&[
+            "replay",
+            bag.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ]);
+        ok(&o, "replay of a robot's bag");
+        let m = json_file(&out.join("metrics.json"));
+        let s = &m["summary"];
+        // The robot's clock is Unix time: the run's time counts from its first message.
+        assert!(
+            (s["end_time_s"].as_f64().unwrap() - 30.0).abs() < 1e-6,
+            "{s}"
+        );
+        // 4 m along x, then 2 m along y, from odometry or from map → odom → base_footprint.
+        assert!(
+            (s["distance_m"].as_f64().unwrap() - 6.0).abs() < 1e-6,
+            "{s}"
+        );
+        assert_eq!(s["poses"], 61);
+        assert_eq!(
+            s["explorable_from"],
+            "the cells known at the end (no ground truth)"
+        );
+        assert_eq!(s["explored_fraction"], 1.0);
+        let t90 = s["time_to_90_s"]
+            .as_f64()
+            .expect("reached 90 % of the end's map");
+        assert!(t90 > 0.0 && t90 <= 30.0, "{s}");
+        assert!(s["undecodable"].as_object().unwrap().is_empty(), "{s}");
+        let first = &m["trajectory_m"][0];
+        let area = s["known_area_m2"].as_f64().unwrap();
+        if mode == "scan" {
+            assert_eq!(s["map_fused_from_scans"], true);
+            assert_eq!(s["maps"], 0);
+            assert_eq!(s["scans"], 61);
+            // The 6 m × 4 m room, seen from inside with a 3.5 m lidar: most of it, not more
+            // (the walls' cells and a cell of slack around).
+            assert!(area > 18.0 && area < 6.4 * 4.4, "known {area} m²");
+            assert!((first[1].as_f64().unwrap() - 1.0).abs() < 1e-9, "{first}");
+        } else {
+            assert_eq!(s["map_fused_from_scans"], false);
+            assert_eq!(s["maps"], 16);
+            // The SLAM map's frame: odometry shifted by map → odom (0.5, 0.25).
+            assert!((first[1].as_f64().unwrap() - 1.5).abs() < 1e-9, "{first}");
+            assert!((first[2].as_f64().unwrap() - 1.25).abs() < 1e-9, "{first}");
+            assert!(area > 20.0 && area < 6.2 * 4.2, "known {area} m²");
+        }
+        assert!(out.join("map.png").is_file());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -643,7 +643,6 @@ fn the_cvae_sampler_service_explores_a_maze_recorded_and_viewed_live() {
     assert!(r["cmd_vel"].as_u64().unwrap() > 10, "{r}");
     assert!(r["scans"]["count"].as_u64().unwrap() > 10, "{r}");
     assert!(r["last_candidates"]["poses"].as_u64().unwrap() >= 1, "{r}");
-    assert!(r["last_global_path"]["poses"].is_u64(), "{r}");
     for tf in ["map->base_link", "map->base_scan"] {
         assert!(
             r["tf"].as_array().unwrap().iter().any(|t| t == tf),

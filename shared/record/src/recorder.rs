@@ -27,7 +27,7 @@ const CHUNK_BYTES: u64 = 1 << 20;
 /// Where the recorder sends what it is given.
 #[derive(Debug, Clone, Default)]
 pub struct RecordOptions {
-    /// The MCAP file to write (created or replaced; its folder must exist).
+    /// The MCAP file to write (created, or replaced; its folder must exist).
     pub mcap: Option<PathBuf>,
     /// The Foxglove WebSocket server's address: host and port (port 0 picks a free one).
     pub view: Option<(String, u16)>,
@@ -171,8 +171,17 @@ impl Recorder {
         };
         let len = entry.cdr.len() as u64;
         if self.lossless {
-            // Waits for room (the writer's byte count saturates at 0: nothing to keep here).
-            let _ = tx.send(entry);
+            // Waits for room: in bytes (while anything is queued), then in messages.
+            while self.queued_bytes.load(Ordering::Relaxed) > 0
+                && self.queued_bytes.load(Ordering::Relaxed) + len > MAX_QUEUED_BYTES
+                && !self.thread.as_ref().is_some_and(JoinHandle::is_finished)
+            {
+                std::thread::sleep(std::time::Duration::from_millis(1));
+            }
+            self.queued_bytes.fetch_add(len, Ordering::Relaxed);
+            if tx.send(entry).is_err() {
+                self.queued_bytes.fetch_sub(len, Ordering::Relaxed);
+            }
             return;
         }
         if self.queued_bytes.load(Ordering::Relaxed) + len > MAX_QUEUED_BYTES {
@@ -260,24 +269,7 @@ struct Sinks {
 impl Sinks {
     fn open(options: &RecordOptions) -> Result<Self, RecordError> {
         let context = Context::new();
-        let mcap = match &options.mcap {
-            Some(path) => {
-                let shown = path.display().to_string();
-                let write = McapWriteOptions::new()
-                    .profile("ros2")
-                    .compression(Some(McapCompression::Lz4))
-                    .chunk_size(Some(CHUNK_BYTES));
-                let handle = context
-                    .mcap_writer_with_options(write)
-                    .create_new_buffered_file(path)
-                    .map_err(|e| RecordError::Mcap {
-                        path: shown.clone(),
-                        why: e.to_string(),
-                    })?;
-                Some((shown, handle))
-            }
-            None => None,
-        };
+        // The server first: a port that cannot be bound leaves no empty file behind.
         let (view, view_port) = match &options.view {
             Some((host, port)) => {
                 let handle = context
@@ -293,6 +285,26 @@ impl Sinks {
                 (Some(handle), Some(port))
             }
             None => (None, None),
+        };
+        let mcap = match &options.mcap {
+            Some(path) => {
+                let shown = path.display().to_string();
+                let failed = |why: String| RecordError::Mcap {
+                    path: shown.clone(),
+                    why,
+                };
+                let file = std::fs::File::create(path).map_err(|e| failed(e.to_string()))?;
+                let write = McapWriteOptions::new()
+                    .profile("ros2")
+                    .compression(Some(McapCompression::Lz4))
+                    .chunk_size(Some(CHUNK_BYTES));
+                let handle = context
+                    .mcap_writer_with_options(write)
+                    .create(std::io::BufWriter::new(file))
+                    .map_err(|e| failed(e.to_string()))?;
+                Some((shown, handle))
+            }
+            None => None,
         };
         Ok(Self {
             context,
@@ -451,6 +463,21 @@ mod tests {
             read_messages(&path, |_| {}),
             Err(crate::replay::ReplayError::NotMcap { .. })
         ));
+        std::fs::remove_file(&path).ok();
+    }
+
+    #[test]
+    fn an_existing_file_is_replaced() {
+        let path = temp("replace");
+        std::fs::write(&path, b"an older recording").expect("write");
+        let r = Recorder::start(RecordOptions {
+            mcap: Some(path.clone()),
+            ..Default::default()
+        })
+        .expect("start over an existing file");
+        r.log_text("/vantage/status", 0.0, "{}".into());
+        assert_eq!(r.finish().expect("finish").messages, 1);
+        assert_eq!(read_messages(&path, |_| {}).expect("read").messages, 1);
         std::fs::remove_file(&path).ok();
     }
 

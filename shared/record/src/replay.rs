@@ -1,6 +1,8 @@
 //! Reading a recording back: every message of an MCAP file in file order, with its channel's
-//! topic and schema, streamed (a file of any size in bounded memory). A file cut short (a run
-//! killed mid-way) yields every message up to its last whole chunk, then says where it ended.
+//! topic and schema, streamed (a file of any size in bounded memory). Chunks may be lz4 (ours) or
+//! zstd (rosbag2's default). A file cut short (a run killed mid-way) yields every message it still
+//! holds, then says where it ended; any other damage (a bad record, an unknown compression) is an
+//! error naming it.
 
 use std::collections::HashMap;
 use std::fs::File;
@@ -9,6 +11,7 @@ use std::path::Path;
 
 use mcap::records::Record;
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use mcap::McapError;
 
 /// One recorded message.
 #[derive(Debug, Clone, Copy)]
@@ -78,10 +81,11 @@ pub fn read_messages(
         let event = match event {
             Ok(e) => e,
             Err(e) => {
-                if records == 0 {
+                let ended = matches!(e, McapError::UnexpectedEof | McapError::UnexpectedEoc);
+                if records == 0 || !ended {
                     return Err(ReplayError::NotMcap {
                         path: shown,
-                        why: e.to_string(),
+                        why: format!("{e} (after {records} records)"),
                     });
                 }
                 summary.cut_short = Some(e.to_string());

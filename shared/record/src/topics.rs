@@ -6,7 +6,8 @@ pub const MAP: &str = "/map";
 pub const ODOM: &str = "/odom";
 /// `sensor_msgs/msg/LaserScan`: the scan, in the sensor's frame.
 pub const SCAN: &str = "/scan";
-/// `tf2_msgs/msg/TFMessage`: `map → base_link` (and `base_link → base_scan`).
+/// `tf2_msgs/msg/TFMessage`: `map → base_link` (and, at run time, `map → base_scan` from each
+/// scan's sensor pose).
 pub const TF: &str = "/tf";
 /// `geometry_msgs/msg/TwistStamped`: the velocity command (body frame).
 pub const CMD_VEL: &str = "/cmd_vel";
