@@ -50,17 +50,7 @@ pub fn start(record: Option<PathBuf>, view: Option<&str>) -> Result<Option<Recor
 /// One line on what a recording took in.
 pub fn describe(stats: &RecordStats, file: Option<&std::path::Path>) -> String {
     let place = file.map_or_else(|| "the live view".to_string(), |f| f.display().to_string());
-    format!(
-        "recorded {} messages on {} channels ({:.1} MB CDR) to {place}{}",
-        stats.messages,
-        stats.channels,
-        stats.bytes as f64 / 1e6,
-        if stats.dropped > 0 {
-            format!(", {} dropped (the recorder fell behind)", stats.dropped)
-        } else {
-            String::new()
-        }
-    )
+    format!("recorded {stats} to {place}")
 }
 
 /// Turns the episode's observer calls into recorded messages.

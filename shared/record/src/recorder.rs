@@ -87,6 +87,23 @@ pub struct RecordStats {
     pub channels: usize,
 }
 
+impl std::fmt::Display for RecordStats {
+    /// `N messages on C channels (X MB CDR)`, and the dropped count when there were drops.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} messages on {} channels ({:.1} MB CDR)",
+            self.messages,
+            self.channels,
+            self.bytes as f64 / 1e6
+        )?;
+        if self.dropped > 0 {
+            write!(f, ", {} dropped (the recorder fell behind)", self.dropped)?;
+        }
+        Ok(())
+    }
+}
+
 /// One encoded message on its way to the recorder thread.
 struct Entry {
     topic: &'static str,
@@ -406,6 +423,11 @@ mod tests {
         r.log_text("/vantage/status", 2.5, "{\"ok\":true}".into());
         let stats = r.finish().expect("finish");
         assert_eq!((stats.messages, stats.dropped, stats.channels), (6, 0, 2));
+        assert!(
+            stats.to_string().starts_with("6 messages on 2 channels ("),
+            "{stats}"
+        );
+        assert!(!stats.to_string().contains("dropped"));
         let mut seen = Vec::new();
         let summary = read_messages(&path, |m| {
             seen.push((

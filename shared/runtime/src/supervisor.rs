@@ -585,17 +585,7 @@ async fn run_inner(
             .and_then(serde_json::Value::as_f64)
             .unwrap_or(0.0);
         match r.finish(end_s, summary_of_run.as_ref()).await {
-            Ok(stats) => say(&format!(
-                "recorded {} messages on {} channels ({:.1} MB CDR){}",
-                stats.messages,
-                stats.channels,
-                stats.bytes as f64 / 1e6,
-                if stats.dropped > 0 {
-                    format!(", {} dropped (the recorder fell behind)", stats.dropped)
-                } else {
-                    String::new()
-                }
-            )),
+            Ok(stats) => say(&format!("recorded {stats}")),
             Err(e) => say(&format!("the recording did not close cleanly: {e}")),
         }
     }
