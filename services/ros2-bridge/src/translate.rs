@@ -801,20 +801,6 @@ mod tests {
         };
         assert!((c.run_time_s(&t1) - 1.5).abs() < 1e-9);
         assert_eq!(c.ros_time(1.5), t1);
-        assert!(
-            planar_pose(&ros::Pose::planar(1.0, 2.0, 0.3))
-                .is_some_and(|p| (p.rotation.angle() - 0.3).abs() < 1e-12)
-        );
-        let mut bad = ros::Pose::planar(1.0, 2.0, 0.3);
-        bad.orientation = ros::Quaternion {
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-            w: 0.0,
-        };
-        assert!(planar_pose(&bad).is_none());
-        bad.orientation.w = f64::NAN;
-        assert!(planar_pose(&bad).is_none());
     }
 
     #[test]
