@@ -8,12 +8,30 @@ use std::process::Command;
 
 /// The Python of the peer: `VANTAGE_ROS2_PEER_PYTHON`, else a venv made (once) under the target
 /// folder with the pinned requirements.
+///
+/// Tests run in parallel threads and test binaries may run side by side, so the venv is made under
+/// a lock held across both: one maker, and every other caller waits for it and then finds it ready
+/// (two makers once raced, one deleting the venv the other was filling).
 pub fn peer_python() -> PathBuf {
     if let Ok(p) = std::env::var("VANTAGE_ROS2_PEER_PYTHON") {
         return PathBuf::from(p);
     }
+    static MADE: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    MADE.get_or_init(|| {
+        let tmp = Path::new(env!("CARGO_TARGET_TMPDIR"));
+        std::fs::create_dir_all(tmp).expect("the target's tmp folder");
+        let lock = std::fs::File::create(tmp.join("ros2-peer-venv.lock")).expect("venv lock file");
+        lock.lock().expect("lock the venv lock file");
+        let python = make_peer_venv(&tmp.join("ros2-peer-venv"));
+        drop(lock);
+        python
+    })
+    .clone()
+}
+
+/// Makes (or finds ready) the venv at `venv` with the pinned requirements; the caller holds the lock.
+fn make_peer_venv(venv: &Path) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("ros2-peer-venv");
     let python = venv.join("bin/python");
     let ready = venv.join("ready");
     let requirements = root.join("tests/ros2_peer/requirements.txt");
@@ -35,9 +53,9 @@ pub fn peer_python() -> PathBuf {
             requirements.display()
         );
     };
-    let _ = std::fs::remove_dir_all(&venv);
+    let _ = std::fs::remove_dir_all(venv);
     run(
-        Command::new("python3").args(["-m", "venv"]).arg(&venv),
+        Command::new("python3").args(["-m", "venv"]).arg(venv),
         "python3 -m venv",
     );
     run(
