@@ -14,8 +14,10 @@
 
 use serde::Deserialize;
 use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
-use vantage_core::footprint::{body_radius_vox, disc_sweep_clear, free_space, planning_radius_vox};
-use vantage_core::global::{plan_drive, plan_drive_to, GlobalParams, HOME_SLACK_CELLS};
+use vantage_core::footprint::{body_radius_vox, disc_sweep_clear, planning_radius_vox};
+use vantage_core::global::{
+    plan_drive_in_known, plan_drive_to_in_known, GlobalParams, HOME_SLACK_CELLS,
+};
 use vantage_core::motion::RobotProfile;
 use vantage_core::sim::SegmentCheck;
 use vantage_core::{GridPose, OccupancyGrid};
@@ -38,7 +40,8 @@ pub struct Frontier {
 }
 
 /// Path poses (map frame) to a frontier for a robot of `profile` at `pose` on `map` (the core's
-/// [`plan_drive`] on the configuration space of the robot's body, and
+/// [`plan_drive_in_known`]: `plan_drive` on the configuration space of the robot's body, on the
+/// known part of the map, and
 /// [`vantage_core::global::GlobalPath::legs`]), or `None` when none is left.
 pub fn frontier_path(
     map: &OccupancyGrid,
@@ -47,8 +50,7 @@ pub fn frontier_path(
     profile: &RobotProfile,
 ) -> Option<Vec<nalgebra::Isometry2<f64>>> {
     let radius = planning_radius_vox(profile, map.resolution_m());
-    let fs = free_space(map, radius, Some(pose.position));
-    let path = plan_drive(map, &fs, radius, pose, params, SegmentCheck::ExactTraversal)?;
+    let path = plan_drive_in_known(map, radius, pose, params, SegmentCheck::ExactTraversal)?;
     Some(
         path.legs()
             .iter()
@@ -58,7 +60,7 @@ pub fn frontier_path(
 }
 
 /// Path poses (map frame) from `pose` to the map-frame pose `goal` through the configuration space
-/// of a robot of `profile` on `map` (the core's [`plan_drive_to`]), or `None` when it cannot be
+/// of a robot of `profile` on `map` (the core's [`plan_drive_to_in_known`]), or `None` when it cannot be
 /// reached.
 pub fn home_path(
     map: &OccupancyGrid,
@@ -67,13 +69,19 @@ pub fn home_path(
     profile: &RobotProfile,
 ) -> Option<Vec<nalgebra::Isometry2<f64>>> {
     let radius = planning_radius_vox(profile, map.resolution_m());
-    let fs = free_space(map, radius, Some(pose.position));
     let goal = map.grid_pose_from_map(goal);
     // A start beside a wall (a dock) lies in the wall's inflation, outside the configuration
     // space: the path may end anywhere within the inflation of it, and a last straight hop takes
     // the body to the start itself where it sweeps only known free cells (the robot stood there).
     let slack = (radius + 1.0).ceil().max(HOME_SLACK_CELLS as f64) as i64;
-    let path = plan_drive_to(&fs, pose, &goal, slack, SegmentCheck::ExactTraversal)?;
+    let path = plan_drive_to_in_known(
+        map,
+        radius,
+        pose,
+        &goal,
+        slack,
+        SegmentCheck::ExactTraversal,
+    )?;
     let mut legs = path.legs();
     let last = legs.last().map_or(pose.position, |l| l.position);
     let body = body_radius_vox(profile, map.resolution_m());

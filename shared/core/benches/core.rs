@@ -2,7 +2,8 @@
 //! one ray-cast gain, one Uniform planning step at N = 1, 10, 50, one whole Uniform N = 10 episode;
 //! and the mapper's work per scan: fusing one 360-beam LDS-01 scan (3.5 m) by the exact rule and by
 //! log-odds, at 0.2 m and on the same maze at 0.05 m (1000² cells), and coarsening that 0.05 m map
-//! to 0.2 m. Run with `cargo bench --workspace --bench core`; numbers are in docs/performance.md.
+//! to 0.2 m; a TurtleBot3 Burger's global plan on building maps of 1000² to 10000² cells. Run with
+//! `cargo bench --workspace --bench core`; numbers are in docs/performance.md.
 
 // criterion's macros generate undocumented items.
 #![allow(missing_docs)]
@@ -156,5 +157,67 @@ fn footprint(
     group.finish();
 }
 
+/// A building at 0.05 m of `n × n` cells of which the robot has seen the `known × known` cells
+/// around the middle: rooms of 1 m (20 cells) with 0.6 m doors and walls one cell thick, a few
+/// one-cell holes in them (a scan map's broken walls). Unknown elsewhere.
+fn building(n: usize, known: usize) -> (OccupancyGrid, nalgebra::Point2<f64>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut g = OccupancyGrid::new(n, n, 0.05, nalgebra::Point2::origin(), Cell::Unknown);
+    let lo = (n - known) / 2;
+    for x in lo..lo + known {
+        for y in lo..lo + known {
+            let (rx, ry) = (x % 20, y % 20);
+            let door = (6..18).contains(&rx) || (6..18).contains(&ry);
+            let wall = (rx == 0 || ry == 0) && !door && rand::Rng::gen_range(&mut rng, 0..50) > 0;
+            g.set(x, y, if wall { Cell::Occupied } else { Cell::Free });
+        }
+    }
+    let mid = (n / 2) as f64 + 10.0 - ((n / 2) % 20) as f64;
+    (g, nalgebra::Point2::new(mid + 0.3, mid - 0.2))
+}
+
+/// A global plan (the frontier nearest by path and the way there) for a TurtleBot3 Burger on
+/// building maps of 1000², 4000² and 10000² cells at 0.05 m (50 m to 500 m a side) of which a
+/// 30 m × 30 m part is explored; and on a 4000² map explored but for a band, where the known part
+/// is the map. On the known part ([`plan_drive_in_known`]) and, where it fits in a bench run, on
+/// the whole map (configuration space of the map + [`plan_drive`], what a global plan cost before).
+fn global_plan(c: &mut Criterion) {
+    use vantage_core::footprint::{free_space, planning_radius_vox};
+    use vantage_core::global::{plan_drive, plan_drive_in_known, GlobalParams};
+    use vantage_core::GridPose;
+    let burger = RobotProfile::turtlebot3_burger();
+    let r = planning_radius_vox(&burger, 0.05);
+    let params = GlobalParams::default();
+    let check = SegmentCheck::ExactTraversal;
+    let mut group = c.benchmark_group("global_plan_burger");
+    group.sample_size(10);
+    for (name, n, known, whole_too) in [
+        ("1000x1000_600_known", 1000, 600, true),
+        ("4000x4000_600_known", 4000, 600, true),
+        ("10000x10000_600_known", 10000, 600, false),
+        ("4000x4000_3600_known", 4000, 3600, false),
+    ] {
+        let (map, p) = building(n, known);
+        let pose = GridPose::new(p, 0.0);
+        assert!(
+            plan_drive_in_known(&map, r, &pose, &params, check).is_some(),
+            "{name}: a frontier is reachable"
+        );
+        group.bench_function(format!("known_part/{name}"), |b| {
+            b.iter(|| plan_drive_in_known(black_box(&map), r, &pose, &params, check))
+        });
+        if whole_too {
+            group.bench_function(format!("whole_map/{name}"), |b| {
+                b.iter(|| {
+                    let fs = free_space(black_box(&map), r, Some(p));
+                    plan_drive(&map, &fs, r, &pose, &params, check)
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
 criterion_group!(core, benches);
-criterion_main!(core);
+criterion_group!(large_maps, global_plan);
+criterion_main!(core, large_maps);

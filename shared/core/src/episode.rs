@@ -9,7 +9,7 @@
 use crate::encoding::LocalMap;
 use crate::footprint::{body_radius_vox, free_space, local_free_space, planning_radius_vox};
 use crate::frontier::{is_local_minimum, ReachableFrom};
-use crate::global::{plan_drive, plan_teleport, GlobalParams};
+use crate::global::{plan_drive_in_known, plan_teleport, GlobalParams};
 use crate::grid::{Cell, GridPose, OccupancyGrid};
 use crate::motion::{MotionModel, RobotProfile};
 use crate::planner::{LocalPlan, LocalPlanner, PlanContext, RaycastGain};
@@ -758,10 +758,9 @@ impl Runner {
                 });
             }
             GlobalMove::Drive => {
-                let fs = free_space_of(robot, config);
-                let Some(path) = plan_drive(
+                // On the known part of the map only: the cost of the explored area, not the map.
+                let Some(path) = plan_drive_in_known(
                     &robot.observed,
-                    &fs,
                     planning_radius_vox(&config.robot, robot.observed.resolution_m()),
                     &robot.pose,
                     &config.global,

@@ -67,7 +67,10 @@ pub(crate) fn grow(
     let far = reach + 1;
     // Per cell: columns (x) to the nearest set cell in the same row (y), capped at `far`. Both
     // passes walk x outermost so that the inner loop over y is contiguous.
-    let mut along_x = vec![far; nx * ny];
+    // u32: half the memory of i64 (fresh pages are much of the cost on a big map); `far` is at
+    // most the grid's side plus two.
+    let far32 = far as u32;
+    let mut along_x = vec![far32; nx * ny];
     let mut last: Vec<i64> = vec![if outside_set { -1 } else { i64::MIN / 2 }; ny];
     for x in 0..nx {
         let row = x * ny;
@@ -75,7 +78,7 @@ pub(crate) fn grow(
             if mask[row + y] {
                 last[y] = x as i64;
             }
-            along_x[row + y] = (x as i64).saturating_sub(last[y]).min(far);
+            along_x[row + y] = (x as i64).saturating_sub(last[y]).min(far) as u32;
         }
     }
     let mut next: Vec<i64> = vec![if outside_set { nx as i64 } else { i64::MAX / 2 }; ny];
@@ -85,14 +88,28 @@ pub(crate) fn grow(
             if mask[row + y] {
                 next[y] = x as i64;
             }
-            let d = next[y].saturating_sub(x as i64).min(far);
+            let d = next[y].saturating_sub(x as i64).min(far) as u32;
             along_x[row + y] = along_x[row + y].min(d);
         }
     }
+    // The test per row offset dy, "a set cell k columns away touches": the gap between the squares
+    // grows with k, so it holds for k = 0 ..= k_max[dy] (−1: for no k). A table, not a square root
+    // per read.
+    let k_max: Vec<i64> = (-reach..=reach)
+        .map(|dy| {
+            (0..far)
+                .take_while(|&k| {
+                    k == 0 && dy == 0 || square_gap(k, dy) < radius_vox - TOUCH_TOLERANCE_VOX
+                })
+                .last()
+                .unwrap_or(-1)
+        })
+        .collect();
     let mut out = vec![false; nx * ny];
     for x in 0..nx {
+        let col = &along_x[x * ny..(x + 1) * ny];
         for y in 0..ny {
-            out[x * ny + y] = (-reach..=reach).any(|dy| {
+            out[x * ny + y] = (-reach..=reach).zip(&k_max).any(|(dy, &k_max)| {
                 let row = y as i64 + dy;
                 let k = if row < 0 || row >= ny as i64 {
                     if !outside_set {
@@ -100,10 +117,9 @@ pub(crate) fn grow(
                     }
                     0
                 } else {
-                    along_x[x * ny + row as usize]
+                    i64::from(col[row as usize])
                 };
-                k < far
-                    && (k == 0 && dy == 0 || square_gap(k, dy) < radius_vox - TOUCH_TOLERANCE_VOX)
+                k <= k_max
             });
         }
     }

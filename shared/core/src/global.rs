@@ -12,7 +12,7 @@
 //! disc fits in, and a frontier behind a gap narrower than the robot is not reachable.
 
 use crate::frontier::{frontier_cells, ReachableFrom};
-use crate::grid::{Cell, GridPose, OccupancyGrid};
+use crate::grid::{Cell, CellRect, GridPose, OccupancyGrid};
 use crate::sim::{is_safe, SegmentCheck};
 use nalgebra::{Point2, Vector2};
 use rand::{Rng, RngCore};
@@ -179,7 +179,9 @@ pub fn plan_drive(
     waypoints.extend(shortcut(free_space, pose.position, &cells, check));
     let frontier_cell = (frontier_idx / ny, frontier_idx % ny);
     let last = *waypoints.last()?;
-    let facing = frontier_centroid(&frontier, frontier_cell, 8.0) - last;
+    let cell = Point2::new(frontier_cell.0 as f64, frontier_cell.1 as f64);
+    // Relative to whole cells, so the same plan on a crop of the map faces the same way exactly.
+    let facing = (cell - last) + frontier_centroid_offset(&frontier, frontier_cell, 8.0);
     let final_yaw_rad = if facing.norm() > 1e-9 {
         facing.y.atan2(facing.x).rem_euclid(TAU)
     } else {
@@ -190,6 +192,142 @@ pub fn plan_drive(
         final_yaw_rad,
         frontier_cell,
     })
+}
+
+/// [`plan_drive`] for a robot of `radius_vox` on `observed`, computed only on the part of the map
+/// that holds known cells (their bounding box and the robot's cell, grown by the disc's reach and
+/// two cells): the configuration space, the frontier search and the Dijkstra all cost the explored
+/// area, not the map. A building map of 10000² cells of which the robot has seen a few rooms plans
+/// in milliseconds (docs/performance.md).
+///
+/// The plan is [`plan_drive`]'s on the whole map: every frontier cell (unknown, next to reachable
+/// free space) and every free cell of the configuration space lies inside that box, a disc that
+/// reaches past the box overlaps unknown cells (not free either way), and the box's origin is even
+/// so cell rounding (half to even) and the search's tie-breaks are the same. The path is in the
+/// map's grid coordinates.
+pub fn plan_drive_in_known(
+    observed: &OccupancyGrid,
+    radius_vox: f64,
+    pose: &GridPose,
+    params: &GlobalParams,
+    check: SegmentCheck,
+) -> Option<GlobalPath> {
+    let window = KnownWindow::around(observed, radius_vox, pose, None)?;
+    let fs =
+        crate::footprint::free_space(&window.grid, radius_vox, Some(window.to_sub(pose.position)));
+    let sub_pose = GridPose::new(window.to_sub(pose.position), pose.yaw_rad);
+    let path = plan_drive(&window.grid, &fs, radius_vox, &sub_pose, params, check)?;
+    Some(window.path_back(path))
+}
+
+/// [`plan_drive_to`] for a robot of `radius_vox` on `observed`, on the known part of the map as
+/// [`plan_drive_in_known`] (the goal's cell, and the slack around it, are kept in the box): a path
+/// home costs the explored area, not the map.
+pub fn plan_drive_to_in_known(
+    observed: &OccupancyGrid,
+    radius_vox: f64,
+    pose: &GridPose,
+    goal: &GridPose,
+    slack_cells: i64,
+    check: SegmentCheck,
+) -> Option<GlobalPath> {
+    let window = KnownWindow::around(observed, radius_vox, pose, Some((goal, slack_cells)))?;
+    let sub = |p: &GridPose| GridPose::new(window.to_sub(p.position), p.yaw_rad);
+    let fs =
+        crate::footprint::free_space(&window.grid, radius_vox, Some(window.to_sub(pose.position)));
+    let path = plan_drive_to(&fs, &sub(pose), &sub(goal), slack_cells, check)?;
+    Some(window.path_back(path))
+}
+
+/// The known part of a map, cut out for a global plan: its cells and where they lie.
+struct KnownWindow {
+    /// The cut-out cells (map frame placement kept).
+    grid: OccupancyGrid,
+    /// Grid coordinates of the cut-out's cell (0, 0) in the map (both even).
+    offset: Vector2<f64>,
+}
+
+impl KnownWindow {
+    /// The known cells' box with the robot's cell (and a goal's cell with its slack), grown by the
+    /// reach of a disc of `radius_vox` plus two cells, its origin rounded down to even indices.
+    /// `None` when the pose or the goal is not a finite position.
+    fn around(
+        map: &OccupancyGrid,
+        radius_vox: f64,
+        pose: &GridPose,
+        goal: Option<(&GridPose, i64)>,
+    ) -> Option<Self> {
+        let (nx, ny) = (map.size_x(), map.size_y());
+        if nx == 0 || ny == 0 || !(pose.position.x.is_finite() && pose.position.y.is_finite()) {
+            return None;
+        }
+        let (rx, ry) = pose.cell(map);
+        let mut rect = map
+            .known_bounds()
+            .unwrap_or(CellRect {
+                x0: rx,
+                y0: ry,
+                w: 1,
+                h: 1,
+            })
+            .with_cell(rx, ry);
+        let cap = nx.max(ny);
+        if let Some((goal, slack)) = goal {
+            if !(goal.position.x.is_finite() && goal.position.y.is_finite()) {
+                return None;
+            }
+            let (gx, gy) = map.clamp_cell(goal.position.x, goal.position.y);
+            let slack = slack.clamp(0, cap as i64) as usize;
+            let around_goal = CellRect {
+                x0: gx,
+                y0: gy,
+                w: 1,
+                h: 1,
+            }
+            .grown(slack, nx, ny);
+            rect = rect.with_cell(around_goal.x0, around_goal.y0).with_cell(
+                around_goal.x0 + around_goal.w - 1,
+                around_goal.y0 + around_goal.h - 1,
+            );
+        }
+        let reach = if radius_vox.is_finite() && radius_vox > 0.0 {
+            (radius_vox + 1.0).ceil().min(cap as f64) as usize + 1
+        } else {
+            1
+        };
+        let mut rect = rect.grown(reach + 2, nx, ny);
+        // Even origin: round-half-to-even of a coordinate is then the same in both grids.
+        let (ex, ey) = (rect.x0 % 2, rect.y0 % 2);
+        rect = CellRect {
+            x0: rect.x0 - ex,
+            y0: rect.y0 - ey,
+            w: rect.w + ex,
+            h: rect.h + ey,
+        };
+        Some(Self {
+            grid: map.cropped(rect),
+            offset: Vector2::new(rect.x0 as f64, rect.y0 as f64),
+        })
+    }
+
+    /// A map grid coordinate in the cut-out's (exact: the offset is a whole number).
+    fn to_sub(&self, p: Point2<f64>) -> Point2<f64> {
+        p - self.offset
+    }
+
+    /// A path planned in the cut-out, in the map's grid coordinates.
+    fn path_back(&self, path: GlobalPath) -> GlobalPath {
+        let (ox, oy) = (self.offset.x as usize, self.offset.y as usize);
+        GlobalPath {
+            waypoints: path
+                .waypoints
+                .into_iter()
+                .map(|p| p + self.offset)
+                .collect(),
+            final_yaw_rad: path.final_yaw_rad,
+            frontier_cell: (path.frontier_cell.0 + ox, path.frontier_cell.1 + oy),
+        }
+    }
 }
 
 /// The least slack (cells, Chebyshev) around the goal's cell where a path home may end when the
@@ -476,25 +614,25 @@ fn shortcut(
     out
 }
 
-/// Mean of the frontier cells within `radius_vox` of `cell` (grid coordinates).
-fn frontier_centroid(
+/// Mean offset (voxels) from `cell` of the frontier cells within `radius_vox` of it (zero when
+/// none): the centroid of the frontier near `cell` is `cell` plus it.
+fn frontier_centroid_offset(
     frontier: &[(usize, usize)],
     cell: (usize, usize),
     radius_vox: f64,
-) -> Point2<f64> {
-    let c = Point2::new(cell.0 as f64, cell.1 as f64);
+) -> Vector2<f64> {
     let (mut sum, mut n) = (Vector2::zeros(), 0.0);
     for &(x, y) in frontier {
-        let p = Point2::new(x as f64, y as f64);
-        if (p - c).norm() <= radius_vox {
-            sum += p.coords;
+        let d = Vector2::new(x as f64 - cell.0 as f64, y as f64 - cell.1 as f64);
+        if d.norm() <= radius_vox {
+            sum += d;
             n += 1.0;
         }
     }
     if n > 0.0 {
-        Point2::from(sum / n)
+        sum / n
     } else {
-        c
+        Vector2::zeros()
     }
 }
 
@@ -781,5 +919,83 @@ mod tests {
         }
         assert!(drive(&closed, &pose, 0.0).is_some());
         assert!(drive(&closed, &pose, radius).is_none());
+    }
+
+    /// A building patch (rooms 9 cells apart, doors, walls with one-cell gaps, unknown holes) of
+    /// `w × h` cells pasted at `(ox, oy)` into an unknown `nx × ny` map.
+    fn patch_map(
+        nx: usize,
+        ny: usize,
+        ox: usize,
+        oy: usize,
+        w: usize,
+        h: usize,
+        seed: u64,
+    ) -> OccupancyGrid {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut g = OccupancyGrid::new(nx, ny, 0.05, Point2::new(-1.0, 2.0), Cell::Unknown);
+        for x in 0..w {
+            for y in 0..h {
+                let wall = (x % 9 == 0 || y % 9 == 0) && rng.gen_range(0..10) > 1;
+                let hole = rng.gen_range(0..100) < 3;
+                let c = if hole {
+                    Cell::Unknown
+                } else if wall {
+                    Cell::Occupied
+                } else {
+                    Cell::Free
+                };
+                g.set(ox + x, oy + y, c);
+            }
+        }
+        g
+    }
+
+    #[test]
+    fn planning_on_the_known_part_is_planning_on_the_whole_map() {
+        let params = GlobalParams::default();
+        let check = SegmentCheck::ExactTraversal;
+        let mut planned = 0;
+        for (seed, (ox, oy)) in [(37usize, 51usize), (40, 50), (0, 0), (83, 1)]
+            .into_iter()
+            .enumerate()
+        {
+            let g = patch_map(130, 95, ox, oy, 45, 40, seed as u64);
+            for radius in [0.0, 0.625, 1.3, 2.5] {
+                for (px, py) in [(5.5, 5.0), (14.0, 13.5), (22.3, 30.7), (40.0, 4.5)] {
+                    let position = Point2::new(ox as f64 + px, oy as f64 + py);
+                    let pose = GridPose::new(position, 0.3);
+                    let whole = crate::footprint::free_space(&g, radius, Some(position));
+                    let expected = plan_drive(&g, &whole, radius, &pose, &params, check);
+                    let got = plan_drive_in_known(&g, radius, &pose, &params, check);
+                    assert_eq!(got, expected, "seed {seed} radius {radius} at {position:?}");
+                    planned += usize::from(got.is_some());
+                    let home = GridPose::new(Point2::new(ox as f64 + 3.0, oy as f64 + 38.4), 1.0);
+                    let expected = plan_drive_to(&whole, &pose, &home, 3, check);
+                    let got = plan_drive_to_in_known(&g, radius, &pose, &home, 3, check);
+                    assert_eq!(
+                        got, expected,
+                        "home: seed {seed} radius {radius} at {position:?}"
+                    );
+                }
+            }
+        }
+        assert!(planned >= 20, "many cases find a frontier: {planned} of 64");
+        // A goal outside the map, or a pose that is not a number: no path, as on the whole map.
+        let g = patch_map(60, 60, 11, 7, 30, 30, 9);
+        let pose = GridPose::new(Point2::new(20.0, 20.0), 0.0);
+        let out = GridPose::new(Point2::new(75.0, 20.0), 0.0);
+        assert_eq!(
+            plan_drive_to_in_known(&g, 0.625, &pose, &out, 3, check),
+            None
+        );
+        let nan = GridPose::new(Point2::new(f64::NAN, 20.0), 0.0);
+        assert_eq!(plan_drive_in_known(&g, 0.625, &nan, &params, check), None);
+        // A map with nothing known but the robot's own cell: no frontier reachable, no panic.
+        let blank = OccupancyGrid::new(20, 20, 0.05, Point2::origin(), Cell::Unknown);
+        assert_eq!(
+            plan_drive_in_known(&blank, 0.625, &pose, &params, check),
+            None
+        );
     }
 }

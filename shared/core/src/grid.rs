@@ -64,6 +64,49 @@ pub struct CellCounts {
     pub unknown: usize,
 }
 
+/// A rectangle of grid cells: columns `x0 .. x0 + w`, rows `y0 .. y0 + h` (cell indices).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CellRect {
+    /// First column.
+    pub x0: usize,
+    /// First row.
+    pub y0: usize,
+    /// Number of columns.
+    pub w: usize,
+    /// Number of rows.
+    pub h: usize,
+}
+
+impl CellRect {
+    /// The rectangle grown by `margin` cells on every side, clipped to a `nx × ny` grid.
+    pub fn grown(&self, margin: usize, nx: usize, ny: usize) -> Self {
+        let x0 = self.x0.saturating_sub(margin);
+        let y0 = self.y0.saturating_sub(margin);
+        let x1 = (self.x0 + self.w + margin).min(nx);
+        let y1 = (self.y0 + self.h + margin).min(ny);
+        Self {
+            x0,
+            y0,
+            w: x1.saturating_sub(x0),
+            h: y1.saturating_sub(y0),
+        }
+    }
+
+    /// The smallest rectangle holding this one and cell `(x, y)`.
+    pub fn with_cell(&self, x: usize, y: usize) -> Self {
+        let x0 = self.x0.min(x);
+        let y0 = self.y0.min(y);
+        let x1 = (self.x0 + self.w).max(x + 1);
+        let y1 = (self.y0 + self.h).max(y + 1);
+        Self {
+            x0,
+            y0,
+            w: x1 - x0,
+            h: y1 - y0,
+        }
+    }
+}
+
 /// A 2-D occupancy grid with a metric placement.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct OccupancyGrid {
@@ -273,6 +316,66 @@ impl OccupancyGrid {
         out
     }
 
+    /// The smallest rectangle of cells holding every known (free or occupied) cell; `None` when
+    /// every cell is unknown. One read of each cell, a whole column at a time.
+    pub fn known_bounds(&self) -> Option<CellRect> {
+        let ny = self.size_y;
+        let known = |c: &Cell| *c != Cell::Unknown;
+        let column = |x: usize| &self.cells[x * ny..(x + 1) * ny];
+        // Whole chunks without an early exit inside: the compiler's vector loop, on a map that is
+        // mostly unknown.
+        let any_known = |x: usize| {
+            column(x)
+                .chunks(256)
+                .any(|ch| ch.iter().fold(false, |a, c| a | known(c)))
+        };
+        let x0 = (0..self.size_x).find(|&x| any_known(x))?;
+        let x1 = (x0..self.size_x).rev().find(|&x| any_known(x))?;
+        let (mut y0, mut y1) = (ny, 0);
+        for x in x0..=x1 {
+            let col = column(x);
+            // Only the cells outside the rows found so far can widen them.
+            if let Some(y) = col[..y0].iter().position(known) {
+                y0 = y;
+            }
+            let from = (y1 + 1).max(y0);
+            if from < ny {
+                if let Some(y) = col[from..].iter().rposition(known) {
+                    y1 = from + y;
+                }
+            }
+            y1 = y1.max(y0);
+        }
+        Some(CellRect {
+            x0,
+            y0,
+            w: x1 - x0 + 1,
+            h: y1 - y0 + 1,
+        })
+    }
+
+    /// The cells of `rect` (clipped to the grid) as a grid of their own, placed where they lie in
+    /// the map frame: cell (x, y) of the result is cell (x0 + x, y0 + y) of this one.
+    pub fn cropped(&self, rect: CellRect) -> Self {
+        let x0 = rect.x0.min(self.size_x);
+        let y0 = rect.y0.min(self.size_y);
+        let w = rect.w.min(self.size_x - x0);
+        let h = rect.h.min(self.size_y - y0);
+        let origin = self.origin_m + Vector2::new(x0 as f64, y0 as f64) * self.resolution_m;
+        let mut cells = Vec::with_capacity(w * h);
+        for x in x0..x0 + w {
+            let start = x * self.size_y + y0;
+            cells.extend_from_slice(&self.cells[start..start + h]);
+        }
+        Self {
+            size_x: w,
+            size_y: h,
+            resolution_m: self.resolution_m,
+            origin_m: origin,
+            cells,
+        }
+    }
+
     /// A grid of the same shape and placement with every cell set to `fill`.
     pub fn like(&self, fill: Cell) -> Self {
         Self::new(
@@ -379,6 +482,84 @@ impl GridPose {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn known_bounds_hold_every_known_cell_and_a_crop_keeps_cells_and_placement() {
+        let mut g = OccupancyGrid::new(9, 7, 0.05, Point2::new(1.0, -2.0), Cell::Unknown);
+        assert_eq!(g.known_bounds(), None);
+        g.set(3, 4, Cell::Free);
+        assert_eq!(
+            g.known_bounds(),
+            Some(CellRect {
+                x0: 3,
+                y0: 4,
+                w: 1,
+                h: 1
+            })
+        );
+        g.set(5, 1, Cell::Occupied);
+        g.set(4, 6, Cell::Free);
+        g.set(6, 2, Cell::Free);
+        let b = g.known_bounds().expect("known cells");
+        assert_eq!(
+            b,
+            CellRect {
+                x0: 3,
+                y0: 1,
+                w: 4,
+                h: 6
+            }
+        );
+        let c = g.cropped(b);
+        assert_eq!((c.size_x(), c.size_y()), (4, 6));
+        // Every known cell is inside the box.
+        assert_eq!(
+            (c.counts().free, c.counts().occupied),
+            (g.counts().free, g.counts().occupied)
+        );
+        for x in 0..4 {
+            for y in 0..6 {
+                assert_eq!(c.get(x, y), g.get(x + 3, y + 1));
+            }
+        }
+        // The same map-frame point is in the same cell of both.
+        let p = g.map_from_grid(Point2::new(5.0, 2.0));
+        assert!((c.grid_from_map(p) - Point2::new(2.0, 1.0)).norm() < 1e-12);
+        // Grown and clipped; a crop past the edge is clipped too.
+        let grown = b.grown(2, 9, 7);
+        assert_eq!(
+            grown,
+            CellRect {
+                x0: 1,
+                y0: 0,
+                w: 8,
+                h: 7
+            }
+        );
+        assert_eq!(
+            b.with_cell(0, 0),
+            CellRect {
+                x0: 0,
+                y0: 0,
+                w: 7,
+                h: 7
+            }
+        );
+        let edge = g.cropped(CellRect {
+            x0: 7,
+            y0: 5,
+            w: 10,
+            h: 10,
+        });
+        assert_eq!((edge.size_x(), edge.size_y()), (2, 2));
+        let past = g.cropped(CellRect {
+            x0: 20,
+            y0: 20,
+            w: 3,
+            h: 3,
+        });
+        assert_eq!((past.size_x(), past.size_y()), (0, 0));
+    }
 
     #[test]
     fn a_coarser_grid_keeps_every_obstacle_and_unknown_wins_over_free() {
