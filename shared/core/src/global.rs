@@ -204,7 +204,9 @@ pub fn plan_drive(
 /// free space) and every free cell of the configuration space lies inside that box, a disc that
 /// reaches past the box overlaps unknown cells (not free either way), and the box's origin is even
 /// so cell rounding (half to even) and the search's tie-breaks are the same. The path is in the
-/// map's grid coordinates.
+/// map's grid coordinates. (One exception in principle: a segment check that adds a non-integer
+/// start and offset may round a sum that lands exactly on a half cell differently; not seen in the
+/// test's random buildings.) A pose that is not a finite position gets `None`.
 pub fn plan_drive_in_known(
     observed: &OccupancyGrid,
     radius_vox: f64,
@@ -955,7 +957,7 @@ mod tests {
     fn planning_on_the_known_part_is_planning_on_the_whole_map() {
         let params = GlobalParams::default();
         let check = SegmentCheck::ExactTraversal;
-        let mut planned = 0;
+        let (mut planned, mut homes) = (0, 0);
         for (seed, (ox, oy)) in [(37usize, 51usize), (40, 50), (0, 0), (83, 1)]
             .into_iter()
             .enumerate()
@@ -977,10 +979,17 @@ mod tests {
                         got, expected,
                         "home: seed {seed} radius {radius} at {position:?}"
                     );
+                    homes += usize::from(got.is_some());
+                    // A goal inside the map but in its unknown part, outside the known box.
+                    let beyond = GridPose::new(Point2::new(ox as f64 + 70.0, 90.0), 0.0);
+                    let expected = plan_drive_to(&whole, &pose, &beyond, 3, check);
+                    let got = plan_drive_to_in_known(&g, radius, &pose, &beyond, 3, check);
+                    assert_eq!(got, expected, "beyond: seed {seed} radius {radius}");
                 }
             }
         }
         assert!(planned >= 20, "many cases find a frontier: {planned} of 64");
+        assert!(homes >= 10, "many cases find the way home: {homes} of 64");
         // A goal outside the map, or a pose that is not a number: no path, as on the whole map.
         let g = patch_map(60, 60, 11, 7, 30, 30, 9);
         let pose = GridPose::new(Point2::new(20.0, 20.0), 0.0);
@@ -993,8 +1002,9 @@ mod tests {
         assert_eq!(plan_drive_in_known(&g, 0.625, &nan, &params, check), None);
         // A map with nothing known but the robot's own cell: no frontier reachable, no panic.
         let blank = OccupancyGrid::new(20, 20, 0.05, Point2::origin(), Cell::Unknown);
+        let inside = GridPose::new(Point2::new(10.0, 10.0), 0.0);
         assert_eq!(
-            plan_drive_in_known(&blank, 0.625, &pose, &params, check),
+            plan_drive_in_known(&blank, 0.625, &inside, &params, check),
             None
         );
     }

@@ -82,8 +82,8 @@ impl CellRect {
     pub fn grown(&self, margin: usize, nx: usize, ny: usize) -> Self {
         let x0 = self.x0.saturating_sub(margin);
         let y0 = self.y0.saturating_sub(margin);
-        let x1 = (self.x0 + self.w + margin).min(nx);
-        let y1 = (self.y0 + self.h + margin).min(ny);
+        let x1 = (self.x0.saturating_add(self.w).saturating_add(margin)).min(nx);
+        let y1 = (self.y0.saturating_add(self.h).saturating_add(margin)).min(ny);
         Self {
             x0,
             y0,
@@ -355,7 +355,8 @@ impl OccupancyGrid {
     }
 
     /// The cells of `rect` (clipped to the grid) as a grid of their own, placed where they lie in
-    /// the map frame: cell (x, y) of the result is cell (x0 + x, y0 + y) of this one.
+    /// the map frame: cell (x, y) of the result is cell (x0 + x, y0 + y) of this one. A rectangle
+    /// wholly outside the grid gives a 0 × 0 grid (whose cells nothing can look up).
     pub fn cropped(&self, rect: CellRect) -> Self {
         let x0 = rect.x0.min(self.size_x);
         let y0 = rect.y0.min(self.size_y);
