@@ -25,6 +25,17 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
+/// `vantage replay FILE --out DIR --json`.
+fn run_replay(file: &Path, out: &Path) -> Output {
+    vantage(&[
+        "replay",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ])
+}
+
 fn json_file(p: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(p).expect("file")).expect("JSON")
 }
@@ -157,13 +168,7 @@ fn an_explore_recording_is_read_by_an_independent_reader_and_replays_to_the_same
 
     // 3. Replay gives the run's explored fraction and time to 90 % (every map change recorded).
     let out = dir.join("replay");
-    let o = vantage(&[
-        "replay",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--json",
-    ]);
+    let o = run_replay(&file, &out);
     ok(&o, "replay");
     let replay = json_file(&out.join("metrics.json"));
     let s = &replay["summary"];
@@ -207,13 +212,7 @@ fn an_explore_recording_is_read_by_an_independent_reader_and_replays_to_the_same
         part > 0 && part < all,
         "maps read from the cut file: {part} of {all}: {c}"
     );
-    let o = vantage(&[
-        "replay",
-        cut.to_str().unwrap(),
-        "--out",
-        dir.join("cut").to_str().unwrap(),
-        "--json",
-    ]);
+    let o = run_replay(&cut, &dir.join("cut"));
     ok(&o, "replay of a cut recording");
     let cs = json_file(&dir.join("cut/metrics.json"));
     assert!(cs["summary"]["cut_short"].is_string(), "{}", cs["summary"]);
@@ -452,13 +451,7 @@ fn a_robots_rosbag2_recording_replays_from_its_scans_or_from_its_slam_map() {
             .expect("write the bag");
         ok(&o, "write_robot_bag.py");
         let out = dir.join(mode);
-        let o = vantage(&[
-            "replay",
-            bag.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--json",
-        ]);
+        let o = run_replay(&bag, &out);
         ok(&o, "replay of a robot's bag");
         let m = json_file(&out.join("metrics.json"));
         let s = &m["summary"];
