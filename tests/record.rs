@@ -29,9 +29,9 @@ fn scratch(name: &str) -> PathBuf {
 fn run_replay(file: &Path, out: &Path) -> Output {
     vantage(&[
         "replay",
-        file.to_str().unwrap(),
+        file.to_str().expect("a UTF-8 path"),
         "--out",
-        out.to_str().unwrap(),
+        out.to_str().expect("a UTF-8 path"),
         "--json",
     ])
 }
