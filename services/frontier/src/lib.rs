@@ -103,7 +103,7 @@ pub fn home_path(
 /// Frontier cells a point robot at `pose` could still reach on `map` (the explanation of an empty
 /// path for a robot with a body).
 fn frontiers_left(map: &OccupancyGrid, pose: &GridPose, params: &GlobalParams) -> usize {
-    vantage_core::frontier::frontier_cells(
+    vantage_core::frontier::frontier_cells_in_known(
         map,
         (pose.position.x, pose.position.y),
         vantage_core::frontier::ReachableFrom::Cell,

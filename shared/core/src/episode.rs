@@ -604,7 +604,7 @@ fn why_no_goal(robot: &Robot, config: &EpisodeConfig, rule: ReachableFrom) -> Gl
     if config.robot.inflation_m() <= 0.0 {
         return GlobalOutcome::NoFrontier;
     }
-    let left = crate::frontier::frontier_cells(
+    let left = crate::frontier::frontier_cells_in_known(
         &robot.observed,
         (robot.pose.position.x, robot.pose.position.y),
         rule,

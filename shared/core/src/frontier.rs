@@ -90,6 +90,54 @@ pub fn frontier_cells(
         .collect()
 }
 
+/// [`frontier_cells`] on the known part of `map` only: the same cells, at the cost of the explored
+/// area rather than of the map (a building at 0.05 m is millions of cells, most of them unknown).
+///
+/// Under [`ReachableFrom::Cell`] every frontier cell is an unknown cell beside a reachable free
+/// one, so it lies within one cell of the known cells' box, and its 8-connected cluster with it:
+/// the box grown by two cells, with the start's cell and an even origin (so the start's
+/// round-half-to-even cell is the same cell), holds every frontier and every cell they are tested
+/// against. The paper's quirk makes every non-free cell reachable when the start is not free, so it
+/// is computed on the whole map. A start that is not a finite position has no cell: no frontier.
+pub fn frontier_cells_in_known(
+    map: &OccupancyGrid,
+    start: (f64, f64),
+    rule: ReachableFrom,
+    min_cluster_size: usize,
+) -> Vec<(usize, usize)> {
+    if rule == ReachableFrom::FlooredCellPaperQuirk {
+        return frontier_cells(map, start, rule, min_cluster_size);
+    }
+    let (nx, ny) = (map.size_x(), map.size_y());
+    let (sx, sy) = (start.0.round_ties_even(), start.1.round_ties_even());
+    let on_map = |v: f64, n: usize| v.is_finite() && v >= 0.0 && v < n as f64;
+    if !(on_map(sx, nx) && on_map(sy, ny)) {
+        // The start's cell is not on the map, so it is not free: nothing is reachable.
+        return Vec::new();
+    }
+    let Some(known) = map.known_bounds() else {
+        return Vec::new();
+    };
+    let grown = known.with_cell(sx as usize, sy as usize).grown(2, nx, ny);
+    let (ex, ey) = (grown.x0 % 2, grown.y0 % 2);
+    let rect = crate::grid::CellRect {
+        x0: grown.x0 - ex,
+        y0: grown.y0 - ey,
+        w: grown.w + ex,
+        h: grown.h + ey,
+    };
+    let (x0, y0) = (rect.x0, rect.y0);
+    frontier_cells(
+        &map.cropped(rect),
+        (start.0 - x0 as f64, start.1 - y0 as f64),
+        rule,
+        min_cluster_size,
+    )
+    .into_iter()
+    .map(|(x, y)| (x + x0, y + y0))
+    .collect()
+}
+
 /// Frontier clusters of `map` from `start` (see [`frontier_cells`]); clusters are ordered by their first
 /// cell in row-major order.
 pub fn frontier_clusters(

@@ -954,6 +954,56 @@ mod tests {
     }
 
     #[test]
+    fn the_frontiers_of_the_known_part_are_those_of_the_whole_map() {
+        use crate::frontier::{frontier_cells, frontier_cells_in_known, ReachableFrom};
+        let mut found = 0;
+        for (seed, (ox, oy)) in [(37usize, 51usize), (40, 50), (0, 0), (83, 1), (85, 55)]
+            .into_iter()
+            .enumerate()
+        {
+            let g = patch_map(130, 95, ox, oy, 45, 40, seed as u64);
+            // Inside the patch (some on walls), beside it in the unknown, off the map, not a number.
+            for (px, py) in [
+                (5.5, 5.0),
+                (14.0, 13.5),
+                (22.3, 30.7),
+                (40.0, 4.5),
+                (-3.0, 20.0),
+                (200.0, 5.0),
+                (f64::NAN, 3.0),
+            ] {
+                let start = (ox as f64 + px, oy as f64 + py);
+                for min in [1, 3, 8] {
+                    let got = frontier_cells_in_known(&g, start, ReachableFrom::Cell, min);
+                    if start.0.is_finite() {
+                        let expected = frontier_cells(&g, start, ReachableFrom::Cell, min);
+                        assert_eq!(got, expected, "seed {seed} at {start:?}, clusters ≥ {min}");
+                    } else {
+                        assert!(
+                            got.is_empty(),
+                            "a start that is no position has no frontier"
+                        );
+                    }
+                    found += usize::from(!got.is_empty());
+                }
+            }
+            // The quirk is the whole map's, whatever the start.
+            let quirk = ReachableFrom::FlooredCellPaperQuirk;
+            let off = (ox as f64 - 1.0, oy as f64 - 1.0);
+            assert_eq!(
+                frontier_cells_in_known(&g, off, quirk, 3),
+                frontier_cells(&g, off, quirk, 3)
+            );
+        }
+        assert!(
+            found >= 30,
+            "most starts in the patch see frontiers: {found}"
+        );
+        let blank = OccupancyGrid::new(20, 20, 0.05, Point2::origin(), Cell::Unknown);
+        assert!(frontier_cells_in_known(&blank, (10.0, 10.0), ReachableFrom::Cell, 1).is_empty());
+    }
+
+    #[test]
     fn planning_on_the_known_part_is_planning_on_the_whole_map() {
         let params = GlobalParams::default();
         let check = SegmentCheck::ExactTraversal;
