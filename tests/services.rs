@@ -87,7 +87,9 @@ async fn seven_services_explore_a_small_maze_in_memory() {
     let explorable = world.explorable_area(&start);
     let watcher = Bus::in_memory("tb3", "test", &hub).expect("bus");
     let mut paths = watcher.subscriber(topics::GLOBAL_PATH).await.expect("sub");
-    let mut maps = watcher.subscriber(topics::MAP).await.expect("sub");
+    let mut maps = vantage_runtime::map_stream::MapStream::subscribe(&watcher)
+        .await
+        .expect("sub");
     let tasks = start_all(&hub, &s).await;
     let mut last_known = 0;
     let done = tokio::time::timeout(Duration::from_secs(240), async {
@@ -131,7 +133,9 @@ async fn a_differential_burger_explores_a_small_maze_in_memory_with_its_body_cle
     let truth = &world.truth;
     let watcher = Bus::in_memory("tb3", "test", &hub).expect("bus");
     let mut paths = watcher.subscriber(topics::GLOBAL_PATH).await.expect("sub");
-    let mut maps = watcher.subscriber(topics::MAP).await.expect("sub");
+    let mut maps = vantage_runtime::map_stream::MapStream::subscribe(&watcher)
+        .await
+        .expect("sub");
     let mut odoms = watcher.subscriber(topics::ODOM).await.expect("sub");
     let tasks = start_all(&hub, &s).await;
     let mut last_known = 0;

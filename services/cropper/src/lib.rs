@@ -89,6 +89,7 @@ impl Service for Cropper {
             subscribes: vec![
                 topics::PLAN_REQUEST.name(),
                 topics::MAP.name(),
+                topics::MAP_DELTA.name(),
                 topics::ODOM.name(),
             ],
             publishes: vec![topics::LOCAL_MAP.name(), topics::PLAN_REQUEST.name()],
@@ -100,7 +101,7 @@ impl Service for Cropper {
         let bus = &ctx.bus;
         let robot = bus.robot_id().to_string();
         let mut requests = bus.subscriber(topics::PLAN_REQUEST).await?;
-        let mut maps = bus.subscriber(topics::MAP).await?;
+        let mut maps = vantage_runtime::map_stream::MapStream::subscribe(bus).await?;
         let mut odoms = bus.subscriber(topics::ODOM).await?;
         let local_pub = bus.publisher(topics::LOCAL_MAP).await?;
         let req_pub = bus.publisher(topics::PLAN_REQUEST).await?;

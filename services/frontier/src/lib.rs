@@ -142,6 +142,7 @@ impl Service for Frontier {
             subscribes: vec![
                 topics::PLAN_REQUEST.name(),
                 topics::MAP.name(),
+                topics::MAP_DELTA.name(),
                 topics::ODOM.name(),
             ],
             publishes: vec![topics::GLOBAL_PATH.name()],
@@ -153,7 +154,7 @@ impl Service for Frontier {
         let bus = &ctx.bus;
         let robot = bus.robot_id().to_string();
         let mut requests = bus.subscriber(topics::PLAN_REQUEST).await?;
-        let mut maps = bus.subscriber(topics::MAP).await?;
+        let mut maps = vantage_runtime::map_stream::MapStream::subscribe(bus).await?;
         let mut odoms = bus.subscriber(topics::ODOM).await?;
         let path_pub = bus.publisher(topics::GLOBAL_PATH).await?;
         let mut inputs = FreshInputs::default();

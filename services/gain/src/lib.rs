@@ -310,6 +310,7 @@ impl Service for GainService {
                 topics::CANDIDATES.name(),
                 topics::LOCAL_MAP.name(),
                 topics::MAP.name(),
+                topics::MAP_DELTA.name(),
                 topics::GAIN_SWAP_REQUEST.name(),
             ],
             publishes: vec![topics::NEXT_BEST_VIEW.name(), topics::GAIN_SWAP_ACK.name()],
@@ -322,7 +323,7 @@ impl Service for GainService {
         let robot = bus.robot_id().to_string();
         let mut cands = bus.subscriber(topics::CANDIDATES).await?;
         let mut locals = bus.subscriber(topics::LOCAL_MAP).await?;
-        let mut maps = bus.subscriber(topics::MAP).await?;
+        let mut maps = vantage_runtime::map_stream::MapStream::subscribe(bus).await?;
         let mut swaps = bus.subscriber(topics::GAIN_SWAP_REQUEST).await?;
         let nbv_pub = bus.publisher(topics::NEXT_BEST_VIEW).await?;
         let ack_pub = bus.publisher(topics::GAIN_SWAP_ACK).await?;

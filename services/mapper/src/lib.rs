@@ -26,6 +26,7 @@ use vantage_core::{Cell, OccupancyGrid};
 use vantage_msgs::{decode, encode, topics, LaserScan};
 
 use vantage_runtime::convert::{grid_from_msg, grid_to_msg};
+use vantage_runtime::map_stream::{scan_box, DeltaSender};
 use vantage_runtime::run::{frame_header, framed, unframe, FrameError};
 use vantage_runtime::settings::{positive, section};
 use vantage_runtime::RuntimeError;
@@ -49,6 +50,7 @@ struct Raw {
     #[serde(default)]
     no_return_clear_m: Option<f64>,
     zero_is_no_return: bool,
+    full_map_every: u32,
 }
 
 /// `[mapper]`, validated.
@@ -74,6 +76,10 @@ pub struct MapperConfig {
     /// evidence): the unknown cells within it — or within the scan's `range_min`, if more — are free
     /// at every scan (the robot stands there; the lidar cannot see them). 0 for a point robot.
     pub footprint_radius_m: f64,
+    /// A whole map (`map`, a keyframe) every this many fused scans, and after the others only the
+    /// cells they changed (`map_delta`); 1 = a whole map after every scan
+    /// ([`vantage_runtime::map_stream`]).
+    pub full_map_every: u32,
 }
 
 /// `mapper.fusion` and its evidence keys: `"log_odds"` (a real lidar, the default) or `"exact"`
@@ -150,6 +156,15 @@ impl MapperConfig {
             origin_m: Point2::new(r.origin_x_m, r.origin_y_m),
             snapshot_path: (!r.snapshot_path.is_empty()).then(|| PathBuf::from(r.snapshot_path)),
             snapshot_period_s: positive("mapper.snapshot_period_s", r.snapshot_period_s)?,
+            full_map_every: match r.full_map_every {
+                0 => {
+                    return Err(RuntimeError::config(
+                        "mapper.full_map_every",
+                        "must be at least 1 (scans between whole maps; 1 = a whole map after every scan)",
+                    ))
+                }
+                n => n,
+            },
         })
     }
 
@@ -542,6 +557,12 @@ impl MapStore {
         n
     }
 
+    /// How far from its sensor scan `s` can change cells (m): its beams end within `range_max`,
+    /// and the footprint's clearing is a disc around the sensor.
+    pub fn reach_m(&self, s: &LaserScan) -> f64 {
+        f64::from(s.range_max_m).max(footprint_clearing_m(self.footprint_radius_m, s.range_min_m))
+    }
+
     /// Journals and fuses one scan; returns the newly known cells. The scan is fused even when
     /// the journal cannot be written (the error says so: that scan is safe only from the next
     /// snapshot on, which also starts a new journal).
@@ -622,7 +643,7 @@ impl Service for Mapper {
     fn ports(&self) -> ServicePorts {
         ServicePorts {
             subscribes: vec![topics::SCAN.name()],
-            publishes: vec![topics::MAP.name()],
+            publishes: vec![topics::MAP.name(), topics::MAP_DELTA.name()],
             waits_for: vec![match &self.cfg.snapshot_path {
                 Some(p) => format!("scans (snapshot {})", p.display()),
                 None => "scans (no snapshot: a restart starts empty)".into(),
@@ -636,13 +657,17 @@ impl Service for Mapper {
         let run_id = vantage_runtime::run::current_run_id();
         let mut store = MapStore::open(&self.cfg, &run_id)?;
         let map_pub = bus.publisher(topics::MAP).await?;
+        let delta_pub = bus.publisher(topics::MAP_DELTA).await?;
+        let mut sender = DeltaSender::new(&store.grid, &robot, store.seq, store.stamp_s);
         let mut scans = bus.subscriber(topics::SCAN).await?;
         let period = Duration::from_secs_f64(self.cfg.snapshot_period_s);
         let mut last_snapshot = Instant::now();
         let mut tick = tokio::time::interval(period);
         let mut journal_errors: u64 = 0;
-        if store.seq > 0 {
-            map_pub.publish_or_count(&grid_to_msg(&store.grid, &robot, store.seq, store.stamp_s));
+        // Whether subscribers have had a whole map yet (a restored one is sent at once).
+        let mut keyframe_sent = store.seq > 0;
+        if keyframe_sent {
+            map_pub.publish_or_count(sender.keyframe());
         }
         loop {
             tokio::select! {
@@ -658,7 +683,17 @@ impl Service for Mapper {
                             tracing::error!(error = %e, failed = journal_errors, "scan fused but not journaled: a crash before the next snapshot would lose it");
                         }
                     }
-                    map_pub.publish_or_count(&grid_to_msg(&store.grid, &robot, store.seq, store.stamp_s));
+                    let changed = scan_box(&store.grid, Point2::from(s.map_from_sensor.translation.vector), store.reach_m(&s));
+                    let delta = sender.delta(&store.grid, changed, store.seq, store.stamp_s);
+                    match delta {
+                        Some(d) if keyframe_sent && store.seq % u64::from(self.cfg.full_map_every) != 0 => {
+                            delta_pub.publish_or_count(&d);
+                        }
+                        _ => {
+                            map_pub.publish_or_count(sender.keyframe());
+                            keyframe_sent = true;
+                        }
+                    }
                 }
                 _ = tick.tick() => {
                     if last_snapshot.elapsed() >= period {
@@ -727,6 +762,90 @@ mod tests {
             fusion: FusionRule::Exact,
             zero_is_no_return: false,
             footprint_radius_m: 0.0,
+            full_map_every: 10,
+        }
+    }
+
+    /// A 360° scan of `truth` from `pose` with a 2 m range, with noise on every range and NaN,
+    /// +inf and 0 beams among them.
+    fn noisy_scan(truth: &OccupancyGrid, pose: Isometry2<f64>, seq: u64) -> LaserScan {
+        let n = 180;
+        let angles = ScanAngles::spread(std::f64::consts::TAU, n);
+        let mut ranges = laser_ranges(truth, &pose, angles, n, 2.0);
+        for (i, r) in ranges.iter_mut().enumerate() {
+            *r = match i % 11 {
+                0 => f32::NAN,
+                1 => f32::INFINITY,
+                2 => 0.0,
+                _ => *r + ((i as u64 * 7919 + seq * 104_729) % 61) as f32 / 1000.0 - 0.03,
+            };
+        }
+        LaserScan {
+            header: Header::new("tb3", seq, Stamp::sim(seq as f64 * 0.2), frames::SENSOR),
+            map_from_sensor: pose,
+            angle_min_rad: angles.angle_min_rad,
+            angle_max_rad: angles.angle_min_rad + angles.angle_increment_rad * (n - 1) as f64,
+            angle_increment_rad: angles.angle_increment_rad,
+            time_increment_s: 0.0,
+            scan_time_s: 0.2,
+            range_min_m: 0.12,
+            range_max_m: 2.0,
+            ranges_m: ranges,
+        }
+    }
+
+    #[test]
+    fn the_deltas_the_mapper_sends_rebuild_each_map_it_fused() {
+        let truth = world();
+        for (fusion, radius) in [
+            (FusionRule::Exact, 0.0),
+            (FusionRule::LogOdds(LogOddsModel::default()), 0.3),
+        ] {
+            let cfg = MapperConfig {
+                fusion,
+                footprint_radius_m: radius,
+                ..config(None)
+            };
+            let mut store = MapStore::open(&cfg, "tb3").expect("open");
+            let mut sender = DeltaSender::new(&store.grid, "tb3", 0, 0.0);
+            let mut follower = vantage_runtime::map_stream::MapFollower::default();
+            assert!(follower.keyframe(sender.keyframe().clone()));
+            let mut sent_cells = 0;
+            for k in 1..=60u64 {
+                let pose = Isometry2::new(
+                    nalgebra::Vector2::new(
+                        1.5 + (k * 37 % 65) as f64 * 0.1,
+                        1.5 + (k * 53 % 85) as f64 * 0.1,
+                    ),
+                    k as f64 * 0.7,
+                );
+                let s = noisy_scan(&truth, pose, k);
+                store.fuse(&s).expect("fuse");
+                let changed = scan_box(
+                    &store.grid,
+                    Point2::from(pose.translation.vector),
+                    store.reach_m(&s),
+                );
+                // The box is the scan's reach, not the map: 2 m = 10 cells, + 2, each way (27 at most).
+                assert!(changed.w <= 27 && changed.h <= 27, "{changed:?}");
+                let d = sender
+                    .delta(&store.grid, changed, store.seq, store.stamp_s)
+                    .expect("same grid");
+                sent_cells += d.cells.len();
+                assert!(follower.delta(d), "scan {k}");
+                let m = follower.map().expect("map");
+                assert_eq!(m.header.seq, store.seq);
+                assert_eq!(
+                    m.data,
+                    store.grid.occupancy_row_major(),
+                    "{fusion:?}: the map rebuilt from deltas differs from the mapper's after scan {k}"
+                );
+            }
+            // Deltas carry a scan's changes, a small part of the 3600 cells a whole map is.
+            assert!(
+                sent_cells > 300 && sent_cells < 60 * 3600 / 4,
+                "{fusion:?}: {sent_cells} cells sent"
+            );
         }
     }
 

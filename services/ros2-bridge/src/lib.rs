@@ -612,6 +612,7 @@ impl Service for Ros2Bridge {
         if self.cfg.publish_views {
             subscribes.extend([
                 topics::MAP.name(),
+                topics::MAP_DELTA.name(),
                 topics::CANDIDATES.name(),
                 topics::NEXT_BEST_VIEW.name(),
                 topics::GLOBAL_PATH.name(),
@@ -740,7 +741,7 @@ impl Service for Ros2Bridge {
         };
         let mut next_latched_ask = Instant::now();
         let mut cmd_in = bus.subscriber(topics::CMD_VEL).await?;
-        let mut maps = bus.subscriber(topics::MAP).await?;
+        let mut maps = vantage_runtime::map_stream::MapStream::subscribe(bus).await?;
         let mut candidates = bus.subscriber(topics::CANDIDATES).await?;
         let mut nbvs = bus.subscriber(topics::NEXT_BEST_VIEW).await?;
         let mut paths = bus.subscriber(topics::GLOBAL_PATH).await?;

@@ -144,7 +144,11 @@ impl Service for SamplerService {
 
     fn ports(&self) -> ServicePorts {
         ServicePorts {
-            subscribes: vec![topics::LOCAL_MAP.name(), topics::MAP.name()],
+            subscribes: vec![
+                topics::LOCAL_MAP.name(),
+                topics::MAP.name(),
+                topics::MAP_DELTA.name(),
+            ],
             publishes: vec![topics::CANDIDATES.name(), topics::PLAN_REQUEST.name()],
             waits_for: vec![format!(
                 "local maps ({} sampler, N = {})",
@@ -158,7 +162,7 @@ impl Service for SamplerService {
         let bus = &ctx.bus;
         let robot = bus.robot_id().to_string();
         let mut locals = bus.subscriber(topics::LOCAL_MAP).await?;
-        let mut maps = bus.subscriber(topics::MAP).await?;
+        let mut maps = vantage_runtime::map_stream::MapStream::subscribe(bus).await?;
         let cand_pub = bus.publisher(topics::CANDIDATES).await?;
         let req_pub = bus.publisher(topics::PLAN_REQUEST).await?;
         let mut map: Option<vantage_msgs::OccupancyGrid> = None;

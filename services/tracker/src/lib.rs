@@ -204,6 +204,7 @@ impl Service for Tracker {
             subscribes: vec![
                 topics::ODOM.name(),
                 topics::MAP.name(),
+                topics::MAP_DELTA.name(),
                 topics::NEXT_BEST_VIEW.name(),
                 topics::GLOBAL_PATH.name(),
                 topics::HEALTH.name(),
@@ -223,7 +224,7 @@ impl Service for Tracker {
         let bus = &ctx.bus;
         let robot = bus.robot_id().to_string();
         let mut odoms = bus.subscriber(topics::ODOM).await?;
-        let mut maps = bus.subscriber(topics::MAP).await?;
+        let mut maps = vantage_runtime::map_stream::MapStream::subscribe(bus).await?;
         let mut nbvs = bus.subscriber(topics::NEXT_BEST_VIEW).await?;
         let mut paths = bus.subscriber(topics::GLOBAL_PATH).await?;
         let mut beats = bus.subscriber(topics::HEALTH).await?;

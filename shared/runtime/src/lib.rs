@@ -36,6 +36,7 @@ pub mod cli;
 pub mod convert;
 pub mod ctl;
 pub mod deploy;
+pub mod map_stream;
 pub mod monitor;
 pub mod record;
 pub mod run;
@@ -118,7 +119,7 @@ pub const ALL_SERVICES: [&str; 8] = [
 /// ([`access`]); `tests/services.rs` checks the table against every service's own ports.
 pub const SERVICE_PUBLISHES: [(&str, &[&str]); 8] = [
     ("sim-bridge", &["scan", "odom", "clock"]),
-    ("mapper", &["map"]),
+    ("mapper", &["map", "map_delta"]),
     ("cropper", &["local_map", "plan_request"]),
     ("sampler", &["candidates", "plan_request"]),
     ("gain", &["next_best_view", "gain_swap_ack"]),

@@ -164,7 +164,7 @@ impl Monitor {
         let mut health = bus.subscriber(topics::HEALTH).await?;
         let stop_pub = bus.publisher(topics::CMD_VEL).await?;
         let robot = bus.robot_id().to_string();
-        let mut maps = bus.subscriber(topics::MAP).await?;
+        let mut maps = crate::map_stream::MapStream::subscribe(&bus).await?;
         let mut odoms = bus.subscriber(topics::ODOM).await?;
         let mut paths = bus.subscriber(topics::GLOBAL_PATH).await?;
         let mut nbvs = bus.subscriber(topics::NEXT_BEST_VIEW).await?;

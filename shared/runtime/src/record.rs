@@ -40,7 +40,7 @@ impl UpRecorder {
             .get("explorable_cells")
             .and_then(serde_json::Value::as_u64)
             .filter(|n| *n > 0);
-        let mut maps = bus.subscriber(topics::MAP).await?;
+        let mut maps = crate::map_stream::MapStream::subscribe(&bus).await?;
         let mut odoms = bus.subscriber(topics::ODOM).await?;
         let mut scans = bus.subscriber(topics::SCAN).await?;
         let mut cands = bus.subscriber(topics::CANDIDATES).await?;

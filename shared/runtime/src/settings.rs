@@ -66,6 +66,8 @@ min_log_odds = -2.0
 max_log_odds = 3.5
 # no_return_clear_m = 3.5   (metres a no-return beam clears; not set: up to each scan's range_max)
 zero_is_no_return = false
+# A whole map every this many scans; after the others only the changed cells (map_delta).
+full_map_every = 25
 
 [cropper]
 local_map_cells = 0

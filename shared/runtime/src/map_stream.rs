@@ -1,0 +1,483 @@
+//! The full map over a link that cannot carry it after every scan: the mapper sends the whole map
+//! (`map`, a *keyframe*) every few scans and, after every other scan, only the cells that scan
+//! changed (`map_delta`); every subscriber rebuilds each map version from the two.
+//!
+//! A building at 0.05 m is a million cells or more: one full map per 5 Hz scan is ≈ 5 MB/s over
+//! the robot's Wi-Fi, where the cells one scan changes are a few kilobytes
+//! (docs/performance.md, "Map deltas on the robot→laptop link").
+//!
+//! The rules, held here once:
+//! * The sender ([`DeltaSender`]) keeps the map as last sent and compares only the cells a scan can
+//!   have touched (a box around the sensor, [`scan_box`]); a delta names the version it applies
+//!   to (`base_seq`) and the version it makes (`header.seq`).
+//! * The receiver ([`MapFollower`]) applies a delta only to the version it names, on the same grid
+//!   geometry. The two topics are delivered independently (and a service's `select!` takes ready
+//!   messages in any order), so a delta that arrives ahead of its base waits in a short buffer; one
+//!   whose base never comes (lost, or dropped from a full queue) leaves the follower on its last
+//!   whole version until the next keyframe. A follower never shows a map with a gap in it.
+//! * A keyframe replaces the follower's map when it is newer (a higher `seq`), on another grid, or
+//!   stamped later with a lower `seq` (a mapper restarted without its snapshot counts from 1
+//!   again); an older keyframe (one overtaken by a delta already applied) is ignored.
+//!
+//! [`MapStream`] is the follower on the bus: what services subscribe to instead of `map` alone.
+
+use vantage_bus::{Bus, BusError, Subscriber};
+use vantage_core::grid::CellRect;
+use vantage_core::OccupancyGrid as CoreGrid;
+use vantage_msgs::{topics, CellChange, Header, OccupancyGrid, OccupancyGridDelta, Stamp};
+
+/// Deltas a follower keeps while it waits for the version they apply to.
+pub const AHEAD_MAX: usize = 32;
+
+/// The cells a scan taken at `sensor_m` (map frame, metres) can change: every beam ends within
+/// `reach_m` of the sensor (a hit at most at `range_max`, a no-return beam clears at most that far,
+/// the footprint's clearing is a smaller disc), so the box of that disc grown by two cells holds
+/// them all. A non-finite position or reach gives the whole grid.
+pub fn scan_box(grid: &CoreGrid, sensor_m: nalgebra::Point2<f64>, reach_m: f64) -> CellRect {
+    let whole = CellRect {
+        x0: 0,
+        y0: 0,
+        w: grid.size_x(),
+        h: grid.size_y(),
+    };
+    let c = grid.grid_from_map(sensor_m);
+    let r = reach_m / grid.resolution_m() + 2.0;
+    if !(c.x.is_finite() && c.y.is_finite() && r.is_finite()) {
+        return whole;
+    }
+    let span = |centre: f64, n: usize| {
+        let lo = (centre - r).floor().clamp(0.0, n as f64) as usize;
+        let hi = ((centre + r).ceil() + 1.0).clamp(0.0, n as f64) as usize;
+        (lo, hi.saturating_sub(lo))
+    };
+    let (x0, w) = span(c.x, grid.size_x());
+    let (y0, h) = span(c.y, grid.size_y());
+    CellRect { x0, y0, w, h }
+}
+
+/// The mapper's side: the map as subscribers last had it, and the deltas that bring them up to the
+/// mapper's grid.
+#[derive(Debug, Clone)]
+pub struct DeltaSender {
+    sent: OccupancyGrid,
+}
+
+impl DeltaSender {
+    /// Starts from `grid` as a keyframe of version `seq` stamped `stamp_s` (sim seconds): send
+    /// [`DeltaSender::keyframe`] first.
+    pub fn new(grid: &CoreGrid, robot_id: &str, seq: u64, stamp_s: f64) -> Self {
+        Self {
+            sent: crate::convert::grid_to_msg(grid, robot_id, seq, stamp_s),
+        }
+    }
+
+    /// The whole map as last sent (a keyframe to publish).
+    pub fn keyframe(&self) -> &OccupancyGrid {
+        &self.sent
+    }
+
+    /// Version `seq` (stamped `stamp_s`) of `grid`, whose cells changed only inside `changed`
+    /// since the last version: the delta from the last version (cells in row-major order), with
+    /// the sent map brought up to it. `grid` must have the geometry of the first one; one that
+    /// does not (a resized map) is a new keyframe: `None`, and [`DeltaSender::keyframe`] is it.
+    pub fn delta(
+        &mut self,
+        grid: &CoreGrid,
+        changed: CellRect,
+        seq: u64,
+        stamp_s: f64,
+    ) -> Option<OccupancyGridDelta> {
+        let (w, h) = (grid.size_x(), grid.size_y());
+        let same_grid = self.sent.info.width as usize == w
+            && self.sent.info.height as usize == h
+            && self.sent.info.resolution_m == grid.resolution_m()
+            && self.sent.info.map_from_grid.translation.x == grid.origin_m().x
+            && self.sent.info.map_from_grid.translation.y == grid.origin_m().y;
+        let robot = self.sent.header.robot_id.clone();
+        if !same_grid {
+            self.sent = crate::convert::grid_to_msg(grid, &robot, seq, stamp_s);
+            return None;
+        }
+        let base_seq = self.sent.header.seq;
+        let mut cells = Vec::new();
+        let (x1, y1) = (
+            (changed.x0 + changed.w).min(w),
+            (changed.y0 + changed.h).min(h),
+        );
+        for y in changed.y0.min(h)..y1 {
+            for x in changed.x0.min(w)..x1 {
+                let v = grid.get(x, y).occupancy();
+                let i = y * w + x;
+                if self.sent.data[i] != v {
+                    self.sent.data[i] = v;
+                    cells.push(CellChange {
+                        index: i as u32,
+                        value: v,
+                    });
+                }
+            }
+        }
+        self.sent.header =
+            Header::new(&robot, seq, Stamp::sim(stamp_s), &self.sent.header.frame_id);
+        Some(OccupancyGridDelta {
+            header: self.sent.header.clone(),
+            base_seq,
+            info: self.sent.info.clone(),
+            cells,
+        })
+    }
+}
+
+/// What a follower has done so far (for logs and tests).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FollowerStats {
+    /// Keyframes that replaced the map.
+    pub keyframes: u64,
+    /// Deltas applied.
+    pub deltas: u64,
+    /// Keyframes and deltas older than the map held (ignored).
+    pub stale: u64,
+    /// Deltas dropped because the version they apply to never came (the buffer overflowed or a
+    /// keyframe passed them): each one left the follower waiting for a keyframe.
+    pub gaps: u64,
+}
+
+/// Rebuilds every map version from keyframes and deltas (module docs).
+#[derive(Debug, Default)]
+pub struct MapFollower {
+    map: Option<OccupancyGrid>,
+    ahead: Vec<OccupancyGridDelta>,
+    stats: FollowerStats,
+}
+
+impl MapFollower {
+    /// The newest whole map, if any has arrived.
+    pub fn map(&self) -> Option<&OccupancyGrid> {
+        self.map.as_ref()
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> FollowerStats {
+        self.stats
+    }
+
+    /// Takes a keyframe; `true` if the map changed.
+    pub fn keyframe(&mut self, m: OccupancyGrid) -> bool {
+        let take = match &self.map {
+            None => true,
+            Some(cur) => {
+                cur.info != m.info
+                    || m.header.seq > cur.header.seq
+                    || (m.header.seq < cur.header.seq
+                        && m.header.stamp.time_s > cur.header.stamp.time_s)
+            }
+        };
+        if !take {
+            self.stats.stale += 1;
+            return false;
+        }
+        self.map = Some(m);
+        self.stats.keyframes += 1;
+        self.drain_ahead();
+        true
+    }
+
+    /// Takes a delta; `true` if the map changed (the delta, and any waiting ones it unblocked,
+    /// applied).
+    pub fn delta(&mut self, d: OccupancyGridDelta) -> bool {
+        let Some(cur) = &self.map else {
+            self.wait(d);
+            return false;
+        };
+        if d.info == cur.info && d.base_seq == cur.header.seq {
+            self.apply(d);
+            self.drain_ahead();
+            return true;
+        }
+        if d.info == cur.info && d.header.seq <= cur.header.seq {
+            self.stats.stale += 1;
+            return false;
+        }
+        self.wait(d);
+        false
+    }
+
+    fn wait(&mut self, d: OccupancyGridDelta) {
+        if self.ahead.len() >= AHEAD_MAX {
+            self.ahead.remove(0);
+            self.stats.gaps += 1;
+        }
+        self.ahead.push(d);
+    }
+
+    /// Applies every waiting delta that now follows the map; forgets those it has passed.
+    fn drain_ahead(&mut self) {
+        loop {
+            let Some(cur) = &self.map else { return };
+            let (seq, info) = (cur.header.seq, cur.info.clone());
+            let before = self.ahead.len();
+            self.ahead
+                .retain(|d| !(d.info == info && d.header.seq <= seq));
+            self.stats.gaps += (before - self.ahead.len()) as u64;
+            let Some(next) = self
+                .ahead
+                .iter()
+                .position(|d| d.info == info && d.base_seq == seq)
+            else {
+                return;
+            };
+            let d = self.ahead.remove(next);
+            self.apply(d);
+        }
+    }
+
+    fn apply(&mut self, d: OccupancyGridDelta) {
+        let Some(cur) = self.map.as_mut() else { return };
+        for c in &d.cells {
+            // Indices were checked against `info` (equal to the map's) when the delta decoded.
+            if let Some(v) = cur.data.get_mut(c.index as usize) {
+                *v = c.value;
+            }
+        }
+        cur.header = d.header;
+        self.stats.deltas += 1;
+    }
+}
+
+/// A [`MapFollower`] on the bus: subscribes to `map` and `map_delta` and yields each new whole map.
+pub struct MapStream {
+    keyframes: Subscriber<OccupancyGrid>,
+    deltas: Subscriber<OccupancyGridDelta>,
+    follower: MapFollower,
+}
+
+impl MapStream {
+    /// Subscribes to both topics of `bus`.
+    pub async fn subscribe(bus: &Bus) -> Result<Self, BusError> {
+        Ok(Self {
+            keyframes: bus.subscriber(topics::MAP).await?,
+            deltas: bus.subscriber(topics::MAP_DELTA).await?,
+            follower: MapFollower::default(),
+        })
+    }
+
+    /// The next map version (a copy: the stream keeps its own to apply deltas to); `None` once the
+    /// transport went away. Cancel-safe: a version that changed is kept and returned, by this call
+    /// or the next, and no message is lost when the call is dropped.
+    pub async fn recv(&mut self) -> Option<OccupancyGrid> {
+        loop {
+            let changed = tokio::select! {
+                k = self.keyframes.recv() => self.follower.keyframe(k?),
+                d = self.deltas.recv() => self.follower.delta(d?),
+            };
+            if changed {
+                return self.follower.map().cloned();
+            }
+        }
+    }
+
+    /// The newest map version among the messages already queued, without waiting; `None` if
+    /// they brought no new version.
+    pub fn try_recv(&mut self) -> Option<OccupancyGrid> {
+        let mut changed = false;
+        while let Some(k) = self.keyframes.try_recv() {
+            changed |= self.follower.keyframe(k);
+        }
+        while let Some(d) = self.deltas.try_recv() {
+            changed |= self.follower.delta(d);
+        }
+        if changed {
+            self.follower.map().cloned()
+        } else {
+            None
+        }
+    }
+
+    /// The follower's counters.
+    pub fn stats(&self) -> FollowerStats {
+        self.follower.stats()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Point2;
+    use rand::{Rng, SeedableRng};
+    use vantage_core::Cell;
+
+    fn grid() -> CoreGrid {
+        CoreGrid::new(40, 30, 0.05, Point2::new(-1.0, 0.5), Cell::Unknown)
+    }
+
+    /// Marks a random disc of cells at random states, like a scan around a random sensor, and
+    /// returns the box it could have touched.
+    fn scribble(g: &mut CoreGrid, rng: &mut rand_chacha::ChaCha8Rng) -> CellRect {
+        let sensor = Point2::new(rng.gen_range(-1.2..1.2), rng.gen_range(0.3..2.2));
+        let reach = rng.gen_range(0.0..0.4);
+        let c = g.grid_from_map(sensor);
+        for x in 0..g.size_x() {
+            for y in 0..g.size_y() {
+                let d = ((x as f64 - c.x).powi(2) + (y as f64 - c.y).powi(2)).sqrt();
+                if d * g.resolution_m() <= reach && rng.gen_bool(0.3) {
+                    g.set(
+                        x,
+                        y,
+                        [Cell::Free, Cell::Occupied, Cell::Unknown][rng.gen_range(0..3)],
+                    );
+                }
+            }
+        }
+        scan_box(g, sensor, reach)
+    }
+
+    #[test]
+    fn deltas_rebuild_every_version_the_mapper_made() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut g = grid();
+        let mut sender = DeltaSender::new(&g, "tb3", 0, 0.0);
+        let mut follower = MapFollower::default();
+        assert!(follower.keyframe(sender.keyframe().clone()));
+        let mut changed_cells = 0;
+        for seq in 1..=200 {
+            let rect = scribble(&mut g, &mut rng);
+            let d = sender
+                .delta(&g, rect, seq, seq as f64 * 0.2)
+                .expect("same grid");
+            assert_eq!(d.base_seq, seq - 1);
+            changed_cells += d.cells.len();
+            assert!(follower.delta(d));
+            let m = follower.map().expect("map");
+            assert_eq!(m.header.seq, seq);
+            assert_eq!(
+                m.data,
+                g.occupancy_row_major(),
+                "version {seq} differs from the mapper's"
+            );
+        }
+        assert!(
+            changed_cells > 1000,
+            "the scribbles changed {changed_cells} cells"
+        );
+        assert_eq!(follower.stats().deltas, 200);
+        assert_eq!(follower.stats().gaps, 0);
+    }
+
+    #[test]
+    fn deltas_out_of_order_wait_for_their_base_and_a_lost_one_waits_for_a_keyframe() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut g = grid();
+        let mut sender = DeltaSender::new(&g, "tb3", 0, 0.0);
+        let key0 = sender.keyframe().clone();
+        let mut deltas = Vec::new();
+        let mut truth = vec![g.occupancy_row_major()];
+        for seq in 1..=6 {
+            let rect = scribble(&mut g, &mut rng);
+            deltas.push(sender.delta(&g, rect, seq, seq as f64).expect("delta"));
+            truth.push(g.occupancy_row_major());
+        }
+        let key6 = sender.keyframe().clone();
+
+        // Deltas before the first keyframe, and out of order: nothing shows until the base comes.
+        let mut f = MapFollower::default();
+        assert!(!f.delta(deltas[1].clone()));
+        assert!(f.map().is_none());
+        assert!(!f.delta(deltas[2].clone()));
+        assert!(f.keyframe(key0.clone()));
+        assert_eq!(f.map().expect("map").header.seq, 0, "1 has not come yet");
+        assert!(f.delta(deltas[0].clone()));
+        let m = f.map().expect("map");
+        assert_eq!(
+            (m.header.seq, &m.data),
+            (3, &truth[3]),
+            "1, then the waiting 2 and 3"
+        );
+
+        // A delta lost: the follower stays on its last whole version, then the keyframe mends it.
+        assert!(!f.delta(deltas[4].clone()));
+        assert!(!f.delta(deltas[5].clone()));
+        assert_eq!(f.map().expect("map").data, truth[3]);
+        assert!(f.keyframe(key6.clone()));
+        let m = f.map().expect("map");
+        assert_eq!((m.header.seq, &m.data), (6, &truth[6]));
+        assert_eq!(
+            f.stats().gaps,
+            2,
+            "the two waiting deltas the keyframe passed"
+        );
+
+        // Old news is ignored: a keyframe and a delta older than the map.
+        assert!(!f.keyframe(key0.clone()));
+        assert!(!f.delta(deltas[0].clone()));
+        assert_eq!(f.map().expect("map").data, truth[6]);
+        assert_eq!(f.stats().stale, 2);
+
+        // A mapper restarted without its snapshot counts from 1 again, stamped later: taken.
+        let mut restarted = key0.clone();
+        restarted.header.seq = 1;
+        restarted.header.stamp = Stamp::sim(100.0);
+        assert!(f.keyframe(restarted));
+        assert_eq!(f.map().expect("map").header.seq, 1);
+
+        // A delta on another grid never applies; that grid's keyframe replaces the map.
+        let mut other = deltas[0].clone();
+        other.info.width = 41;
+        other.base_seq = 1;
+        assert!(!f.delta(other));
+        assert_eq!(f.map().expect("map").data, truth[0]);
+    }
+
+    #[test]
+    fn the_waiting_deltas_are_bounded() {
+        let g = grid();
+        let mut sender = DeltaSender::new(&g, "tb3", 0, 0.0);
+        let mut f = MapFollower::default();
+        for seq in 2..(AHEAD_MAX as u64 + 12) {
+            let full = CellRect {
+                x0: 0,
+                y0: 0,
+                w: 40,
+                h: 30,
+            };
+            let mut d = sender.delta(&g, full, seq, 0.0).expect("delta");
+            d.base_seq = seq - 1;
+            f.delta(d);
+        }
+        assert!(f.map().is_none());
+        assert_eq!(f.stats().gaps, 10);
+    }
+
+    #[test]
+    fn a_scan_box_holds_the_scans_reach_and_clips_to_the_grid() {
+        let g = grid();
+        // Sensor at the cell (20, 10) centre; 0.3 m = 6 cells, + 2 of margin.
+        let c = g.map_pose_from_grid(&vantage_core::GridPose::new(Point2::new(20.0, 10.0), 0.0));
+        let b = scan_box(&g, Point2::from(c.translation.vector), 0.3);
+        // Cells 12..=28 and 2..=18 at least (a cell more where rounding puts the centre a hair off).
+        assert!(b.x0 <= 12 && b.x0 + b.w >= 29 && b.w <= 18, "{b:?}");
+        assert!(b.y0 <= 2 && b.y0 + b.h >= 19 && b.h <= 18, "{b:?}");
+        let corner = scan_box(&g, Point2::new(-1.0, 0.5), 10.0);
+        assert_eq!((corner.x0, corner.y0, corner.w, corner.h), (0, 0, 40, 30));
+        let nan = scan_box(&g, Point2::new(f64::NAN, 0.5), 0.3);
+        assert_eq!((nan.w, nan.h), (40, 30));
+        let far = scan_box(&g, Point2::new(100.0, 100.0), 0.3);
+        assert_eq!((far.w, far.h), (0, 0), "off the grid: nothing to compare");
+    }
+
+    #[test]
+    fn a_resized_grid_is_a_keyframe_not_a_delta() {
+        let g = grid();
+        let mut sender = DeltaSender::new(&g, "tb3", 0, 0.0);
+        let bigger = CoreGrid::new(50, 30, 0.05, Point2::new(-1.0, 0.5), Cell::Free);
+        let all = CellRect {
+            x0: 0,
+            y0: 0,
+            w: 50,
+            h: 30,
+        };
+        assert!(sender.delta(&bigger, all, 1, 0.2).is_none());
+        assert_eq!(sender.keyframe().info.width, 50);
+        assert_eq!(sender.keyframe().data, bigger.occupancy_row_major());
+        assert_eq!(sender.keyframe().header.seq, 1);
+    }
+}
