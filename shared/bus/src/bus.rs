@@ -254,39 +254,48 @@ impl<T: WireMessage> Carrier<T> for Encoded {
         deliver: DeliverObj<T>,
     ) -> Result<Box<dyn Any + Send + Sync>, BusError> {
         let d = deliver.0;
-        Ok(Box::new(node.bytes_subscriber(key, move |b| {
-            d.result(decode::<T>(b))
-        })?))
+        Ok(Box::new(node.bytes_subscriber(
+            key,
+            Box::new(move |b| d.result(decode::<T>(b))),
+        )?))
     }
     fn iox_raw(node: &IoxNode, key: &str) -> Result<crate::iox::BytesPub, BusError> {
         node.bytes_publisher(key)
     }
 }
 
-impl<T: FixedShape> Carrier<T> for ZeroCopy {
-    const ZERO_COPY: bool = true;
-    fn iox_publisher(node: &IoxNode, key: &str) -> Result<Box<dyn SinkObj<T>>, BusError> {
-        Ok(Box::new(FixedSink {
-            publisher: node.fixed_publisher::<T>(key)?,
-            key: key.to_string(),
-        }))
-    }
-    fn iox_subscriber(
-        node: &IoxNode,
-        key: &str,
-        deliver: DeliverObj<T>,
-    ) -> Result<Box<dyn Any + Send + Sync>, BusError> {
-        let d = deliver.0;
-        Ok(Box::new(
-            node.fixed_subscriber::<T>(key, move |r| d.result(r))?,
-        ))
-    }
-    fn iox_raw(_node: &IoxNode, key: &str) -> Result<crate::iox::BytesPub, BusError> {
-        Err(BusError::RawNotSupported {
-            key: key.to_string(),
-        })
-    }
+/// The zero-copy carrier of each fixed-shape message, one concrete impl per type (not a blanket
+/// impl over [`FixedShape`]): the iceoryx2 ports are then compiled once, in this crate, instead of
+/// into every binary that opens them.
+macro_rules! zero_copy_carrier {
+    ($($t:ty),*) => {$(
+        impl Carrier<$t> for ZeroCopy {
+            const ZERO_COPY: bool = true;
+            fn iox_publisher(node: &IoxNode, key: &str) -> Result<Box<dyn SinkObj<$t>>, BusError> {
+                Ok(Box::new(FixedSink {
+                    publisher: node.fixed_publisher::<$t>(key)?,
+                    key: key.to_string(),
+                }))
+            }
+            fn iox_subscriber(
+                node: &IoxNode,
+                key: &str,
+                deliver: DeliverObj<$t>,
+            ) -> Result<Box<dyn Any + Send + Sync>, BusError> {
+                let d = deliver.0;
+                Ok(Box::new(
+                    node.fixed_subscriber::<$t>(key, move |r| d.result(r))?,
+                ))
+            }
+            fn iox_raw(_node: &IoxNode, key: &str) -> Result<crate::iox::BytesPub, BusError> {
+                Err(BusError::RawNotSupported {
+                    key: key.to_string(),
+                })
+            }
+        }
+    )*};
 }
+zero_copy_carrier!(vantage_msgs::LaserScan, vantage_msgs::LocalMap);
 
 /// Publishes messages of type `T` on one topic.
 pub struct Publisher<T> {
@@ -449,6 +458,26 @@ impl Bus {
 
     /// As [`Bus::open`], with `memory` topics going through `hub` (shared by the test's buses).
     pub async fn open_with_hub(
+        config: BusConfig,
+        node_name: &str,
+        hub: MemoryHub,
+    ) -> Result<Self, BusError> {
+        // Boxed, so that it is compiled once, in this crate (see `zenoh_transport`).
+        Self::open_boxed(config, node_name.to_string(), hub).await
+    }
+
+    fn open_boxed(
+        config: BusConfig,
+        node_name: String,
+        hub: MemoryHub,
+    ) -> zt::BoxFuture<'static, Result<Self, BusError>> {
+        Box::pin(async move {
+            let node_name = node_name.as_str();
+            Self::open_unboxed(config, node_name, hub).await
+        })
+    }
+
+    async fn open_unboxed(
         config: BusConfig,
         node_name: &str,
         hub: MemoryHub,

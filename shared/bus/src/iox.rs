@@ -24,6 +24,9 @@ use crate::error::BusError;
 
 type Svc = ipc_threadsafe::Service;
 
+/// What a byte subscriber calls with each sample's payload (on the thread that drains it).
+pub(crate) type SampleCallback = Box<dyn Fn(&[u8]) + Send + 'static>;
+
 fn ierr<'a>(what: &'static str, key: &'a str) -> impl FnOnce(String) -> BusError + 'a {
     move |reason| BusError::Iceoryx2 {
         what,
@@ -149,10 +152,12 @@ impl IoxNode {
         })
     }
 
+    /// Not generic (the callback is boxed), so that iceoryx2's service builder is compiled once, in
+    /// this crate, rather than into every binary for every message type.
     pub(crate) fn bytes_subscriber(
         &self,
         key: &str,
-        deliver: impl Fn(&[u8]) + Send + 'static,
+        deliver: SampleCallback,
     ) -> Result<IoxSubscription, BusError> {
         let factory = self
             .pubsub_builder::<[u8]>(key)?

@@ -191,83 +191,116 @@ pub async fn run_service<S: Service>(
 ) -> Result<(), ServiceError> {
     let name = service.name().to_string();
     let ports = service.ports();
-    let cfg = bus.config().clone();
-    tracing::info!(service = %name, robot = %cfg.robot_id, "starting");
-    let line = |t: &&str| {
-        format!(
-            "{t} → {} over {}",
-            topics::topic_key(&cfg.robot_id, t),
-            cfg.transport_for(t)
-        )
-    };
-    for t in &ports.subscribes {
-        tracing::info!(service = %name, "listens to {}", line(t));
-    }
-    for t in &ports.publishes {
-        tracing::info!(service = %name, "publishes {}", line(t));
-    }
-    for w in &ports.waits_for {
-        tracing::info!(service = %name, "waits for {w}");
-    }
-    if cfg.uses(TransportKind::Zenoh) {
-        tracing::info!(service = %name, listen = ?cfg.zenoh.listen, connect = ?cfg.zenoh.connect,
-            multicast = cfg.zenoh.multicast_scouting, gossip = cfg.zenoh.gossip_scouting, "zenoh peer");
-    }
-    if cfg.uses(TransportKind::Iceoryx2) {
-        tracing::info!(service = %name, domain = %cfg.iceoryx2.domain, "iceoryx2 domain");
-    }
-    let _alive = bus.declare_alive(&name).await?;
-    let health = bus.publisher(topics::HEALTH).await?;
-
-    let started = Instant::now();
-    let beat = {
-        let (bus, name, shutdown) = (bus.clone(), name.clone(), shutdown.clone());
-        let period = Duration::from_secs_f64(cfg.health_period_s);
-        async move {
-            let mut seq = 0u64;
-            let mut tick = tokio::time::interval(period);
-            loop {
-                tokio::select! {
-                    _ = tick.tick() => {}
-                    _ = shutdown.wait() => return,
-                }
-                let s = bus.stats();
-                let hb = Heartbeat {
-                    header: Header::new(bus.robot_id(), seq, Stamp::wall(wall_s()), frames::MAP),
-                    service: name.clone(),
-                    state: ServiceState::Running,
-                    uptime_s: started.elapsed().as_secs_f64(),
-                    messages_in: s.received,
-                    messages_out: s.published,
-                    decode_errors: s.decode_errors,
-                };
-                seq += 1;
-                if let Err(e) = health.publish(&hb) {
-                    tracing::warn!(service = %name, error = %e, "heartbeat not sent");
-                }
-            }
-        }
-    };
-    let beat = tokio::spawn(beat);
-
+    let presence = start_presence(bus.clone(), name.clone(), ports, shutdown.clone()).await?;
     let ctx = ServiceContext {
         bus: bus.clone(),
         shutdown: shutdown.clone(),
     };
     let run = service.run(ctx);
     tokio::pin!(run);
-    let grace = Duration::from_secs_f64(cfg.stop_grace_s);
+    let grace_s = bus.config().stop_grace_s;
     let result = tokio::select! {
         r = &mut run => r,
-        _ = shutdown.wait() => match tokio::time::timeout(grace, &mut run).await {
+        _ = shutdown.wait() => match tokio::time::timeout(Duration::from_secs_f64(grace_s), &mut run).await {
             Ok(r) => r,
-            Err(_) => Err(ServiceError::StopTimeout { service: name.clone(), grace_s: cfg.stop_grace_s }),
+            Err(_) => Err(ServiceError::StopTimeout { service: name.clone(), grace_s }),
         },
     };
-    beat.abort();
-    match &result {
-        Ok(()) => tracing::info!(service = %name, "stopped"),
-        Err(e) => tracing::error!(service = %name, error = %e, "stopped with an error"),
-    }
+    presence.end(&result);
     result
+}
+
+/// A running service's presence on the bus: its liveliness token and its heartbeat task.
+struct Presence {
+    name: String,
+    _alive: crate::bus::AliveToken,
+    beat: tokio::task::JoinHandle<()>,
+}
+
+impl Presence {
+    /// Stops the heartbeats and logs how the service ended.
+    fn end(self, result: &Result<(), ServiceError>) {
+        self.beat.abort();
+        match result {
+            Ok(()) => tracing::info!(service = %self.name, "stopped"),
+            Err(e) => tracing::error!(service = %self.name, error = %e, "stopped with an error"),
+        }
+    }
+}
+
+/// Logs the ports, declares the service alive and starts its heartbeats: the part of
+/// [`run_service`] that does not depend on the service, boxed so that it is compiled once, in this
+/// crate, and not into every service binary (see `zenoh_transport`).
+fn start_presence(
+    bus: Bus,
+    name: String,
+    ports: ServicePorts,
+    shutdown: Shutdown,
+) -> crate::zenoh_transport::BoxFuture<'static, Result<Presence, ServiceError>> {
+    Box::pin(async move {
+        let cfg = bus.config().clone();
+        tracing::info!(service = %name, robot = %cfg.robot_id, "starting");
+        let line = |t: &&str| {
+            format!(
+                "{t} → {} over {}",
+                topics::topic_key(&cfg.robot_id, t),
+                cfg.transport_for(t)
+            )
+        };
+        for t in &ports.subscribes {
+            tracing::info!(service = %name, "listens to {}", line(t));
+        }
+        for t in &ports.publishes {
+            tracing::info!(service = %name, "publishes {}", line(t));
+        }
+        for w in &ports.waits_for {
+            tracing::info!(service = %name, "waits for {w}");
+        }
+        if cfg.uses(TransportKind::Zenoh) {
+            tracing::info!(service = %name, listen = ?cfg.zenoh.listen, connect = ?cfg.zenoh.connect,
+            multicast = cfg.zenoh.multicast_scouting, gossip = cfg.zenoh.gossip_scouting, "zenoh peer");
+        }
+        if cfg.uses(TransportKind::Iceoryx2) {
+            tracing::info!(service = %name, domain = %cfg.iceoryx2.domain, "iceoryx2 domain");
+        }
+        let _alive = bus.declare_alive(&name).await?;
+        let health = bus.publisher(topics::HEALTH).await?;
+
+        let started = Instant::now();
+        let beat = {
+            let (bus, name, shutdown) = (bus.clone(), name.clone(), shutdown.clone());
+            let period = Duration::from_secs_f64(cfg.health_period_s);
+            async move {
+                let mut seq = 0u64;
+                let mut tick = tokio::time::interval(period);
+                loop {
+                    tokio::select! {
+                        _ = tick.tick() => {}
+                        _ = shutdown.wait() => return,
+                    }
+                    let s = bus.stats();
+                    let hb = Heartbeat {
+                        header: Header::new(
+                            bus.robot_id(),
+                            seq,
+                            Stamp::wall(wall_s()),
+                            frames::MAP,
+                        ),
+                        service: name.clone(),
+                        state: ServiceState::Running,
+                        uptime_s: started.elapsed().as_secs_f64(),
+                        messages_in: s.received,
+                        messages_out: s.published,
+                        decode_errors: s.decode_errors,
+                    };
+                    seq += 1;
+                    if let Err(e) = health.publish(&hb) {
+                        tracing::warn!(service = %name, error = %e, "heartbeat not sent");
+                    }
+                }
+            }
+        };
+        let beat = tokio::spawn(beat);
+        Ok(Presence { name, _alive, beat })
+    })
 }

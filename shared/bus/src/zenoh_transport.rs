@@ -1,5 +1,10 @@
 //! The Zenoh transport: one peer-mode session per process with explicit endpoints, codec bytes on
 //! every key, liveliness tokens per service.
+//!
+//! Every async call into Zenoh is boxed here ([`BoxFuture`]): an async function's state machine is
+//! compiled where it is polled, so an unboxed `zenoh::open` would be compiled again into every
+//! binary and test that opens a bus (≈ 100 k lines of LLVM IR each, most of a service binary's build
+//! time). Boxed in this crate, it is compiled once, here.
 
 use std::time::Duration;
 
@@ -8,6 +13,10 @@ use zenoh::Wait;
 use crate::config::{AccessPolicy, TlsSettings, ZenohSettings};
 use crate::error::BusError;
 use crate::memory::ByteCallback;
+
+/// A future compiled in this crate, polled through its vtable wherever it is awaited.
+pub(crate) type BoxFuture<'a, T> =
+    std::pin::Pin<Box<dyn std::future::Future<Output = T> + Send + 'a>>;
 
 fn zerr<'a>(what: &'static str, key: &'a str) -> impl FnOnce(zenoh::Error) -> BusError + 'a {
     move |e| BusError::Zenoh {
@@ -147,15 +156,17 @@ pub fn access_control(a: &AccessPolicy) -> serde_json::Value {
     })
 }
 
-pub(crate) async fn open(s: &ZenohSettings) -> Result<zenoh::Session, BusError> {
-    let endpoints = format!("listen {:?} connect {:?}", s.listen, s.connect);
-    zenoh::open(zenoh_config(s)?)
-        .await
-        .map_err(|e| BusError::Zenoh {
-            what: "opening a peer session on",
-            key: endpoints,
-            reason: e.to_string(),
-        })
+pub(crate) fn open(s: &ZenohSettings) -> BoxFuture<'_, Result<zenoh::Session, BusError>> {
+    Box::pin(async move {
+        let endpoints = format!("listen {:?} connect {:?}", s.listen, s.connect);
+        zenoh::open(zenoh_config(s)?)
+            .await
+            .map_err(|e| BusError::Zenoh {
+                what: "opening a peer session on",
+                key: endpoints,
+                reason: e.to_string(),
+            })
+    })
 }
 
 pub(crate) struct ZenohSink {
@@ -163,12 +174,17 @@ pub(crate) struct ZenohSink {
 }
 
 impl ZenohSink {
-    pub(crate) async fn new(session: &zenoh::Session, key: String) -> Result<Self, BusError> {
-        let publisher = session
-            .declare_publisher(key.clone())
-            .await
-            .map_err(zerr("declaring a publisher on", &key))?;
-        Ok(Self { publisher })
+    pub(crate) fn new(
+        session: &zenoh::Session,
+        key: String,
+    ) -> BoxFuture<'_, Result<Self, BusError>> {
+        Box::pin(async move {
+            let publisher = session
+                .declare_publisher(key.clone())
+                .await
+                .map_err(zerr("declaring a publisher on", &key))?;
+            Ok(Self { publisher })
+        })
     }
 
     pub(crate) fn send(&self, bytes: Vec<u8>) -> Result<(), String> {
@@ -176,31 +192,43 @@ impl ZenohSink {
     }
 }
 
-pub(crate) async fn subscribe(
+pub(crate) fn subscribe(
     session: &zenoh::Session,
     key: String,
     deliver: ByteCallback,
-) -> Result<zenoh::pubsub::Subscriber<()>, BusError> {
-    session
-        .declare_subscriber(key.clone())
-        .callback(move |sample| deliver(&sample.payload().to_bytes()))
-        .await
-        .map_err(zerr("declaring a subscriber on", &key))
+) -> BoxFuture<'_, Result<zenoh::pubsub::Subscriber<()>, BusError>> {
+    Box::pin(async move {
+        session
+            .declare_subscriber(key.clone())
+            .callback(move |sample| deliver(&sample.payload().to_bytes()))
+            .await
+            .map_err(zerr("declaring a subscriber on", &key))
+    })
 }
 
-pub(crate) async fn declare_token(
+pub(crate) fn declare_token(
     session: &zenoh::Session,
     key: String,
-) -> Result<zenoh::liveliness::LivelinessToken, BusError> {
-    session
-        .liveliness()
-        .declare_token(key.clone())
-        .await
-        .map_err(zerr("declaring the liveliness token", &key))
+) -> BoxFuture<'_, Result<zenoh::liveliness::LivelinessToken, BusError>> {
+    Box::pin(async move {
+        session
+            .liveliness()
+            .declare_token(key.clone())
+            .await
+            .map_err(zerr("declaring the liveliness token", &key))
+    })
 }
 
 /// Keys of the live tokens matching `selector`, sorted.
-pub(crate) async fn live_tokens(
+pub(crate) fn live_tokens(
+    session: &zenoh::Session,
+    selector: String,
+    timeout: Duration,
+) -> BoxFuture<'_, Result<Vec<String>, BusError>> {
+    Box::pin(live_tokens_unboxed(session, selector, timeout))
+}
+
+async fn live_tokens_unboxed(
     session: &zenoh::Session,
     selector: String,
     timeout: Duration,
