@@ -122,13 +122,17 @@ fn map_link(c: &mut Criterion) {
         poses.len()
     );
 
-    // One pass: after every scan, the whole map's bytes and the delta's bytes. A follower checks
-    // that the deltas rebuild the mapper's map (the last one and every 500th).
+    // One pass: after every scan, what the mapper's rule (`DeltaSender::after_scan`) sends for
+    // each `full_map_every`, in bytes. A follower of the first checks that deltas and keyframes
+    // rebuild the mapper's map (the last one and every 500th).
     let mut store = MapStore::open(&mapper_config(truth, burger.radius_m), "bench").expect("store");
-    let mut sender = DeltaSender::new(&store.grid, "tb3", 0, 0.0);
+    let everies = [10u32, 25, 50, u32::MAX];
+    let mut senders: Vec<(u32, DeltaSender, usize)> = everies
+        .iter()
+        .map(|&e| (e, DeltaSender::new(&store.grid, "tb3", 0, 0.0), 0))
+        .collect();
     let mut follower = MapFollower::default();
-    follower.keyframe(sender.keyframe().clone());
-    let whole_bytes = encode(sender.keyframe()).len();
+    let whole_bytes = encode(senders[0].1.keyframe()).len();
     let mut delta_bytes = Vec::with_capacity(poses.len());
     let mut delta_cells = 0usize;
     for (k, pose) in poses.iter().enumerate() {
@@ -139,12 +143,22 @@ fn map_link(c: &mut Criterion) {
             Point2::from(pose.translation.vector),
             store.reach_m(&scan),
         );
-        let d = sender
-            .delta(&store.grid, changed, store.seq, store.stamp_s)
-            .expect("same grid");
-        delta_bytes.push(encode(&d).len());
-        delta_cells += d.cells.len();
-        follower.delta(d);
+        for (i, (every, sender, bytes)) in senders.iter_mut().enumerate() {
+            let out = sender.after_scan(&store.grid, changed, store.seq, store.stamp_s, *every);
+            let d = out.delta.expect("same grid");
+            *bytes += encode(&d).len();
+            if out.keyframe {
+                *bytes += encode(sender.keyframe()).len();
+            }
+            if i == 0 {
+                delta_bytes.push(encode(&d).len());
+                delta_cells += d.cells.len();
+                if out.keyframe {
+                    follower.keyframe(sender.keyframe().clone());
+                }
+                follower.delta(d);
+            }
+        }
         if k % 500 == 0 || k + 1 == poses.len() {
             assert_eq!(
                 follower.map().expect("map").data,
@@ -152,6 +166,13 @@ fn map_link(c: &mut Criterion) {
                 "the deltas stopped rebuilding the map at scan {k}"
             );
         }
+    }
+    for (every, sender, _) in &senders {
+        assert_eq!(
+            sender.missed_cells(),
+            0,
+            "full_map_every {every}: a scan box missed cells"
+        );
     }
     let scans = poses.len() as f64;
     let seconds = scans / SCAN_HZ;
@@ -169,29 +190,20 @@ fn map_link(c: &mut Criterion) {
         sorted[sorted.len() - 1]
     );
     eprintln!("map_link: | full_map_every | bytes/s at 5 Hz | vs a whole map per scan |");
-    eprintln!("map_link: | 1 (before) | {:.0} | 1× |", full_per_s);
-    for every in [10usize, 25, 50, 0] {
-        let bytes: usize = delta_bytes
-            .iter()
-            .enumerate()
-            .map(|(k, &d)| {
-                let seq = k + 1;
-                if every > 0 && seq % every == 0 {
-                    whole_bytes
-                } else {
-                    d
-                }
-            })
-            .sum();
-        let label = if every == 0 {
-            "deltas only".to_string()
+    eprintln!(
+        "map_link: | 1 (before: a whole map, no delta) | {:.0} | 1× |",
+        full_per_s
+    );
+    for (every, _, bytes) in &senders {
+        let label = if *every == u32::MAX {
+            "deltas only (one keyframe)".to_string()
         } else {
             every.to_string()
         };
         eprintln!(
             "map_link: | {label} | {:.0} | {:.1}× less |",
-            per_s(bytes as f64),
-            full_per_s / per_s(bytes as f64)
+            per_s(*bytes as f64),
+            full_per_s / per_s(*bytes as f64)
         );
     }
 
@@ -200,6 +212,10 @@ fn map_link(c: &mut Criterion) {
     let mut group = c.benchmark_group("map_link_1000x1000");
     let pose = poses[poses.len() / 2];
     let scan = lds01_scan(truth, pose, 1);
+    let sender = &mut senders[0].1;
+    // The grid does not change between iterations: this times the compare of the scan's box and
+    // the encode of an (empty) delta, the part that grows with the map; a real scan's few dozen
+    // changed cells add their bytes to the encode.
     group.bench_function("delta_per_scan", |b| {
         b.iter(|| {
             let changed = scan_box(

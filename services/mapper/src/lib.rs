@@ -635,6 +635,44 @@ impl Mapper {
     }
 }
 
+/// Publishes what scan `s` changed in `store`'s map: its delta, and the whole map when one is due
+/// ([`DeltaSender::after_scan`] holds the rule).
+fn publish_scan_update(
+    sender: &mut DeltaSender,
+    store: &MapStore,
+    s: &LaserScan,
+    full_map_every: u32,
+    map_pub: &vantage_bus::Publisher<vantage_msgs::OccupancyGrid>,
+    delta_pub: &vantage_bus::Publisher<vantage_msgs::OccupancyGridDelta>,
+) {
+    let changed = scan_box(
+        &store.grid,
+        Point2::from(s.map_from_sensor.translation.vector),
+        store.reach_m(s),
+    );
+    let missed_before = sender.missed_cells();
+    let out = sender.after_scan(
+        &store.grid,
+        changed,
+        store.seq,
+        store.stamp_s,
+        full_map_every,
+    );
+    if let Some(d) = &out.delta {
+        delta_pub.publish_or_count(d);
+    }
+    if out.keyframe {
+        map_pub.publish_or_count(sender.keyframe());
+    }
+    if sender.missed_cells() > missed_before {
+        tracing::error!(
+            missed = sender.missed_cells() - missed_before,
+            seq = store.seq,
+            "cells changed outside the scan's box (a bug): followers had them wrong until this keyframe"
+        );
+    }
+}
+
 impl Service for Mapper {
     fn name(&self) -> &str {
         "mapper"
@@ -664,10 +702,10 @@ impl Service for Mapper {
         let mut last_snapshot = Instant::now();
         let mut tick = tokio::time::interval(period);
         let mut journal_errors: u64 = 0;
-        // Whether subscribers have had a whole map yet (a restored one is sent at once).
-        let mut keyframe_sent = store.seq > 0;
-        if keyframe_sent {
+        if store.seq > 0 {
+            // A restored map goes out at once: subscribers need not wait for a scan.
             map_pub.publish_or_count(sender.keyframe());
+            sender.mark_keyframe_sent();
         }
         loop {
             tokio::select! {
@@ -683,17 +721,7 @@ impl Service for Mapper {
                             tracing::error!(error = %e, failed = journal_errors, "scan fused but not journaled: a crash before the next snapshot would lose it");
                         }
                     }
-                    let changed = scan_box(&store.grid, Point2::from(s.map_from_sensor.translation.vector), store.reach_m(&s));
-                    let delta = sender.delta(&store.grid, changed, store.seq, store.stamp_s);
-                    match delta {
-                        Some(d) if keyframe_sent && store.seq % u64::from(self.cfg.full_map_every) != 0 => {
-                            delta_pub.publish_or_count(&d);
-                        }
-                        _ => {
-                            map_pub.publish_or_count(sender.keyframe());
-                            keyframe_sent = true;
-                        }
-                    }
+                    publish_scan_update(&mut sender, &store, &s, self.cfg.full_map_every, &map_pub, &delta_pub);
                 }
                 _ = tick.tick() => {
                     if last_snapshot.elapsed() >= period {

@@ -9,7 +9,10 @@
 //! The rules, held here once:
 //! * The sender ([`DeltaSender`]) keeps the map as last sent and compares only the cells a scan can
 //!   have touched (a box around the sensor, [`scan_box`]); a delta names the version it applies
-//!   to (`base_seq`) and the version it makes (`header.seq`).
+//!   to (`base_seq`) and the version it makes (`header.seq`). Every scan gets a delta, keyframe
+//!   scans too, so the deltas alone are a chain with no gap; a keyframe is also rebuilt from the
+//!   mapper's grid itself ([`DeltaSender::after_scan`]), so a cell a box ever missed is mended
+//!   there (and counted).
 //! * The receiver ([`MapFollower`]) applies a delta only to the version it names, on the same grid
 //!   geometry. The two topics are delivered independently (and a service's `select!` takes ready
 //!   messages in any order), so a delta that arrives ahead of its base waits in a short buffer; one
@@ -17,7 +20,11 @@
 //!   whole version until the next keyframe. A follower never shows a map with a gap in it.
 //! * A keyframe replaces the follower's map when it is newer (a higher `seq`), on another grid, or
 //!   stamped later with a lower `seq` (a mapper restarted without its snapshot counts from 1
-//!   again); an older keyframe (one overtaken by a delta already applied) is ignored.
+//!   again: the old mapper's waiting deltas are dropped with it); an older keyframe (one overtaken
+//!   by a delta already applied) is ignored. Known limit: a mapper restarted *from a snapshot*
+//!   older than the followers' map counts on from the snapshot's `seq`, so its keyframes look old
+//!   to them until it passes the `seq` they hold (a restart loses at most a snapshot period of
+//!   scans, so this is that long; docs/runtime.md).
 //!
 //! [`MapStream`] is the follower on the bus: what services subscribe to instead of `map` alone.
 
@@ -60,6 +67,17 @@ pub fn scan_box(grid: &CoreGrid, sensor_m: nalgebra::Point2<f64>, reach_m: f64) 
 #[derive(Debug, Clone)]
 pub struct DeltaSender {
     sent: OccupancyGrid,
+    keyframe_sent: bool,
+    missed: u64,
+}
+
+/// What the mapper publishes after a scan ([`DeltaSender::after_scan`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outgoing {
+    /// The scan's delta (`map_delta`); `None` when the grid changed its geometry.
+    pub delta: Option<OccupancyGridDelta>,
+    /// Whether the whole map ([`DeltaSender::keyframe`]) is due too (`map`).
+    pub keyframe: bool,
 }
 
 impl DeltaSender {
@@ -68,12 +86,62 @@ impl DeltaSender {
     pub fn new(grid: &CoreGrid, robot_id: &str, seq: u64, stamp_s: f64) -> Self {
         Self {
             sent: crate::convert::grid_to_msg(grid, robot_id, seq, stamp_s),
+            keyframe_sent: false,
+            missed: 0,
         }
     }
 
     /// The whole map as last sent (a keyframe to publish).
     pub fn keyframe(&self) -> &OccupancyGrid {
         &self.sent
+    }
+
+    /// Records that [`DeltaSender::keyframe`] went out outside [`DeltaSender::after_scan`] (a
+    /// restored map sent at start), so the first scan need not send another.
+    pub fn mark_keyframe_sent(&mut self) {
+        self.keyframe_sent = true;
+    }
+
+    /// Cells a scan changed outside the box it was given, found when a keyframe was rebuilt from
+    /// the grid (0 unless a caller's box was too small; each one was a follower's wrong cell
+    /// until that keyframe).
+    pub fn missed_cells(&self) -> u64 {
+        self.missed
+    }
+
+    /// The rule for what goes out after scan `seq` (stamped `stamp_s`, sim seconds) changed
+    /// `grid` inside `changed`: always the delta; the whole map too on the first scan, every
+    /// `full_map_every` scans (`seq` a multiple of it; 0 counts as 1) and when the grid's geometry
+    /// changed. A keyframe is rebuilt from `grid` itself, so it is right even where `changed`
+    /// missed a cell ([`DeltaSender::missed_cells`]).
+    pub fn after_scan(
+        &mut self,
+        grid: &CoreGrid,
+        changed: CellRect,
+        seq: u64,
+        stamp_s: f64,
+        full_map_every: u32,
+    ) -> Outgoing {
+        let delta = self.delta(grid, changed, seq, stamp_s);
+        let keyframe =
+            delta.is_none() || !self.keyframe_sent || seq % u64::from(full_map_every.max(1)) == 0;
+        if keyframe && delta.is_some() {
+            self.missed += self.rebase(grid);
+        }
+        self.keyframe_sent |= keyframe;
+        Outgoing { delta, keyframe }
+    }
+
+    /// Makes the sent map `grid`'s cells (same geometry, same header); returns how many differed.
+    fn rebase(&mut self, grid: &CoreGrid) -> u64 {
+        let now = grid.occupancy_row_major();
+        let differed = now
+            .iter()
+            .zip(&self.sent.data)
+            .filter(|(a, b)| a != b)
+            .count();
+        self.sent.data = now;
+        differed as u64
     }
 
     /// Version `seq` (stamped `stamp_s`) of `grid`, whose cells changed only inside `changed`
@@ -176,6 +244,15 @@ impl MapFollower {
             self.stats.stale += 1;
             return false;
         }
+        let restarted = self
+            .map
+            .as_ref()
+            .is_some_and(|cur| cur.info != m.info || m.header.seq < cur.header.seq);
+        if restarted {
+            // Another mapper's (or another grid's) deltas never apply to this one's versions.
+            self.stats.gaps += self.ahead.len() as u64;
+            self.ahead.clear();
+        }
         self.map = Some(m);
         self.stats.keyframes += 1;
         self.drain_ahead();
@@ -185,6 +262,11 @@ impl MapFollower {
     /// Takes a delta; `true` if the map changed (the delta, and any waiting ones it unblocked,
     /// applied).
     pub fn delta(&mut self, d: OccupancyGridDelta) -> bool {
+        if d.header.seq <= d.base_seq {
+            // Not a step forward (no mapper makes one): it could only undo a version.
+            self.stats.stale += 1;
+            return false;
+        }
         let Some(cur) = &self.map else {
             self.wait(d);
             return false;
@@ -264,6 +346,11 @@ impl MapStream {
     /// The next map version (a copy: the stream keeps its own to apply deltas to); `None` once the
     /// transport went away. Cancel-safe: a version that changed is kept and returned, by this call
     /// or the next, and no message is lost when the call is dropped.
+    /// The next map version (a copy: the stream keeps its own to apply deltas to); `None` once the
+    /// transport went away. It is the newest version the queued messages make (a subscriber that
+    /// fell behind skips to it rather than copying each one). Cancel-safe: a version that changed
+    /// is kept and returned, by this call or the next, and no message is lost when the call is
+    /// dropped.
     pub async fn recv(&mut self) -> Option<OccupancyGrid> {
         loop {
             let changed = tokio::select! {
@@ -271,6 +358,7 @@ impl MapStream {
                 d = self.deltas.recv() => self.follower.delta(d?),
             };
             if changed {
+                self.drain_queued();
                 return self.follower.map().cloned();
             }
         }
@@ -279,17 +367,29 @@ impl MapStream {
     /// The newest map version among the messages already queued, without waiting; `None` if
     /// they brought no new version.
     pub fn try_recv(&mut self) -> Option<OccupancyGrid> {
-        let mut changed = false;
-        while let Some(k) = self.keyframes.try_recv() {
-            changed |= self.follower.keyframe(k);
-        }
-        while let Some(d) = self.deltas.try_recv() {
-            changed |= self.follower.delta(d);
-        }
-        if changed {
+        if self.drain_queued() {
             self.follower.map().cloned()
         } else {
             None
+        }
+    }
+
+    /// Feeds the follower every message already queued on both topics; `true` if the map changed.
+    fn drain_queued(&mut self) -> bool {
+        let mut changed = false;
+        loop {
+            let mut got = false;
+            while let Some(k) = self.keyframes.try_recv() {
+                changed |= self.follower.keyframe(k);
+                got = true;
+            }
+            while let Some(d) = self.deltas.try_recv() {
+                changed |= self.follower.delta(d);
+                got = true;
+            }
+            if !got {
+                return changed;
+            }
         }
     }
 
@@ -423,8 +523,180 @@ mod tests {
         let mut other = deltas[0].clone();
         other.info.width = 41;
         other.base_seq = 1;
+        other.header.seq = 2;
         assert!(!f.delta(other));
         assert_eq!(f.map().expect("map").data, truth[0]);
+        let wider = CoreGrid::new(41, 30, 0.05, Point2::new(-1.0, 0.5), Cell::Free);
+        let mut wide_sender = DeltaSender::new(&wider, "tb3", 1, 101.0);
+        assert!(
+            f.keyframe(wide_sender.keyframe().clone()),
+            "another grid replaces the map"
+        );
+        assert_eq!(f.map().expect("map").info.width, 41);
+        assert_eq!(
+            f.stats().gaps,
+            3,
+            "the other grid's waiting delta went with the old map"
+        );
+        // A delta going backward on the new grid (seq 0 after 1) changes nothing.
+        let all = CellRect {
+            x0: 0,
+            y0: 0,
+            w: 41,
+            h: 30,
+        };
+        let mut back = wide_sender.delta(&wider, all, 2, 102.0).expect("delta");
+        back.header.seq = 0;
+        assert!(!f.delta(back));
+        assert_eq!(f.map().expect("map").header.seq, 1);
+    }
+
+    #[test]
+    fn every_scan_sends_a_delta_and_every_nth_the_whole_map_rebuilt_from_the_grid() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut g = grid();
+        let mut sender = DeltaSender::new(&g, "tb3", 0, 0.0);
+        let (mut keyframes, mut deltas) = (Vec::new(), Vec::new());
+        let mut truth = vec![g.occupancy_row_major()];
+        let mut at_keyframe_8 = None;
+        for seq in 1..=9u64 {
+            let rect = scribble(&mut g, &mut rng);
+            truth.push(g.occupancy_row_major());
+            let out = sender.after_scan(&g, rect, seq, seq as f64, 4);
+            let d = out.delta.expect("same grid: a delta every scan");
+            assert_eq!((d.base_seq, d.header.seq), (seq - 1, seq));
+            deltas.push(d);
+            if out.keyframe {
+                keyframes.push(seq);
+                assert_eq!(sender.keyframe().data, truth[seq as usize]);
+                if seq == 8 {
+                    at_keyframe_8 = Some(sender.keyframe().clone());
+                }
+            }
+        }
+        assert_eq!(keyframes, [1, 4, 8], "the first scan, then every 4th");
+        assert_eq!(sender.missed_cells(), 0);
+
+        // A follower that lost every keyframe but the first follows on the deltas alone...
+        let mut on_deltas = MapFollower::default();
+        assert!(on_deltas.keyframe(DeltaSender::new(&grid(), "tb3", 0, 0.0).keyframe().clone()));
+        for d in &deltas {
+            assert!(on_deltas.delta(d.clone()));
+        }
+        assert_eq!(on_deltas.map().expect("map").data, truth[9]);
+        // ... and one that joins at keyframe 8 needs only delta 9 (the older ones are stale).
+        let mut late = MapFollower::default();
+        assert!(late.keyframe(at_keyframe_8.expect("keyframe 8")));
+        for d in &deltas {
+            late.delta(d.clone());
+        }
+        assert_eq!(late.map().expect("map").data, truth[9]);
+        assert_eq!(late.stats().stale, 8);
+
+        // A box that missed a changed cell: the next keyframe carries it, and counts it.
+        let flip = |c: Cell| {
+            if c == Cell::Occupied {
+                Cell::Free
+            } else {
+                Cell::Occupied
+            }
+        };
+        g.set(0, 0, flip(g.get(0, 0)));
+        g.set(39, 29, flip(g.get(39, 29)));
+        let nowhere = CellRect {
+            x0: 0,
+            y0: 0,
+            w: 0,
+            h: 0,
+        };
+        let out = sender.after_scan(&g, nowhere, 10, 10.0, 5);
+        assert!(out.keyframe && out.delta.expect("delta").cells.is_empty());
+        assert_eq!(sender.keyframe().data, g.occupancy_row_major());
+        assert_eq!(sender.missed_cells(), 2);
+    }
+
+    #[test]
+    fn a_restarted_mappers_keyframe_drops_the_old_mappers_waiting_deltas() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut g = grid();
+        let mut old = DeltaSender::new(&g, "tb3", 0, 0.0);
+        let mut f = MapFollower::default();
+        assert!(f.keyframe(old.keyframe().clone()));
+        for seq in 1..=4 {
+            let rect = scribble(&mut g, &mut rng);
+            assert!(f.delta(old.delta(&g, rect, seq, seq as f64).expect("delta")));
+        }
+        // The old mapper's deltas 6 and 7 wait for a 5 that never comes (it crashed).
+        scribble(&mut g, &mut rng);
+        for seq in 6..=7 {
+            let rect = scribble(&mut g, &mut rng);
+            let mut d = old.delta(&g, rect, seq, seq as f64).expect("delta");
+            d.base_seq = seq - 1;
+            assert!(!f.delta(d));
+        }
+        // A new mapper, no snapshot, counts from 1 again, later; its 5→6 must not pull in the old 6→7.
+        let mut fresh_grid = grid();
+        let mut new = DeltaSender::new(&fresh_grid, "tb3", 1, 100.0);
+        assert!(f.keyframe(new.keyframe().clone()));
+        assert_eq!(f.stats().gaps, 2, "the old mapper's waiting deltas");
+        for seq in 2..=6 {
+            let rect = scribble(&mut fresh_grid, &mut rng);
+            assert!(f.delta(
+                new.delta(&fresh_grid, rect, seq, 100.0 + seq as f64)
+                    .expect("delta")
+            ));
+        }
+        let m = f.map().expect("map");
+        assert_eq!(
+            (m.header.seq, &m.data),
+            (6, &fresh_grid.occupancy_row_major())
+        );
+    }
+
+    #[test]
+    fn a_delta_that_does_not_step_forward_is_refused() {
+        let g = grid();
+        let mut sender = DeltaSender::new(&g, "tb3", 0, 0.0);
+        let mut f = MapFollower::default();
+        assert!(f.keyframe(sender.keyframe().clone()));
+        let all = CellRect {
+            x0: 0,
+            y0: 0,
+            w: 40,
+            h: 30,
+        };
+        let mut d = sender.delta(&g, all, 1, 0.2).expect("delta");
+        d.header.seq = 0;
+        assert!(!f.delta(d));
+        assert_eq!(f.map().expect("map").header.seq, 0);
+        assert_eq!(f.stats().stale, 1);
+    }
+
+    #[tokio::test(flavor = "current_thread")]
+    async fn a_map_stream_on_the_bus_hands_out_the_newest_whole_map() {
+        let hub = vantage_bus::MemoryHub::new();
+        let bus = Bus::in_memory("tb3", "test", &hub).expect("bus");
+        let mut stream = MapStream::subscribe(&bus).await.expect("subscribe");
+        let keys = bus.publisher(topics::MAP).await.expect("publisher");
+        let deltas = bus.publisher(topics::MAP_DELTA).await.expect("publisher");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let mut g = grid();
+        let mut sender = DeltaSender::new(&g, "tb3", 0, 0.0);
+        keys.publish(sender.keyframe()).expect("publish");
+        for seq in 1..=3 {
+            let rect = scribble(&mut g, &mut rng);
+            deltas
+                .publish(&sender.delta(&g, rect, seq, seq as f64).expect("delta"))
+                .expect("publish");
+        }
+        // One call: the keyframe, then the three queued deltas, handed out as version 3.
+        let m = tokio::time::timeout(std::time::Duration::from_secs(5), stream.recv())
+            .await
+            .expect("a map within 5 s")
+            .expect("bus open");
+        assert_eq!((m.header.seq, &m.data), (3, &g.occupancy_row_major()));
+        assert!(stream.try_recv().is_none(), "nothing newer queued");
+        assert_eq!(stream.stats().deltas, 3);
     }
 
     #[test]

@@ -165,6 +165,10 @@ impl Monitor {
         let stop_pub = bus.publisher(topics::CMD_VEL).await?;
         let robot = bus.robot_id().to_string();
         let mut maps = crate::map_stream::MapStream::subscribe(&bus).await?;
+        // The whole maps as the mapper sends them, for the restart check: the first one a
+        // restarted mapper sends is its own map (a stream's follower could still be showing the
+        // old mapper's).
+        let mut keyframes = bus.subscriber(topics::MAP).await?;
         let mut odoms = bus.subscriber(topics::ODOM).await?;
         let mut paths = bus.subscriber(topics::GLOBAL_PATH).await?;
         let mut nbvs = bus.subscriber(topics::NEXT_BEST_VIEW).await?;
@@ -213,9 +217,14 @@ impl Monitor {
                         if let Some(w) = s.watchdog.as_mut() {
                             w.heard(Heard::Map, now());
                         }
+                        s.last_map = Some(m);
+                    }
+                    k = keyframes.recv() => {
+                        let Some(k) = k else { break };
+                        let mut s = lock(&st);
                         if s.mapper_respawned {
                             if let Some(before) = s.mapper_before.take() {
-                                let check = MapperRestartCheck { known_before: known_cells(&before), known_after: k, lost: mask_lost(&before, &m) };
+                                let check = MapperRestartCheck { known_before: known_cells(&before), known_after: known_cells(&k), lost: mask_lost(&before, &k) };
                                 if check.lost == 0 {
                                     tracing::info!(known_before = check.known_before, known_after = check.known_after, "restarted mapper kept every known cell");
                                 } else {
@@ -225,7 +234,6 @@ impl Monitor {
                             }
                             s.mapper_respawned = false;
                         }
-                        s.last_map = Some(m);
                     }
                     o = odoms.recv() => {
                         let Some(o) = o else { break };
