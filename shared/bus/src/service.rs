@@ -196,8 +196,9 @@ pub async fn run_service<S: Service>(
         bus: bus.clone(),
         shutdown: shutdown.clone(),
     };
-    let run = service.run(ctx);
-    tokio::pin!(run);
+    // Boxed, not pinned on the stack, so that it can be dropped (the service's ports and state
+    // with it) before its presence ends: watchers see it gone only once it is.
+    let mut run = Box::pin(service.run(ctx));
     let grace_s = bus.config().stop_grace_s;
     let result = tokio::select! {
         r = &mut run => r,
@@ -206,6 +207,7 @@ pub async fn run_service<S: Service>(
             Err(_) => Err(ServiceError::StopTimeout { service: name.clone(), grace_s }),
         },
     };
+    drop(run);
     presence.end(&result);
     result
 }
