@@ -123,8 +123,9 @@ impl DeltaSender {
         full_map_every: u32,
     ) -> Outgoing {
         let delta = self.delta(grid, changed, seq, stamp_s);
-        let keyframe =
-            delta.is_none() || !self.keyframe_sent || seq % u64::from(full_map_every.max(1)) == 0;
+        let keyframe = delta.is_none()
+            || !self.keyframe_sent
+            || seq.is_multiple_of(u64::from(full_map_every.max(1)));
         if keyframe && delta.is_some() {
             self.missed += self.rebase(grid);
         }
