@@ -101,7 +101,9 @@ async fn peer(role: PeerRole) {
         .expect("peer session");
     let mut odoms = bus.subscriber(topics::ODOM).await.expect("odom");
     let mut cmds = bus.subscriber(topics::CMD_VEL).await.expect("cmd_vel");
-    let mut maps = bus.subscriber(topics::MAP).await.expect("map");
+    let mut maps = vantage_runtime::map_stream::MapStream::subscribe(&bus)
+        .await
+        .expect("map");
     let vel = bus.publisher(topics::CMD_VEL).await.expect("cmd_vel pub");
     let pose = bus.publisher(topics::CMD_POSE).await.expect("cmd_pose pub");
     let wall = || {

@@ -92,6 +92,7 @@ pub fn occupancy_grid_delta(robot_id: &str, seq: u64) -> OccupancyGridDelta {
     OccupancyGridDelta {
         header: header(robot_id, seq, frames::MAP),
         base_seq: seq.saturating_sub(1),
+        base_stamp: Stamp::sim(seq.saturating_sub(1) as f64 * 0.2),
         info: occupancy_grid(robot_id, seq).info,
         cells: vec![
             CellChange { index: 0, value: 0 },

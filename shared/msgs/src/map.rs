@@ -4,7 +4,7 @@
 use nalgebra::{Isometry2, Point2};
 use serde::{Deserialize, Serialize};
 
-use crate::header::Header;
+use crate::header::{Header, Stamp};
 use crate::sensor::wire_message;
 use crate::validate::{check_point, check_pose, check_positive, InvalidField};
 
@@ -131,14 +131,18 @@ pub struct CellChange {
     pub value: i8,
 }
 
-/// The cells that changed since map version `base_seq`. A receiver that does not hold version
-/// `base_seq` with the same `info` must wait for (or request) a full [`OccupancyGrid`].
+/// The cells that changed since map version `base_seq` (stamped `base_stamp`). A receiver that does
+/// not hold that version with the same `info` must wait for (or request) a full [`OccupancyGrid`].
+/// A version is its `seq` *and* its stamp: a restarted mapper may make another version with a
+/// `seq` already used.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct OccupancyGridDelta {
     /// Frame = `map`; `seq` is the map version after applying the delta.
     pub header: Header,
     /// The map version (`OccupancyGrid::header.seq`) this delta applies to.
     pub base_seq: u64,
+    /// That version's stamp (`OccupancyGrid::header.stamp`).
+    pub base_stamp: Stamp,
     /// Geometry of the grid the indices refer to.
     pub info: MapMetaData,
     /// Changed cells.
@@ -148,6 +152,18 @@ pub struct OccupancyGridDelta {
 impl OccupancyGridDelta {
     fn check(&self) -> Result<(), InvalidField> {
         let n = self.info.check("info")?;
+        if n > MAX_GRID_CELLS {
+            return Err(InvalidField::new(
+                "info",
+                format!("{n} cells, more than the {MAX_GRID_CELLS} a map may have"),
+            ));
+        }
+        if self.cells.len() > n {
+            return Err(InvalidField::new(
+                "cells",
+                format!("{} changes on a grid of {n} cells", self.cells.len()),
+            ));
+        }
         for (i, c) in self.cells.iter().enumerate() {
             if c.index as usize >= n {
                 return Err(InvalidField::new(

@@ -215,6 +215,27 @@ fn invalid_fields_are_named() {
         field_of(decode::<crate::OccupancyGrid>(&encode(&g)).expect_err("101")),
         "data[10]"
     );
+    // A delta: more changes than its grid has cells, a grid larger than a map may be, an index off it.
+    let mut d = fx::occupancy_grid_delta("r", 3);
+    let n = (d.info.width * d.info.height) as usize;
+    d.cells = vec![d.cells[0]; n + 1];
+    assert_eq!(
+        field_of(decode::<crate::OccupancyGridDelta>(&encode(&d)).expect_err("too many")),
+        "cells"
+    );
+    let mut d = fx::occupancy_grid_delta("r", 3);
+    d.info.width = 1 << 15;
+    d.info.height = 1 << 15;
+    assert_eq!(
+        field_of(decode::<crate::OccupancyGridDelta>(&encode(&d)).expect_err("huge grid")),
+        "info"
+    );
+    let mut d = fx::occupancy_grid_delta("r", 3);
+    d.cells[1].index = n as u32;
+    assert_eq!(
+        field_of(decode::<crate::OccupancyGridDelta>(&encode(&d)).expect_err("off the grid")),
+        "cells[1].index"
+    );
     let mut o = fx::odometry("r", 0);
     o.header.robot_id = "a/b".into();
     assert_eq!(

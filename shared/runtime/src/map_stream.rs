@@ -9,22 +9,25 @@
 //! The rules, held here once:
 //! * The sender ([`DeltaSender`]) keeps the map as last sent and compares only the cells a scan can
 //!   have touched (a box around the sensor, [`scan_box`]); a delta names the version it applies
-//!   to (`base_seq`) and the version it makes (`header.seq`). Every scan gets a delta, keyframe
-//!   scans too, so the deltas alone are a chain with no gap; a keyframe is also rebuilt from the
-//!   mapper's grid itself ([`DeltaSender::after_scan`]), so a cell a box ever missed is mended
-//!   there (and counted).
-//! * The receiver ([`MapFollower`]) applies a delta only to the version it names, on the same grid
-//!   geometry. The two topics are delivered independently (and a service's `select!` takes ready
+//!   to (`base_seq` and its stamp `base_stamp`: a version is a `seq` and a stamp, since a restarted
+//!   mapper can make another version under a `seq` already used) and the version it makes
+//!   (`header`). Every scan gets a delta, keyframe scans too, so the deltas alone are a chain with
+//!   no gap; on a keyframe scan the delta compares the whole grid, so it makes exactly the
+//!   keyframe's map and a cell a box ever missed is mended there, whichever of the two a follower
+//!   takes ([`DeltaSender::after_scan`]; the missed cells are counted).
+//! * The receiver ([`MapFollower`]) applies a delta only to the version it names (seq and stamp),
+//!   on the same grid geometry. The two topics are delivered independently (and a service's `select!` takes ready
 //!   messages in any order), so a delta that arrives ahead of its base waits in a short buffer; one
 //!   whose base never comes (lost, or dropped from a full queue) leaves the follower on its last
 //!   whole version until the next keyframe. A follower never shows a map with a gap in it.
 //! * A keyframe replaces the follower's map when it is newer (a higher `seq`), on another grid, or
 //!   stamped later with a lower `seq` (a mapper restarted without its snapshot counts from 1
-//!   again: the old mapper's waiting deltas are dropped with it); an older keyframe (one overtaken
-//!   by a delta already applied) is ignored. Known limit: a mapper restarted *from a snapshot*
-//!   older than the followers' map counts on from the snapshot's `seq`, so its keyframes look old
-//!   to them until it passes the `seq` they hold (a restart loses at most a snapshot period of
-//!   scans, so this is that long; docs/runtime.md).
+//!   again); an older keyframe (one overtaken by a delta already applied) is ignored. Known
+//!   limit: a mapper restarted *from a snapshot* older than the followers' map (its journal lost
+//!   scans) counts on from the snapshot's `seq`, so its keyframes look old to them, and its deltas
+//!   name versions they do not hold: they keep the old mapper's last map until its first keyframe
+//!   past the `seq` they hold (docs/runtime.md). With its journal whole, a restarted mapper
+//!   remakes the very versions it had sent, and followers go on from its deltas at once.
 //!
 //! [`MapStream`] is the follower on the bus: what services subscribe to instead of `map` alone.
 
@@ -35,6 +38,13 @@ use vantage_msgs::{topics, CellChange, Header, OccupancyGrid, OccupancyGridDelta
 
 /// Deltas a follower keeps while it waits for the version they apply to.
 pub const AHEAD_MAX: usize = 32;
+
+/// Changed cells, all waiting deltas together, a follower keeps (≈ 32 MiB; a scan's delta is a
+/// few dozen cells, a keyframe scan's at most a map's).
+pub const AHEAD_MAX_CELLS: usize = 1 << 22;
+
+/// Messages [`MapStream`] takes from its queues in one call before it hands out a version.
+const DRAIN_MAX: usize = 4 * AHEAD_MAX;
 
 /// The cells a scan taken at `sensor_m` (map frame, metres) can change: every beam ends within
 /// `reach_m` of the sensor (a hit at most at `range_max`, a no-return beam clears at most that far,
@@ -112,8 +122,8 @@ impl DeltaSender {
     /// The rule for what goes out after scan `seq` (stamped `stamp_s`, sim seconds) changed
     /// `grid` inside `changed`: always the delta; the whole map too on the first scan, every
     /// `full_map_every` scans (`seq` a multiple of it; 0 counts as 1) and when the grid's geometry
-    /// changed. A keyframe is rebuilt from `grid` itself, so it is right even where `changed`
-    /// missed a cell ([`DeltaSender::missed_cells`]).
+    /// changed. A keyframe scan's delta compares the whole grid, so delta and keyframe make the
+    /// same map, right even where `changed` missed a cell ([`DeltaSender::missed_cells`]).
     pub fn after_scan(
         &mut self,
         grid: &CoreGrid,
@@ -122,27 +132,28 @@ impl DeltaSender {
         stamp_s: f64,
         full_map_every: u32,
     ) -> Outgoing {
-        let delta = self.delta(grid, changed, seq, stamp_s);
-        let keyframe = delta.is_none()
-            || !self.keyframe_sent
-            || seq.is_multiple_of(u64::from(full_map_every.max(1)));
-        if keyframe && delta.is_some() {
-            self.missed += self.rebase(grid);
+        let keyframe = !self.keyframe_sent || seq.is_multiple_of(u64::from(full_map_every.max(1)));
+        let whole = CellRect {
+            x0: 0,
+            y0: 0,
+            w: grid.size_x(),
+            h: grid.size_y(),
+        };
+        let delta = self.delta(grid, if keyframe { whole } else { changed }, seq, stamp_s);
+        if let (true, Some(d)) = (keyframe, &delta) {
+            let w = grid.size_x();
+            let outside = |i: usize| {
+                let (x, y) = (i % w, i / w);
+                !(x >= changed.x0
+                    && x < changed.x0 + changed.w
+                    && y >= changed.y0
+                    && y < changed.y0 + changed.h)
+            };
+            self.missed += d.cells.iter().filter(|c| outside(c.index as usize)).count() as u64;
         }
+        let keyframe = keyframe || delta.is_none();
         self.keyframe_sent |= keyframe;
         Outgoing { delta, keyframe }
-    }
-
-    /// Makes the sent map `grid`'s cells (same geometry, same header); returns how many differed.
-    fn rebase(&mut self, grid: &CoreGrid) -> u64 {
-        let now = grid.occupancy_row_major();
-        let differed = now
-            .iter()
-            .zip(&self.sent.data)
-            .filter(|(a, b)| a != b)
-            .count();
-        self.sent.data = now;
-        differed as u64
     }
 
     /// Version `seq` (stamped `stamp_s`) of `grid`, whose cells changed only inside `changed`
@@ -167,7 +178,7 @@ impl DeltaSender {
             self.sent = crate::convert::grid_to_msg(grid, &robot, seq, stamp_s);
             return None;
         }
-        let base_seq = self.sent.header.seq;
+        let (base_seq, base_stamp) = (self.sent.header.seq, self.sent.header.stamp);
         let mut cells = Vec::new();
         let (x1, y1) = (
             (changed.x0 + changed.w).min(w),
@@ -191,6 +202,7 @@ impl DeltaSender {
         Some(OccupancyGridDelta {
             header: self.sent.header.clone(),
             base_seq,
+            base_stamp,
             info: self.sent.info.clone(),
             cells,
         })
@@ -245,15 +257,6 @@ impl MapFollower {
             self.stats.stale += 1;
             return false;
         }
-        let restarted = self
-            .map
-            .as_ref()
-            .is_some_and(|cur| cur.info != m.info || m.header.seq < cur.header.seq);
-        if restarted {
-            // Another mapper's (or another grid's) deltas never apply to this one's versions.
-            self.stats.gaps += self.ahead.len() as u64;
-            self.ahead.clear();
-        }
         self.map = Some(m);
         self.stats.keyframes += 1;
         self.drain_ahead();
@@ -272,7 +275,7 @@ impl MapFollower {
             self.wait(d);
             return false;
         };
-        if d.info == cur.info && d.base_seq == cur.header.seq {
+        if follows(&d, cur) {
             self.apply(d);
             self.drain_ahead();
             return true;
@@ -285,9 +288,15 @@ impl MapFollower {
         false
     }
 
+    /// Keeps `d` until its version comes, dropping the oldest waiting ones past the bounds.
     fn wait(&mut self, d: OccupancyGridDelta) {
-        if self.ahead.len() >= AHEAD_MAX {
-            self.ahead.remove(0);
+        if d.cells.len() > AHEAD_MAX_CELLS {
+            self.stats.gaps += 1;
+            return;
+        }
+        let mut cells: usize = self.ahead.iter().map(|w| w.cells.len()).sum();
+        while self.ahead.len() >= AHEAD_MAX || cells + d.cells.len() > AHEAD_MAX_CELLS {
+            cells -= self.ahead.remove(0).cells.len();
             self.stats.gaps += 1;
         }
         self.ahead.push(d);
@@ -297,16 +306,11 @@ impl MapFollower {
     fn drain_ahead(&mut self) {
         loop {
             let Some(cur) = &self.map else { return };
-            let (seq, info) = (cur.header.seq, cur.info.clone());
             let before = self.ahead.len();
             self.ahead
-                .retain(|d| !(d.info == info && d.header.seq <= seq));
+                .retain(|d| !(d.info == cur.info && d.header.seq <= cur.header.seq));
             self.stats.gaps += (before - self.ahead.len()) as u64;
-            let Some(next) = self
-                .ahead
-                .iter()
-                .position(|d| d.info == info && d.base_seq == seq)
-            else {
+            let Some(next) = self.ahead.iter().position(|d| follows(d, cur)) else {
                 return;
             };
             let d = self.ahead.remove(next);
@@ -325,6 +329,11 @@ impl MapFollower {
         cur.header = d.header;
         self.stats.deltas += 1;
     }
+}
+
+/// Whether `d` applies to `map`: the same grid, and the very version it was made from.
+fn follows(d: &OccupancyGridDelta, map: &OccupancyGrid) -> bool {
+    d.info == map.info && d.base_seq == map.header.seq && d.base_stamp == map.header.stamp
 }
 
 /// A [`MapFollower`] on the bus: subscribes to `map` and `map_delta` and yields each new whole map.
@@ -375,23 +384,20 @@ impl MapStream {
         }
     }
 
-    /// Feeds the follower every message already queued on both topics; `true` if the map changed.
+    /// Feeds the follower the messages already queued on both topics (at most [`DRAIN_MAX`], so
+    /// a flood cannot hold the caller); `true` if the map changed.
     fn drain_queued(&mut self) -> bool {
         let mut changed = false;
-        loop {
-            let mut got = false;
-            while let Some(k) = self.keyframes.try_recv() {
+        for _ in 0..DRAIN_MAX {
+            if let Some(k) = self.keyframes.try_recv() {
                 changed |= self.follower.keyframe(k);
-                got = true;
-            }
-            while let Some(d) = self.deltas.try_recv() {
+            } else if let Some(d) = self.deltas.try_recv() {
                 changed |= self.follower.delta(d);
-                got = true;
-            }
-            if !got {
-                return changed;
+            } else {
+                break;
             }
         }
+        changed
     }
 
     /// The follower's counters.
@@ -533,11 +539,11 @@ mod tests {
             f.keyframe(wide_sender.keyframe().clone()),
             "another grid replaces the map"
         );
-        assert_eq!(f.map().expect("map").info.width, 41);
+        let m = f.map().expect("map");
         assert_eq!(
-            f.stats().gaps,
-            3,
-            "the other grid's waiting delta went with the old map"
+            (m.info.width, &m.data),
+            (41, &wider.occupancy_row_major()),
+            "the waiting delta names seq 1 on this grid, but another version of it: not applied"
         );
         // A delta going backward on the new grid (seq 0 after 1) changes nothing.
         let all = CellRect {
@@ -611,13 +617,20 @@ mod tests {
             h: 0,
         };
         let out = sender.after_scan(&g, nowhere, 10, 10.0, 5);
-        assert!(out.keyframe && out.delta.expect("delta").cells.is_empty());
+        assert!(out.keyframe);
         assert_eq!(sender.keyframe().data, g.occupancy_row_major());
         assert_eq!(sender.missed_cells(), 2);
+        // The keyframe scan's delta carries them too: a follower on deltas is mended as well.
+        assert!(on_deltas.delta(out.delta.expect("delta")));
+        assert!(
+            !on_deltas.keyframe(sender.keyframe().clone()),
+            "the same version"
+        );
+        assert_eq!(on_deltas.map().expect("map").data, g.occupancy_row_major());
     }
 
     #[test]
-    fn a_restarted_mappers_keyframe_drops_the_old_mappers_waiting_deltas() {
+    fn a_restarted_mappers_versions_never_take_the_old_mappers_waiting_deltas() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let mut g = grid();
         let mut old = DeltaSender::new(&g, "tb3", 0, 0.0);
@@ -639,7 +652,6 @@ mod tests {
         let mut fresh_grid = grid();
         let mut new = DeltaSender::new(&fresh_grid, "tb3", 1, 100.0);
         assert!(f.keyframe(new.keyframe().clone()));
-        assert_eq!(f.stats().gaps, 2, "the old mapper's waiting deltas");
         for seq in 2..=6 {
             let rect = scribble(&mut fresh_grid, &mut rng);
             assert!(f.delta(
@@ -650,7 +662,53 @@ mod tests {
         let m = f.map().expect("map");
         assert_eq!(
             (m.header.seq, &m.data),
-            (6, &fresh_grid.occupancy_row_major())
+            (6, &fresh_grid.occupancy_row_major()),
+            "the old mapper's 6→7 waits on a version 6 this mapper never made"
+        );
+        assert_eq!(f.stats().gaps, 1, "the old 5→6, passed");
+    }
+
+    #[test]
+    fn a_mapper_restored_from_an_older_snapshot_never_mixes_its_versions_with_the_old_ones() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let mut g = grid();
+        let mut old = DeltaSender::new(&g, "tb3", 0, 0.0);
+        let mut f = MapFollower::default();
+        assert!(f.keyframe(old.keyframe().clone()));
+        let mut snapshot_at_3 = None;
+        for seq in 1..=6 {
+            let rect = scribble(&mut g, &mut rng);
+            assert!(f.delta(old.delta(&g, rect, seq, seq as f64).expect("delta")));
+            if seq == 3 {
+                snapshot_at_3 = Some(g.clone());
+            }
+        }
+        let old_map = f.map().expect("map").data.clone();
+        // Restored at version 3 (its journal lost 4..=6), it fuses new scans, stamped later, as
+        // versions 4, 5, 6, 7, ...: the follower holds another 6, so none of them applies...
+        let mut restored = snapshot_at_3.expect("snapshot");
+        let mut new = DeltaSender::new(&restored, "tb3", 3, 3.0);
+        assert!(!f.keyframe(new.keyframe().clone()), "an older version");
+        new.mark_keyframe_sent();
+        for seq in 4..=9u64 {
+            let rect = scribble(&mut restored, &mut rng);
+            let out = new.after_scan(&restored, rect, seq, 50.0 + seq as f64, 10);
+            assert!(!out.keyframe);
+            assert!(!f.delta(out.delta.expect("delta")), "version {seq}");
+            assert_eq!(f.map().expect("map").data, old_map, "after version {seq}");
+        }
+        // ... until its keyframe at 10 replaces the map, and its deltas follow that.
+        let rect = scribble(&mut restored, &mut rng);
+        let out = new.after_scan(&restored, rect, 10, 60.0, 10);
+        assert!(out.keyframe);
+        assert!(f.keyframe(new.keyframe().clone()));
+        let rect = scribble(&mut restored, &mut rng);
+        let out = new.after_scan(&restored, rect, 11, 61.0, 10);
+        assert!(f.delta(out.delta.expect("delta")));
+        let m = f.map().expect("map");
+        assert_eq!(
+            (m.header.seq, &m.data),
+            (11, &restored.occupancy_row_major())
         );
     }
 
@@ -718,6 +776,41 @@ mod tests {
         }
         assert!(f.map().is_none());
         assert_eq!(f.stats().gaps, 10);
+
+        // And by cells: two big deltas fit, a third drops the oldest; one too big is not kept.
+        let mut f = MapFollower::default();
+        let mut big = |seq: u64| {
+            let mut d = sender
+                .delta(
+                    &g,
+                    CellRect {
+                        x0: 0,
+                        y0: 0,
+                        w: 0,
+                        h: 0,
+                    },
+                    seq,
+                    0.0,
+                )
+                .expect("delta");
+            d.cells = vec![CellChange { index: 0, value: 0 }; AHEAD_MAX_CELLS / 2];
+            d
+        };
+        let (mut s1, mut s2, mut s3) = (big(100), big(101), big(102));
+        s1.base_seq = 90;
+        s2.base_seq = 91;
+        s3.base_seq = 92;
+        f.delta(s1);
+        f.delta(s2);
+        assert_eq!(f.stats().gaps, 0);
+        f.delta(s3);
+        assert_eq!(f.stats().gaps, 1);
+        let mut huge = big(103);
+        huge.cells
+            .resize(AHEAD_MAX_CELLS + 1, CellChange { index: 0, value: 0 });
+        f.delta(huge);
+        assert_eq!(f.stats().gaps, 2);
+        assert_eq!(f.ahead.len(), 2);
     }
 
     #[test]

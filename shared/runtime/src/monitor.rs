@@ -56,7 +56,9 @@ struct State {
     plan_evaluators: Vec<(u64, String)>,
     end_time_s: f64,
     complete: bool,
+    /// The map when the mapper died, checked against the next whole map (the restarted one's).
     mapper_before: Option<OccupancyGrid>,
+    /// Whether the mapper died and its restart's first whole map is still to be checked.
     mapper_respawned: bool,
     checks: Vec<MapperRestartCheck>,
     restarts: Vec<RestartRecord>,
@@ -94,6 +96,29 @@ fn mask_lost(before: &OccupancyGrid, after: &OccupancyGrid) -> usize {
 }
 
 impl State {
+    /// Arms the restart check: the map as it was when the mapper died is compared with the next
+    /// whole map. Armed at once: the old process is gone, so the next whole map is the new one's
+    /// (a restored map goes out before the supervisor may have noted the respawn).
+    fn mapper_died(&mut self) {
+        self.mapper_before = self.last_map.clone();
+        self.mapper_respawned = true;
+    }
+
+    /// The restart check on whole map `k`, if one is armed (recorded in `checks`).
+    fn check_restarted_mapper(&mut self, k: &OccupancyGrid) -> Option<MapperRestartCheck> {
+        if !std::mem::take(&mut self.mapper_respawned) {
+            return None;
+        }
+        let before = self.mapper_before.take()?;
+        let check = MapperRestartCheck {
+            known_before: known_cells(&before),
+            known_after: known_cells(k),
+            lost: mask_lost(&before, k),
+        };
+        self.checks.push(check.clone());
+        Some(check)
+    }
+
     /// The tracker's `status` at `now_s` (wall seconds of the run).
     fn note_status(&mut self, t: &vantage_msgs::TrackerStatus, now_s: f64) {
         if matches!(t.exploration, Exploration::Stopped | Exploration::Waiting) {
@@ -221,18 +246,12 @@ impl Monitor {
                     }
                     k = keyframes.recv() => {
                         let Some(k) = k else { break };
-                        let mut s = lock(&st);
-                        if s.mapper_respawned {
-                            if let Some(before) = s.mapper_before.take() {
-                                let check = MapperRestartCheck { known_before: known_cells(&before), known_after: known_cells(&k), lost: mask_lost(&before, &k) };
-                                if check.lost == 0 {
-                                    tracing::info!(known_before = check.known_before, known_after = check.known_after, "restarted mapper kept every known cell");
-                                } else {
-                                    tracing::error!(lost = check.lost, "restarted mapper LOST known cells");
-                                }
-                                s.checks.push(check);
+                        if let Some(check) = lock(&st).check_restarted_mapper(&k) {
+                            if check.lost == 0 {
+                                tracing::info!(known_before = check.known_before, known_after = check.known_after, "restarted mapper kept every known cell");
+                            } else {
+                                tracing::error!(lost = check.lost, "restarted mapper LOST known cells");
                             }
-                            s.mapper_respawned = false;
                         }
                     }
                     o = odoms.recv() => {
@@ -350,20 +369,17 @@ impl Monitor {
             at_wall_s: self.started.elapsed().as_secs_f64(),
         });
         if service == "mapper" {
-            s.mapper_before = s.last_map.clone();
-            s.mapper_respawned = false;
+            s.mapper_died();
         }
     }
 
     /// Notes that `service` was started again.
     pub fn respawned(&self, service: &str) {
+        tracing::debug!(service, "monitor: restarted");
         let now = self.started.elapsed().as_secs_f64();
         let mut s = lock(&self.state);
         if let Some(w) = s.watchdog.as_mut() {
             w.grace(now);
-        }
-        if service == "mapper" {
-            s.mapper_respawned = true;
         }
     }
 
@@ -454,6 +470,31 @@ mod tests {
         let mut t = fixtures::tracker_status("tb3", 1);
         t.exploration = e;
         t
+    }
+
+    #[test]
+    fn the_restart_check_compares_the_map_at_the_mappers_death_with_the_next_whole_map() {
+        let mut s = State::default();
+        let known = fixtures::occupancy_grid("tb3", 5);
+        assert!(s.check_restarted_mapper(&known).is_none(), "not armed");
+        s.last_map = Some(known.clone());
+        s.mapper_died();
+        // A mapper restarted without its map: an empty one of the same grid loses every known cell.
+        let mut empty = known.clone();
+        empty.data.fill(-1);
+        let check = s.check_restarted_mapper(&empty).expect("armed");
+        assert_eq!(check.known_before, known_cells(&known));
+        assert!(check.known_before > 0);
+        assert_eq!(check.lost, check.known_before);
+        assert!(
+            s.check_restarted_mapper(&empty).is_none(),
+            "one check per restart"
+        );
+        // One that kept its map loses nothing.
+        s.mapper_died();
+        let check = s.check_restarted_mapper(&known).expect("armed");
+        assert_eq!(check.lost, 0);
+        assert_eq!(s.checks.len(), 2);
     }
 
     #[test]
