@@ -31,6 +31,7 @@ connect = []
 multicast_scouting = false
 gossip_scouting = false
 lease_s = 10.0
+compression = true
 
 [bus.iceoryx2]
 domain = "vantage"
@@ -166,6 +167,11 @@ pub struct ZenohSettings {
     /// A link silent this long (seconds) is declared dead and re-dialled (Zenoh's
     /// `transport/link/tx/lease`; keep-alives go out four times per lease).
     pub lease_s: f64,
+    /// LZ4 compression of every batch on the session's unicast links (Zenoh's
+    /// `transport/unicast/compression`), used on a link when both ends ask for it, so a peer
+    /// without it (an rmw_zenoh router as shipped) still connects, uncompressed. A whole map is
+    /// long runs of one value: ≈ 1 MB → ≈ 0.1 MB on the robot→laptop link (docs/performance.md).
+    pub compression: bool,
     /// TLS files, needed for `tls/` endpoints.
     #[serde(default)]
     pub tls: Option<TlsSettings>,

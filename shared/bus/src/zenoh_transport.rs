@@ -45,6 +45,10 @@ pub fn zenoh_config(s: &ZenohSettings) -> Result<zenoh::Config, BusError> {
         "transport/link/tx/lease",
         json(&((s.lease_s * 1000.0).round() as u64).into()),
     )?;
+    set(
+        "transport/unicast/compression/enabled",
+        json(&s.compression.into()),
+    )?;
     if let Some(TlsSettings {
         root_ca_certificate,
         listen_certificate,

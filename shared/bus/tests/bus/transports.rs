@@ -361,3 +361,117 @@ async fn zenoh_on_a_current_thread_runtime_is_a_clear_error() {
     let err = Bus::open(ca, "a").await.expect_err("refused");
     assert!(err.to_string().contains("multi-threaded"), "{err}");
 }
+
+/// A TCP relay on loopback to `to` that counts every byte it forwards, both ways: what the link
+/// between two peers carries (frames, batches, keep-alives).
+async fn counting_relay(to: u16) -> (u16, std::sync::Arc<std::sync::atomic::AtomicU64>) {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    async fn forward(
+        mut from: tokio::net::tcp::OwnedReadHalf,
+        mut to: tokio::net::tcp::OwnedWriteHalf,
+        counted: std::sync::Arc<AtomicU64>,
+    ) {
+        let mut buf = vec![0u8; 1 << 16];
+        while let Ok(n @ 1..) = from.read(&mut buf).await {
+            counted.fetch_add(n as u64, Ordering::Relaxed);
+            if to.write_all(&buf[..n]).await.is_err() {
+                return;
+            }
+        }
+    }
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+        .await
+        .expect("relay bind");
+    let port = listener.local_addr().expect("relay addr").port();
+    let counted = std::sync::Arc::new(AtomicU64::new(0));
+    let c = counted.clone();
+    tokio::spawn(async move {
+        while let Ok((inbound, _)) = listener.accept().await {
+            let Ok(outbound) = tokio::net::TcpStream::connect(("127.0.0.1", to)).await else {
+                continue;
+            };
+            let (ri, wi) = inbound.into_split();
+            let (ro, wo) = outbound.into_split();
+            tokio::spawn(forward(ri, wo, c.clone()));
+            tokio::spawn(forward(ro, wi, c.clone()));
+        }
+    });
+    (port, counted)
+}
+
+/// A 1000² map at 0.05 m a third explored, as a building's map is mid-run: unknown around a
+/// 600 × 560 block of free rooms, walls every 40 cells with doors, 1 % scattered obstacles.
+fn explored_map() -> vantage_msgs::OccupancyGrid {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+    let mut m = fx::occupancy_grid("tb3", 1);
+    let (w, h) = (1000usize, 1000usize);
+    m.info.width = w as u32;
+    m.info.height = h as u32;
+    m.data = vec![-1; w * h];
+    for y in 200..760 {
+        for x in 150..750 {
+            let wall = (x % 40 == 0 && y % 40 > 8) || (y % 40 == 0 && x % 40 > 8);
+            m.data[y * w + x] = if wall || rng.gen_bool(0.01) { 100 } else { 0 };
+        }
+    }
+    m
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn zenoh_compression_cuts_a_whole_maps_bytes_on_the_link() {
+    let map = explored_map();
+    let encoded = vantage_msgs::encode(&map).len() as u64;
+    let maps = 8u64;
+    let mut carried = Vec::new();
+    for compression in [false, true] {
+        let port = free_port();
+        let (relay, counted) = counting_relay(port).await;
+        let cfg = |endpoints: String| {
+            config(&format!("[bus]\nrobot_id = \"tb3\"\ndefault_transport = \"zenoh\"\n[bus.zenoh]\n{endpoints}\ncompression = {compression}\n"))
+        };
+        let a = Bus::open(cfg(format!("listen = [\"tcp/127.0.0.1:{port}\"]")), "robot")
+            .await
+            .expect("zenoh listen");
+        let b = Bus::open(
+            cfg(format!("connect = [\"tcp/127.0.0.1:{relay}\"]")),
+            "laptop",
+        )
+        .await
+        .expect("zenoh connect through the relay");
+        let mut sub = b.subscriber(topics::MAP).await.expect("sub");
+        let publisher = a.publisher(topics::MAP).await.expect("pub");
+        assert_eq!(
+            publish_until_received(&publisher, &mut sub, &map).await,
+            map
+        );
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        while sub.try_recv().is_some() {}
+        let before = counted.load(std::sync::atomic::Ordering::Relaxed);
+        for seq in 0..maps {
+            let mut m = map.clone();
+            m.header.seq = 100 + seq;
+            publisher.publish(&m).expect("publish");
+            let got = sub.recv_timeout(WAIT).await.expect("the map over the link");
+            assert_eq!(got, m, "compression {compression}: the map arrives whole");
+        }
+        carried.push(counted.load(std::sync::atomic::Ordering::Relaxed) - before);
+    }
+    eprintln!(
+        "zenoh link, {maps} whole maps of {encoded} B: {} B uncompressed, {} B with compression ({:.1}× less)",
+        carried[0],
+        carried[1],
+        carried[0] as f64 / carried[1] as f64
+    );
+    assert!(
+        carried[0] >= maps * encoded,
+        "uncompressed, the link carries every byte: {} < {}",
+        carried[0],
+        maps * encoded
+    );
+    assert!(
+        carried[1] * 5 < carried[0],
+        "compression should cut a mostly-unknown map's bytes well over 5×: {carried:?}"
+    );
+}
