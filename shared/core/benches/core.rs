@@ -2,7 +2,8 @@
 //! one ray-cast gain, one Uniform planning step at N = 1, 10, 50, one whole Uniform N = 10 episode;
 //! and the mapper's work per scan: fusing one 360-beam LDS-01 scan (3.5 m) by the exact rule and by
 //! log-odds, at 0.2 m and on the same maze at 0.05 m (1000² cells), and coarsening that 0.05 m map
-//! to 0.2 m; a TurtleBot3 Burger's global plan on building maps of 1000² to 10000² cells. Run with
+//! to 0.2 m; a TurtleBot3 Burger's global plan on building maps of 1000² to 10000² cells, the
+//! LDS-01's ray-cast gain there and the paper's teleport move with no goal to find. Run with
 //! `cargo bench --workspace --bench core`; numbers are in docs/performance.md.
 
 // criterion's macros generate undocumented items.
@@ -218,6 +219,55 @@ fn global_plan(c: &mut Criterion) {
     group.finish();
 }
 
+/// One candidate's ray-cast gain for the LDS-01 (360°, 3.5 m, exact traversal, 660 rays) at 0.05 m
+/// in the middle of building maps of 1000² and 10000² cells: the dedup marks cover the lidar's
+/// reach (145² cells), whatever the map's size.
+fn lidar_gain(c: &mut Criterion) {
+    use vantage_core::sensor::GainScratch;
+    use vantage_core::GridPose;
+    let lidar = Sensor::new(360.0, 3.5, 0.05, SensorModel::ExactTraversal);
+    let mut group = c.benchmark_group("lidar_gain_lds01");
+    for (name, n) in [("1000x1000", 1000), ("10000x10000", 10000)] {
+        let (map, p) = building(n, 600);
+        // At the edge of the known part: half of what the lidar reaches is unknown.
+        let pose = GridPose::new(nalgebra::Point2::new(p.x + 300.0 - 5.0, p.y), 0.0);
+        let mut scratch = GainScratch::default();
+        assert!(
+            lidar.visible_unknown(&map, &pose, &mut scratch) > 1000,
+            "{name}"
+        );
+        group.bench_function(name, |b| {
+            b.iter(|| lidar.visible_unknown(black_box(&map), &pose, &mut scratch))
+        });
+    }
+    group.finish();
+}
+
+/// The paper's global move ([`plan_teleport`]) where no teleport goal fits (an empty free space,
+/// as for a robot whose body fits nowhere near a frontier): every frontier target is tried, each
+/// dropping the frontier cells within 1 m of it; on building maps at 0.05 m whose known part has
+/// thousands of frontier cells.
+fn teleport(c: &mut Criterion) {
+    use vantage_core::global::{plan_teleport, GlobalParams};
+    use vantage_core::GridPose;
+    let params = GlobalParams::default();
+    let mut group = c.benchmark_group("teleport_no_goal");
+    group.sample_size(10);
+    for (name, n, known) in [
+        ("1000x1000_600_known", 1000, 600),
+        ("4000x4000_3600_known", 4000, 3600),
+    ] {
+        let (map, p) = building(n, known);
+        let nowhere = map.like(Cell::Occupied);
+        let pose = GridPose::new(p, 0.0);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        group.bench_function(name, |b| {
+            b.iter(|| plan_teleport(black_box(&map), &nowhere, &pose, &params, &mut rng))
+        });
+    }
+    group.finish();
+}
+
 criterion_group!(core, benches);
-criterion_group!(large_maps, global_plan);
+criterion_group!(large_maps, global_plan, lidar_gain, teleport);
 criterion_main!(core, large_maps);

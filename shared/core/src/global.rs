@@ -43,6 +43,13 @@ impl Default for GlobalParams {
 
 /// The authors' global move: returns the teleport goal, or `None` when no frontier is left (exploration
 /// complete). The goal is a free cell of `free_space` (the robot's configuration space of `observed`).
+///
+/// The authors take the nearest frontier cell, drop the cells within the consolidation radius of it,
+/// try 1000 random goals around it and, if none is free, go on with the nearest cell left. That is
+/// the frontier cells in order of distance (ties in `frontier_cells`' order, as the authors' first
+/// minimum), each skipped when it is within the radius of a target tried before: sorted once and
+/// checked against the tried targets near it, `O(F log F)` in the F frontier cells instead of a scan
+/// of the frontier per target. The targets, goals and random draws are the authors'.
 pub fn plan_teleport(
     observed: &OccupancyGrid,
     free_space: &OccupancyGrid,
@@ -57,25 +64,19 @@ pub fn plan_teleport(
         ReachableFrom::FlooredCellPaperQuirk,
         params.min_frontier_cells,
     );
+    let d2 = |c: &(usize, usize)| {
+        (c.0 as f64 - pose.position.x).powi(2) + (c.1 as f64 - pose.position.y).powi(2)
+    };
+    // Stable: equally near cells keep their order, so the first of them is taken first.
+    frontier.sort_by(|a, b| d2(a).total_cmp(&d2(b)));
     let range = (params.goal_radius_m / res) as i64 + 1;
-    while !frontier.is_empty() {
-        let d2 = |c: &(usize, usize)| {
-            (c.0 as f64 - pose.position.x).powi(2) + (c.1 as f64 - pose.position.y).powi(2)
-        };
-        let mut best = 0;
-        for (i, c) in frontier.iter().enumerate() {
-            if d2(c) < d2(&frontier[best]) {
-                best = i;
-            }
+    let mut tried = TriedTargets::new(params.consolidation_radius_m / res);
+    for target in frontier {
+        if tried.within_radius_of_one(target, res, params.consolidation_radius_m) {
+            continue;
         }
-        let target = frontier.remove(best);
+        tried.insert(target);
         let yaw = rng.gen_range(0.0..TAU);
-        frontier.retain(|c| {
-            let d = ((c.0 as f64 - target.0 as f64).powi(2)
-                + (c.1 as f64 - target.1 as f64).powi(2))
-            .sqrt();
-            d * res >= params.consolidation_radius_m
-        });
         for _ in 0..1000 {
             let gx = target.0 as i64 + rng.gen_range(-range..=range);
             let gy = target.1 as i64 + rng.gen_range(-range..=range);
@@ -85,6 +86,64 @@ pub fn plan_teleport(
         }
     }
     None
+}
+
+/// The frontier cells [`plan_teleport`] has tried as targets, bucketed in squares of the
+/// consolidation radius (cells), so that a cell is checked against the targets of its own and the
+/// eight neighbouring squares only: every target within the radius is in one of them.
+struct TriedTargets {
+    bucket_cells: f64,
+    buckets: std::collections::HashMap<(i64, i64), Vec<(usize, usize)>>,
+}
+
+impl TriedTargets {
+    /// No target yet; squares a cell wider than `radius_cells` (a radius that is not finite puts
+    /// every target in one square).
+    fn new(radius_cells: f64) -> Self {
+        // One cell wider than the radius, so that no rounding of the distance test puts a target
+        // within the radius two squares away.
+        let bucket_cells = if radius_cells.is_finite() {
+            radius_cells.max(0.0).ceil() + 1.0
+        } else {
+            f64::MAX
+        };
+        Self {
+            bucket_cells,
+            buckets: Default::default(),
+        }
+    }
+
+    fn bucket(&self, c: (usize, usize)) -> (i64, i64) {
+        (
+            (c.0 as f64 / self.bucket_cells) as i64,
+            (c.1 as f64 / self.bucket_cells) as i64,
+        )
+    }
+
+    fn insert(&mut self, c: (usize, usize)) {
+        let key = self.bucket(c);
+        self.buckets.entry(key).or_default().push(c);
+    }
+
+    /// Whether `c` is closer than `radius_m` to a tried target, by the authors' test (distance in
+    /// cells times the resolution `res`, in metres, below the radius).
+    fn within_radius_of_one(&self, c: (usize, usize), res: f64, radius_m: f64) -> bool {
+        let (bx, by) = self.bucket(c);
+        (-1..=1).any(|dx| {
+            (-1..=1).any(|dy| {
+                self.buckets
+                    .get(&(bx.saturating_add(dx), by.saturating_add(dy)))
+                    .is_some_and(|targets| {
+                        targets.iter().any(|t| {
+                            let d = ((c.0 as f64 - t.0 as f64).powi(2)
+                                + (c.1 as f64 - t.1 as f64).powi(2))
+                            .sqrt();
+                            d * res < radius_m
+                        })
+                    })
+            })
+        })
+    }
 }
 
 /// A path to drive: waypoints in grid coordinates (the first is the robot's position) and the heading
@@ -823,6 +882,111 @@ mod tests {
             &mut ChaCha8Rng::seed_from_u64(1)
         )
         .is_none());
+    }
+
+    /// The authors' loop as they wrote it (a scan of the frontier for the nearest cell and a
+    /// `retain` per target): [`plan_teleport`] must give the same goal and draw the same random
+    /// numbers.
+    fn authors_teleport(
+        observed: &OccupancyGrid,
+        free_space: &OccupancyGrid,
+        pose: &GridPose,
+        params: &GlobalParams,
+        rng: &mut dyn RngCore,
+    ) -> Option<GridPose> {
+        let res = observed.resolution_m();
+        let mut frontier = frontier_cells(
+            observed,
+            (pose.position.x, pose.position.y),
+            ReachableFrom::FlooredCellPaperQuirk,
+            params.min_frontier_cells,
+        );
+        let range = (params.goal_radius_m / res) as i64 + 1;
+        let d2 = |c: &(usize, usize)| {
+            (c.0 as f64 - pose.position.x).powi(2) + (c.1 as f64 - pose.position.y).powi(2)
+        };
+        while !frontier.is_empty() {
+            let mut best = 0;
+            for (i, c) in frontier.iter().enumerate() {
+                if d2(c) < d2(&frontier[best]) {
+                    best = i;
+                }
+            }
+            let target = frontier.remove(best);
+            let yaw = rng.gen_range(0.0..TAU);
+            frontier.retain(|c| {
+                let d = ((c.0 as f64 - target.0 as f64).powi(2)
+                    + (c.1 as f64 - target.1 as f64).powi(2))
+                .sqrt();
+                d * res >= params.consolidation_radius_m
+            });
+            for _ in 0..1000 {
+                let gx = target.0 as i64 + rng.gen_range(-range..=range);
+                let gy = target.1 as i64 + rng.gen_range(-range..=range);
+                if free_space.get_checked(gx, gy) == Some(Cell::Free) {
+                    return Some(GridPose::new(Point2::new(gx as f64, gy as f64), yaw));
+                }
+            }
+        }
+        None
+    }
+
+    #[test]
+    fn teleport_picks_the_authors_targets_goals_and_draws() {
+        let mut maps = ChaCha8Rng::seed_from_u64(11);
+        let (mut found, mut none, mut retried) = (0, 0, 0);
+        for case in 0..60 {
+            let n = 30 + case % 4 * 10;
+            let mut observed = OccupancyGrid::new(n, n, 0.2, Point2::origin(), Cell::Unknown);
+            let mut free_space = observed.like(Cell::Occupied);
+            // Sparse free cells in the robot's space: many targets have none within reach.
+            let sparse = [0.0, 0.0003, 0.002, 0.05][case % 4];
+            for i in 0..n * n {
+                let roll: f64 = maps.gen();
+                observed.set_at(
+                    i,
+                    match roll {
+                        r if r < 0.15 => Cell::Occupied,
+                        r if r < 0.6 => Cell::Free,
+                        _ => Cell::Unknown,
+                    },
+                );
+                if maps.gen::<f64>() < sparse {
+                    free_space.set_at(i, Cell::Free);
+                }
+            }
+            let params = GlobalParams {
+                min_frontier_cells: [1, 3][case % 2],
+                consolidation_radius_m: [0.0, 0.3, 1.0, 4.0][case / 4 % 4],
+                goal_radius_m: [0.2, 2.0][case / 16 % 2],
+            };
+            let pose = GridPose::new(
+                Point2::new(maps.gen_range(0.0..n as f64), maps.gen_range(0.0..n as f64)),
+                0.0,
+            );
+            let (mut ours, mut theirs) = (
+                ChaCha8Rng::seed_from_u64(case as u64),
+                ChaCha8Rng::seed_from_u64(case as u64),
+            );
+            let got = plan_teleport(&observed, &free_space, &pose, &params, &mut ours);
+            let want = authors_teleport(&observed, &free_space, &pose, &params, &mut theirs);
+            assert_eq!(got, want, "case {case}");
+            assert_eq!(
+                ours.get_word_pos(),
+                theirs.get_word_pos(),
+                "case {case}: the draws"
+            );
+            match got {
+                Some(_) => found += 1,
+                None => none += 1,
+            }
+            // A target whose 1000 goals all missed (a yaw and 1000 pairs of draws).
+            retried += usize::from(ours.get_word_pos() > 4000);
+        }
+        assert!(
+            found > 10 && none > 5 && retried > 10,
+            "{found} found, {none} none, {retried} retried"
+        );
     }
 
     #[test]

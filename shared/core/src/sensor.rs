@@ -83,10 +83,10 @@ impl Sensor {
         yaw_rad - self.fov_rad / 2.0 + i as f64 * dphi
     }
 
-    /// Calls `visit(flat_index)` for the cells of every ray from `pose` on `grid`'s shape; a ray ends when
-    /// `visit` says stop.
+    /// Calls `visit(x, y, flat_index)` for the cells of every ray from `pose` on `grid`'s shape; a
+    /// ray ends when `visit` says stop.
     #[inline]
-    fn cast<F: FnMut(usize) -> RayStep>(
+    fn cast<F: FnMut(usize, usize, usize) -> RayStep>(
         &self,
         grid: &OccupancyGrid,
         pose: &GridPose,
@@ -104,7 +104,7 @@ impl Sensor {
         }
     }
 
-    fn cast_sampled<F: FnMut(usize) -> RayStep>(
+    fn cast_sampled<F: FnMut(usize, usize, usize) -> RayStep>(
         &self,
         grid: &OccupancyGrid,
         pose: &GridPose,
@@ -121,18 +121,18 @@ impl Sensor {
         for k in 1..=n_samples {
             let r = k as f64;
             let (fx, fy) = (px + r * c, py + r * s);
-            let index = if fx >= 0.0 && fx <= max_x && fy >= 0.0 && fy <= max_y {
-                round_half_even_index(fx) * ny + round_half_even_index(fy)
+            let (x, y) = if fx >= 0.0 && fx <= max_x && fy >= 0.0 && fy <= max_y {
+                (round_half_even_index(fx), round_half_even_index(fy))
             } else {
-                clamp_round(fx, nx) * ny + clamp_round(fy, ny)
+                (clamp_round(fx, nx), clamp_round(fy, ny))
             };
-            if visit(index) == RayStep::Stop {
+            if visit(x, y, x * ny + y) == RayStep::Stop {
                 return;
             }
         }
     }
 
-    fn cast_exact<F: FnMut(usize) -> RayStep>(
+    fn cast_exact<F: FnMut(usize, usize, usize) -> RayStep>(
         &self,
         grid: &OccupancyGrid,
         pose: &GridPose,
@@ -147,7 +147,7 @@ impl Sensor {
             dx,
             dy,
             self.range_vox,
-            |x, y| visit(grid.index(x, y)) == RayStep::Continue,
+            |x, y| visit(x, y, grid.index(x, y)) == RayStep::Continue,
         );
     }
 
@@ -160,7 +160,7 @@ impl Sensor {
         pose: &GridPose,
     ) -> usize {
         let mut newly = 0;
-        self.cast(truth, pose, |i| {
+        self.cast(truth, pose, |_, _, i| {
             let t = truth.at(i);
             if observed.at(i) == Cell::Unknown {
                 newly += 1;
@@ -183,16 +183,12 @@ impl Sensor {
         pose: &GridPose,
         scratch: &mut GainScratch,
     ) -> usize {
-        let stamp = scratch.next_stamp(observed.cells().len());
-        let marks = &mut scratch.marks;
+        let mut view = scratch.begin_view(observed, pose, self.range_vox);
         let mut count = 0;
-        self.cast(observed, pose, |i| {
+        self.cast(observed, pose, |x, y, i| {
             let cell = observed.at(i);
-            if marks[i] != stamp {
-                marks[i] = stamp;
-                if cell == Cell::Unknown {
-                    count += 1;
-                }
+            if view.first_visit(x, y, i) && cell == Cell::Unknown {
+                count += 1;
             }
             if cell == Cell::Occupied {
                 RayStep::Stop
@@ -204,21 +200,93 @@ impl Sensor {
     }
 }
 
-/// Reusable per-cell marks for deduplicating cells across rays without clearing the whole map.
+/// Reusable marks for deduplicating the cells of a view across its rays without clearing them
+/// between views: one stamp a cell of the square a view can reach (around the pose, ⌈range⌉ + 2
+/// cells each way, cut to the grid), not one a cell of the map, so its size is the sensor's, not
+/// the map's: the LDS-01 at 0.05 m (70 voxels) keeps 145² stamps (82 KiB) on any map, where a
+/// stamp a map cell was 400 MB on a 10 000² map.
 #[derive(Clone, Debug, Default)]
 pub struct GainScratch {
     marks: Vec<u32>,
     stamp: u32,
+    /// Cells of a view found outside its square (none, by the reach argument in
+    /// [`GainScratch::begin_view`]; kept so that the count stays exact if that argument failed).
+    spill: Vec<usize>,
+}
+
+/// One view's use of a [`GainScratch`]: its square of cells and its stamp.
+struct ViewMarks<'a> {
+    marks: &'a mut [u32],
+    spill: &'a mut Vec<usize>,
+    stamp: u32,
+    /// The square's lowest cell (grid cells) and its size (cells).
+    x0: usize,
+    y0: usize,
+    width: usize,
+    height: usize,
 }
 
 impl GainScratch {
-    fn next_stamp(&mut self, len: usize) -> u32 {
-        if self.marks.len() != len || self.stamp == u32::MAX {
-            self.marks = vec![0; len];
+    /// Starts a view from `pose` on `grid` by a sensor of `range_vox` voxels. Every cell a ray
+    /// visits lies in the grid within `⌈range⌉ + 2` cells of the pose's cell clamped to the grid: a
+    /// paper sample at radius r ≤ ⌊range⌋ + 1 rounds to within r + ½ of the pose, one clamped onto
+    /// the border moves no further from the clamped pose (clamping to the grid shortens every
+    /// distance), and the exact traversal's cells hold points within the range; the pose's own
+    /// cell adds ½.
+    fn begin_view(
+        &mut self,
+        grid: &OccupancyGrid,
+        pose: &GridPose,
+        range_vox: f64,
+    ) -> ViewMarks<'_> {
+        let half = (range_vox.max(0.0).ceil() as usize).saturating_add(2);
+        let (x0, width) = window(pose.position.x, half, grid.size_x());
+        let (y0, height) = window(pose.position.y, half, grid.size_y());
+        let len = width * height;
+        if self.marks.len() < len || self.stamp == u32::MAX {
+            self.marks = vec![0; len.max(self.marks.len())];
             self.stamp = 0;
         }
         self.stamp += 1;
-        self.stamp
+        self.spill.clear();
+        ViewMarks {
+            marks: &mut self.marks[..len],
+            spill: &mut self.spill,
+            stamp: self.stamp,
+            x0,
+            y0,
+            width,
+            height,
+        }
+    }
+}
+
+/// The cells `[lo, lo + len)` of an axis of `size` cells within `half` of `position`'s cell,
+/// `position` clamped to the axis first (NaN counts as 0).
+fn window(position: f64, half: usize, size: usize) -> (usize, usize) {
+    let last = size.saturating_sub(1);
+    let centre = (position.clamp(0.0, last as f64).round() as usize).min(last);
+    let lo = centre.saturating_sub(half);
+    let hi = centre.saturating_add(half).min(last);
+    (lo, hi + 1 - lo)
+}
+
+impl ViewMarks<'_> {
+    /// Whether cell `(x, y)` (flat `index`) is visited for the first time in this view.
+    #[inline]
+    fn first_visit(&mut self, x: usize, y: usize, index: usize) -> bool {
+        let (lx, ly) = (x.wrapping_sub(self.x0), y.wrapping_sub(self.y0));
+        if lx < self.width && ly < self.height {
+            let mark = &mut self.marks[lx * self.height + ly];
+            let first = *mark != self.stamp;
+            *mark = self.stamp;
+            first
+        } else if self.spill.contains(&index) {
+            false
+        } else {
+            self.spill.push(index);
+            true
+        }
     }
 }
 
@@ -303,6 +371,79 @@ mod tests {
 
     fn open_grid(n: usize) -> OccupancyGrid {
         OccupancyGrid::new(n, n, 0.2, Point2::origin(), Cell::Free)
+    }
+
+    /// The gain counted with the view's square of marks equals a count of distinct cells in a
+    /// set, for both traversals, cameras and lidars, ranges beyond the map, and poses at and past
+    /// the borders; and no cell falls outside the square (the spill stays empty), so the reach
+    /// argument of `begin_view` holds.
+    #[test]
+    fn windowed_gain_counts_every_distinct_unknown_cell_once() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut scratch = GainScratch::default();
+        let mut checked = 0;
+        for (nx, ny) in [(40, 25), (9, 60), (1, 30), (120, 120)] {
+            let mut map = OccupancyGrid::new(nx, ny, 0.2, Point2::origin(), Cell::Unknown);
+            for i in 0..nx * ny {
+                let roll: f64 = rng.gen();
+                map.set_at(
+                    i,
+                    if roll < 0.1 {
+                        Cell::Occupied
+                    } else if roll < 0.5 {
+                        Cell::Free
+                    } else {
+                        Cell::Unknown
+                    },
+                );
+            }
+            for (fov, range_m) in [(90.0, 4.0), (360.0, 3.5), (360.0, 30.0), (60.0, 0.1)] {
+                for model in [SensorModel::PaperSampled, SensorModel::ExactTraversal] {
+                    let s = Sensor::new(fov, range_m, 0.2, model);
+                    for _ in 0..25 {
+                        let x = rng.gen_range(-6.0..nx as f64 + 6.0);
+                        let y = rng.gen_range(-6.0..ny as f64 + 6.0);
+                        let pose = GridPose::new(Point2::new(x, y), rng.gen_range(-4.0..4.0));
+                        let mut seen = std::collections::HashSet::new();
+                        s.cast(&map, &pose, |_, _, i| {
+                            if map.at(i) == Cell::Unknown {
+                                seen.insert(i);
+                            }
+                            if map.at(i) == Cell::Occupied {
+                                RayStep::Stop
+                            } else {
+                                RayStep::Continue
+                            }
+                        });
+                        let counted = s.visible_unknown(&map, &pose, &mut scratch);
+                        assert_eq!(
+                            counted,
+                            seen.len(),
+                            "{nx}x{ny} {fov}° {range_m} m {model:?} at {x:.2},{y:.2}"
+                        );
+                        assert!(
+                            scratch.spill.is_empty(),
+                            "a cell outside the square at {x:.2},{y:.2}"
+                        );
+                        checked += usize::from(!seen.is_empty());
+                    }
+                }
+            }
+        }
+        assert!(
+            checked > 300,
+            "views with unknown cells in sight: {checked}"
+        );
+        let lidar = Sensor::new(360.0, 3.5, 0.05, SensorModel::ExactTraversal);
+        let big = OccupancyGrid::new(2000, 2000, 0.05, Point2::origin(), Cell::Unknown);
+        let pose = GridPose::new(Point2::new(1000.0, 1000.0), 0.0);
+        assert!(lidar.visible_unknown(&big, &pose, &mut scratch) > 10_000);
+        assert!(
+            scratch.marks.len() <= 145 * 145,
+            "{} stamps for a 70-voxel lidar",
+            scratch.marks.len()
+        );
     }
 
     #[test]
