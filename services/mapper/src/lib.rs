@@ -703,9 +703,10 @@ impl Service for Mapper {
         let mut tick = tokio::time::interval(period);
         let mut journal_errors: u64 = 0;
         if store.seq > 0 {
-            // A restored map goes out at once: subscribers need not wait for a scan.
+            // A restored map goes out at once: subscribers need not wait for a scan. The first
+            // scan sends the whole map again, stamped later: a follower that holds a newer map of
+            // the old process (this snapshot missed its last scans) takes that one at once.
             map_pub.publish_or_count(sender.keyframe());
-            sender.mark_keyframe_sent();
         }
         loop {
             tokio::select! {

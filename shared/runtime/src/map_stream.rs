@@ -20,14 +20,16 @@
 //!   messages in any order), so a delta that arrives ahead of its base waits in a short buffer; one
 //!   whose base never comes (lost, or dropped from a full queue) leaves the follower on its last
 //!   whole version until the next keyframe. A follower never shows a map with a gap in it.
-//! * A keyframe replaces the follower's map when it is newer (a higher `seq`), on another grid, or
-//!   stamped later with a lower `seq` (a mapper restarted without its snapshot counts from 1
-//!   again); an older keyframe (one overtaken by a delta already applied) is ignored. Known
-//!   limit: a mapper restarted *from a snapshot* older than the followers' map (its journal lost
-//!   scans) counts on from the snapshot's `seq`, so its keyframes look old to them, and its deltas
-//!   name versions they do not hold: they keep the old mapper's last map until its first keyframe
-//!   past the `seq` they hold (docs/runtime.md). With its journal whole, a restarted mapper
-//!   remakes the very versions it had sent, and followers go on from its deltas at once.
+//! * Versions are ordered by stamp, then `seq` ([`newer`]): one mapper's versions go up in both, and
+//!   a restarted mapper's are stamped after the old one's whatever `seq` it counts from (1 again
+//!   without its snapshot, on from the snapshot's with one). A keyframe replaces the follower's
+//!   map when it is newer or on another grid; an older one (overtaken by a delta already applied,
+//!   or the old mapper's, late) is ignored. A delta that is not newer than the map is dropped; a
+//!   restarted mapper's early deltas are newer, and wait for its first keyframe. That keyframe goes out with the restarted mapper's first
+//!   scan ([`DeltaSender::after_scan`]: a sender's first scan is always a keyframe scan), so
+//!   followers holding the old mapper's map are on the new one's within a scan; with its journal
+//!   whole, a restarted mapper remakes the very versions it had sent, and followers go on from its
+//!   deltas at once.
 //!
 //! [`MapStream`] is the follower on the bus: what services subscribe to instead of `map` alone.
 
@@ -104,12 +106,6 @@ impl DeltaSender {
     /// The whole map as last sent (a keyframe to publish).
     pub fn keyframe(&self) -> &OccupancyGrid {
         &self.sent
-    }
-
-    /// Records that [`DeltaSender::keyframe`] went out outside [`DeltaSender::after_scan`] (a
-    /// restored map sent at start), so the first scan need not send another.
-    pub fn mark_keyframe_sent(&mut self) {
-        self.keyframe_sent = true;
     }
 
     /// Cells a scan changed outside the box it was given, found when a keyframe was rebuilt from
@@ -216,10 +212,13 @@ pub struct FollowerStats {
     pub keyframes: u64,
     /// Deltas applied.
     pub deltas: u64,
-    /// Keyframes and deltas older than the map held (ignored).
+    /// Keyframes and deltas not newer than the map held (ignored): on a follower that keeps up
+    /// by deltas, every keyframe scan's keyframe counts here (it is the version the scan's delta
+    /// already made).
     pub stale: u64,
-    /// Deltas dropped because the version they apply to never came (the buffer overflowed or a
-    /// keyframe passed them): each one left the follower waiting for a keyframe.
+    /// Deltas dropped while they waited, for the buffer's bounds or because a keyframe passed
+    /// them before the version they apply to came (their base was lost, or they were a copy of
+    /// one applied): the first kind left the follower waiting for a keyframe.
     pub gaps: u64,
 }
 
@@ -246,12 +245,7 @@ impl MapFollower {
     pub fn keyframe(&mut self, m: OccupancyGrid) -> bool {
         let take = match &self.map {
             None => true,
-            Some(cur) => {
-                cur.info != m.info
-                    || m.header.seq > cur.header.seq
-                    || (m.header.seq < cur.header.seq
-                        && m.header.stamp.time_s > cur.header.stamp.time_s)
-            }
+            Some(cur) => cur.info != m.info || newer(&m.header, &cur.header),
         };
         if !take {
             self.stats.stale += 1;
@@ -280,7 +274,7 @@ impl MapFollower {
             self.drain_ahead();
             return true;
         }
-        if d.info == cur.info && d.header.seq <= cur.header.seq {
+        if passed(&d, cur) {
             self.stats.stale += 1;
             return false;
         }
@@ -307,8 +301,7 @@ impl MapFollower {
         loop {
             let Some(cur) = &self.map else { return };
             let before = self.ahead.len();
-            self.ahead
-                .retain(|d| !(d.info == cur.info && d.header.seq <= cur.header.seq));
+            self.ahead.retain(|d| !passed(d, cur));
             self.stats.gaps += (before - self.ahead.len()) as u64;
             let Some(next) = self.ahead.iter().position(|d| follows(d, cur)) else {
                 return;
@@ -329,6 +322,20 @@ impl MapFollower {
         cur.header = d.header;
         self.stats.deltas += 1;
     }
+}
+
+/// Whether version `a` is newer than version `b`: stamped later, or as late with a higher `seq`.
+/// Stamps first: one mapper's versions are ordered both ways, and a restarted mapper's are stamped
+/// after the old one's whatever `seq` it counts from. A stamp that is not a number is never newer.
+pub fn newer(a: &Header, b: &Header) -> bool {
+    a.stamp.time_s > b.stamp.time_s || (a.stamp.time_s == b.stamp.time_s && a.seq > b.seq)
+}
+
+/// Whether `map` is at or past the version `d` makes (the same grid, `d` not [`newer`]): an old
+/// delta, or one whose version came another way. A delta of a restarted mapper is newer than the
+/// old mapper's map and waits for its keyframe.
+fn passed(d: &OccupancyGridDelta, map: &OccupancyGrid) -> bool {
+    d.info == map.info && !newer(&d.header, &map.header)
 }
 
 /// Whether `d` applies to `map`: the same grid, and the very version it was made from.
@@ -353,9 +360,6 @@ impl MapStream {
         })
     }
 
-    /// The next map version (a copy: the stream keeps its own to apply deltas to); `None` once the
-    /// transport went away. Cancel-safe: a version that changed is kept and returned, by this call
-    /// or the next, and no message is lost when the call is dropped.
     /// The next map version (a copy: the stream keeps its own to apply deltas to); `None` once the
     /// transport went away. It is the newest version the queued messages make (a subscriber that
     /// fell behind skips to it rather than copying each one). Cancel-safe: a version that changed
@@ -646,6 +650,7 @@ mod tests {
             let rect = scribble(&mut g, &mut rng);
             let mut d = old.delta(&g, rect, seq, seq as f64).expect("delta");
             d.base_seq = seq - 1;
+            d.base_stamp = Stamp::sim((seq - 1) as f64);
             assert!(!f.delta(d));
         }
         // A new mapper, no snapshot, counts from 1 again, later; its 5→6 must not pull in the old 6→7.
@@ -665,7 +670,11 @@ mod tests {
             (6, &fresh_grid.occupancy_row_major()),
             "the old mapper's 6→7 waits on a version 6 this mapper never made"
         );
-        assert_eq!(f.stats().gaps, 1, "the old 5→6, passed");
+        assert_eq!(
+            f.stats().gaps,
+            2,
+            "the old 5→6 and 6→7, passed by the new mapper's first keyframe (stamped later)"
+        );
     }
 
     #[test]
@@ -685,31 +694,91 @@ mod tests {
         }
         let old_map = f.map().expect("map").data.clone();
         // Restored at version 3 (its journal lost 4..=6), it fuses new scans, stamped later, as
-        // versions 4, 5, 6, 7, ...: the follower holds another 6, so none of them applies...
+        // versions 4, 5, 6, ...: its restored map, sent at start, is older than the follower's 6.
         let mut restored = snapshot_at_3.expect("snapshot");
         let mut new = DeltaSender::new(&restored, "tb3", 3, 3.0);
         assert!(!f.keyframe(new.keyframe().clone()), "an older version");
-        new.mark_keyframe_sent();
-        for seq in 4..=9u64 {
+        // Its first scan is a keyframe scan: the delta (from its own 3) waits, the keyframe (4,
+        // stamped later than the old 6) replaces the map and passes that delta.
+        let rect = scribble(&mut restored, &mut rng);
+        let out = new.after_scan(&restored, rect, 4, 54.0, 10);
+        assert!(out.keyframe, "a sender's first scan sends the whole map");
+        assert!(
+            !f.delta(out.delta.expect("delta")),
+            "its base is the restored 3"
+        );
+        assert_eq!(f.map().expect("map").data, old_map, "not mixed");
+        assert!(
+            f.keyframe(new.keyframe().clone()),
+            "the restarted mapper's 4"
+        );
+        for seq in 5..=9u64 {
             let rect = scribble(&mut restored, &mut rng);
             let out = new.after_scan(&restored, rect, seq, 50.0 + seq as f64, 10);
             assert!(!out.keyframe);
-            assert!(!f.delta(out.delta.expect("delta")), "version {seq}");
-            assert_eq!(f.map().expect("map").data, old_map, "after version {seq}");
+            assert!(f.delta(out.delta.expect("delta")), "version {seq}");
         }
-        // ... until its keyframe at 10 replaces the map, and its deltas follow that.
-        let rect = scribble(&mut restored, &mut rng);
-        let out = new.after_scan(&restored, rect, 10, 60.0, 10);
-        assert!(out.keyframe);
-        assert!(f.keyframe(new.keyframe().clone()));
-        let rect = scribble(&mut restored, &mut rng);
-        let out = new.after_scan(&restored, rect, 11, 61.0, 10);
-        assert!(f.delta(out.delta.expect("delta")));
         let m = f.map().expect("map");
         assert_eq!(
             (m.header.seq, &m.data),
-            (11, &restored.occupancy_row_major())
+            (9, &restored.occupancy_row_major())
         );
+        assert_eq!(
+            f.stats().gaps,
+            1,
+            "version 4's delta, passed by its keyframe"
+        );
+        // The old mapper's last keyframe (6), late: a higher seq, stamped earlier, ignored.
+        assert!(!f.keyframe(old.keyframe().clone()));
+        assert_eq!(f.map().expect("map").header.seq, 9);
+    }
+
+    /// A mapper restarted without its map counts from 1 again, stamped later than the old one's
+    /// map: its deltas, taken before its first keyframe (the two topics arrive in any order),
+    /// wait for it instead of being dropped as old.
+    #[test]
+    fn a_restarted_mappers_early_deltas_wait_for_its_first_keyframe() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let mut g = grid();
+        let mut old = DeltaSender::new(&g, "tb3", 0, 0.0);
+        let mut f = MapFollower::default();
+        assert!(f.keyframe(old.keyframe().clone()));
+        for seq in 1..=5 {
+            let rect = scribble(&mut g, &mut rng);
+            assert!(f.delta(old.delta(&g, rect, seq, seq as f64).expect("delta")));
+        }
+        let mut fresh = grid();
+        let mut new = DeltaSender::new(&fresh, "tb3", 0, 0.0);
+        let rect = scribble(&mut fresh, &mut rng);
+        let first = new.after_scan(&fresh, rect, 1, 101.0, 25);
+        assert!(first.keyframe);
+        let keyframe_1 = new.keyframe().clone();
+        let rect = scribble(&mut fresh, &mut rng);
+        let second = new.after_scan(&fresh, rect, 2, 102.0, 25);
+        assert!(!second.keyframe);
+        assert!(!f.delta(second.delta.expect("delta")), "1→2 waits for 1");
+        assert!(
+            !f.delta(first.delta.expect("delta")),
+            "0→1 waits: its 0 is not the old 0"
+        );
+        assert_eq!(
+            f.map().expect("map").header.seq,
+            5,
+            "still the old mapper's"
+        );
+        assert!(f.keyframe(keyframe_1), "stamped later than the old 5");
+        let m = f.map().expect("map");
+        assert_eq!(
+            (m.header.seq, &m.data),
+            (2, &fresh.occupancy_row_major()),
+            "the waiting 1→2 applied"
+        );
+        assert_eq!(
+            f.stats().stale,
+            0,
+            "no delta of the new mapper dropped as old"
+        );
+        assert_eq!(f.stats().gaps, 1, "0→1, passed by keyframe 1");
     }
 
     #[test]

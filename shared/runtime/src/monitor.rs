@@ -96,9 +96,13 @@ fn mask_lost(before: &OccupancyGrid, after: &OccupancyGrid) -> usize {
 }
 
 impl State {
-    /// Arms the restart check: the map as it was when the mapper died is compared with the next
-    /// whole map. Armed at once: the old process is gone, so the next whole map is the new one's
-    /// (a restored map goes out before the supervisor may have noted the respawn).
+    /// Arms the restart check: the map as it was when the mapper died is compared with the first
+    /// whole map newer than it ([`crate::map_stream::newer`]), which the restarted mapper sends
+    /// after its first scan. Armed at once (a restored map goes out before the supervisor may have
+    /// noted the respawn); not newer are the restored map itself, which may be the very version
+    /// the old mapper last sent, and the old mapper's own late keyframes. Limit: a keyframe the old
+    /// mapper sent just before it died, newer than the monitor's map and still on its way, would
+    /// be taken for the new one's (and the check would compare the old mapper with itself).
     fn mapper_died(&mut self) {
         self.mapper_before = self.last_map.clone();
         self.mapper_respawned = true;
@@ -106,9 +110,15 @@ impl State {
 
     /// The restart check on whole map `k`, if one is armed (recorded in `checks`).
     fn check_restarted_mapper(&mut self, k: &OccupancyGrid) -> Option<MapperRestartCheck> {
-        if !std::mem::take(&mut self.mapper_respawned) {
+        if !self.mapper_respawned {
             return None;
         }
+        if let Some(before) = &self.mapper_before {
+            if k.info == before.info && !crate::map_stream::newer(&k.header, &before.header) {
+                return None;
+            }
+        }
+        self.mapper_respawned = false;
         let before = self.mapper_before.take()?;
         let check = MapperRestartCheck {
             known_before: known_cells(&before),
@@ -479,9 +489,23 @@ mod tests {
         assert!(s.check_restarted_mapper(&known).is_none(), "not armed");
         s.last_map = Some(known.clone());
         s.mapper_died();
-        // A mapper restarted without its map: an empty one of the same grid loses every known cell.
+        // The old mapper's late keyframe and the restored map (the version held at the death):
+        // not the restarted mapper's first scan, not checked.
+        let mut late = known.clone();
+        late.header.seq -= 1;
+        late.header.stamp.time_s -= 1.0;
+        late.data.fill(-1);
+        assert!(s.check_restarted_mapper(&late).is_none(), "older");
+        assert!(
+            s.check_restarted_mapper(&known).is_none(),
+            "the same version"
+        );
+        // A mapper restarted without its map: its first scan's map, an empty one of the same grid
+        // (seq 1, stamped later), loses every known cell.
         let mut empty = known.clone();
         empty.data.fill(-1);
+        empty.header.seq = 1;
+        empty.header.stamp.time_s += 10.0;
         let check = s.check_restarted_mapper(&empty).expect("armed");
         assert_eq!(check.known_before, known_cells(&known));
         assert!(check.known_before > 0);
@@ -492,7 +516,10 @@ mod tests {
         );
         // One that kept its map loses nothing.
         s.mapper_died();
-        let check = s.check_restarted_mapper(&known).expect("armed");
+        let mut kept = known.clone();
+        kept.header.seq += 1;
+        kept.header.stamp.time_s += 0.2;
+        let check = s.check_restarted_mapper(&kept).expect("armed");
         assert_eq!(check.lost, 0);
         assert_eq!(s.checks.len(), 2);
     }
