@@ -170,7 +170,10 @@ pub struct ZenohSettings {
     /// LZ4 compression of every batch on the session's unicast links (Zenoh's
     /// `transport/unicast/compression`), used on a link when both ends ask for it, so a peer
     /// without it (an rmw_zenoh router as shipped) still connects, uncompressed. A whole map is
-    /// long runs of one value: ≈ 1 MB → ≈ 0.1 MB on the robot→laptop link (docs/performance.md).
+    /// long runs of one value: a 1000² map mostly unknown, 1.0 MB → 42 KB on the robot→laptop
+    /// link (24×, `zenoh_compression_cuts_a_whole_maps_bytes_on_the_link`; docs/performance.md).
+    /// It applies to every unicast link of the session, loopback ones too: LZ4 costs little next
+    /// to a link, and topics on one host go over iceoryx2 where the deploy file says so.
     pub compression: bool,
     /// TLS files, needed for `tls/` endpoints.
     #[serde(default)]

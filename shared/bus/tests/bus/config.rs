@@ -56,6 +56,7 @@ fn defaults_then_file_then_env() {
             "VANTAGE_BUS__ZENOH__CONNECT",
             "tcp/127.0.0.1:7448,tcp/127.0.0.1:7449",
         ),
+        ("VANTAGE_BUS__ZENOH__COMPRESSION", "false"),
     ]
     .into_iter()
     .map(|(k, v)| (k.to_string(), v.to_string()))
@@ -66,6 +67,7 @@ fn defaults_then_file_then_env() {
         .build()
         .expect("settings");
     let bus = settings.bus().expect("bus");
+    assert!(!bus.zenoh.compression, "env beats the default (on)");
     assert_eq!(bus.robot_id, "tb3_2", "env beats file");
     assert_eq!(bus.queue_capacity, 8, "file beats defaults");
     assert_eq!(bus.health_period_s, 1.0, "defaults fill the rest");
@@ -177,6 +179,7 @@ fn errors_name_the_key() {
     // Type errors and typos come from the config crate, which names the key or the field.
     error_naming("[bus]\nqueue_capacity = \"many\"\n", "queue_capacity");
     error_naming("[bus.zenoh]\nlistn = []\n", "listn");
+    error_naming(&format!("{BASE}compression = \"maybe\"\n"), "compression");
 }
 
 #[test]

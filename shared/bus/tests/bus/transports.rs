@@ -425,17 +425,26 @@ async fn zenoh_compression_cuts_a_whole_maps_bytes_on_the_link() {
     let encoded = vantage_msgs::encode(&map).len() as u64;
     let maps = 8u64;
     let mut carried = Vec::new();
-    for compression in [false, true] {
+    // Off at both ends, on at both, and on at the robot only (a peer that does not ask for it:
+    // the link comes up uncompressed).
+    for (robot_asks, laptop_asks) in [(false, false), (true, true), (true, false)] {
+        let compression = robot_asks && laptop_asks;
         let port = free_port();
         let (relay, counted) = counting_relay(port).await;
-        let cfg = |endpoints: String| {
-            config(&format!("[bus]\nrobot_id = \"tb3\"\ndefault_transport = \"zenoh\"\n[bus.zenoh]\n{endpoints}\ncompression = {compression}\n"))
+        let cfg = |endpoints: String, asks: bool| {
+            config(&format!("[bus]\nrobot_id = \"tb3\"\ndefault_transport = \"zenoh\"\n[bus.zenoh]\n{endpoints}\ncompression = {asks}\n"))
         };
-        let a = Bus::open(cfg(format!("listen = [\"tcp/127.0.0.1:{port}\"]")), "robot")
-            .await
-            .expect("zenoh listen");
+        let a = Bus::open(
+            cfg(format!("listen = [\"tcp/127.0.0.1:{port}\"]"), robot_asks),
+            "robot",
+        )
+        .await
+        .expect("zenoh listen");
         let b = Bus::open(
-            cfg(format!("connect = [\"tcp/127.0.0.1:{relay}\"]")),
+            cfg(
+                format!("connect = [\"tcp/127.0.0.1:{relay}\"]"),
+                laptop_asks,
+            ),
             "laptop",
         )
         .await
@@ -459,10 +468,11 @@ async fn zenoh_compression_cuts_a_whole_maps_bytes_on_the_link() {
         carried.push(counted.load(std::sync::atomic::Ordering::Relaxed) - before);
     }
     eprintln!(
-        "zenoh link, {maps} whole maps of {encoded} B: {} B uncompressed, {} B with compression ({:.1}× less)",
+        "zenoh link, {maps} whole maps of {encoded} B: {} B uncompressed, {} B with compression ({:.1}× less), {} B with it asked for at one end only",
         carried[0],
         carried[1],
-        carried[0] as f64 / carried[1] as f64
+        carried[0] as f64 / carried[1] as f64,
+        carried[2]
     );
     assert!(
         carried[0] >= maps * encoded,
@@ -473,5 +483,9 @@ async fn zenoh_compression_cuts_a_whole_maps_bytes_on_the_link() {
     assert!(
         carried[1] * 5 < carried[0],
         "compression should cut a mostly-unknown map's bytes well over 5×: {carried:?}"
+    );
+    assert!(
+        carried[2] >= maps * encoded,
+        "asked for at one end only, the link is uncompressed: {carried:?}"
     );
 }
