@@ -229,8 +229,8 @@ fn lidar_gain(c: &mut Criterion) {
     let mut group = c.benchmark_group("lidar_gain_lds01");
     for (name, n) in [("1000x1000", 1000), ("10000x10000", 10000)] {
         let (map, p) = building(n, 600);
-        // At the edge of the known part: half of what the lidar reaches is unknown.
-        let pose = GridPose::new(nalgebra::Point2::new(p.x + 300.0 - 5.0, p.y), 0.0);
+        // 10 cells inside the known part's edge: most of what the lidar reaches is unknown.
+        let pose = GridPose::new(nalgebra::Point2::new(p.x + 280.0, p.y), 0.0);
         let mut scratch = GainScratch::default();
         assert!(
             lidar.visible_unknown(&map, &pose, &mut scratch) > 1000,

@@ -97,28 +97,40 @@ pub fn frontier_cells(
 /// one, so it lies within one cell of the known cells' box, and its 8-connected cluster with it:
 /// the box grown by two cells, with the start's cell and an even origin (so the start's
 /// round-half-to-even cell is the same cell), holds every frontier and every cell they are tested
-/// against. The paper's quirk makes every non-free cell reachable when the start is not free, so it
-/// is computed on the whole map. A start that is not a finite position has no cell: no frontier.
+/// against. The paper's quirk (the start's floored cell; every non-free cell reachable when that
+/// cell is not free) is cut the same way from a free start cell (a floor commutes with a whole-cell
+/// shift) and computed on the whole map from any other. Under [`ReachableFrom::Cell`] a start that
+/// is not a finite position has no cell: no frontier.
 pub fn frontier_cells_in_known(
     map: &OccupancyGrid,
     start: (f64, f64),
     rule: ReachableFrom,
     min_cluster_size: usize,
 ) -> Vec<(usize, usize)> {
-    if rule == ReachableFrom::FlooredCellPaperQuirk {
-        return frontier_cells(map, start, rule, min_cluster_size);
-    }
     let (nx, ny) = (map.size_x(), map.size_y());
-    let (sx, sy) = (start.0.round_ties_even(), start.1.round_ties_even());
-    let on_map = |v: f64, n: usize| v.is_finite() && v >= 0.0 && v < n as f64;
-    if !(on_map(sx, nx) && on_map(sy, ny)) {
-        // The start's cell is not on the map, so it is not free: nothing is reachable.
-        return Vec::new();
-    }
+    let start_cell = match rule {
+        ReachableFrom::FlooredCellPaperQuirk => {
+            // The cell `frontier_clusters` starts from (its saturating casts included).
+            let (fx, fy) = (start.0.floor() as i64, start.1.floor() as i64);
+            if map.get_checked(fx, fy) != Some(Cell::Free) {
+                return frontier_cells(map, start, rule, min_cluster_size);
+            }
+            (fx as usize, fy as usize)
+        }
+        ReachableFrom::Cell => {
+            let (sx, sy) = (start.0.round_ties_even(), start.1.round_ties_even());
+            let on_map = |v: f64, n: usize| v.is_finite() && v >= 0.0 && v < n as f64;
+            if !(on_map(sx, nx) && on_map(sy, ny)) {
+                // The start's cell is not on the map, so it is not free: nothing is reachable.
+                return Vec::new();
+            }
+            (sx as usize, sy as usize)
+        }
+    };
     let Some(known) = map.known_bounds() else {
         return Vec::new();
     };
-    let grown = known.with_cell(sx as usize, sy as usize).grown(2, nx, ny);
+    let grown = known.with_cell(start_cell.0, start_cell.1).grown(2, nx, ny);
     let (ex, ey) = (grown.x0 % 2, grown.y0 % 2);
     let rect = crate::grid::CellRect {
         x0: grown.x0 - ex,

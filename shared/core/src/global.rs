@@ -11,7 +11,7 @@
 //! itself for a point robot). A robot with a body stops next to the frontier at the nearest cell its
 //! disc fits in, and a frontier behind a gap narrower than the robot is not reachable.
 
-use crate::frontier::{frontier_cells, ReachableFrom};
+use crate::frontier::{frontier_cells, frontier_cells_in_known, ReachableFrom};
 use crate::grid::{Cell, CellRect, GridPose, OccupancyGrid};
 use crate::sim::{is_safe, SegmentCheck};
 use nalgebra::{Point2, Vector2};
@@ -49,7 +49,8 @@ impl Default for GlobalParams {
 /// the frontier cells in order of distance (ties in `frontier_cells`' order, as the authors' first
 /// minimum), each skipped when it is within the radius of a target tried before: sorted once and
 /// checked against the tried targets near it, `O(F log F)` in the F frontier cells instead of a scan
-/// of the frontier per target. The targets, goals and random draws are the authors'.
+/// of the frontier per target; the frontier is found on the known part of the map
+/// ([`frontier_cells_in_known`]). The targets, goals and random draws are the authors'.
 pub fn plan_teleport(
     observed: &OccupancyGrid,
     free_space: &OccupancyGrid,
@@ -58,7 +59,7 @@ pub fn plan_teleport(
     rng: &mut dyn RngCore,
 ) -> Option<GridPose> {
     let res = observed.resolution_m();
-    let mut frontier = frontier_cells(
+    let mut frontier = frontier_cells_in_known(
         observed,
         (pose.position.x, pose.position.y),
         ReachableFrom::FlooredCellPaperQuirk,
@@ -1149,15 +1150,15 @@ mod tests {
                         );
                     }
                     found += usize::from(!got.is_empty());
+                    // The paper's quirk: the same cells, in the same order, from any start.
+                    let quirk = ReachableFrom::FlooredCellPaperQuirk;
+                    assert_eq!(
+                        frontier_cells_in_known(&g, start, quirk, min),
+                        frontier_cells(&g, start, quirk, min),
+                        "quirk: seed {seed} at {start:?}, clusters ≥ {min}"
+                    );
                 }
             }
-            // The quirk is the whole map's, whatever the start.
-            let quirk = ReachableFrom::FlooredCellPaperQuirk;
-            let off = (ox as f64 - 1.0, oy as f64 - 1.0);
-            assert_eq!(
-                frontier_cells_in_known(&g, off, quirk, 3),
-                frontier_cells(&g, off, quirk, 3)
-            );
         }
         assert!(
             found >= 30,
