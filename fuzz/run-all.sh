@@ -4,7 +4,8 @@
 # The figures in docs/reliability.md come from this script. Needs cargo-fuzz
 # (`cargo install cargo-fuzz`); no nightly: RUSTC_BOOTSTRAP=1 with -s none.
 #   RUNS=1000000 MAX_S=600 fuzz/run-all.sh [target...]
-# FUZZ_DIR=fuzz/core runs the map-file targets from the light workspace (vantage-core only).
+# FUZZ_DIR=fuzz/core runs the map-file targets from the light workspace (vantage-core only),
+# FUZZ_DIR=fuzz/wire the wire targets (vantage-msgs and vantage-ros2 too).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${RUNS:-1000000}

@@ -6,7 +6,9 @@
 //! an allocation or breaks a round-trip property it checks). Two callers share these functions:
 //!
 //! * `fuzz/fuzz_targets/<name>.rs` — cargo-fuzz / libFuzzer binaries, one line each (`fuzz/` is its
-//!   own workspace; see docs/reliability.md for how to run them);
+//!   own workspace, every target; `fuzz/core/` the map-file targets, built without the `full`
+//!   feature, and `fuzz/wire/` the wire targets too, with the `wire` feature alone, for quick
+//!   instrumented builds; see docs/reliability.md for how to run them);
 //! * [`replay`] — the seed corpus `fuzz/corpus/<name>/` plus deterministic [`mutate`]d variants of
 //!   it, which `shared/fuzz/tests/replay.rs` runs in `cargo test` (the CI short run).
 //!
@@ -31,11 +33,15 @@ mod map_targets;
 mod mutate;
 #[cfg(feature = "full")]
 mod targets;
+#[cfg(feature = "wire")]
+mod wire_targets;
 
 pub use map_targets::*;
 pub use mutate::{mutate, Rng};
 #[cfg(feature = "full")]
 pub use targets::*;
+#[cfg(feature = "wire")]
+pub use wire_targets::*;
 
 /// One fuzz target: its name (the folder of its corpus) and its body.
 #[derive(Clone, Copy)]
@@ -60,17 +66,31 @@ const TEXT_GRID: Target = Target {
     run: text_grid,
 };
 
-/// The targets that need only `vantage-core` (all there is without the `full` feature).
-#[cfg(not(feature = "full"))]
+/// The wire targets: they need `vantage-msgs` and `vantage-ros2` (the `wire` feature).
+#[cfg(feature = "wire")]
+const WIRE: Target = Target {
+    name: "wire",
+    run: wire,
+};
+#[cfg(feature = "wire")]
+const ROS2: Target = Target {
+    name: "ros2",
+    run: ros2,
+};
+
+/// The targets that need only `vantage-core` (all there is without the `wire` and `full`
+/// features).
+#[cfg(not(any(feature = "wire", feature = "full")))]
 pub const TARGETS: &[Target] = &[MAP_YAML, MAP_IMAGE, TEXT_GRID];
+
+/// The map-file and wire targets (the `wire` feature without `full`).
+#[cfg(all(feature = "wire", not(feature = "full")))]
+pub const TARGETS: &[Target] = &[WIRE, MAP_YAML, MAP_IMAGE, TEXT_GRID, ROS2];
 
 /// Every target, in the order docs/reliability.md lists them.
 #[cfg(feature = "full")]
 pub const TARGETS: &[Target] = &[
-    Target {
-        name: "wire",
-        run: wire,
-    },
+    WIRE,
     Target {
         name: "snapshot",
         run: snapshot,
@@ -98,10 +118,7 @@ pub const TARGETS: &[Target] = &[
         name: "deploy_toml",
         run: deploy_toml,
     },
-    Target {
-        name: "ros2",
-        run: ros2,
-    },
+    ROS2,
 ];
 
 /// The target called `name`.
