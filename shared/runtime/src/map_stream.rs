@@ -20,16 +20,21 @@
 //!   messages in any order), so a delta that arrives ahead of its base waits in a short buffer; one
 //!   whose base never comes (lost, or dropped from a full queue) leaves the follower on its last
 //!   whole version until the next keyframe. A follower never shows a map with a gap in it.
-//! * Versions are ordered by stamp, then `seq` ([`newer`]): one mapper's versions go up in both, and
-//!   a restarted mapper's are stamped after the old one's whatever `seq` it counts from (1 again
-//!   without its snapshot, on from the snapshot's with one). A keyframe replaces the follower's
-//!   map when it is newer or on another grid; an older one (overtaken by a delta already applied,
-//!   or the old mapper's, late) is ignored. A delta that is not newer than the map is dropped; a
-//!   restarted mapper's early deltas are newer, and wait for its first keyframe. That keyframe goes out with the restarted mapper's first
-//!   scan ([`DeltaSender::after_scan`]: a sender's first scan is always a keyframe scan), so
-//!   followers holding the old mapper's map are on the new one's within a scan; with its journal
-//!   whole, a restarted mapper remakes the very versions it had sent, and followers go on from its
-//!   deltas at once.
+//! * A version is *newer* than another when it is later in `seq` or in stamp ([`newer`]): one
+//!   mapper's versions go up in both; a restarted mapper's are later in stamp whatever `seq` it
+//!   counts from (1 again without its snapshot, on from an older snapshot's), and a resumed run's
+//!   mapper is later in `seq` while its clock starts again. A keyframe replaces the follower's map
+//!   when it is newer or on another grid; one earlier in both (overtaken by a delta already
+//!   applied, or the old mapper's, late) is ignored. A delta earlier in both is dropped; a
+//!   restarted mapper's early deltas are newer, and wait for its first keyframe, which goes out
+//!   with its first scan ([`DeltaSender::after_scan`]: a sender's first scan is always a keyframe
+//!   scan), so followers holding the old mapper's map are on the new one's within a scan. With its
+//!   journal whole, a restarted mapper remakes the very versions it had sent, and followers go on
+//!   from its deltas at once. Limits, both bounded: a keyframe of the dead mapper delivered after
+//!   the restarted one's first (higher `seq`, earlier stamp) is taken, and the restarted mapper's
+//!   next keyframe takes over again (≤ `full_map_every` scans); a resumed run's mapper restored
+//!   from a snapshot older than a follower's map (earlier in both) is ignored by that follower until
+//!   its `seq` passes the follower's (the scans its journal lost).
 //!
 //! [`MapStream`] is the follower on the bus: what services subscribe to instead of `map` alone.
 
@@ -324,16 +329,17 @@ impl MapFollower {
     }
 }
 
-/// Whether version `a` is newer than version `b`: stamped later, or as late with a higher `seq`.
-/// Stamps first: one mapper's versions are ordered both ways, and a restarted mapper's are stamped
-/// after the old one's whatever `seq` it counts from. A stamp that is not a number is never newer.
+/// Whether version `a` is newer than version `b`: later in `seq` or in stamp (module docs: a
+/// restarted mapper is later in stamp, a resumed run's later in `seq`). Not an order across two
+/// mappers' versions (each can be later in one count), so it is only ever asked of a version
+/// against the one held. A stamp that is not a number is never later.
 pub fn newer(a: &Header, b: &Header) -> bool {
-    a.stamp.time_s > b.stamp.time_s || (a.stamp.time_s == b.stamp.time_s && a.seq > b.seq)
+    a.seq > b.seq || a.stamp.time_s > b.stamp.time_s
 }
 
-/// Whether `map` is at or past the version `d` makes (the same grid, `d` not [`newer`]): an old
-/// delta, or one whose version came another way. A delta of a restarted mapper is newer than the
-/// old mapper's map and waits for its keyframe.
+/// Whether `map` is at or past the version `d` makes (the same grid, `d` not [`newer`]: no later
+/// in `seq` or stamp): an old delta, or one whose version came another way. A delta of a
+/// restarted mapper is newer than the old mapper's map and waits for its keyframe.
 fn passed(d: &OccupancyGridDelta, map: &OccupancyGrid) -> bool {
     d.info == map.info && !newer(&d.header, &map.header)
 }
@@ -672,8 +678,8 @@ mod tests {
         );
         assert_eq!(
             f.stats().gaps,
-            2,
-            "the old 5→6 and 6→7, passed by the new mapper's first keyframe (stamped later)"
+            1,
+            "the old 5→6, passed by the new 6; the old 6→7 (later in seq) still waits, on a 6 this mapper never made"
         );
     }
 
@@ -728,9 +734,51 @@ mod tests {
             1,
             "version 4's delta, passed by its keyframe"
         );
-        // The old mapper's last keyframe (6), late: a higher seq, stamped earlier, ignored.
+        // The old mapper's last keyframe (6), late, is earlier in both than version 9: ignored.
         assert!(!f.keyframe(old.keyframe().clone()));
         assert_eq!(f.map().expect("map").header.seq, 9);
+    }
+
+    /// A resumed run starts the sim clock again: the restored mapper's versions are later in
+    /// `seq` and earlier in stamp than the map a follower held; they are taken, and a keyframe of
+    /// the dead mapper that comes after them is taken only until the next keyframe.
+    #[test]
+    fn a_resumed_runs_mapper_whose_clock_started_again_is_followed() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let mut g = grid();
+        let mut old = DeltaSender::new(&g, "tb3", 0, 0.0);
+        let mut f = MapFollower::default();
+        assert!(f.keyframe(old.keyframe().clone()));
+        for seq in 1..=5 {
+            let rect = scribble(&mut g, &mut rng);
+            assert!(f.delta(old.delta(&g, rect, seq, 100.0 * seq as f64).expect("delta")));
+        }
+        let dead_keyframe = old.keyframe().clone();
+        // Restored at 5 (stamped 500 s), its scans stamped from 0.2 s on.
+        let mut resumed = DeltaSender::new(&g, "tb3", 5, 500.0);
+        assert!(!f.keyframe(resumed.keyframe().clone()), "the version held");
+        let rect = scribble(&mut g, &mut rng);
+        let out = resumed.after_scan(&g, rect, 6, 0.2, 10);
+        assert!(out.keyframe);
+        let delta_6 = out.delta.expect("delta");
+        assert!(f.keyframe(resumed.keyframe().clone()), "6: later in seq");
+        assert!(!f.delta(delta_6), "already made by its keyframe");
+        for seq in 7..=9u64 {
+            let rect = scribble(&mut g, &mut rng);
+            let out = resumed.after_scan(&g, rect, seq, 0.2 * (seq - 5) as f64, 10);
+            assert!(f.delta(out.delta.expect("delta")), "version {seq}");
+        }
+        assert_eq!(f.map().expect("map").data, g.occupancy_row_major());
+        // A late keyframe of the dead process, earlier in seq but later in stamp, is taken...
+        assert!(f.keyframe(dead_keyframe));
+        assert_eq!(f.map().expect("map").header.seq, 5);
+        // ... until the resumed mapper's next keyframe, later in seq.
+        let rect = scribble(&mut g, &mut rng);
+        let out = resumed.after_scan(&g, rect, 10, 1.0, 10);
+        assert!(out.keyframe);
+        assert!(f.keyframe(resumed.keyframe().clone()));
+        let m = f.map().expect("map");
+        assert_eq!((m.header.seq, &m.data), (10, &g.occupancy_row_major()));
     }
 
     /// A mapper restarted without its map counts from 1 again, stamped later than the old one's

@@ -97,8 +97,8 @@ fn mask_lost(before: &OccupancyGrid, after: &OccupancyGrid) -> usize {
 
 impl State {
     /// Arms the restart check: the map as it was when the mapper died is compared with the first
-    /// whole map newer than it ([`crate::map_stream::newer`]), which the restarted mapper sends
-    /// after its first scan. Armed at once (a restored map goes out before the supervisor may have
+    /// whole map newer than it ([`crate::map_stream::newer`]: later in `seq` or stamp), which the
+    /// restarted mapper sends after its first scan. Armed at once (a restored map goes out before the supervisor may have
     /// noted the respawn); not newer are the restored map itself, which may be the very version
     /// the old mapper last sent, and the old mapper's own late keyframes. Limit: a keyframe the old
     /// mapper sent just before it died, newer than the monitor's map and still on its way, would
