@@ -163,6 +163,17 @@ impl EpisodeConfig {
         if self.global.min_frontier_cells == 0 {
             return bad("global.min_frontier_cells", "must be ≥ 1".into());
         }
+        for (key, v) in [
+            (
+                "global.consolidation_radius_m",
+                self.global.consolidation_radius_m,
+            ),
+            ("global.goal_radius_m", self.global.goal_radius_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(key, format!("must be finite and ≥ 0, got {v}"));
+            }
+        }
         Ok(())
     }
 }
@@ -795,6 +806,25 @@ impl Runner {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_bad_global_radius_is_refused_naming_its_key() {
+        let good = EpisodeConfig::preset(Preset::Paper, 0.2);
+        good.validate().expect("the paper preset is valid");
+        for (key, v) in [
+            ("consolidation_radius_m", f64::NAN),
+            ("consolidation_radius_m", -1.0),
+            ("goal_radius_m", f64::INFINITY),
+        ] {
+            let mut c = good.clone();
+            match key {
+                "consolidation_radius_m" => c.global.consolidation_radius_m = v,
+                _ => c.global.goal_radius_m = v,
+            }
+            let e = c.validate().expect_err(key).to_string();
+            assert!(e.contains(&format!("global.{key}")), "{e}");
+        }
+    }
 
     #[test]
     fn stuck_counts_zero_gain_moves_in_a_row_and_resets() {

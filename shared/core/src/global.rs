@@ -139,7 +139,9 @@ impl TriedTargets {
                             let d = ((c.0 as f64 - t.0 as f64).powi(2)
                                 + (c.1 as f64 - t.1 as f64).powi(2))
                             .sqrt();
-                            d * res < radius_m
+                            // The authors keep a cell when `d · res >= radius` (so a radius
+                            // that is not a number drops every cell).
+                            !(d * res).ge(&radius_m)
                         })
                     })
             })

@@ -227,8 +227,10 @@ struct ViewMarks<'a> {
 }
 
 impl GainScratch {
-    /// Starts a view from `pose` on `grid` by a sensor of `range_vox` voxels. Every cell a ray
-    /// visits lies in the grid within `⌈range⌉ + 2` cells of the pose's cell clamped to the grid: a
+    /// Starts a view from `pose` on `grid` by a sensor of `range_vox` voxels. For a finite yaw,
+    /// every cell a ray visits lies in the grid within `⌈range⌉ + 2` cells of the pose's cell
+    /// clamped to the grid (a yaw that is not a number sends the paper samples to cell (0, 0):
+    /// the spill keeps such a count exact): a
     /// paper sample at radius r ≤ ⌊range⌋ + 1 rounds to within r + ½ of the pose, one clamped onto
     /// the border moves no further from the clamped pose (clamping to the grid shortens every
     /// distance), and the exact traversal's cells hold points within the range; the pose's own
@@ -435,6 +437,13 @@ mod tests {
             checked > 300,
             "views with unknown cells in sight: {checked}"
         );
+        // A yaw that is not a number puts every paper sample on cell (0, 0), far outside the
+        // square of a view from the middle: the spill counts it, once.
+        let map = OccupancyGrid::new(120, 120, 0.2, Point2::origin(), Cell::Unknown);
+        let s = Sensor::new(90.0, 4.0, 0.2, SensorModel::PaperSampled);
+        let pose = GridPose::new(Point2::new(60.0, 60.0), f64::NAN);
+        assert_eq!(s.visible_unknown(&map, &pose, &mut scratch), 1);
+        assert_eq!(scratch.spill, vec![0], "cell (0, 0), through the spill");
         let lidar = Sensor::new(360.0, 3.5, 0.05, SensorModel::ExactTraversal);
         let big = OccupancyGrid::new(2000, 2000, 0.05, Point2::origin(), Cell::Unknown);
         let pose = GridPose::new(Point2::new(1000.0, 1000.0), 0.0);
