@@ -35,7 +35,23 @@ pub const EXIT_CONFIG: u8 = 2;
 pub const EXIT_STALLED: u8 = 5;
 
 fn say(msg: &str) {
-    println!("[up] {msg}");
+    emit_line(&format!("[up] {msg}"), false);
+}
+
+/// Writes `line` and its newline to stdout (or stderr) in one write: the supervisor's own lines
+/// and every service's forwarded ones go to the same log, and `eprintln!`'s unbuffered pieces
+/// (`[`, the name, `] `, the text) interleaved with other lines there (`[[up] started …`).
+fn emit_line(line: &str, to_stderr: bool) {
+    use std::io::Write;
+    let mut bytes = Vec::with_capacity(line.len() + 1);
+    bytes.extend_from_slice(line.as_bytes());
+    bytes.push(b'\n');
+    // A closed stdout/stderr (the log's reader gone) loses the line, never the service.
+    let _ = if to_stderr {
+        std::io::stderr().lock().write_all(&bytes)
+    } else {
+        std::io::stdout().lock().write_all(&bytes)
+    };
 }
 
 enum Event {
@@ -155,11 +171,7 @@ async fn supervise(
                 tokio::spawn(async move {
                     let mut lines = BufReader::new(s).lines();
                     while let Ok(Some(line)) = lines.next_line().await {
-                        if is_err {
-                            eprintln!("[{name}] {line}");
-                        } else {
-                            println!("[{name}] {line}");
-                        }
+                        emit_line(&format!("[{name}] {line}"), is_err);
                     }
                 });
             }
