@@ -425,9 +425,9 @@ async fn zenoh_compression_cuts_a_whole_maps_bytes_on_the_link() {
     let encoded = vantage_msgs::encode(&map).len() as u64;
     let maps = 8u64;
     let mut carried = Vec::new();
-    // Off at both ends, on at both, and on at the robot only (a peer that does not ask for it:
-    // the link comes up uncompressed).
-    for (robot_asks, laptop_asks) in [(false, false), (true, true), (true, false)] {
+    // Off at both ends, on at both, and on at one end only, either one (a peer that does not ask
+    // for it, such as an rmw_zenoh router as shipped: the link comes up uncompressed).
+    for (robot_asks, laptop_asks) in [(false, false), (true, true), (true, false), (false, true)] {
         let compression = robot_asks && laptop_asks;
         let port = free_port();
         let (relay, counted) = counting_relay(port).await;
@@ -468,11 +468,12 @@ async fn zenoh_compression_cuts_a_whole_maps_bytes_on_the_link() {
         carried.push(counted.load(std::sync::atomic::Ordering::Relaxed) - before);
     }
     eprintln!(
-        "zenoh link, {maps} whole maps of {encoded} B: {} B uncompressed, {} B with compression ({:.1}× less), {} B with it asked for at one end only",
+        "zenoh link, {maps} whole maps of {encoded} B: {} B uncompressed, {} B with compression ({:.1}× less), {} B and {} B with it asked for by the listener or the connector only",
         carried[0],
         carried[1],
         carried[0] as f64 / carried[1] as f64,
-        carried[2]
+        carried[2],
+        carried[3]
     );
     assert!(
         carried[0] >= maps * encoded,
@@ -485,7 +486,7 @@ async fn zenoh_compression_cuts_a_whole_maps_bytes_on_the_link() {
         "compression should cut a mostly-unknown map's bytes well over 5×: {carried:?}"
     );
     assert!(
-        carried[2] >= maps * encoded,
+        carried[2] >= maps * encoded && carried[3] >= maps * encoded,
         "asked for at one end only, the link is uncompressed: {carried:?}"
     );
 }
