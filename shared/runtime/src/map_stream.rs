@@ -448,6 +448,24 @@ mod tests {
         scan_box(g, sensor, reach)
     }
 
+    /// A mapper's grid and sender after versions 1..=`last` (stamped `stamp(seq)`, sim seconds),
+    /// and a follower that took every one of them.
+    fn followed_mapper(
+        rng: &mut rand_chacha::ChaCha8Rng,
+        last: u64,
+        stamp: impl Fn(u64) -> f64,
+    ) -> (CoreGrid, DeltaSender, MapFollower) {
+        let mut g = grid();
+        let mut sender = DeltaSender::new(&g, "tb3", 0, 0.0);
+        let mut f = MapFollower::default();
+        assert!(f.keyframe(sender.keyframe().clone()));
+        for seq in 1..=last {
+            let rect = scribble(&mut g, rng);
+            assert!(f.delta(sender.delta(&g, rect, seq, stamp(seq)).expect("delta")));
+        }
+        (g, sender, f)
+    }
+
     #[test]
     fn deltas_rebuild_every_version_the_mapper_made() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
@@ -642,14 +660,7 @@ mod tests {
     #[test]
     fn a_restarted_mappers_versions_never_take_the_old_mappers_waiting_deltas() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let mut g = grid();
-        let mut old = DeltaSender::new(&g, "tb3", 0, 0.0);
-        let mut f = MapFollower::default();
-        assert!(f.keyframe(old.keyframe().clone()));
-        for seq in 1..=4 {
-            let rect = scribble(&mut g, &mut rng);
-            assert!(f.delta(old.delta(&g, rect, seq, seq as f64).expect("delta")));
-        }
+        let (mut g, mut old, mut f) = followed_mapper(&mut rng, 4, |seq| seq as f64);
         // The old mapper's deltas 6 and 7 wait for a 5 that never comes (it crashed).
         scribble(&mut g, &mut rng);
         for seq in 6..=7 {
@@ -686,22 +697,15 @@ mod tests {
     #[test]
     fn a_mapper_restored_from_an_older_snapshot_never_mixes_its_versions_with_the_old_ones() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
-        let mut g = grid();
-        let mut old = DeltaSender::new(&g, "tb3", 0, 0.0);
-        let mut f = MapFollower::default();
-        assert!(f.keyframe(old.keyframe().clone()));
-        let mut snapshot_at_3 = None;
-        for seq in 1..=6 {
+        let (mut g, mut old, mut f) = followed_mapper(&mut rng, 3, |seq| seq as f64);
+        let mut restored = g.clone();
+        for seq in 4..=6 {
             let rect = scribble(&mut g, &mut rng);
             assert!(f.delta(old.delta(&g, rect, seq, seq as f64).expect("delta")));
-            if seq == 3 {
-                snapshot_at_3 = Some(g.clone());
-            }
         }
         let old_map = f.map().expect("map").data.clone();
         // Restored at version 3 (its journal lost 4..=6), it fuses new scans, stamped later, as
         // versions 4, 5, 6, ...: its restored map, sent at start, is older than the follower's 6.
-        let mut restored = snapshot_at_3.expect("snapshot");
         let mut new = DeltaSender::new(&restored, "tb3", 3, 3.0);
         assert!(!f.keyframe(new.keyframe().clone()), "an older version");
         // Its first scan is a keyframe scan: the delta (from its own 3) waits, the keyframe (4,
@@ -745,14 +749,7 @@ mod tests {
     #[test]
     fn a_resumed_runs_mapper_whose_clock_started_again_is_followed() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
-        let mut g = grid();
-        let mut old = DeltaSender::new(&g, "tb3", 0, 0.0);
-        let mut f = MapFollower::default();
-        assert!(f.keyframe(old.keyframe().clone()));
-        for seq in 1..=5 {
-            let rect = scribble(&mut g, &mut rng);
-            assert!(f.delta(old.delta(&g, rect, seq, 100.0 * seq as f64).expect("delta")));
-        }
+        let (mut g, old, mut f) = followed_mapper(&mut rng, 5, |seq| 100.0 * seq as f64);
         let dead_keyframe = old.keyframe().clone();
         // Restored at 5 (stamped 500 s), its scans stamped from 0.2 s on.
         let mut resumed = DeltaSender::new(&g, "tb3", 5, 500.0);
@@ -787,14 +784,7 @@ mod tests {
     #[test]
     fn a_restarted_mappers_early_deltas_wait_for_its_first_keyframe() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
-        let mut g = grid();
-        let mut old = DeltaSender::new(&g, "tb3", 0, 0.0);
-        let mut f = MapFollower::default();
-        assert!(f.keyframe(old.keyframe().clone()));
-        for seq in 1..=5 {
-            let rect = scribble(&mut g, &mut rng);
-            assert!(f.delta(old.delta(&g, rect, seq, seq as f64).expect("delta")));
-        }
+        let (_, _, mut f) = followed_mapper(&mut rng, 5, |seq| seq as f64);
         let mut fresh = grid();
         let mut new = DeltaSender::new(&fresh, "tb3", 0, 0.0);
         let rect = scribble(&mut fresh, &mut rng);
