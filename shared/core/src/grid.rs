@@ -78,6 +78,21 @@ pub struct CellRect {
 }
 
 impl CellRect {
+    /// Every cell of a `nx × ny` grid.
+    pub fn whole(nx: usize, ny: usize) -> Self {
+        Self {
+            x0: 0,
+            y0: 0,
+            w: nx,
+            h: ny,
+        }
+    }
+
+    /// Whether cell `(x, y)` lies in the rectangle.
+    pub fn holds(&self, x: usize, y: usize) -> bool {
+        x >= self.x0 && x - self.x0 < self.w && y >= self.y0 && y - self.y0 < self.h
+    }
+
     /// The rectangle grown by `margin` cells on every side, clipped to a `nx × ny` grid.
     pub fn grown(&self, margin: usize, nx: usize, ny: usize) -> Self {
         let x0 = self.x0.saturating_sub(margin);

@@ -15,16 +15,21 @@ pub use vantage_core::grid::OCCUPIED_FROM;
 
 /// The wire form of a core grid; `seq` is the map version, `stamp_s` the sim time of its newest scan.
 pub fn grid_to_msg(grid: &CoreGrid, robot_id: &str, seq: u64, stamp_s: f64) -> OccupancyGrid {
-    let o = grid.origin_m();
     OccupancyGrid {
         header: Header::new(robot_id, seq, Stamp::sim(stamp_s), frames::MAP),
-        info: MapMetaData {
-            resolution_m: grid.resolution_m(),
-            width: grid.size_x() as u32,
-            height: grid.size_y() as u32,
-            map_from_grid: Isometry2::new(Vector2::new(o.x, o.y), 0.0),
-        },
+        info: map_info(grid),
         data: grid.occupancy_row_major(),
+    }
+}
+
+/// The wire geometry of a core grid (size, resolution, origin; never rotated).
+pub fn map_info(grid: &CoreGrid) -> MapMetaData {
+    let o = grid.origin_m();
+    MapMetaData {
+        resolution_m: grid.resolution_m(),
+        width: grid.size_x() as u32,
+        height: grid.size_y() as u32,
+        map_from_grid: Isometry2::new(Vector2::new(o.x, o.y), 0.0),
     }
 }
 

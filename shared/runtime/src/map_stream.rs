@@ -58,12 +58,7 @@ const DRAIN_MAX: usize = 4 * AHEAD_MAX;
 /// the footprint's clearing is a smaller disc), so the box of that disc grown by two cells holds
 /// them all. A non-finite position or reach gives the whole grid.
 pub fn scan_box(grid: &CoreGrid, sensor_m: nalgebra::Point2<f64>, reach_m: f64) -> CellRect {
-    let whole = CellRect {
-        x0: 0,
-        y0: 0,
-        w: grid.size_x(),
-        h: grid.size_y(),
-    };
+    let whole = CellRect::whole(grid.size_x(), grid.size_y());
     let c = grid.grid_from_map(sensor_m);
     let r = reach_m / grid.resolution_m() + 2.0;
     if !(c.x.is_finite() && c.y.is_finite() && r.is_finite()) {
@@ -134,22 +129,12 @@ impl DeltaSender {
         full_map_every: u32,
     ) -> Outgoing {
         let keyframe = !self.keyframe_sent || seq.is_multiple_of(u64::from(full_map_every.max(1)));
-        let whole = CellRect {
-            x0: 0,
-            y0: 0,
-            w: grid.size_x(),
-            h: grid.size_y(),
-        };
+        let whole = CellRect::whole(grid.size_x(), grid.size_y());
         let delta = self.delta(grid, if keyframe { whole } else { changed }, seq, stamp_s);
         if let (true, Some(d)) = (keyframe, &delta) {
+            // Delta indices are row-major (`y · width + x`).
             let w = grid.size_x();
-            let outside = |i: usize| {
-                let (x, y) = (i % w, i / w);
-                !(x >= changed.x0
-                    && x < changed.x0 + changed.w
-                    && y >= changed.y0
-                    && y < changed.y0 + changed.h)
-            };
+            let outside = |i: usize| !changed.holds(i % w, i / w);
             self.missed += d.cells.iter().filter(|c| outside(c.index as usize)).count() as u64;
         }
         let keyframe = keyframe || delta.is_none();
@@ -169,13 +154,8 @@ impl DeltaSender {
         stamp_s: f64,
     ) -> Option<OccupancyGridDelta> {
         let (w, h) = (grid.size_x(), grid.size_y());
-        let same_grid = self.sent.info.width as usize == w
-            && self.sent.info.height as usize == h
-            && self.sent.info.resolution_m == grid.resolution_m()
-            && self.sent.info.map_from_grid.translation.x == grid.origin_m().x
-            && self.sent.info.map_from_grid.translation.y == grid.origin_m().y;
         let robot = self.sent.header.robot_id.clone();
-        if !same_grid {
+        if self.sent.info != crate::convert::map_info(grid) {
             self.sent = crate::convert::grid_to_msg(grid, &robot, seq, stamp_s);
             return None;
         }
