@@ -1170,12 +1170,14 @@ const FAULTS_TEST: &str = "robot_and_laptop_over_mutual_tls_through_a_lossy_link
 
 /// The robot/laptop pair through a lossy link with a 10 s partition (see [`partition_scenario`]).
 ///
-/// Known open defect (issue 9, docs/reliability.md "The partition flake"): on a loaded machine, in
-/// about one run of three, one laptop service stays unheard on the robot after the heal (one side
-/// keeps a Zenoh transport whose link never expired, the other side's redial joins it with stale
-/// state), the tracker stays halted and the watchdog ends the run ("… stopped answering"). Only
-/// that failure — the watchdog's — is retried, once, after printing it; a second failure, or any
-/// other failure, fails the test.
+/// A defect seen here before (issue 9; docs/reliability.md, "Mutual dialers split by a one-sided
+/// lease expiry"): on a loaded machine, in about one run of four, one laptop service stayed unheard
+/// on the robot after the heal (one side kept a Zenoh transport on a link that had not expired yet,
+/// the other side's redial joined it: zenoh issue 2806), the tracker stayed halted and the watchdog
+/// ended the run ("… stopped answering"). Patched in `third_party/zenoh-transport` (a failed link
+/// fails its transport; 12 of 12 runs clean under load since). Until more runs show no other path
+/// to it, that failure — the watchdog's — is retried, once, after printing it; a second failure,
+/// or any other failure, fails the test.
 #[test]
 fn robot_and_laptop_over_mutual_tls_through_a_lossy_link_with_a_partition() {
     if as_peer() {

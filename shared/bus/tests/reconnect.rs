@@ -13,6 +13,10 @@
 //! "Unknown subscriber" routing errors in `a`'s log (`b`'s link joined the dying transport and
 //! recovered when that failed); the evidence for that patch is the robot/laptop partition test
 //! (`tests/runtime.rs`), see `third_party/zenoh-transport/VANTAGE_PATCH.md`.
+//!
+//! A second test is the scene of the patch's second change (a failed link fails its transport):
+//! two peers that dial each other, one of which expires the whole transport while the other
+//! still holds one of its two links (eclipse-zenoh/zenoh issue 2806).
 
 use std::io::{Read, Write};
 use std::net::{Shutdown, TcpListener, TcpStream};
@@ -22,7 +26,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use vantage_bus::{Bus, BusConfig, Settings, Subscriber};
-use vantage_msgs::{fixtures as fx, topics, Odometry};
+use vantage_msgs::{fixtures as fx, topics, WireMessage};
 
 fn free_port() -> u16 {
     TcpListener::bind("127.0.0.1:0")
@@ -182,8 +186,8 @@ fn pump(
 }
 
 /// Receives up to `want` messages within `timeout`: how many, and the last one's sequence number.
-async fn hear(
-    sub: &mut Subscriber<Odometry>,
+async fn hear<T: WireMessage>(
+    sub: &mut Subscriber<T>,
     want: usize,
     timeout: Duration,
 ) -> (usize, Option<u64>) {
@@ -192,10 +196,26 @@ async fn hear(
     while n < want && Instant::now() < until {
         if let Some(o) = sub.recv_timeout(Duration::from_millis(100)).await {
             n += 1;
-            last = Some(o.header.seq);
+            last = Some(o.header().seq);
         }
     }
     (n, last)
+}
+
+/// Publishes a numbered message made by `make` every 20 ms until `on` is cleared.
+fn stream<T: WireMessage>(
+    publisher: vantage_bus::Publisher<T>,
+    make: fn(&str, u64) -> T,
+    on: Arc<AtomicBool>,
+) -> tokio::task::JoinHandle<()> {
+    tokio::spawn(async move {
+        let mut seq = 0;
+        while on.load(Ordering::Relaxed) {
+            publisher.publish_or_count(&make("tb3", seq));
+            seq += 1;
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
@@ -316,6 +336,131 @@ async fn a_peer_redialling_while_the_old_link_still_closes_is_heard_again() {
     );
     println!(
         "a heard b again {heard_after_s:.2} s after the cut, on b's first redial (leases 1 s / 3 s)"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Two peers that dial each other (as Vantage's robot and laptop services do), so their transport
+/// has two links, each through its own relay: `a`'s link to `b` through `to_b`, `b`'s to `a`
+/// through `to_a`. `a` waits 1 s for `b` before dropping a link, `b` waits 10 s for `a`. The
+/// relays stall `a`'s link at 0 s and `b`'s at 6 s: `a` loses both links by 7 s and with them its
+/// transport, and redials (every 1–4 s, through new relay connections, which pass); `b` loses
+/// `a`'s link at 10 s and its own at 16 s. A redial of `a`'s between 10 and 16 s was *added to
+/// `b`'s surviving transport* upstream while `a` took it for a new one (zenoh issue 2806): `b`
+/// never declared itself to `a` again, and from then on `a` heard nothing of `b` — neither its
+/// messages nor its liveliness token — while `b` still heard `a` (3 runs of 3 before the patch:
+/// "b → a 0 of 20; alive seen by a [\"a\"]"). With the patch `b` drops the whole transport when
+/// `a`'s link to it expires at 10 s, and both sides start afresh (3 of 3 heard both ways).
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn mutual_dialers_are_heard_both_ways_after_one_side_alone_expired_their_transport() {
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .try_init();
+    let dir = std::env::temp_dir().join(format!("vantage-mutual-{}", std::process::id()));
+    let (ca, cert, key) = certificates(&dir);
+    let (a_port, b_port) = (free_port(), free_port());
+    let (to_a, to_b) = (Relay::start(a_port), Relay::start(b_port));
+    let endpoints = |listen: u16, connect: u16| {
+        format!("listen = [\"tls/127.0.0.1:{listen}\"]\nconnect = [\"tls/127.0.0.1:{connect}\"]")
+    };
+    // lease_s is how long the *other* side waits for this one.
+    let a = Bus::open(
+        config(&endpoints(a_port, to_b.port), 10.0, &ca, &cert, &key),
+        "a",
+    )
+    .await
+    .expect("a");
+    let b = Bus::open(
+        config(&endpoints(b_port, to_a.port), 1.0, &ca, &cert, &key),
+        "b",
+    )
+    .await
+    .expect("b");
+    let _a_alive = a.declare_alive("a").await.expect("token");
+    let _b_alive = b.declare_alive("b").await.expect("token");
+    let mut at_b = b.subscriber(topics::ODOM).await.expect("sub");
+    let mut at_a = a.subscriber(topics::CMD_VEL).await.expect("sub");
+    let on = Arc::new(AtomicBool::new(true));
+    let a_task = stream(
+        a.publisher(topics::ODOM).await.expect("pub"),
+        fx::odometry,
+        on.clone(),
+    );
+    let b_task = stream(
+        b.publisher(topics::CMD_VEL).await.expect("pub"),
+        fx::twist,
+        on.clone(),
+    );
+    assert_eq!(
+        hear(&mut at_b, 20, Duration::from_secs(10)).await.0,
+        20,
+        "a → b before the cut"
+    );
+    assert_eq!(
+        hear(&mut at_a, 20, Duration::from_secs(10)).await.0,
+        20,
+        "b → a before the cut"
+    );
+    // Both links up: a connection through each relay (the first dial of whichever peer opened
+    // first found no listener behind its relay and was dropped; it dials again).
+    let until = Instant::now() + Duration::from_secs(10);
+    while to_a.accepted.load(Ordering::Relaxed) == 0 || to_b.accepted.load(Ordering::Relaxed) == 0 {
+        assert!(Instant::now() < until, "the peers did not dial each other");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let dials_before = (
+        to_a.accepted.load(Ordering::Relaxed),
+        to_b.accepted.load(Ordering::Relaxed),
+    );
+    let t_cut = Instant::now();
+    to_b.stall();
+    tokio::time::sleep(Duration::from_secs(6)).await;
+    to_a.stall();
+    // Past b's expiry of its own link (16 s) and a redial or two after it.
+    tokio::time::sleep_until((t_cut + Duration::from_secs(18)).into()).await;
+    // What either side receives from now on was sent after every old link was gone.
+    while at_b.try_recv().is_some() {}
+    while at_a.try_recv().is_some() {}
+    let (to_b_n, _) = hear(&mut at_b, 20, Duration::from_secs(15)).await;
+    let (to_a_n, _) = hear(&mut at_a, 20, Duration::from_secs(15)).await;
+    // Each sees the other's liveliness token.
+    let seen_by_a = a
+        .alive_services(Duration::from_secs(2))
+        .await
+        .expect("a asks");
+    let seen_by_b = b
+        .alive_services(Duration::from_secs(2))
+        .await
+        .expect("b asks");
+    on.store(false, Ordering::Relaxed);
+    let _ = tokio::join!(a_task, b_task);
+    let dials = (
+        to_a.accepted.load(Ordering::Relaxed),
+        to_b.accepted.load(Ordering::Relaxed),
+    );
+    let report = format!(
+        "after the cut: a → b {to_b_n} of 20, b → a {to_a_n} of 20; alive seen by a {seen_by_a:?}, by b {seen_by_b:?}; relay connections to a / to b: {} / {} before the cut, {} / {} at the end",
+        dials_before.0, dials_before.1, dials.0, dials.1
+    );
+    println!("{report}");
+    assert_eq!(
+        to_b_n, 20,
+        "a is not heard by b (a split transport): {report}"
+    );
+    assert_eq!(to_a_n, 20, "b is not heard by a: {report}");
+    assert!(
+        seen_by_a.iter().any(|s| s == "b"),
+        "a does not see b's token: {report}"
+    );
+    assert!(
+        seen_by_b.iter().any(|s| s == "a"),
+        "b does not see a's token: {report}"
+    );
+    assert_eq!(
+        at_b.stats().decode_errors + at_a.stats().decode_errors,
+        0,
+        "messages on the wrong key: {report}"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
