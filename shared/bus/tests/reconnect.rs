@@ -218,8 +218,13 @@ fn stream<T: WireMessage>(
     })
 }
 
+/// One test at a time: both time leases of 1 s, and Zenoh's runtimes are shared by every session
+/// of the process (one test's 20 MB/s of maps would delay the other's keep-alives).
+static ONE_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_peer_redialling_while_the_old_link_still_closes_is_heard_again() {
+    let _one = ONE_AT_A_TIME.lock().await;
     let _ = tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
         .try_init();
@@ -353,6 +358,7 @@ async fn a_peer_redialling_while_the_old_link_still_closes_is_heard_again() {
 /// `a`'s link to it expires at 10 s, and both sides start afresh (3 of 3 heard both ways).
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn mutual_dialers_are_heard_both_ways_after_one_side_alone_expired_their_transport() {
+    let _one = ONE_AT_A_TIME.lock().await;
     let _ = tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
         .try_init();
