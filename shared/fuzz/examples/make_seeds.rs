@@ -189,4 +189,55 @@ fn main() {
         "defaults.toml",
         vantage_runtime::settings::RUNTIME_DEFAULTS_TOML.as_bytes(),
     );
+
+    mcap_seeds();
+}
+
+/// Two recordings as `vantage up --record` writes them (the Foxglove SDK's MCAP writer, lz4
+/// chunks): a small map, two scans and a status line; a status line alone.
+fn mcap_seeds() {
+    use vantage_record::{RecordOptions, Recorder};
+    use vantage_ros2::msg as ros;
+    let record = |name: &str, fill: &dyn Fn(&Recorder)| {
+        let path = std::env::temp_dir().join(format!("vantage-seed-{}-{name}", std::process::id()));
+        let r = Recorder::start(RecordOptions {
+            mcap: Some(path.clone()),
+            ..Default::default()
+        })
+        .expect("recorder");
+        fill(&r);
+        r.finish().expect("finish");
+        put("mcap", name, &std::fs::read(&path).expect("recording"));
+        std::fs::remove_file(&path).ok();
+    };
+    record("run.mcap", &|r| {
+        let map = ros::OccupancyGrid {
+            header: vantage_ros2::convert::header(0.5, "map"),
+            info: ros::MapMetaData {
+                resolution: 0.05,
+                width: 8,
+                height: 6,
+                ..Default::default()
+            },
+            data: (0..48).map(|i| [-1i8, 0, 100][i % 3]).collect(),
+        };
+        r.log("/map", 0.5, &map);
+        for k in 0..2 {
+            let scan = ros::LaserScan {
+                header: vantage_ros2::convert::header(0.6 + 0.2 * k as f64, "base_scan"),
+                angle_min: 0.0,
+                angle_max: 6.0,
+                angle_increment: 1.0,
+                range_min: 0.12,
+                range_max: 3.5,
+                ranges: vec![0.0, 0.5, 1.25, f32::INFINITY, 3.4, 2.0, 0.3],
+                ..Default::default()
+            };
+            r.log("/scan", 0.6 + 0.2 * k as f64, &scan);
+        }
+        r.log_text("/vantage/status", 1.0, "{\"explored\":0.5}".into());
+    });
+    record("status.mcap", &|r| {
+        r.log_text("/vantage/status", 0.0, "{}".into())
+    });
 }

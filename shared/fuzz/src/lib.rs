@@ -7,8 +7,9 @@
 //!
 //! * `fuzz/fuzz_targets/<name>.rs` — cargo-fuzz / libFuzzer binaries, one line each (`fuzz/` is its
 //!   own workspace, every target; `fuzz/core/` the map-file targets, built without the `full`
-//!   feature, and `fuzz/wire/` the wire targets too, with the `wire` feature alone, for quick
-//!   instrumented builds; see docs/reliability.md for how to run them);
+//!   feature, `fuzz/wire/` the wire targets, with the `wire` feature alone, and `fuzz/learn/` the
+//!   learned models' files, with `learn` alone, for instrumented builds that skip the heavy
+//!   dependencies they do not need; see docs/reliability.md for how to run them);
 //! * [`replay`] — the seed corpus `fuzz/corpus/<name>/` plus deterministic [`mutate`]d variants of
 //!   it, which `shared/fuzz/tests/replay.rs` runs in `cargo test` (the CI short run).
 //!
@@ -25,21 +26,26 @@
 //! | `deploy_toml` | settings layering + `[bus]`, `[up]`, `[robot]`, `[sim_bridge]` world keys, `[gain]` evaluator |
 //! | `snapshot` | the mapper snapshot body: `decode::<OccupancyGrid>` + `convert::grid_from_msg` |
 //! | `ros2` | `vantage_ros2::decode` (CDR) of every ROS 2 message type the bridge speaks, and the rmw_zenoh attachment; what decodes re-encodes stably |
+//! | `mcap` | `vantage_record::replay::read_messages_from` (a recording, as `vantage replay` reads it), maps and scans decoded |
 
 use std::path::Path;
 use std::sync::OnceLock;
 
+#[cfg(feature = "learn")]
+mod learn_targets;
 mod map_targets;
 mod mutate;
 #[cfg(feature = "full")]
-mod targets;
+mod runtime_targets;
 #[cfg(feature = "wire")]
 mod wire_targets;
 
+#[cfg(feature = "learn")]
+pub use learn_targets::*;
 pub use map_targets::*;
 pub use mutate::{mutate, Rng};
 #[cfg(feature = "full")]
-pub use targets::*;
+pub use runtime_targets::*;
 #[cfg(feature = "wire")]
 pub use wire_targets::*;
 
@@ -52,73 +58,69 @@ pub struct Target {
     pub run: fn(&[u8]),
 }
 
-/// The map-file targets: they need only `vantage-core`, so they are in both lists below.
-const MAP_YAML: Target = Target {
-    name: "map_yaml",
-    run: map_yaml,
-};
-const MAP_IMAGE: Target = Target {
-    name: "map_image",
-    run: map_image,
-};
-const TEXT_GRID: Target = Target {
-    name: "text_grid",
-    run: text_grid,
-};
-
-/// The wire targets: they need `vantage-msgs` and `vantage-ros2` (the `wire` feature).
-#[cfg(feature = "wire")]
-const WIRE: Target = Target {
-    name: "wire",
-    run: wire,
-};
-#[cfg(feature = "wire")]
-const ROS2: Target = Target {
-    name: "ros2",
-    run: ros2,
-};
-
-/// The targets that need only `vantage-core` (all there is without the `wire` and `full`
-/// features).
-#[cfg(not(any(feature = "wire", feature = "full")))]
-pub const TARGETS: &[Target] = &[MAP_YAML, MAP_IMAGE, TEXT_GRID];
-
-/// The map-file and wire targets (the `wire` feature without `full`).
-#[cfg(all(feature = "wire", not(feature = "full")))]
-pub const TARGETS: &[Target] = &[WIRE, MAP_YAML, MAP_IMAGE, TEXT_GRID, ROS2];
-
-/// Every target, in the order docs/reliability.md lists them.
-#[cfg(feature = "full")]
+/// The targets this build has, in the order docs/reliability.md lists them: the map-file targets
+/// always (vantage-core alone: `fuzz/core/`), the wire targets with the `wire` feature
+/// (vantage-msgs, vantage-ros2: `fuzz/wire/`), the learned models' files with `learn`
+/// (vantage-learn, tract: `fuzz/learn/`), the runtime's and the recorder's with `full` (every
+/// target: `fuzz/`).
 pub const TARGETS: &[Target] = &[
-    WIRE,
+    #[cfg(feature = "wire")]
+    Target {
+        name: "wire",
+        run: wire,
+    },
+    #[cfg(feature = "full")]
     Target {
         name: "snapshot",
         run: snapshot,
     },
-    MAP_YAML,
-    MAP_IMAGE,
-    TEXT_GRID,
+    Target {
+        name: "map_yaml",
+        run: map_yaml,
+    },
+    Target {
+        name: "map_image",
+        run: map_image,
+    },
+    Target {
+        name: "text_grid",
+        run: text_grid,
+    },
+    #[cfg(feature = "learn")]
     Target {
         name: "npy",
         run: npy,
     },
+    #[cfg(feature = "learn")]
     Target {
         name: "npz",
         run: npz,
     },
+    #[cfg(feature = "learn")]
     Target {
         name: "model_card",
         run: model_card,
     },
+    #[cfg(feature = "learn")]
     Target {
         name: "onnx",
         run: onnx,
     },
+    #[cfg(feature = "full")]
     Target {
         name: "deploy_toml",
         run: deploy_toml,
     },
-    ROS2,
+    #[cfg(feature = "wire")]
+    Target {
+        name: "ros2",
+        run: ros2,
+    },
+    #[cfg(feature = "full")]
+    Target {
+        name: "mcap",
+        run: mcap,
+    },
 ];
 
 /// The target called `name`.

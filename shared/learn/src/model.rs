@@ -254,10 +254,12 @@ impl LearnedModel {
         })?;
         check_proto_against_card(&proto, &card).map_err(mismatch)?;
 
-        check_graph_names(&proto).map_err(|reason| ModelLoadError::Decode {
-            path: path.clone(),
-            reason,
-        })?;
+        check_graph_names(&proto)
+            .and_then(|()| check_raw_tensors(&proto))
+            .map_err(|reason| ModelLoadError::Decode {
+                path: path.clone(),
+                reason,
+            })?;
 
         let tract_err = |e: TractError| ModelLoadError::Tract {
             path: path.clone(),
@@ -442,6 +444,60 @@ fn check_graph_names(proto: &pb::ModelProto) -> Result<(), String> {
         ));
     }
     Ok(())
+}
+
+/// The ONNX element types tract can read from a tensor's `raw_data` (tract-onnx 0.23
+/// `tensor::create_tensor`; any other type there is an `unimplemented!` panic).
+fn raw_loadable(data_type: i32) -> bool {
+    use pb::tensor_proto::DataType as D;
+    [
+        D::Float,
+        D::Uint8,
+        D::Int8,
+        D::Uint16,
+        D::Int16,
+        D::Int32,
+        D::Int64,
+        D::Bool,
+        D::Float16,
+        D::Double,
+        D::Uint32,
+        D::Uint64,
+    ]
+    .iter()
+    .any(|d| *d as i32 == data_type)
+}
+
+/// Every tensor stored in the file (initializers, node attributes, their subgraphs) whose bytes
+/// are `raw_data` must be of a type tract can read that way: the error names the tensor and its
+/// type code instead of a tract panic (found by the `onnx` fuzz target: a string tensor as raw
+/// bytes).
+fn check_raw_tensors(proto: &pb::ModelProto) -> Result<(), String> {
+    fn check_tensor(t: &pb::TensorProto) -> Result<(), String> {
+        if t.raw_data.is_empty() || raw_loadable(t.data_type) {
+            return Ok(());
+        }
+        Err(format!(
+            "tensor `{}` stores ONNX element type {} as raw bytes, which cannot be loaded (raw bytes \
+             are read for numbers and booleans only)",
+            t.name, t.data_type
+        ))
+    }
+    fn check_graph(g: &pb::GraphProto) -> Result<(), String> {
+        g.initializer.iter().try_for_each(check_tensor)?;
+        for attr in g.node.iter().flat_map(|n| &n.attribute) {
+            attr.t
+                .iter()
+                .chain(&attr.tensors)
+                .try_for_each(check_tensor)?;
+            attr.g
+                .iter()
+                .chain(&attr.graphs)
+                .try_for_each(check_graph)?;
+        }
+        Ok(())
+    }
+    proto.graph.as_ref().map_or(Ok(()), check_graph)
 }
 
 /// Parses a card's JSON text; `card_path` only names it in errors.

@@ -382,3 +382,43 @@ fn a_graph_output_that_nothing_produces_is_a_decode_error_not_a_tract_panic() {
     assert!(matches!(err, ModelLoadError::Decode { .. }), "{err:?}");
     assert_names(&err, &path, &["nowhere", "produced by no node"]);
 }
+
+#[test]
+fn a_tensor_of_strings_stored_as_raw_bytes_is_a_decode_error_not_a_tract_panic() {
+    // Found by the `onnx` fuzz target (coverage-guided, fuzz/learn/): tract-onnx reads raw bytes
+    // for numbers and booleans only and panicked ("not implemented: FIXME, raw tensor loading").
+    use prost::Message;
+    let (_dir, path) = setup();
+    let bytes = std::fs::read(&path).expect("model");
+    let card = read_card(&path);
+    let with_type = |data_type: i32| {
+        let mut proto = vantage_learn::pb::ModelProto::decode(bytes.as_slice()).expect("decodes");
+        let graph = proto.graph.as_mut().expect("graph");
+        let weights = &mut graph.initializer[0];
+        assert!(
+            !weights.raw_data.is_empty(),
+            "the small model stores its weights raw"
+        );
+        weights.data_type = data_type;
+        let bytes = proto.encode_to_vec();
+        let mut card = card.clone();
+        card.stamp(&bytes);
+        LearnedModel::from_parts(card, &card_path_for(&path), &bytes, &path, None)
+    };
+    use vantage_learn::pb::tensor_proto::DataType;
+    for bad in [DataType::String, DataType::Complex64, DataType::Bfloat16] {
+        let err = with_type(bad as i32).expect_err("not loadable from raw bytes");
+        assert!(matches!(err, ModelLoadError::Decode { .. }), "{err:?}");
+        let name = {
+            let proto = vantage_learn::pb::ModelProto::decode(bytes.as_slice()).expect("decodes");
+            proto.graph.expect("graph").initializer[0].name.clone()
+        };
+        assert_names(
+            &err,
+            &path,
+            &[&name, "raw bytes", &(bad as i32).to_string()],
+        );
+    }
+    // The check lets every type tract reads raw through to tract (a float model still loads).
+    with_type(DataType::Float as i32).expect("the model as it was");
+}

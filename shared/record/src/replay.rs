@@ -63,13 +63,28 @@ pub enum ReplayError {
 /// Calls `each` with every message of the MCAP file at `path`, in file order.
 pub fn read_messages(
     path: &Path,
-    mut each: impl FnMut(RecordedMessage<'_>),
+    each: impl FnMut(RecordedMessage<'_>),
 ) -> Result<ReadSummary, ReplayError> {
     let shown = path.display().to_string();
-    let mut file = File::open(path).map_err(|source| ReplayError::Io {
+    let file = File::open(path).map_err(|source| ReplayError::Io {
         path: shown.clone(),
         source,
     })?;
+    read_messages_from(file, &shown, each)
+}
+
+/// Bytes handed to the MCAP reader per read.
+const READ_STEP: usize = 1 << 20;
+
+/// [`read_messages`] of MCAP bytes from any reader; `shown` names the source in errors. Memory
+/// follows the bytes read: about the largest record the file really holds (at most 1 GiB: a
+/// record that claims more is an error), never the length a corrupt header claims.
+pub fn read_messages_from(
+    mut file: impl Read,
+    shown: &str,
+    mut each: impl FnMut(RecordedMessage<'_>),
+) -> Result<ReadSummary, ReplayError> {
+    let shown = shown.to_string();
     let mut reader = LinearReader::new_with_options(
         LinearReaderOptions::default().with_record_length_limit(1 << 30),
     );
@@ -94,7 +109,9 @@ pub fn read_messages(
         };
         match event {
             LinearReadEvent::ReadRequest(n) => {
-                let buf = reader.insert(n);
+                // At most READ_STEP at a time: the reader's buffer grows with the bytes that are
+                // there, not with the length a (possibly corrupt) record header claims.
+                let buf = reader.insert(n.min(READ_STEP));
                 let got = file.read(buf).map_err(|source| ReplayError::Io {
                     path: shown.clone(),
                     source,
@@ -139,4 +156,68 @@ pub fn read_messages(
     }
     summary.channels = channels.len();
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A reader that remembers the largest read asked of it.
+    struct Widest<'a> {
+        bytes: &'a [u8],
+        widest: usize,
+    }
+
+    impl Read for Widest<'_> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            self.widest = self.widest.max(buf.len());
+            self.bytes.read(buf)
+        }
+    }
+
+    /// A recording of one status line, as the recorder writes it.
+    fn recording() -> Vec<u8> {
+        let path = std::env::temp_dir().join(format!("vantage-replay-{}.mcap", std::process::id()));
+        let r = crate::Recorder::start(crate::RecordOptions {
+            mcap: Some(path.clone()),
+            ..Default::default()
+        })
+        .expect("start");
+        r.log_text("/vantage/status", 0.0, "{}".into());
+        r.finish().expect("finish");
+        let bytes = std::fs::read(&path).expect("read");
+        std::fs::remove_file(&path).ok();
+        bytes
+    }
+
+    #[test]
+    fn a_record_that_claims_more_than_the_file_holds_is_not_allocated_for() {
+        // Found by the `mcap` fuzz target: a 3 KB file whose record claims 900 MiB made the reader
+        // ask for (and zero) the whole claim before a byte of it was read.
+        let good = recording();
+        let mut src = Widest {
+            bytes: &good,
+            widest: 0,
+        };
+        let summary = read_messages_from(&mut src, "good.mcap", |_| {}).expect("reads");
+        assert_eq!(summary.messages, 1);
+        // The first record (the header, opcode 1) after the 8-byte magic: its length is the
+        // next 8 bytes.
+        assert_eq!(good[8], 0x01, "a header record first");
+        let mut bad = good.clone();
+        bad[9..17].copy_from_slice(&(900u64 << 20).to_le_bytes());
+        let mut src = Widest {
+            bytes: &bad,
+            widest: 0,
+        };
+        let err = read_messages_from(&mut src, "bad.mcap", |_| {}).expect_err("cut short");
+        assert!(matches!(err, ReplayError::NotMcap { .. }), "{err}");
+        assert!(err.to_string().contains("bad.mcap"), "{err}");
+        assert!(
+            src.widest <= READ_STEP,
+            "asked for a {} byte read of a {} byte file",
+            src.widest,
+            bad.len()
+        );
+    }
 }
