@@ -152,7 +152,8 @@ fn allowed() -> BTreeMap<String, BTreeSet<&'static str>> {
         ],
     );
     // The fuzz targets' bodies: every decoder of outside data, from the map files to the runtime's
-    // deploy files (so it reaches the transports through the runtime; no binary links it).
+    // deploy files and the recorder's MCAP reader (so it reaches the transports through the
+    // runtime; no binary links it).
     set(
         "vantage-fuzz",
         &[
@@ -162,6 +163,7 @@ fn allowed() -> BTreeMap<String, BTreeSet<&'static str>> {
             "vantage-bus",
             "vantage-runtime",
             "vantage-ros2",
+            "vantage-record",
         ],
     );
     for s in SERVICES {
