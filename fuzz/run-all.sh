@@ -25,7 +25,7 @@ mkdir -p fuzz/work fuzz/logs
 for t in "${targets[@]}"; do
     mkdir -p "fuzz/work/$t"
     log="fuzz/logs/$(basename "$FUZZ_DIR")-$t.log"
-    RUSTC_BOOTSTRAP=1 cargo fuzz run --fuzz-dir "$FUZZ_DIR" "${target_dir[@]}" "$t" -s none "fuzz/work/$t" "fuzz/corpus/$t" -- \
+    RUSTC_BOOTSTRAP=1 cargo fuzz run --fuzz-dir "$FUZZ_DIR" ${target_dir[@]+"${target_dir[@]}"} "$t" -s none "fuzz/work/$t" "fuzz/corpus/$t" -- \
         -runs="$RUNS" -max_total_time="$MAX_S" -rss_limit_mb=2048 -timeout=10 \
         -print_final_stats=1 >"$log" 2>&1
     rc=$?

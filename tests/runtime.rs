@@ -1171,11 +1171,11 @@ const FAULTS_TEST: &str = "robot_and_laptop_over_mutual_tls_through_a_lossy_link
 /// The robot/laptop pair through a lossy link with a 10 s partition (see [`partition_scenario`]).
 ///
 /// A defect seen here before (issue 9; docs/reliability.md, "Mutual dialers split by a one-sided
-/// lease expiry"): on a loaded machine, in about one run of four, one laptop service stayed unheard
+/// lease expiry"): on a loaded machine, in 1 run of 3 to 5, one laptop service stayed unheard
 /// on the robot after the heal (one side kept a Zenoh transport on a link that had not expired yet,
 /// the other side's redial joined it: zenoh issue 2806), the tracker stayed halted and the watchdog
 /// ended the run ("… stopped answering"). Patched in `third_party/zenoh-transport` (a failed link
-/// fails its transport; 12 of 12 runs clean under load since). Until more runs show no other path
+/// fails its transport; 16 of 16 runs clean under load since). Until more runs show no other path
 /// to it, that failure — the watchdog's — is retried, once, after printing it; a second failure,
 /// or any other failure, fails the test.
 #[test]

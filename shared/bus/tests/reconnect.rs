@@ -94,6 +94,8 @@ struct Relay {
     /// Connections numbered below this one are stalled.
     stall_below: Arc<AtomicU64>,
     accepted: Arc<AtomicU64>,
+    /// Connections passed on to `upstream` (accepted ones whose upstream connect succeeded).
+    connected: Arc<AtomicU64>,
     stop: Arc<AtomicBool>,
 }
 
@@ -104,8 +106,14 @@ impl Relay {
         listener.set_nonblocking(true).expect("nonblocking");
         let stall_below = Arc::new(AtomicU64::new(0));
         let accepted = Arc::new(AtomicU64::new(0));
+        let connected = Arc::new(AtomicU64::new(0));
         let stop = Arc::new(AtomicBool::new(false));
-        let (s, a, st) = (stall_below.clone(), accepted.clone(), stop.clone());
+        let (s, a, c, st) = (
+            stall_below.clone(),
+            accepted.clone(),
+            connected.clone(),
+            stop.clone(),
+        );
         std::thread::spawn(move || {
             while !st.load(Ordering::Relaxed) {
                 match listener.accept() {
@@ -114,6 +122,7 @@ impl Relay {
                         let Ok(up) = TcpStream::connect(("127.0.0.1", upstream)) else {
                             continue;
                         };
+                        c.fetch_add(1, Ordering::Relaxed);
                         for (from, to) in [
                             (
                                 down.try_clone().expect("clone"),
@@ -133,6 +142,7 @@ impl Relay {
             port,
             stall_below,
             accepted,
+            connected,
             stop,
         }
     }
@@ -348,14 +358,19 @@ async fn a_peer_redialling_while_the_old_link_still_closes_is_heard_again() {
 /// Two peers that dial each other (as Vantage's robot and laptop services do), so their transport
 /// has two links, each through its own relay: `a`'s link to `b` through `to_b`, `b`'s to `a`
 /// through `to_a`. `a` waits 1 s for `b` before dropping a link, `b` waits 10 s for `a`. The
-/// relays stall `a`'s link at 0 s and `b`'s at 6 s: `a` loses both links by 7 s and with them its
-/// transport, and redials (every 1–4 s, through new relay connections, which pass); `b` loses
-/// `a`'s link at 10 s and its own at 16 s. A redial of `a`'s between 10 and 16 s was *added to
-/// `b`'s surviving transport* upstream while `a` took it for a new one (zenoh issue 2806): `b`
+/// relays stall the links open at 0 s (`to_b`) and at 6 s (`to_a`); connections made later pass.
+///
+/// Upstream, `a` loses both links by 7 s and with them its transport, and redials (every 1–4 s);
+/// `b` loses `a`'s link at 10 s and its own at 16 s. A redial of `a`'s between 10 and 16 s was
+/// *added to `b`'s surviving transport* while `a` took it for a new one (zenoh issue 2806): `b`
 /// never declared itself to `a` again, and from then on `a` heard nothing of `b` — neither its
-/// messages nor its liveliness token — while `b` still heard `a` (3 runs of 3 before the patch:
-/// "b → a 0 of 20; alive seen by a [\"a\"]"). With the patch `b` drops the whole transport when
-/// `a`'s link to it expires at 10 s, and both sides start afresh (3 of 3 heard both ways).
+/// messages nor its liveliness token — while `b` still heard `a` (5 runs of 5 before the patch:
+/// "b → a 0 of 20; alive seen by a [\"a\"]").
+///
+/// With the patch the first expiry (`a`'s of its link, at 1 s) already ends `a`'s whole transport,
+/// its other link closed with it, and `b` follows when it sees that link end; both redial afresh,
+/// the 6 s stall cuts whatever runs through `to_a` then, and so on. The test asserts the end state
+/// either way: after 18 s, both redialled through the relays and each hears the other (5 of 5).
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn mutual_dialers_are_heard_both_ways_after_one_side_alone_expired_their_transport() {
     let _one = ONE_AT_A_TIME.lock().await;
@@ -407,10 +422,12 @@ async fn mutual_dialers_are_heard_both_ways_after_one_side_alone_expired_their_t
         20,
         "b → a before the cut"
     );
-    // Both links up: a connection through each relay (the first dial of whichever peer opened
-    // first found no listener behind its relay and was dropped; it dials again).
+    // Both links up: a connection through each relay that reached its peer (the first dial of
+    // whichever peer opened first found no listener behind its relay; it dials again 1 s later),
+    // and the handshake on it done.
     let until = Instant::now() + Duration::from_secs(10);
-    while to_a.accepted.load(Ordering::Relaxed) == 0 || to_b.accepted.load(Ordering::Relaxed) == 0 {
+    while to_a.connected.load(Ordering::Relaxed) == 0 || to_b.connected.load(Ordering::Relaxed) == 0
+    {
         assert!(Instant::now() < until, "the peers did not dial each other");
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
@@ -450,6 +467,10 @@ async fn mutual_dialers_are_heard_both_ways_after_one_side_alone_expired_their_t
         dials_before.0, dials_before.1, dials.0, dials.1
     );
     println!("{report}");
+    assert!(
+        dials.0 > dials_before.0 && dials.1 > dials_before.1,
+        "no redial went through a relay: {report}"
+    );
     assert_eq!(
         to_b_n, 20,
         "a is not heard by b (a split transport): {report}"

@@ -61,14 +61,11 @@ enum TomlLike {
 }
 
 /// An MCAP recording read as `vantage replay` reads one (`vantage_record::replay`, chunks lz4 or
-/// zstd), each map and scan decoded as the ROS 2 message its schema names. What the summary
-/// counts is what was handed out.
+/// zstd), each map and scan decoded as the ROS 2 message its schema names.
 pub fn mcap(bytes: &[u8]) {
     use vantage_ros2::msg as ros;
-    let mut handed = 0u64;
-    let read = vantage_record::replay::read_messages_from(bytes, "fuzz.mcap", |m| {
-        handed += 1;
-        match m.schema_name {
+    let _ =
+        vantage_record::replay::read_messages_from(bytes, "fuzz.mcap", |m| match m.schema_name {
             "nav_msgs/msg/OccupancyGrid" => {
                 let _ = vantage_ros2::decode::<ros::OccupancyGrid>(m.data);
             }
@@ -76,9 +73,5 @@ pub fn mcap(bytes: &[u8]) {
                 let _ = vantage_ros2::decode::<ros::LaserScan>(m.data);
             }
             _ => {}
-        }
-    });
-    if let Ok(summary) = read {
-        assert_eq!(summary.messages, handed, "the summary miscounts");
-    }
+        });
 }

@@ -447,7 +447,8 @@ fn check_graph_names(proto: &pb::ModelProto) -> Result<(), String> {
 }
 
 /// The ONNX element types tract can read from a tensor's `raw_data` (tract-onnx 0.23
-/// `tensor::create_tensor`; any other type there is an `unimplemented!` panic).
+/// `tensor::create_tensor`: a type it knows but has no raw reader for — a string tensor — was an
+/// `unimplemented!` panic there; types it does not know fail in its own checks, or here first).
 fn raw_loadable(data_type: i32) -> bool {
     use pb::tensor_proto::DataType as D;
     [

@@ -76,9 +76,17 @@ pub fn read_messages(
 /// Bytes handed to the MCAP reader per read.
 const READ_STEP: usize = 1 << 20;
 
-/// [`read_messages`] of MCAP bytes from any reader; `shown` names the source in errors. Memory
-/// follows the bytes read: about the largest record the file really holds (at most 1 GiB: a
-/// record that claims more is an error), never the length a corrupt header claims.
+/// The largest record (a chunk, or a message in it) a recording may hold: 128 MiB, four times
+/// the largest map Vantage records (2^25 cells, `vantage_msgs::MAX_GRID_CELLS`: 32 MiB of CDR)
+/// and room for a camera frame or a point cloud of a rosbag2 recording. A record that claims more
+/// is an error naming it.
+pub const MAX_RECORD_BYTES: usize = 128 << 20;
+
+/// [`read_messages`] of MCAP bytes from any reader; `shown` names the source in errors. The
+/// bytes are handed to the MCAP reader in steps of [`READ_STEP`], so what a record header in the
+/// file claims costs only the bytes that are really there. Inside a compressed chunk the reader
+/// sets aside the length a record claims before decompressing it: at most
+/// [`MAX_RECORD_BYTES`].
 pub fn read_messages_from(
     mut file: impl Read,
     shown: &str,
@@ -86,7 +94,7 @@ pub fn read_messages_from(
 ) -> Result<ReadSummary, ReplayError> {
     let shown = shown.to_string();
     let mut reader = LinearReader::new_with_options(
-        LinearReaderOptions::default().with_record_length_limit(1 << 30),
+        LinearReaderOptions::default().with_record_length_limit(MAX_RECORD_BYTES),
     );
     let mut schemas: HashMap<u16, String> = HashMap::new();
     let mut channels: HashMap<u16, (String, u16, String)> = HashMap::new();
@@ -192,8 +200,8 @@ mod tests {
 
     #[test]
     fn a_record_that_claims_more_than_the_file_holds_is_not_allocated_for() {
-        // Found by the `mcap` fuzz target: a 3 KB file whose record claims 900 MiB made the reader
-        // ask for (and zero) the whole claim before a byte of it was read.
+        // Found by the `mcap` fuzz target: a 3 KB file whose record claimed 900 MiB made the
+        // reader ask for (and zero) the whole claim before a byte of it was read.
         let good = recording();
         let mut src = Widest {
             bytes: &good,
@@ -202,22 +210,24 @@ mod tests {
         let summary = read_messages_from(&mut src, "good.mcap", |_| {}).expect("reads");
         assert_eq!(summary.messages, 1);
         // The first record (the header, opcode 1) after the 8-byte magic: its length is the
-        // next 8 bytes.
+        // next 8 bytes. Under the record limit the claim is read for, in steps; over it, refused.
         assert_eq!(good[8], 0x01, "a header record first");
-        let mut bad = good.clone();
-        bad[9..17].copy_from_slice(&(900u64 << 20).to_le_bytes());
-        let mut src = Widest {
-            bytes: &bad,
-            widest: 0,
-        };
-        let err = read_messages_from(&mut src, "bad.mcap", |_| {}).expect_err("cut short");
-        assert!(matches!(err, ReplayError::NotMcap { .. }), "{err}");
-        assert!(err.to_string().contains("bad.mcap"), "{err}");
-        assert!(
-            src.widest <= READ_STEP,
-            "asked for a {} byte read of a {} byte file",
-            src.widest,
-            bad.len()
-        );
+        for claim in [100u64 << 20, MAX_RECORD_BYTES as u64 + 1] {
+            let mut bad = good.clone();
+            bad[9..17].copy_from_slice(&claim.to_le_bytes());
+            let mut src = Widest {
+                bytes: &bad,
+                widest: 0,
+            };
+            let err = read_messages_from(&mut src, "bad.mcap", |_| {}).expect_err("cut short");
+            assert!(matches!(err, ReplayError::NotMcap { .. }), "{err}");
+            assert!(err.to_string().contains("bad.mcap"), "{err}");
+            assert!(
+                src.widest <= READ_STEP,
+                "a claim of {claim} bytes: asked for a {} byte read of a {} byte file",
+                src.widest,
+                bad.len()
+            );
+        }
     }
 }
