@@ -20,71 +20,15 @@
 
 use std::io::{Read, Write};
 use std::net::{Shutdown, TcpListener, TcpStream};
-use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use vantage_bus::{Bus, BusConfig, Settings, Subscriber};
+mod common;
+
+use common::{certificates, config, free_port};
+use vantage_bus::{Bus, Subscriber};
 use vantage_msgs::{fixtures as fx, topics, WireMessage};
-
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .expect("bind")
-        .local_addr()
-        .expect("addr")
-        .port()
-}
-
-/// A CA and one certificate for 127.0.0.1, as PEM files in `dir`: (ca, cert, key).
-fn certificates(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
-    use rcgen::{
-        BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer,
-        KeyPair, KeyUsagePurpose,
-    };
-    std::fs::create_dir_all(dir).expect("certificate folder");
-    let mut ca = CertificateParams::new(Vec::<String>::new()).expect("ca params");
-    ca.distinguished_name.push(DnType::CommonName, "test CA");
-    ca.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
-    ca.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign];
-    let ca_key = KeyPair::generate().expect("ca key");
-    let ca_cert = ca.self_signed(&ca_key).expect("ca cert");
-    let issuer = Issuer::from_params(&ca, &ca_key);
-    let mut host = CertificateParams::new(vec!["127.0.0.1".to_string()]).expect("host params");
-    host.distinguished_name.push(DnType::CommonName, "node");
-    host.extended_key_usages = vec![
-        ExtendedKeyUsagePurpose::ServerAuth,
-        ExtendedKeyUsagePurpose::ClientAuth,
-    ];
-    let host_key = KeyPair::generate().expect("host key");
-    let host_cert = host.signed_by(&host_key, &issuer).expect("host cert");
-    let files = (
-        dir.join("ca.pem"),
-        dir.join("node.pem"),
-        dir.join("node.key"),
-    );
-    std::fs::write(&files.0, ca_cert.pem()).expect("write ca");
-    std::fs::write(&files.1, host_cert.pem()).expect("write cert");
-    std::fs::write(&files.2, host_key.serialize_pem()).expect("write key");
-    (files.0, files.1, files.2)
-}
-
-/// A bus on TLS with `zenoh` endpoint lines and lease `lease_s` (the time the *other* side waits
-/// for this one before it drops the link: Zenoh expires a link on the peer's lease).
-fn config(zenoh: &str, lease_s: f64, ca: &Path, cert: &Path, key: &Path) -> BusConfig {
-    let toml = format!(
-        "[bus]\nrobot_id = \"tb3\"\ndefault_transport = \"zenoh\"\n[bus.zenoh]\n{zenoh}\nlease_s = {lease_s}\n\
-         [bus.zenoh.tls]\nroot_ca_certificate = {ca:?}\nlisten_certificate = {cert:?}\n\
-         listen_private_key = {key:?}\nconnect_certificate = {cert:?}\nconnect_private_key = {key:?}\n"
-    );
-    Settings::builder()
-        .toml(&toml)
-        .without_env()
-        .build()
-        .expect("settings")
-        .bus()
-        .expect("bus config")
-}
 
 /// A TCP relay on loopback: each connection it accepts is passed on to `upstream`, until
 /// [`Relay::stall`] — then the connections open at that moment stop moving bytes either way
@@ -239,7 +183,7 @@ async fn a_peer_redialling_while_the_old_link_still_closes_is_heard_again() {
         .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
         .try_init();
     let dir = std::env::temp_dir().join(format!("vantage-reconnect-{}", std::process::id()));
-    let (ca, cert, key) = certificates(&dir);
+    let (ca, cert, key) = certificates(&dir, "node");
     let a_port = free_port();
     let relay = Relay::start(a_port);
     let a = Bus::open(
@@ -378,7 +322,7 @@ async fn mutual_dialers_are_heard_both_ways_after_one_side_alone_expired_their_t
         .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
         .try_init();
     let dir = std::env::temp_dir().join(format!("vantage-mutual-{}", std::process::id()));
-    let (ca, cert, key) = certificates(&dir);
+    let (ca, cert, key) = certificates(&dir, "node");
     let (a_port, b_port) = (free_port(), free_port());
     let (to_a, to_b) = (Relay::start(a_port), Relay::start(b_port));
     let endpoints = |listen: u16, connect: u16| {
