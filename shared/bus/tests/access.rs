@@ -10,8 +10,8 @@ mod common;
 use std::time::{Duration, Instant};
 
 use common::{certificates, free_port};
-use vantage_bus::{AccessPolicy, Bus, BusConfig};
-use vantage_msgs::{encode, fixtures as fx, topics};
+use vantage_bus::{AccessPolicy, Bus, BusConfig, Subscriber};
+use vantage_msgs::{encode, fixtures as fx, topics, NextBestView};
 
 /// A bus on mutual TLS (each side shows its certificate: the robot's policy names the peer by
 /// it) with `zenoh` endpoint lines.
@@ -26,6 +26,26 @@ fn config(
         tls.enable_mtls = true;
     }
     c
+}
+
+/// Puts `bytes` on the allowed key (`next_best_view`) every 200 ms until `sub` hears it: whether
+/// it did within 15 s (the link is up and the key passes).
+async fn heard_within_15_s(
+    session: &zenoh::Session,
+    sub: &mut Subscriber<NextBestView>,
+    bytes: &[u8],
+) -> bool {
+    let until = Instant::now() + Duration::from_secs(15);
+    while Instant::now() < until {
+        session
+            .put("vantage/tb3/next_best_view", bytes.to_vec())
+            .await
+            .expect("put");
+        if sub.recv_timeout(Duration::from_millis(200)).await.is_some() {
+            return true;
+        }
+    }
+    false
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -63,21 +83,10 @@ async fn the_laptop_cannot_reach_cmd_vel_through_a_wildcard_key() {
     let allowed_bytes = encode(&fx::next_best_view("tb3", 1));
     // The link is up and the allowed key passes (the control: without it nothing below means
     // anything).
-    let until = Instant::now() + Duration::from_secs(15);
-    loop {
-        laptop
-            .put("vantage/tb3/next_best_view", allowed_bytes.clone())
-            .await
-            .expect("put");
-        if allowed
-            .recv_timeout(Duration::from_millis(200))
-            .await
-            .is_some()
-        {
-            break;
-        }
-        assert!(Instant::now() < until, "the allowed key never got through");
-    }
+    assert!(
+        heard_within_15_s(&laptop, &mut allowed, &allowed_bytes).await,
+        "the allowed key never got through"
+    );
     let twist = encode(&fx::twist("tb3", 2));
     let forbidden = [
         "vantage/tb3/cmd_vel",
@@ -149,24 +158,10 @@ async fn the_laptop_cannot_reach_cmd_vel_through_a_wildcard_key() {
     )
     .await
     .expect("laptop session");
-    let until = Instant::now() + Duration::from_secs(15);
-    loop {
-        to_open
-            .put("vantage/tb3/next_best_view", allowed_bytes.clone())
-            .await
-            .expect("put");
-        if open_allowed
-            .recv_timeout(Duration::from_millis(200))
-            .await
-            .is_some()
-        {
-            break;
-        }
-        assert!(
-            Instant::now() < until,
-            "the open robot never heard the laptop"
-        );
-    }
+    assert!(
+        heard_within_15_s(&to_open, &mut open_allowed, &allowed_bytes).await,
+        "the open robot never heard the laptop"
+    );
     to_open
         .put("vantage/tb3/*", twist.clone())
         .await
