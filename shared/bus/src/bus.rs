@@ -14,7 +14,7 @@ use std::time::Duration;
 
 use crate::fixed::FixedShape;
 use crate::queue::{Delivery, Pushed, Queue};
-use vantage_msgs::topics::{liveliness_key, topic_key};
+use vantage_msgs::topics::liveliness_key;
 use vantage_msgs::{decode, encode, DecodeError, Encoded, Topic, WireMessage, ZeroCopy};
 
 use crate::config::{BusConfig, TransportKind};
@@ -107,6 +107,9 @@ struct Deliver<T> {
     port: Arc<Counters>,
     bus: Arc<Counters>,
     key: Arc<str>,
+    /// Where the topic is keyed by its sender: how a message names its sender, which must be the
+    /// last chunk of the key it came on.
+    sender: Option<fn(&T) -> &str>,
 }
 
 impl<T: WireMessage> Deliver<T> {
@@ -134,8 +137,26 @@ impl<T: WireMessage> Deliver<T> {
         }
     }
 
+    /// A message of a sender-keyed topic that names another sender than the key it came on
+    /// (`vantage/<robot>/health/sampler` carrying the mapper's heartbeat): dropped and counted
+    /// with the decode errors, so that a host allowed one sender's key cannot speak for another.
+    fn refuse_sender(&self, key: &str, named: &str) {
+        self.port.decode_errors.fetch_add(1, Ordering::Relaxed);
+        self.bus.decode_errors.fetch_add(1, Ordering::Relaxed);
+        tracing::warn!(%key, sender = %named, "dropped a message that names another sender than its key");
+    }
+
+    /// Decodes each message and checks its sender against its key where the topic is keyed by
+    /// its sender.
     fn into_byte_callback(self) -> ByteCallback {
-        Arc::new(move |bytes: &[u8]| self.result(decode::<T>(bytes)))
+        Arc::new(
+            move |key: &str, bytes: &[u8]| match (self.sender, decode::<T>(bytes)) {
+                (Some(sender), Ok(msg)) if key.rsplit('/').next() != Some(sender(&msg)) => {
+                    self.refuse_sender(key, sender(&msg));
+                }
+                (_, r) => self.result(r),
+            },
+        )
     }
 }
 
@@ -297,17 +318,31 @@ macro_rules! zero_copy_carrier {
 }
 zero_copy_carrier!(vantage_msgs::LaserScan, vantage_msgs::LocalMap);
 
+/// How a message of a sender-keyed topic names its sender.
+type SenderFn<T> = fn(&T) -> &str;
+
 /// Publishes messages of type `T` on one topic.
 pub struct Publisher<T> {
     sink: Box<dyn SinkObj<T>>,
     info: PortInfo,
     port: Arc<Counters>,
     bus: Arc<Counters>,
+    /// On a sender-keyed topic: the sender this publisher speaks for and how a message names it.
+    sender: Option<(String, SenderFn<T>)>,
 }
 
 impl<T: WireMessage> Publisher<T> {
-    /// Publishes one message; never blocks on slow subscribers (they drop instead).
+    /// Publishes one message; never blocks on slow subscribers (they drop instead). On a
+    /// sender-keyed topic a message that names another sender than this publisher's is refused.
     pub fn publish(&self, msg: &T) -> Result<(), PublishError> {
+        if let Some((sender, named)) = &self.sender {
+            if named(msg) != sender {
+                return Err(PublishError::OtherSender {
+                    key: self.info.key.clone(),
+                    sender: named(msg).to_string(),
+                });
+            }
+        }
         self.sink.send_obj(msg)?;
         self.port.published.fetch_add(1, Ordering::Relaxed);
         self.bus.published.fetch_add(1, Ordering::Relaxed);
@@ -398,6 +433,9 @@ impl<T> Drop for Subscriber<T> {
         self.queue.abandon();
     }
 }
+
+/// The sender a [`RawPublisher`] speaks as on a sender-keyed topic (its key's last chunk).
+pub const RAW_SENDER: &str = "raw";
 
 /// Publishes arbitrary bytes on a topic: for fault-injection tests and tools, never for services.
 pub struct RawPublisher {
@@ -564,20 +602,39 @@ impl Bus {
         self.inner.counters.snapshot()
     }
 
+    /// What a port on `topic` is. A sender-keyed topic over Zenoh or in memory has one key per
+    /// sender: a publisher's is `vantage/<robot>/<topic>/<sender>` (`sender` must be given), a
+    /// subscriber's takes every sender (`…/<topic>/*`). Over iceoryx2 (one host, no access
+    /// control between hosts) every sender shares the topic's key.
     fn port_info<T: WireMessage, R: Carrier<T>>(
         &self,
         topic: Topic<T, R>,
         direction: Direction,
-    ) -> PortInfo {
+        sender: Option<&str>,
+    ) -> Result<PortInfo, BusError> {
         let transport = self.transport_of(topic);
-        PortInfo {
+        let robot = self.robot_id();
+        let key = match (topic.sender_fn(), transport, direction, sender) {
+            (None, ..) | (Some(_), TransportKind::Iceoryx2, ..) => topic.key(robot),
+            (Some(_), _, Direction::Subscribe, _) => topic.every_sender_key(robot),
+            (Some(_), _, Direction::Publish, Some(s)) => topic
+                .sender_key(robot, s)
+                .map_err(|e| BusError::Runtime(format!("topic `{}`: {e}", topic.name())))?,
+            (Some(_), _, Direction::Publish, None) => {
+                return Err(BusError::Runtime(format!(
+                    "topic `{}` is keyed by its sender: publish it with Bus::publisher_as",
+                    topic.name()
+                )))
+            }
+        };
+        Ok(PortInfo {
             topic: topic.name(),
-            key: topic_key(self.robot_id(), topic.name()),
+            key,
             message: T::NAME,
             transport,
             zero_copy: transport == TransportKind::Iceoryx2 && R::ZERO_COPY,
             direction,
-        }
+        })
     }
 
     fn record(&self, info: &PortInfo) {
@@ -601,12 +658,48 @@ impl Bus {
             .ok_or_else(|| BusError::Runtime("iceoryx2 node not open".into()))
     }
 
-    /// A publisher on `topic`, over the transport the config assigns to it.
+    /// A publisher on `topic`, over the transport the config assigns to it. A topic keyed by its
+    /// sender (`health`) needs [`Bus::publisher_as`].
     pub async fn publisher<T: WireMessage, R: Carrier<T>>(
         &self,
         topic: Topic<T, R>,
     ) -> Result<Publisher<T>, BusError> {
-        let info = self.port_info(topic, Direction::Publish);
+        if topic.sender_fn().is_some() {
+            return Err(BusError::Runtime(format!(
+                "topic `{}` is keyed by its sender: publish it with Bus::publisher_as",
+                topic.name()
+            )));
+        }
+        self.open_publisher(topic, None).await
+    }
+
+    /// A publisher on a topic keyed by its sender (`health`), speaking for `sender` (a key
+    /// chunk, e.g. the service's name): over Zenoh on `vantage/<robot>/<topic>/<sender>`, and it
+    /// refuses a message that names another sender.
+    pub async fn publisher_as<T: WireMessage, R: Carrier<T>>(
+        &self,
+        topic: Topic<T, R>,
+        sender: &str,
+    ) -> Result<Publisher<T>, BusError> {
+        if topic.sender_fn().is_none() {
+            return Err(BusError::Runtime(format!(
+                "topic `{}` is not keyed by its sender: publish it with Bus::publisher",
+                topic.name()
+            )));
+        }
+        // The sender is checked on every transport (iceoryx2's key does not hold it).
+        topic
+            .sender_key(self.robot_id(), sender)
+            .map_err(|e| BusError::Runtime(format!("topic `{}`: {e}", topic.name())))?;
+        self.open_publisher(topic, Some(sender)).await
+    }
+
+    async fn open_publisher<T: WireMessage, R: Carrier<T>>(
+        &self,
+        topic: Topic<T, R>,
+        sender: Option<&str>,
+    ) -> Result<Publisher<T>, BusError> {
+        let info = self.port_info(topic, Direction::Publish, sender)?;
         let key = info.key.clone();
         let sink: Box<dyn SinkObj<T>> = match info.transport {
             TransportKind::Memory => Box::new(BytePort {
@@ -630,6 +723,9 @@ impl Bus {
             info,
             port: Arc::default(),
             bus: self.inner.counters.clone(),
+            sender: sender
+                .zip(topic.sender_fn())
+                .map(|(s, f)| (s.to_string(), f)),
         })
     }
 
@@ -638,7 +734,7 @@ impl Bus {
         &self,
         topic: Topic<T, R>,
     ) -> Result<Subscriber<T>, BusError> {
-        let info = self.port_info(topic, Direction::Subscribe);
+        let info = self.port_info(topic, Direction::Subscribe, None)?;
         let delivery = topic.delivery();
         let queue = Arc::new(Queue::new(self.inner.config.queue_capacity, delivery));
         let port = Arc::<Counters>::default();
@@ -647,6 +743,7 @@ impl Bus {
             port: port.clone(),
             bus: self.inner.counters.clone(),
             key: info.key.as_str().into(),
+            sender: topic.sender_fn(),
         };
         let guard: Box<dyn Any + Send + Sync> = match info.transport {
             TransportKind::Memory => Box::new(
@@ -677,12 +774,14 @@ impl Bus {
     }
 
     /// A publisher of raw bytes on `topic` (fault injection). Not available for topics that
-    /// iceoryx2 carries as fixed-shape payloads.
+    /// iceoryx2 carries as fixed-shape payloads. On a sender-keyed topic it speaks as sender
+    /// [`RAW_SENDER`].
     pub async fn raw_publisher<T: WireMessage, R: Carrier<T>>(
         &self,
         topic: Topic<T, R>,
     ) -> Result<RawPublisher, BusError> {
-        let key = topic.key(self.robot_id());
+        let sender = topic.sender_fn().map(|_| RAW_SENDER);
+        let key = self.port_info(topic, Direction::Publish, sender)?.key;
         let transport = self.transport_of(topic);
         let sink = match transport {
             TransportKind::Memory => ByteSink::Memory(self.inner.memory.clone()),

@@ -50,6 +50,14 @@ pub enum PublishError {
         /// The field that does not fit.
         source: crate::fixed::ToFixedError,
     },
+    /// On a topic keyed by its sender, a message that names another sender than the publisher's.
+    #[error("`{key}`: the message names sender `{sender}`, not this publisher's")]
+    OtherSender {
+        /// The publisher's key.
+        key: String,
+        /// The sender the message names.
+        sender: String,
+    },
     /// The transport failed to send.
     #[error("publishing on `{key}` over {transport} failed: {reason}")]
     Transport {

@@ -40,6 +40,7 @@ mod zenoh_transport;
 
 pub use bus::{
     AliveToken, Bus, Carrier, Direction, PortInfo, Publisher, RawPublisher, Stats, Subscriber,
+    RAW_SENDER,
 };
 pub use config::{
     AccessPolicy, BusConfig, ConfigError, IoxSettings, IoxWake, Settings, SettingsBuilder,

@@ -4,7 +4,8 @@
 use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, Mutex, MutexGuard};
 
-pub(crate) type ByteCallback = Arc<dyn Fn(&[u8]) + Send + Sync>;
+/// Receives the key a message was published on and its bytes.
+pub(crate) type ByteCallback = Arc<dyn Fn(&str, &[u8]) + Send + Sync>;
 
 /// Shared in-process message hub; clone it into every [`crate::Bus`] that should talk.
 #[derive(Clone, Default)]
@@ -36,15 +37,25 @@ impl MemoryHub {
         self.inner.lock().unwrap_or_else(|p| p.into_inner())
     }
 
+    /// Hands `bytes` to the subscribers of `key` and to those of `<parent>/*` (a key expression
+    /// that takes every last chunk, as Zenoh's `*` does), in the order they subscribed.
     pub(crate) fn publish(&self, key: &str, bytes: &[u8]) {
-        let callbacks: Vec<ByteCallback> = self
-            .lock()
-            .subscribers
-            .get(key)
-            .map(|v| v.iter().map(|(_, cb)| cb.clone()).collect())
-            .unwrap_or_default();
+        let callbacks: Vec<ByteCallback> = {
+            let inner = self.lock();
+            let every_last = key
+                .rsplit_once('/')
+                .map(|(parent, _)| format!("{parent}/*"));
+            let mut subs: Vec<&(u64, ByteCallback)> = [Some(key), every_last.as_deref()]
+                .into_iter()
+                .flatten()
+                .filter_map(|k| inner.subscribers.get(k))
+                .flatten()
+                .collect();
+            subs.sort_by_key(|(id, _)| *id);
+            subs.into_iter().map(|(_, cb)| cb.clone()).collect()
+        };
         for cb in callbacks {
-            cb(bytes);
+            cb(key, bytes);
         }
     }
 

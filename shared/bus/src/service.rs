@@ -266,7 +266,7 @@ fn start_presence(
             tracing::info!(service = %name, domain = %cfg.iceoryx2.domain, "iceoryx2 domain");
         }
         let _alive = bus.declare_alive(&name).await?;
-        let health = bus.publisher(topics::HEALTH).await?;
+        let health = bus.publisher_as(topics::HEALTH, &name).await?;
 
         let started = Instant::now();
         let beat = {

@@ -204,7 +204,9 @@ pub(crate) fn subscribe(
     Box::pin(async move {
         session
             .declare_subscriber(key.clone())
-            .callback(move |sample| deliver(&sample.payload().to_bytes()))
+            .callback(move |sample| {
+                deliver(sample.key_expr().as_str(), &sample.payload().to_bytes())
+            })
             .await
             .map_err(zerr("declaring a subscriber on", &key))
     })

@@ -48,11 +48,12 @@ async fn heard_within_15_s(
     false
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_laptop_cannot_reach_cmd_vel_through_a_wildcard_key() {
-    let dir = std::env::temp_dir().join(format!("vantage-access-{}", std::process::id()));
+/// The robot's bus on mutual TLS with an access policy that lets the peer named `laptop` put
+/// only on `put_keys`, and the laptop as a plain Zenoh session holding that certificate (it can
+/// put on any key), connected to it. Certificates go to `dir`.
+async fn robot_and_laptop(dir: &std::path::Path, put_keys: &[&str]) -> (Bus, zenoh::Session) {
     // One certificate named `laptop` for both ends: the robot checks the peer's name only.
-    let (ca, cert, key) = certificates(&dir, "laptop");
+    let (ca, cert, key) = certificates(dir, "laptop");
     let port = free_port();
     let mut robot_config = config(
         &format!("listen = [\"tls/127.0.0.1:{port}\"]"),
@@ -64,22 +65,33 @@ async fn the_laptop_cannot_reach_cmd_vel_through_a_wildcard_key() {
         local_interfaces: vec![],
         remote_common_names: vec!["laptop".into()],
         key_space: "vantage/tb3/**".into(),
-        remote_put_keys: vec!["vantage/tb3/next_best_view".into()],
+        remote_put_keys: put_keys.iter().map(|k| k.to_string()).collect(),
         remote_token_keys: vec![],
     });
     let robot = Bus::open(robot_config, "robot").await.expect("robot");
-    let mut cmd_vel = robot.subscriber(topics::CMD_VEL).await.expect("sub");
-    let mut allowed = robot.subscriber(topics::NEXT_BEST_VIEW).await.expect("sub");
     let laptop_config = config(
         &format!("connect = [\"tls/127.0.0.1:{port}\"]"),
         &ca,
         &cert,
         &key,
     );
-    // The laptop as a plain Zenoh session with the bus's own settings: it can put on any key.
     let laptop = zenoh::open(vantage_bus::zenoh_config(&laptop_config.zenoh).expect("config"))
         .await
         .expect("laptop session");
+    (robot, laptop)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_laptop_cannot_reach_cmd_vel_through_a_wildcard_key() {
+    let dir = std::env::temp_dir().join(format!("vantage-access-wild-{}", std::process::id()));
+    let (robot, laptop) = robot_and_laptop(&dir, &["vantage/tb3/next_best_view"]).await;
+    let (ca, cert, key) = (
+        dir.join("ca.pem"),
+        dir.join("laptop.pem"),
+        dir.join("laptop.key"),
+    );
+    let mut cmd_vel = robot.subscriber(topics::CMD_VEL).await.expect("sub");
+    let mut allowed = robot.subscriber(topics::NEXT_BEST_VIEW).await.expect("sub");
     let allowed_bytes = encode(&fx::next_best_view("tb3", 1));
     // The link is up and the allowed key passes (the control: without it nothing below means
     // anything).
@@ -172,6 +184,81 @@ async fn the_laptop_cannot_reach_cmd_vel_through_a_wildcard_key() {
             .await
             .is_some(),
         "a put on vantage/tb3/* does not reach cmd_vel even without a policy: the test proves nothing"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A heartbeat of `service` with sequence number `seq`, encoded.
+fn heartbeat_bytes(service: &str, seq: u64) -> Vec<u8> {
+    encode(&vantage_msgs::Heartbeat {
+        service: service.into(),
+        ..fx::heartbeat("tb3", seq)
+    })
+}
+
+/// The robot's tracker holds the robot still when a service it waits for (the mapper, say) falls
+/// silent: a heartbeat from the laptop in the mapper's name must not reach it. Each service beats
+/// on its own key (`vantage/tb3/health/<service>`) and the policy lets the laptop put only its own
+/// services' keys; a heartbeat in another service's name on an allowed key is dropped by the
+/// subscriber (its content must name the key's service).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_laptop_cannot_beat_for_a_robot_service() {
+    let dir = std::env::temp_dir().join(format!("vantage-access-beat-{}", std::process::id()));
+    let sampler_key = "vantage/tb3/health/sampler";
+    let (robot, laptop) = robot_and_laptop(&dir, &[sampler_key]).await;
+    let mut health = robot.subscriber(topics::HEALTH).await.expect("sub");
+    // The laptop's own service's heartbeat passes (the control).
+    let until = Instant::now() + Duration::from_secs(15);
+    let mut heard = None;
+    while heard.is_none() && Instant::now() < until {
+        laptop
+            .put(sampler_key, heartbeat_bytes("sampler", 1))
+            .await
+            .expect("put");
+        heard = health.recv_timeout(Duration::from_millis(200)).await;
+    }
+    assert_eq!(
+        heard.map(|h| h.service).as_deref(),
+        Some("sampler"),
+        "the laptop's own heartbeat never got through"
+    );
+    while health.try_recv().is_some() {}
+    let before = health.stats().decode_errors;
+    // The mapper's heartbeat on the mapper's key (refused by the policy), under a wildcard
+    // (refused: no allowed key includes it), on the old shared key (refused) and on the sampler's
+    // key (delivered by Zenoh, dropped by the subscriber).
+    for (i, k) in [
+        "vantage/tb3/health/mapper",
+        "vantage/tb3/health/*",
+        "vantage/tb3/health",
+        sampler_key,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        laptop
+            .put(k, heartbeat_bytes("mapper", 10 + i as u64))
+            .await
+            .expect("put");
+    }
+    // Then the sampler's once more: what was put before it has arrived when it does (one link).
+    laptop
+        .put(sampler_key, heartbeat_bytes("sampler", 2))
+        .await
+        .expect("put");
+    let mut services = Vec::new();
+    while let Some(h) = health.recv_timeout(Duration::from_secs(2)).await {
+        services.push((h.service, h.header.seq));
+    }
+    assert_eq!(
+        services,
+        [("sampler".to_string(), 2)],
+        "a heartbeat in the mapper's name reached the robot"
+    );
+    assert_eq!(
+        health.stats().decode_errors - before,
+        1,
+        "the mapper's heartbeat on the sampler's key is counted as refused"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

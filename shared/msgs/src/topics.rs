@@ -41,6 +41,7 @@ pub enum Delivery {
 pub struct Topic<T, R = Encoded> {
     name: &'static str,
     delivery: Delivery,
+    sender: Option<fn(&T) -> &str>,
     _types: PhantomData<fn() -> (T, R)>,
 }
 
@@ -63,6 +64,7 @@ impl<T, R> Topic<T, R> {
         Self {
             name,
             delivery: Delivery::Every,
+            sender: None,
             _types: PhantomData,
         }
     }
@@ -72,8 +74,39 @@ impl<T, R> Topic<T, R> {
         Self {
             name,
             delivery: Delivery::Latest,
+            sender: None,
             _types: PhantomData,
         }
+    }
+
+    /// The same topic keyed by its sender: each sender publishes on its own key
+    /// `vantage/<robot>/<name>/<sender>` ([`Topic::sender_key`]), where `sender(msg)` names it, so
+    /// that an access control between hosts can allow a host one sender's key and not another's.
+    /// Subscribers take every sender's key and drop a message whose content names another sender
+    /// than its key (one host cannot speak in another's name by the payload alone).
+    pub const fn keyed_by_sender(self, sender: fn(&T) -> &str) -> Self {
+        Self {
+            sender: Some(sender),
+            ..self
+        }
+    }
+
+    /// How a message of this topic names its sender, where the topic is keyed by its sender
+    /// ([`Topic::keyed_by_sender`]); `None` for every other topic.
+    pub fn sender_fn(&self) -> Option<fn(&T) -> &str> {
+        self.sender
+    }
+
+    /// The key of one sender of a sender-keyed topic: `vantage/<robot>/<name>/<sender>`; the
+    /// sender must be one key chunk (`[A-Za-z0-9_-]`, 1..=32 bytes, as a heartbeat's service name).
+    pub fn sender_key(&self, robot_id: &str, sender: &str) -> Result<String, InvalidField> {
+        check_name("sender", sender, false)?;
+        Ok(topic_key(robot_id, &format!("{}/{sender}", self.name)))
+    }
+
+    /// The key expression that takes every sender of this topic: `vantage/<robot>/<name>/*`.
+    pub fn every_sender_key(&self, robot_id: &str) -> String {
+        topic_key(robot_id, &format!("{}/*", self.name))
     }
 
     /// How subscribers queue this topic's messages.
@@ -140,8 +173,14 @@ pub const TRACKER_STATUS: Topic<TrackerStatus> = Topic::state("tracker_status");
 /// Operators' start / stop / resume requests (`vantage-ctl explore`, the ROS 2 bridge's control
 /// topic) to the tracker.
 pub const EXPLORE_REQUEST: Topic<ExploreRequest> = Topic::new("explore_request");
-/// Heartbeats of every service.
-pub const HEALTH: Topic<Heartbeat> = Topic::new("health");
+/// Heartbeats of every service, each on its own key `vantage/<robot>/health/<service>` (so that
+/// the robot's access control accepts from the laptop only the laptop's services' heartbeats).
+pub const HEALTH: Topic<Heartbeat> = Topic::new("health").keyed_by_sender(heartbeat_sender);
+
+/// The service a heartbeat speaks for: the sender of [`HEALTH`].
+fn heartbeat_sender(h: &Heartbeat) -> &str {
+    &h.service
+}
 
 /// Names of every topic above, for validating the deploy config's `[bus.topics]` table.
 pub const ALL_TOPIC_NAMES: &[&str] = &[
@@ -214,6 +253,24 @@ mod tests {
                 "{t} missing from ALL_TOPIC_NAMES"
             );
         }
+    }
+
+    #[test]
+    fn heartbeats_are_keyed_by_their_service_and_nothing_else_is() {
+        let beat = crate::fixtures::heartbeat("tb3", 1);
+        let named = HEALTH.sender_fn().expect("health is keyed by its sender");
+        assert_eq!(named(&beat), "mapper");
+        assert_eq!(
+            HEALTH.sender_key("tb3", "mapper").expect("key"),
+            "vantage/tb3/health/mapper"
+        );
+        assert_eq!(HEALTH.every_sender_key("tb3"), "vantage/tb3/health/*");
+        for bad in ["", "a/b", "*", "**", "$*", &"x".repeat(33)] {
+            let err = HEALTH.sender_key("tb3", bad).expect_err(bad);
+            assert_eq!(err.field, "sender");
+        }
+        assert!(SCAN.sender_fn().is_none() && CMD_VEL.sender_fn().is_none());
+        assert!(MAP.sender_fn().is_none() && NEXT_BEST_VIEW.sender_fn().is_none());
     }
 
     #[test]

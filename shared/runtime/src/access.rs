@@ -7,7 +7,8 @@
 //! access control ([`access_policy`]), default deny: this host's own peers (over `lo`) may do
 //! everything; a peer whose certificate names one of `up.remote_common_names` may subscribe to
 //! anything of this robot, but put only the topics that the services of the *other* host publish
-//! ([`crate::SERVICE_PUBLISHES`], plus their heartbeats) and declare only their liveliness tokens.
+//! ([`crate::SERVICE_PUBLISHES`], plus each of those services' own heartbeat key,
+//! `health/<service>`) and declare only their liveliness tokens.
 //! The actuator topics `cmd_vel` and `cmd_pose` are never accepted from another host, whichever
 //! services it runs (a deploy that leaves the tracker out of the robot's list cannot open the
 //! robot's motors to the network by accident; the tracker belongs on the robot). `up.insecure_plain_tcp = true` turns all of this off, on purpose and by name.
@@ -164,17 +165,23 @@ pub fn access_policy(spec: &UpSpec, robot_id: &str) -> Option<AccessPolicy> {
         .filter(|(s, _)| remote.contains(s))
         .flat_map(|(_, t)| t.iter().copied())
         .collect();
-    if !remote.is_empty() {
-        topics.push(HEALTH.name());
-    }
     topics.retain(|t| !ACTUATOR_TOPICS.contains(t));
     topics.sort_unstable();
     topics.dedup();
+    let mut put_keys: Vec<String> = topics.iter().map(|t| topic_key(robot_id, t)).collect();
+    // Each remote service's own heartbeat key, never another's (a robot service's heartbeat from
+    // the laptop would keep the tracker's watchdog content while that service is dead).
+    put_keys.extend(
+        remote
+            .iter()
+            // (every service name is one key chunk: `every_service_has_its_own_heartbeat_key`)
+            .filter_map(|s| HEALTH.sender_key(robot_id, s).ok()),
+    );
     Some(AccessPolicy {
         local_interfaces: vec![LOCAL_INTERFACE.to_string()],
         remote_common_names: spec.remote_common_names.clone(),
         key_space: topic_key(robot_id, "**"),
-        remote_put_keys: topics.iter().map(|t| topic_key(robot_id, t)).collect(),
+        remote_put_keys: put_keys,
         remote_token_keys: remote.iter().map(|s| liveliness_key(robot_id, s)).collect(),
     })
 }
@@ -297,6 +304,16 @@ mod tests {
     }
 
     #[test]
+    fn every_service_has_its_own_heartbeat_key() {
+        for s in ALL_SERVICES {
+            assert_eq!(
+                HEALTH.sender_key("tb3", s).expect(s),
+                format!("vantage/tb3/health/{s}")
+            );
+        }
+    }
+
+    #[test]
     fn actuator_topics_are_never_accepted_from_another_host() {
         assert_eq!(
             ACTUATOR_TOPICS,
@@ -387,9 +404,11 @@ mod tests {
                 "vantage/tb3/candidates",
                 "vantage/tb3/gain_swap_ack",
                 "vantage/tb3/global_path",
-                "vantage/tb3/health",
                 "vantage/tb3/next_best_view",
                 "vantage/tb3/plan_request",
+                "vantage/tb3/health/sampler",
+                "vantage/tb3/health/gain",
+                "vantage/tb3/health/frontier",
             ]
         );
         for forbidden in [
@@ -400,6 +419,10 @@ mod tests {
             "scan",
             "gain_swap_request",
             "explore_request",
+            "health",
+            "health/mapper",
+            "health/tracker",
+            "health/*",
         ] {
             assert!(
                 !p.remote_put_keys

@@ -172,12 +172,125 @@ async fn suite(tx: &Bus, rx: &Bus) {
     assert!(tx.stats().published >= 3 && rx.stats().decode_errors >= 5);
 }
 
+/// A heartbeat of `service` with sequence number `seq`.
+fn heartbeat_of(service: &str, seq: u64) -> vantage_msgs::Heartbeat {
+    vantage_msgs::Heartbeat {
+        service: service.into(),
+        ..fx::heartbeat("tb3", seq)
+    }
+}
+
+/// Heartbeats, the topic keyed by its sender: a publisher speaks for one service and refuses
+/// another's heartbeat; a subscriber hears every service; over Zenoh and in memory (the transports
+/// that cross hosts or stand in for them) each service has its own key, and a heartbeat that names
+/// another service than its key is dropped and counted. Over iceoryx2 (one host) they share one.
+async fn sender_keyed_suite(tx: &Bus, rx: &Bus) {
+    let keyed = rx.transport_of(topics::HEALTH) != TransportKind::Iceoryx2;
+    let mut health = rx.subscriber(topics::HEALTH).await.expect("subscriber");
+    let expected_sub_key = if keyed {
+        "vantage/tb3/health/*"
+    } else {
+        "vantage/tb3/health"
+    };
+    assert_eq!(health.info().key, expected_sub_key);
+    let refused = tx
+        .publisher(topics::HEALTH)
+        .await
+        .err()
+        .expect("health needs a sender");
+    assert!(refused.to_string().contains("publisher_as"), "{refused}");
+    let not_keyed = tx
+        .publisher_as(topics::CMD_VEL, "tracker")
+        .await
+        .err()
+        .expect("not keyed");
+    assert!(not_keyed.to_string().contains("not keyed"), "{not_keyed}");
+    let bad_name = tx
+        .publisher_as(topics::HEALTH, "map/per")
+        .await
+        .err()
+        .expect("bad sender");
+    assert!(bad_name.to_string().contains("sender"), "{bad_name}");
+
+    let mapper = tx
+        .publisher_as(topics::HEALTH, "mapper")
+        .await
+        .expect("publisher");
+    let expected_pub_key = if keyed {
+        "vantage/tb3/health/mapper"
+    } else {
+        "vantage/tb3/health"
+    };
+    assert_eq!(mapper.info().key, expected_pub_key);
+    let beat = heartbeat_of("mapper", 1);
+    assert_eq!(
+        publish_until_received(&mapper, &mut health, &beat).await,
+        beat
+    );
+    let other = mapper
+        .publish(&heartbeat_of("gain", 2))
+        .expect_err("another's heartbeat");
+    assert!(
+        matches!(other, vantage_bus::PublishError::OtherSender { ref sender, .. } if sender == "gain"),
+        "{other}"
+    );
+
+    // Bytes put on the key of sender `raw` (a raw publisher's): its own heartbeat passes; one in
+    // the mapper's name is dropped where the key names the sender.
+    let raw = tx
+        .raw_publisher(topics::HEALTH)
+        .await
+        .expect("raw publisher");
+    let own = vantage_msgs::encode(&heartbeat_of(vantage_bus::RAW_SENDER, 3));
+    let start = Instant::now();
+    loop {
+        raw.publish_bytes(&own).expect("raw publish");
+        if health
+            .recv_timeout(Duration::from_millis(20))
+            .await
+            .is_some_and(|h| h.header.seq == 3)
+        {
+            break;
+        }
+        assert!(
+            start.elapsed() < WAIT,
+            "the raw publisher never reached the subscriber"
+        );
+    }
+    while health.try_recv().is_some() {}
+    let before = health.stats().decode_errors;
+    raw.publish_bytes(&vantage_msgs::encode(&heartbeat_of("mapper", 4)))
+        .expect("raw publish");
+    let last = heartbeat_of("mapper", 5);
+    mapper.publish(&last).expect("publish");
+    let mut heard = Vec::new();
+    while let Some(h) = health.recv_timeout(Duration::from_millis(500)).await {
+        heard.push(h.header.seq);
+    }
+    if keyed {
+        assert_eq!(
+            heard,
+            [5],
+            "a heartbeat in the mapper's name on another key got through"
+        );
+        assert_eq!(
+            health.stats().decode_errors - before,
+            1,
+            "the refused heartbeat is counted"
+        );
+    } else {
+        heard.sort_unstable();
+        assert_eq!(heard, [4, 5], "one host: both heartbeats share the key");
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn memory_round_trip_and_bad_bytes() {
     let hub = MemoryHub::new();
     let a = Bus::in_memory("tb3", "a", &hub).expect("bus");
     let b = Bus::in_memory("tb3", "b", &hub).expect("bus");
     suite(&a, &b).await;
+    sender_keyed_suite(&a, &b).await;
     assert!(b
         .ports()
         .iter()
@@ -190,6 +303,7 @@ async fn zenoh_tcp_round_trip_and_bad_bytes() {
     let a = Bus::open(ca, "a").await.expect("zenoh listen");
     let b = Bus::open(cb, "b").await.expect("zenoh connect");
     suite(&a, &b).await;
+    sender_keyed_suite(&a, &b).await;
     assert!(b
         .ports()
         .iter()
@@ -203,6 +317,7 @@ async fn iceoryx2_round_trip_and_bad_bytes() {
     let a = Bus::open(iox_config(domain), "a").await.expect("iox");
     let b = Bus::open(iox_config(domain), "b").await.expect("iox");
     suite(&a, &b).await;
+    sender_keyed_suite(&a, &b).await;
     let zero_copy: Vec<_> = b
         .ports()
         .into_iter()
