@@ -285,3 +285,119 @@ fn the_access_control_table_lists_what_each_service_publishes() {
         }
     }
 }
+
+/// How the late-follower test opens a bus by node name.
+type OpenBus =
+    Box<dyn Fn(&str) -> std::pin::Pin<Box<dyn std::future::Future<Output = Bus> + Send>>>;
+
+/// Buses on one memory hub.
+fn memory_buses() -> OpenBus {
+    let hub = MemoryHub::new();
+    Box::new(move |name| {
+        let bus = Bus::in_memory("tb3", name, &hub).expect("bus");
+        Box::pin(async move { bus })
+    })
+}
+
+/// Zenoh peers on loopback: the first opened (the mapper's) listens, the others connect to it.
+fn zenoh_buses() -> OpenBus {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("port")
+        .port();
+    let first = std::sync::atomic::AtomicBool::new(true);
+    Box::new(move |name| {
+        let role = if first.swap(false, std::sync::atomic::Ordering::SeqCst) {
+            "listen"
+        } else {
+            "connect"
+        };
+        let toml = format!("[bus]\nrobot_id = \"tb3\"\ndefault_transport = \"zenoh\"\n[bus.zenoh]\n{role} = [\"tcp/127.0.0.1:{port}\"]\n");
+        let cfg = Settings::builder()
+            .toml(&toml)
+            .without_env()
+            .build()
+            .and_then(|s| s.bus())
+            .expect("bus config");
+        let name = name.to_string();
+        Box::pin(async move { Bus::open(cfg, &name).await.expect("zenoh bus") })
+    })
+}
+
+/// A map follower that joins a running mapper gets the whole map at once: its stream declares a
+/// follower token once it listens, and the mapper answers with a keyframe within
+/// `JOIN_KEYFRAME_DELAY` instead of at its next periodic one (here 1000 scans away). A peer that
+/// declares no token (its node name is not a key chunk) hears no whole map meanwhile — deltas
+/// alone cannot make one — until the other's join brings the keyframe to both.
+async fn a_late_follower_gets_the_whole_map_at_once(open: OpenBus, transport: &str) {
+    use vantage_runtime::map_stream::MapStream;
+    let s = settings::from_toml(
+        "[mapper]\nwidth_m = 12.0\nheight_m = 12.0\nsnapshot_path = \"\"\nfull_map_every = 1000\n",
+    )
+    .expect("settings");
+    let (trigger, shutdown) = shutdown_channel();
+    let mapper_task = tokio::spawn(run_service(
+        mapper::Mapper::from_settings(&s).expect("mapper"),
+        open("mapper").await,
+        shutdown,
+    ));
+    let robot = open("robot").await;
+    let scans = robot.publisher(topics::SCAN).await.expect("pub");
+    let mut deltas = robot.subscriber(topics::MAP_DELTA).await.expect("sub");
+    // Scans every 20 ms; wait until the mapper has fused a few (its first scan's keyframe is gone).
+    let scanning = tokio::spawn(async move {
+        for seq in 1.. {
+            scans
+                .publish(&vantage_msgs::fixtures::laser_scan("tb3", seq, 90))
+                .expect("scan");
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    });
+    for _ in 0..5 {
+        deltas
+            .recv_timeout(Duration::from_secs(20))
+            .await
+            .expect("the mapper fuses scans");
+    }
+    let silent_bus = open("no token").await;
+    let mut silent = MapStream::subscribe(&silent_bus).await.expect("stream");
+    let nothing = tokio::time::timeout(Duration::from_secs(1), silent.recv()).await;
+    assert!(
+        nothing.is_err(),
+        "{transport}: a whole map came without a join: {:?}",
+        nothing.map(|m| m.map(|m| m.header.seq))
+    );
+    let late_bus = open("late").await;
+    let joined = std::time::Instant::now();
+    let mut late = MapStream::subscribe(&late_bus).await.expect("stream");
+    let map = tokio::time::timeout(Duration::from_secs(3), late.recv())
+        .await
+        .unwrap_or_else(|_| {
+            panic!("{transport}: the joining follower waited for the periodic keyframe")
+        })
+        .expect("stream open");
+    let waited = joined.elapsed();
+    assert!(
+        map.header.seq >= 5,
+        "{transport}: an old version: {}",
+        map.header.seq
+    );
+    // The keyframe went to every follower: the silent one has the map now too.
+    tokio::time::timeout(Duration::from_secs(3), silent.recv())
+        .await
+        .unwrap_or_else(|_| panic!("{transport}: the keyframe did not reach every follower"))
+        .expect("stream open");
+    println!(
+        "{transport}: whole map {waited:?} after joining (version {})",
+        map.header.seq
+    );
+    scanning.abort();
+    trigger.trigger();
+    mapper_task.await.expect("join").expect("mapper");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_map_follower_that_joins_late_gets_the_whole_map_at_once() {
+    a_late_follower_gets_the_whole_map_at_once(memory_buses(), "memory").await;
+    a_late_follower_gets_the_whole_map_at_once(zenoh_buses(), "zenoh").await;
+}

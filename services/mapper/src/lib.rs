@@ -635,6 +635,34 @@ impl Mapper {
     }
 }
 
+/// How long after a follower of `map` joins ([`vantage_bus::Bus::declare_follower`]) the mapper
+/// sends it the whole map: one keyframe for a burst of joins (every service of a host starting,
+/// a laptop coming back after a partition), instead of one each.
+pub const JOIN_KEYFRAME_DELAY: Duration = Duration::from_millis(100);
+
+/// The least time between two keyframes sent for joins: however often followers come and go (a
+/// flapping link, a peer declaring tokens in a loop), joins add at most one whole map a second to
+/// the link.
+pub const JOIN_KEYFRAME_MIN_GAP: Duration = Duration::from_secs(1);
+
+/// When the keyframe for a follower that joined at `now` goes out: [`JOIN_KEYFRAME_DELAY`] later,
+/// and no sooner than [`JOIN_KEYFRAME_MIN_GAP`] after the last one sent for a join.
+fn join_keyframe_time(
+    now: tokio::time::Instant,
+    last: Option<tokio::time::Instant>,
+) -> tokio::time::Instant {
+    let soonest = now + JOIN_KEYFRAME_DELAY;
+    last.map_or(soonest, |l| soonest.max(l + JOIN_KEYFRAME_MIN_GAP))
+}
+
+/// Waits until `at`, or forever when it is `None` (a `select!` branch that is off).
+async fn sleep_until_some(at: Option<tokio::time::Instant>) {
+    match at {
+        Some(at) => tokio::time::sleep_until(at).await,
+        None => std::future::pending().await,
+    }
+}
+
 /// Publishes what scan `s` changed in `store`'s map: its delta, and the whole map when one is due
 /// ([`DeltaSender::after_scan`] holds the rule).
 fn publish_scan_update(
@@ -698,6 +726,12 @@ impl Service for Mapper {
         let delta_pub = bus.publisher(topics::MAP_DELTA).await?;
         let mut sender = DeltaSender::new(&store.grid, &robot, store.seq, store.stamp_s);
         let mut scans = bus.subscriber(topics::SCAN).await?;
+        let mut followers = bus.watch_followers(topics::MAP).await?;
+        let mut watching_followers = true;
+        // When a follower that joined gets the whole map (`JOIN_KEYFRAME_DELAY` after the first
+        // of a burst of joins).
+        let mut join_keyframe_at: Option<tokio::time::Instant> = None;
+        let mut last_join_keyframe: Option<tokio::time::Instant> = None;
         let period = Duration::from_secs_f64(self.cfg.snapshot_period_s);
         let mut last_snapshot = Instant::now();
         let mut tick = tokio::time::interval(period);
@@ -723,6 +757,23 @@ impl Service for Mapper {
                         }
                     }
                     publish_scan_update(&mut sender, &store, &s, self.cfg.full_map_every, &map_pub, &delta_pub);
+                }
+                c = followers.recv(), if watching_followers => match c {
+                    Some(c) if c.alive => {
+                        join_keyframe_at.get_or_insert_with(|| join_keyframe_time(tokio::time::Instant::now(), last_join_keyframe));
+                    }
+                    Some(_) => {}
+                    None => watching_followers = false,
+                },
+                _ = sleep_until_some(join_keyframe_at) => {
+                    join_keyframe_at = None;
+                    last_join_keyframe = Some(tokio::time::Instant::now());
+                    // Nothing to send before the first version (no scan, no snapshot): the first
+                    // scan's keyframe goes to everyone.
+                    if store.seq > 0 {
+                        map_pub.publish_or_count(sender.keyframe());
+                        tracing::debug!(seq = store.seq, "whole map sent to a follower that joined");
+                    }
                 }
                 _ = tick.tick() => {
                     if last_snapshot.elapsed() >= period {
@@ -751,6 +802,24 @@ mod tests {
     use nalgebra::Isometry2;
     use vantage_core::scan::laser_ranges;
     use vantage_msgs::{frames, Header, Stamp};
+
+    #[test]
+    fn keyframes_for_joins_wait_a_burst_out_and_come_at_most_once_a_second() {
+        let t0 = tokio::time::Instant::from_std(std::time::Instant::now());
+        assert_eq!(join_keyframe_time(t0, None), t0 + JOIN_KEYFRAME_DELAY);
+        // Long after the last one: the usual delay.
+        let long_ago = t0 - Duration::from_secs(10);
+        assert_eq!(
+            join_keyframe_time(t0, Some(long_ago)),
+            t0 + JOIN_KEYFRAME_DELAY
+        );
+        // Just after one: not before a second has passed since it.
+        let just = t0 - Duration::from_millis(300);
+        assert_eq!(
+            join_keyframe_time(t0, Some(just)),
+            just + JOIN_KEYFRAME_MIN_GAP
+        );
+    }
 
     /// A 12 m box with one wall across it, and a scan of it from the middle looking along +x.
     fn world() -> OccupancyGrid {

@@ -14,13 +14,13 @@ use std::time::Duration;
 
 use crate::fixed::FixedShape;
 use crate::queue::{Delivery, Pushed, Queue};
-use vantage_msgs::topics::liveliness_key;
+use vantage_msgs::topics::{follower_key, followers_prefix, liveliness_key};
 use vantage_msgs::{decode, encode, DecodeError, Encoded, Topic, WireMessage, ZeroCopy};
 
 use crate::config::{BusConfig, TransportKind};
 use crate::error::{BusError, PublishError};
 use crate::iox::IoxNode;
-use crate::memory::{ByteCallback, MemoryHub};
+use crate::memory::{AliveCallback, ByteCallback, MemoryHub};
 use crate::zenoh_transport as zt;
 
 /// Message counters of one port or of a whole bus.
@@ -462,6 +462,40 @@ impl AliveToken {
     }
 }
 
+/// A follower of a topic that came or went ([`Bus::watch_followers`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AliveChange {
+    /// The follower's node name (the name its bus was opened with), e.g. `frontier`.
+    pub name: String,
+    /// Whether it came (`true`: its token was declared) or went (`false`).
+    pub alive: bool,
+}
+
+/// Liveliness changes as they happen, in order; at most `bus.queue_capacity` unread (the newest
+/// beyond that are dropped).
+pub struct AliveWatch {
+    queue: Arc<Queue<AliveChange>>,
+    _guard: Box<dyn Any + Send + Sync>,
+}
+
+impl AliveWatch {
+    /// The next change; `None` only if the transport went away.
+    pub async fn recv(&mut self) -> Option<AliveChange> {
+        self.queue.pop().await
+    }
+
+    /// A change already received, without waiting.
+    pub fn try_recv(&mut self) -> Option<AliveChange> {
+        self.queue.try_pop().ok().flatten()
+    }
+}
+
+impl Drop for AliveWatch {
+    fn drop(&mut self) {
+        self.queue.abandon();
+    }
+}
+
 struct Inner {
     config: BusConfig,
     node_name: String,
@@ -802,12 +836,65 @@ impl Bus {
     /// Declares `service` alive (a Zenoh liveliness token when Zenoh is open, else in memory)
     /// until the token is dropped.
     pub async fn declare_alive(&self, service: &str) -> Result<AliveToken, BusError> {
-        let key = liveliness_key(self.robot_id(), service);
+        self.declare_token(liveliness_key(self.robot_id(), service))
+            .await
+    }
+
+    /// Declares a liveliness token on `key` (Zenoh when open, else in memory) until it drops.
+    async fn declare_token(&self, key: String) -> Result<AliveToken, BusError> {
         let guard: Box<dyn Any + Send + Sync> = match &self.inner.zenoh {
             Some(z) => Box::new(zt::declare_token(z, key.clone()).await?),
             None => Box::new(self.inner.memory.declare_alive(&key)),
         };
         Ok(AliveToken { key, _guard: guard })
+    }
+
+    /// Declares this node a follower of `topic` (a token on
+    /// `vantage/<robot>/follows/<topic>/<node>`, [`vantage_msgs::topics::follower_key`]) until the
+    /// token is dropped. Declare it once the node's subscribers on the topic are declared: a
+    /// publisher that answers the token (the mapper sends the whole map) then reaches them, as
+    /// Zenoh keeps one session's declarations in order. The node's name must be one key chunk.
+    pub async fn declare_follower<T, R>(&self, topic: Topic<T, R>) -> Result<AliveToken, BusError> {
+        let key =
+            follower_key(self.robot_id(), topic.name(), &self.inner.node_name).map_err(|e| {
+                BusError::Runtime(format!("following `{}`: node name: {e}", topic.name()))
+            })?;
+        self.declare_token(key).await
+    }
+
+    /// Every follower of `topic` ([`Bus::declare_follower`]) that comes or goes from now on
+    /// (Zenoh liveliness when Zenoh is open, else the memory hub's); followers already there are
+    /// not reported.
+    pub async fn watch_followers<T, R>(&self, topic: Topic<T, R>) -> Result<AliveWatch, BusError> {
+        self.watch_tokens(followers_prefix(self.robot_id(), topic.name()))
+            .await
+    }
+
+    /// Liveliness changes of every token `<prefix><name>` (one key chunk after the prefix).
+    async fn watch_tokens(&self, prefix: String) -> Result<AliveWatch, BusError> {
+        let queue = Arc::new(Queue::new(
+            self.inner.config.queue_capacity,
+            Delivery::Every,
+        ));
+        let changed: AliveCallback = {
+            let (queue, prefix) = (queue.clone(), prefix.clone());
+            Arc::new(move |key: &str, alive: bool| {
+                if let Some(name) = key.strip_prefix(&prefix) {
+                    let _ = queue.push(AliveChange {
+                        name: name.to_string(),
+                        alive,
+                    });
+                }
+            })
+        };
+        let guard: Box<dyn Any + Send + Sync> = match &self.inner.zenoh {
+            Some(z) => Box::new(zt::watch_tokens(z, format!("{prefix}*"), changed).await?),
+            None => Box::new(self.inner.memory.watch_alive(&prefix, changed)),
+        };
+        Ok(AliveWatch {
+            queue,
+            _guard: guard,
+        })
     }
 
     /// Names of this robot's services that are alive right now, sorted (waits up to `timeout`

@@ -39,8 +39,8 @@ pub mod service;
 mod zenoh_transport;
 
 pub use bus::{
-    AliveToken, Bus, Carrier, Direction, PortInfo, Publisher, RawPublisher, Stats, Subscriber,
-    RAW_SENDER,
+    AliveChange, AliveToken, AliveWatch, Bus, Carrier, Direction, PortInfo, Publisher,
+    RawPublisher, Stats, Subscriber, RAW_SENDER,
 };
 pub use config::{
     AccessPolicy, BusConfig, ConfigError, IoxSettings, IoxWake, Settings, SettingsBuilder,

@@ -7,6 +7,9 @@ use std::sync::{Arc, Mutex, MutexGuard};
 /// Receives the key a message was published on and its bytes.
 pub(crate) type ByteCallback = Arc<dyn Fn(&str, &[u8]) + Send + Sync>;
 
+/// Receives a liveliness key that came (`true`) or went (`false`).
+pub(crate) type AliveCallback = Arc<dyn Fn(&str, bool) + Send + Sync>;
+
 /// Shared in-process message hub; clone it into every [`crate::Bus`] that should talk.
 #[derive(Clone, Default)]
 pub struct MemoryHub {
@@ -24,6 +27,19 @@ struct HubInner {
     subscribers: HashMap<String, Vec<(u64, ByteCallback)>>,
     next_id: u64,
     alive: BTreeMap<String, usize>,
+    /// Watchers of liveliness keys: id, key prefix, callback.
+    alive_watchers: Vec<(u64, String, AliveCallback)>,
+}
+
+impl HubInner {
+    /// The watchers of `key`, to be called once the hub's lock is released.
+    fn watchers_of(&self, key: &str) -> Vec<AliveCallback> {
+        self.alive_watchers
+            .iter()
+            .filter(|(_, prefix, _)| key.starts_with(prefix.as_str()))
+            .map(|(_, _, cb)| cb.clone())
+            .collect()
+    }
 }
 
 impl MemoryHub {
@@ -75,11 +91,40 @@ impl MemoryHub {
         }
     }
 
+    /// Declares `key` alive until the returned guard drops; watchers hear of it when it is the
+    /// key's first declaration.
     pub(crate) fn declare_alive(&self, key: &str) -> MemoryAlive {
-        *self.lock().alive.entry(key.to_string()).or_default() += 1;
+        let came = {
+            let mut inner = self.lock();
+            let n = inner.alive.entry(key.to_string()).or_default();
+            *n += 1;
+            if *n == 1 {
+                inner.watchers_of(key)
+            } else {
+                Vec::new()
+            }
+        };
+        for cb in came {
+            cb(key, true);
+        }
         MemoryAlive {
             hub: self.clone(),
             key: key.to_string(),
+        }
+    }
+
+    /// Calls `callback` for every liveliness key starting with `prefix` that comes or goes from
+    /// now on, until the returned guard drops.
+    pub(crate) fn watch_alive(&self, prefix: &str, callback: AliveCallback) -> MemoryAliveWatch {
+        let mut inner = self.lock();
+        let id = inner.next_id;
+        inner.next_id += 1;
+        inner
+            .alive_watchers
+            .push((id, prefix.to_string(), callback));
+        MemoryAliveWatch {
+            hub: self.clone(),
+            id,
         }
     }
 
@@ -116,12 +161,37 @@ pub(crate) struct MemoryAlive {
 
 impl Drop for MemoryAlive {
     fn drop(&mut self) {
-        let mut inner = self.hub.lock();
-        if let Some(n) = inner.alive.get_mut(&self.key) {
-            *n -= 1;
-            if *n == 0 {
-                inner.alive.remove(&self.key);
+        let went = {
+            let mut inner = self.hub.lock();
+            match inner.alive.get_mut(&self.key) {
+                Some(n) if *n > 1 => {
+                    *n -= 1;
+                    Vec::new()
+                }
+                Some(_) => {
+                    inner.alive.remove(&self.key);
+                    inner.watchers_of(&self.key)
+                }
+                None => Vec::new(),
             }
+        };
+        for cb in went {
+            cb(&self.key, false);
         }
+    }
+}
+
+/// Removes its liveliness watcher from the hub when dropped.
+pub(crate) struct MemoryAliveWatch {
+    hub: MemoryHub,
+    id: u64,
+}
+
+impl Drop for MemoryAliveWatch {
+    fn drop(&mut self) {
+        self.hub
+            .lock()
+            .alive_watchers
+            .retain(|(id, _, _)| *id != self.id);
     }
 }

@@ -225,6 +225,26 @@ pub(crate) fn declare_token(
     })
 }
 
+/// Calls `changed(key, alive)` for every liveliness token matching `selector` that comes or goes
+/// from now on (tokens already there are not reported), while the subscriber is held.
+pub(crate) fn watch_tokens(
+    session: &zenoh::Session,
+    selector: String,
+    changed: crate::memory::AliveCallback,
+) -> BoxFuture<'_, Result<zenoh::pubsub::Subscriber<()>, BusError>> {
+    Box::pin(async move {
+        session
+            .liveliness()
+            .declare_subscriber(selector.clone())
+            .callback(move |sample| {
+                let alive = sample.kind() == zenoh::sample::SampleKind::Put;
+                changed(sample.key_expr().as_str(), alive)
+            })
+            .await
+            .map_err(zerr("watching the liveliness of", &selector))
+    })
+}
+
 /// Keys of the live tokens matching `selector`, sorted.
 pub(crate) fn live_tokens(
     session: &zenoh::Session,

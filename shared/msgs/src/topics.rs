@@ -135,6 +135,19 @@ pub fn liveliness_key(robot_id: &str, service: &str) -> String {
     format!("{KEY_ROOT}/{robot_id}/alive/{service}")
 }
 
+/// Builds the key of a follower's liveliness token on a topic:
+/// `vantage/<robot>/follows/<topic>/<follower>` (a map subscriber declares one once it listens, so
+/// that the mapper sends it the whole map at once); `follower` must be one key chunk.
+pub fn follower_key(robot_id: &str, topic: &str, follower: &str) -> Result<String, InvalidField> {
+    check_name("follower", follower, false)?;
+    Ok(format!("{}{follower}", followers_prefix(robot_id, topic)))
+}
+
+/// What every follower key of a topic starts with: `vantage/<robot>/follows/<topic>/`.
+pub fn followers_prefix(robot_id: &str, topic: &str) -> String {
+    format!("{KEY_ROOT}/{robot_id}/follows/{topic}/")
+}
+
 /// Checks a robot id: `[A-Za-z0-9_-]`, 1..=32 bytes, so it is one key chunk and fits a fixed header.
 pub fn validate_robot_id(robot_id: &str) -> Result<(), InvalidField> {
     check_name("robot_id", robot_id, false)

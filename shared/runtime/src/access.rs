@@ -8,7 +8,8 @@
 //! everything; a peer whose certificate names one of `up.remote_common_names` may subscribe to
 //! anything of this robot, but put only the topics that the services of the *other* host publish
 //! ([`crate::SERVICE_PUBLISHES`], plus each of those services' own heartbeat key,
-//! `health/<service>`) and declare only their liveliness tokens.
+//! `health/<service>`) and declare only their liveliness tokens (`alive/<service>`, and
+//! `follows/map/<service>`: a follower of the map, answered with the whole map).
 //! The actuator topics `cmd_vel` and `cmd_pose` are never accepted from another host, whichever
 //! services it runs (a deploy that leaves the tracker out of the robot's list cannot open the
 //! robot's motors to the network by accident; the tracker belongs on the robot). `up.insecure_plain_tcp = true` turns all of this off, on purpose and by name.
@@ -16,7 +17,7 @@
 use std::net::IpAddr;
 
 use vantage_bus::{AccessPolicy, BusConfig, Settings};
-use vantage_msgs::topics::{liveliness_key, topic_key, HEALTH};
+use vantage_msgs::topics::{follower_key, liveliness_key, topic_key, HEALTH, MAP};
 
 use crate::deploy::UpSpec;
 use crate::{RuntimeError, ALL_SERVICES, SERVICE_PUBLISHES};
@@ -182,7 +183,16 @@ pub fn access_policy(spec: &UpSpec, robot_id: &str) -> Option<AccessPolicy> {
         remote_common_names: spec.remote_common_names.clone(),
         key_space: topic_key(robot_id, "**"),
         remote_put_keys: put_keys,
-        remote_token_keys: remote.iter().map(|s| liveliness_key(robot_id, s)).collect(),
+        remote_token_keys: remote
+            .iter()
+            .map(|s| liveliness_key(robot_id, s))
+            // A remote service following the map (its token asks the mapper for the whole map).
+            .chain(
+                remote
+                    .iter()
+                    .filter_map(|s| follower_key(robot_id, MAP.name(), s).ok()),
+            )
+            .collect(),
     })
 }
 
@@ -435,7 +445,10 @@ mod tests {
             [
                 "vantage/tb3/alive/sampler",
                 "vantage/tb3/alive/gain",
-                "vantage/tb3/alive/frontier"
+                "vantage/tb3/alive/frontier",
+                "vantage/tb3/follows/map/sampler",
+                "vantage/tb3/follows/map/gain",
+                "vantage/tb3/follows/map/frontier",
             ]
         );
         assert_eq!(p.remote_common_names, ["laptop"]);

@@ -334,15 +334,31 @@ pub struct MapStream {
     keyframes: Subscriber<OccupancyGrid>,
     deltas: Subscriber<OccupancyGridDelta>,
     follower: MapFollower,
+    /// The follower token on `map` (the mapper answers it with the whole map at once).
+    _following: Option<vantage_bus::AliveToken>,
 }
 
 impl MapStream {
-    /// Subscribes to both topics of `bus`.
+    /// Subscribes to both topics of `bus`, then declares the node a follower of `map`
+    /// ([`Bus::declare_follower`]): the mapper sends it the whole map within
+    /// the mapper's `JOIN_KEYFRAME_DELAY` (0.1 s) instead of at its next periodic keyframe (up to
+    /// `mapper.full_map_every` scans). A node whose name is not a key chunk goes without the
+    /// token (warned): it waits for the periodic keyframe.
     pub async fn subscribe(bus: &Bus) -> Result<Self, BusError> {
+        let keyframes = bus.subscriber(topics::MAP).await?;
+        let deltas = bus.subscriber(topics::MAP_DELTA).await?;
+        let following = match bus.declare_follower(topics::MAP).await {
+            Ok(token) => Some(token),
+            Err(error) => {
+                tracing::warn!(%error, "no follower token: the whole map comes with the mapper's next periodic keyframe");
+                None
+            }
+        };
         Ok(Self {
-            keyframes: bus.subscriber(topics::MAP).await?,
-            deltas: bus.subscriber(topics::MAP_DELTA).await?,
+            keyframes,
+            deltas,
             follower: MapFollower::default(),
+            _following: following,
         })
     }
 

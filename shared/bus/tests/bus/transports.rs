@@ -418,6 +418,74 @@ async fn zenoh_liveliness_tokens_come_and_go() {
     }
 }
 
+/// `follower` declares itself a follower of `map` until `watcher` hears it come (declared again
+/// every 200 ms: the watcher's interest may still be on its way), then withdraws it and the watcher
+/// hears it go; a follower of another topic is not heard.
+async fn followers_come_and_go(watcher: &Bus, follower: &Bus, follower_name: &str) {
+    let mut watch = watcher.watch_followers(topics::MAP).await.expect("watch");
+    let _other = follower
+        .declare_follower(topics::ODOM)
+        .await
+        .expect("token");
+    let start = Instant::now();
+    let token = loop {
+        let token = follower.declare_follower(topics::MAP).await.expect("token");
+        assert_eq!(
+            token.key(),
+            format!("vantage/tb3/follows/map/{follower_name}")
+        );
+        if let Ok(Some(c)) = tokio::time::timeout(Duration::from_millis(200), watch.recv()).await {
+            assert_eq!(
+                c,
+                vantage_bus::AliveChange {
+                    name: follower_name.into(),
+                    alive: true
+                }
+            );
+            break token;
+        }
+        drop(token);
+        assert!(start.elapsed() < WAIT, "the follower never came");
+    };
+    while watch.try_recv().is_some() {}
+    drop(token);
+    let went = tokio::time::timeout(WAIT, watch.recv())
+        .await
+        .expect("the follower never went");
+    assert_eq!(
+        went,
+        Some(vantage_bus::AliveChange {
+            name: follower_name.into(),
+            alive: false
+        })
+    );
+    assert!(
+        tokio::time::timeout(Duration::from_millis(300), watch.recv())
+            .await
+            .is_err(),
+        "a change nobody made"
+    );
+    let unnamed = Bus::in_memory("tb3", "not a chunk", &MemoryHub::new()).expect("bus");
+    let refused = unnamed
+        .declare_follower(topics::MAP)
+        .await
+        .err()
+        .expect("a name with spaces");
+    assert!(refused.to_string().contains("follower"), "{refused}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn map_followers_come_and_go_in_memory_and_over_zenoh() {
+    let hub = MemoryHub::new();
+    let a = Bus::in_memory("tb3", "a", &hub).expect("bus");
+    let b = Bus::in_memory("tb3", "b", &hub).expect("bus");
+    followers_come_and_go(&a, &b, "b").await;
+    let (ca, cb) = zenoh_pair();
+    let a = Bus::open(ca, "a").await.expect("bus");
+    let b = Bus::open(cb, "laptop-frontier").await.expect("bus");
+    followers_come_and_go(&a, &b, "laptop-frontier").await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn event_queues_are_bounded_and_state_queues_keep_the_newest() {
     let cfg =
