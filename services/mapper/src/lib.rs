@@ -663,8 +663,18 @@ async fn sleep_until_some(at: Option<tokio::time::Instant>) {
     }
 }
 
+/// The next change of `watch`'s followers; never, without a watch.
+async fn next_follower_change(
+    watch: &mut Option<vantage_bus::AliveWatch>,
+) -> Option<vantage_bus::AliveChange> {
+    match watch {
+        Some(w) => w.recv().await,
+        None => std::future::pending().await,
+    }
+}
+
 /// Publishes what scan `s` changed in `store`'s map: its delta, and the whole map when one is due
-/// ([`DeltaSender::after_scan`] holds the rule).
+/// ([`DeltaSender::after_scan`] holds the rule). Returns whether the whole map went out.
 fn publish_scan_update(
     sender: &mut DeltaSender,
     store: &MapStore,
@@ -672,7 +682,7 @@ fn publish_scan_update(
     full_map_every: u32,
     map_pub: &vantage_bus::Publisher<vantage_msgs::OccupancyGrid>,
     delta_pub: &vantage_bus::Publisher<vantage_msgs::OccupancyGridDelta>,
-) {
+) -> bool {
     let changed = scan_box(
         &store.grid,
         Point2::from(s.map_from_sensor.translation.vector),
@@ -699,6 +709,7 @@ fn publish_scan_update(
             "cells changed outside the scan's box (a bug): followers had them wrong until this keyframe"
         );
     }
+    out.keyframe
 }
 
 impl Service for Mapper {
@@ -726,8 +737,13 @@ impl Service for Mapper {
         let delta_pub = bus.publisher(topics::MAP_DELTA).await?;
         let mut sender = DeltaSender::new(&store.grid, &robot, store.seq, store.stamp_s);
         let mut scans = bus.subscriber(topics::SCAN).await?;
-        let mut followers = bus.watch_followers(topics::MAP).await?;
-        let mut watching_followers = true;
+        let (mut followers, mut watching_followers) = match bus.watch_followers(topics::MAP).await {
+            Ok(w) => (Some(w), true),
+            Err(error) => {
+                tracing::warn!(%error, "not watching map followers: one that joins waits for the next periodic keyframe");
+                (None, false)
+            }
+        };
         // When a follower that joined gets the whole map (`JOIN_KEYFRAME_DELAY` after the first
         // of a burst of joins).
         let mut join_keyframe_at: Option<tokio::time::Instant> = None;
@@ -756,9 +772,12 @@ impl Service for Mapper {
                             tracing::error!(error = %e, failed = journal_errors, "scan fused but not journaled: a crash before the next snapshot would lose it");
                         }
                     }
-                    publish_scan_update(&mut sender, &store, &s, self.cfg.full_map_every, &map_pub, &delta_pub);
+                    if publish_scan_update(&mut sender, &store, &s, self.cfg.full_map_every, &map_pub, &delta_pub) {
+                        // Whoever joined before this keyframe has the whole map now.
+                        join_keyframe_at = None;
+                    }
                 }
-                c = followers.recv(), if watching_followers => match c {
+                c = next_follower_change(&mut followers), if watching_followers => match c {
                     Some(c) if c.alive => {
                         join_keyframe_at.get_or_insert_with(|| join_keyframe_time(tokio::time::Instant::now(), last_join_keyframe));
                     }
@@ -767,11 +786,11 @@ impl Service for Mapper {
                 },
                 _ = sleep_until_some(join_keyframe_at) => {
                     join_keyframe_at = None;
-                    last_join_keyframe = Some(tokio::time::Instant::now());
                     // Nothing to send before the first version (no scan, no snapshot): the first
                     // scan's keyframe goes to everyone.
                     if store.seq > 0 {
                         map_pub.publish_or_count(sender.keyframe());
+                        last_join_keyframe = Some(tokio::time::Instant::now());
                         tracing::debug!(seq = store.seq, "whole map sent to a follower that joined");
                     }
                 }
@@ -808,16 +827,13 @@ mod tests {
         let t0 = tokio::time::Instant::from_std(std::time::Instant::now());
         assert_eq!(join_keyframe_time(t0, None), t0 + JOIN_KEYFRAME_DELAY);
         // Long after the last one: the usual delay.
-        let long_ago = t0 - Duration::from_secs(10);
-        assert_eq!(
-            join_keyframe_time(t0, Some(long_ago)),
-            t0 + JOIN_KEYFRAME_DELAY
-        );
+        let now = t0 + Duration::from_secs(10);
+        assert_eq!(join_keyframe_time(now, Some(t0)), now + JOIN_KEYFRAME_DELAY);
         // Just after one: not before a second has passed since it.
-        let just = t0 - Duration::from_millis(300);
+        let now = t0 + Duration::from_millis(300);
         assert_eq!(
-            join_keyframe_time(t0, Some(just)),
-            just + JOIN_KEYFRAME_MIN_GAP
+            join_keyframe_time(now, Some(t0)),
+            t0 + JOIN_KEYFRAME_MIN_GAP
         );
     }
 

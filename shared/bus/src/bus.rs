@@ -443,6 +443,11 @@ pub struct RawPublisher {
 }
 
 impl RawPublisher {
+    /// The key it publishes on (on a sender-keyed topic, sender [`RAW_SENDER`]'s).
+    pub fn key(&self) -> &str {
+        &self.port.key
+    }
+
     /// Publishes `bytes` as they are.
     pub fn publish_bytes(&self, bytes: &[u8]) -> Result<(), PublishError> {
         self.port.send_bytes(bytes.to_vec())
@@ -479,7 +484,8 @@ pub struct AliveWatch {
 }
 
 impl AliveWatch {
-    /// The next change; `None` only if the transport went away.
+    /// The next change. `None` once no change can come any more; while the watch is held that
+    /// does not happen (it lasts as long as the watch, whatever the links do).
     pub async fn recv(&mut self) -> Option<AliveChange> {
         self.queue.pop().await
     }

@@ -14,6 +14,10 @@ pub(crate) type AliveCallback = Arc<dyn Fn(&str, bool) + Send + Sync>;
 #[derive(Clone, Default)]
 pub struct MemoryHub {
     inner: Arc<Mutex<HubInner>>,
+    /// Held from a liveliness change to the end of its watchers' calls, so that every watcher
+    /// hears the changes of a key in the order they happened (its callbacks must not declare or
+    /// drop liveliness themselves).
+    alive_order: Arc<Mutex<()>>,
 }
 
 impl std::fmt::Debug for MemoryHub {
@@ -94,6 +98,7 @@ impl MemoryHub {
     /// Declares `key` alive until the returned guard drops; watchers hear of it when it is the
     /// key's first declaration.
     pub(crate) fn declare_alive(&self, key: &str) -> MemoryAlive {
+        let _order = self.alive_order.lock().unwrap_or_else(|p| p.into_inner());
         let came = {
             let mut inner = self.lock();
             let n = inner.alive.entry(key.to_string()).or_default();
@@ -146,10 +151,21 @@ pub(crate) struct MemorySubscription {
 }
 
 impl Drop for MemorySubscription {
+    /// The callback is dropped after the hub's lock is released.
     fn drop(&mut self) {
-        if let Some(v) = self.hub.lock().subscribers.get_mut(&self.key) {
-            v.retain(|(id, _)| *id != self.id);
-        }
+        let _removed: Vec<_> = {
+            let mut inner = self.hub.lock();
+            match inner.subscribers.get_mut(&self.key) {
+                Some(v) => {
+                    let (gone, kept) = std::mem::take(v)
+                        .into_iter()
+                        .partition(|(id, _)| *id == self.id);
+                    *v = kept;
+                    gone
+                }
+                None => Vec::new(),
+            }
+        };
     }
 }
 
@@ -161,6 +177,11 @@ pub(crate) struct MemoryAlive {
 
 impl Drop for MemoryAlive {
     fn drop(&mut self) {
+        let _order = self
+            .hub
+            .alive_order
+            .lock()
+            .unwrap_or_else(|p| p.into_inner());
         let went = {
             let mut inner = self.hub.lock();
             match inner.alive.get_mut(&self.key) {
@@ -188,10 +209,15 @@ pub(crate) struct MemoryAliveWatch {
 }
 
 impl Drop for MemoryAliveWatch {
+    /// The watcher's callback is dropped after the hub's lock is released.
     fn drop(&mut self) {
-        self.hub
-            .lock()
-            .alive_watchers
-            .retain(|(id, _, _)| *id != self.id);
+        let _removed: Vec<_> = {
+            let mut inner = self.hub.lock();
+            let (gone, kept) = std::mem::take(&mut inner.alive_watchers)
+                .into_iter()
+                .partition(|(id, _, _)| *id == self.id);
+            inner.alive_watchers = kept;
+            gone
+        };
     }
 }

@@ -183,7 +183,7 @@ fn wall_s() -> f64 {
 
 /// Runs `service` on `bus` until it returns or `shutdown` fires (then it has `bus.stop_grace_s`).
 /// Logs its ports with their transports, declares it alive, and publishes a heartbeat on
-/// `health` every `bus.health_period_s`.
+/// `health/<service>` (`topics::HEALTH`, keyed by its sender) every `bus.health_period_s`.
 pub async fn run_service<S: Service>(
     service: S,
     bus: Bus,
@@ -243,11 +243,16 @@ fn start_presence(
         let cfg = bus.config().clone();
         tracing::info!(service = %name, robot = %cfg.robot_id, "starting");
         let line = |t: &&str| {
-            format!(
-                "{t} → {} over {}",
-                topics::topic_key(&cfg.robot_id, t),
-                cfg.transport_for(t)
-            )
+            // Heartbeats are keyed by their sender (a subscriber takes every service's key), but
+            // not over iceoryx2 (one key there).
+            let key = if *t == topics::HEALTH.name()
+                && cfg.transport_for(t) != crate::TransportKind::Iceoryx2
+            {
+                topics::HEALTH.every_sender_key(&cfg.robot_id)
+            } else {
+                topics::topic_key(&cfg.robot_id, t)
+            };
+            format!("{t} → {key} over {}", cfg.transport_for(t))
         };
         for t in &ports.subscribes {
             tracing::info!(service = %name, "listens to {}", line(t));

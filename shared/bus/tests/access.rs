@@ -52,6 +52,15 @@ async fn heard_within_15_s(
 /// only on `put_keys`, and the laptop as a plain Zenoh session holding that certificate (it can
 /// put on any key), connected to it. Certificates go to `dir`.
 async fn robot_and_laptop(dir: &std::path::Path, put_keys: &[&str]) -> (Bus, zenoh::Session) {
+    robot_and_laptop_with_tokens(dir, put_keys, &[]).await
+}
+
+/// [`robot_and_laptop`], the laptop also allowed liveliness tokens on `token_keys`.
+async fn robot_and_laptop_with_tokens(
+    dir: &std::path::Path,
+    put_keys: &[&str],
+    token_keys: &[&str],
+) -> (Bus, zenoh::Session) {
     // One certificate named `laptop` for both ends: the robot checks the peer's name only.
     let (ca, cert, key) = certificates(dir, "laptop");
     let port = free_port();
@@ -66,7 +75,7 @@ async fn robot_and_laptop(dir: &std::path::Path, put_keys: &[&str]) -> (Bus, zen
         remote_common_names: vec!["laptop".into()],
         key_space: "vantage/tb3/**".into(),
         remote_put_keys: put_keys.iter().map(|k| k.to_string()).collect(),
-        remote_token_keys: vec![],
+        remote_token_keys: token_keys.iter().map(|k| k.to_string()).collect(),
     });
     let robot = Bus::open(robot_config, "robot").await.expect("robot");
     let laptop_config = config(
@@ -225,12 +234,12 @@ async fn the_laptop_cannot_beat_for_a_robot_service() {
     while health.try_recv().is_some() {}
     let before = health.stats().decode_errors;
     // The mapper's heartbeat on the mapper's key (refused by the policy), under a wildcard
-    // (refused: no allowed key includes it), on the old shared key (refused) and on the sampler's
-    // key (delivered by Zenoh, dropped by the subscriber).
+    // (refused: no allowed key includes it; were it let through, the subscriber would drop and
+    // count it: `*` is not the mapper) and on the sampler's key (delivered by Zenoh, dropped by the
+    // subscriber).
     for (i, k) in [
         "vantage/tb3/health/mapper",
         "vantage/tb3/health/*",
-        "vantage/tb3/health",
         sampler_key,
     ]
     .into_iter()
@@ -248,7 +257,10 @@ async fn the_laptop_cannot_beat_for_a_robot_service() {
         .expect("put");
     let mut services = Vec::new();
     while let Some(h) = health.recv_timeout(Duration::from_secs(2)).await {
-        services.push((h.service, h.header.seq));
+        // (a late copy of the control's seq 1 may still come)
+        if h.header.seq != 1 {
+            services.push((h.service, h.header.seq));
+        }
     }
     assert_eq!(
         services,
@@ -260,5 +272,48 @@ async fn the_laptop_cannot_beat_for_a_robot_service() {
         1,
         "the mapper's heartbeat on the sampler's key is counted as refused"
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A follower token from the laptop brings it the whole map (the mapper answers every token that
+/// comes): the policy lets the laptop declare its own services' follower tokens and no other —
+/// not the mapper's name, not a wildcard.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_laptop_declares_only_its_own_follower_tokens() {
+    let dir = std::env::temp_dir().join(format!("vantage-access-follow-{}", std::process::id()));
+    let allowed_key = "vantage/tb3/follows/map/frontier";
+    let (robot, laptop) =
+        robot_and_laptop_with_tokens(&dir, &["vantage/tb3/next_best_view"], &[allowed_key]).await;
+    let mut watch = robot.watch_followers(topics::MAP).await.expect("watch");
+    // The link is up and carries the robot's declarations (its watch among them) when a put of
+    // the laptop's is heard: the robot declared its watch before its subscriber.
+    let mut allowed = robot.subscriber(topics::NEXT_BEST_VIEW).await.expect("sub");
+    assert!(
+        heard_within_15_s(
+            &laptop,
+            &mut allowed,
+            &encode(&fx::next_best_view("tb3", 1))
+        )
+        .await,
+        "the allowed key never got through"
+    );
+    let mut tokens = Vec::new();
+    for k in [
+        "vantage/tb3/follows/map/mapper",
+        "vantage/tb3/follows/map/*",
+        allowed_key,
+    ] {
+        tokens.push(laptop.liveliness().declare_token(k).await.expect("token"));
+    }
+    let mut came = Vec::new();
+    while let Ok(Some(c)) = tokio::time::timeout(Duration::from_secs(3), watch.recv()).await {
+        came.push(c.name);
+    }
+    assert_eq!(
+        came,
+        ["frontier"],
+        "follower tokens the policy should have refused came through"
+    );
+    drop(tokens);
     let _ = std::fs::remove_dir_all(&dir);
 }

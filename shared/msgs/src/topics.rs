@@ -36,8 +36,9 @@ pub enum Delivery {
     Latest,
 }
 
-/// A typed topic: its name (last key chunk), message type `T`, iceoryx2 representation `R` and
-/// how subscribers queue its messages.
+/// A typed topic: its name (the last key chunk; on a topic keyed by its sender, the one before the
+/// sender's), message type `T`, iceoryx2 representation `R` and how subscribers queue its
+/// messages.
 pub struct Topic<T, R = Encoded> {
     name: &'static str,
     delivery: Delivery,
@@ -119,7 +120,8 @@ impl<T, R> Topic<T, R> {
         self.name
     }
 
-    /// The full key for a robot: `vantage/<robot>/<name>`.
+    /// The full key for a robot: `vantage/<robot>/<name>` (a sender-keyed topic's senders add
+    /// their own chunk over Zenoh: [`Topic::sender_key`]).
     pub fn key(&self, robot_id: &str) -> String {
         topic_key(robot_id, self.name)
     }

@@ -20,6 +20,7 @@ use vantage_bus::{AccessPolicy, BusConfig, Settings};
 use vantage_msgs::topics::{follower_key, liveliness_key, topic_key, HEALTH, MAP};
 
 use crate::deploy::UpSpec;
+use crate::supervisor::{MONITOR_NODE, RECORDER_NODE};
 use crate::{RuntimeError, ALL_SERVICES, SERVICE_PUBLISHES};
 
 /// Interface of this host's own peers (Linux loopback).
@@ -186,10 +187,17 @@ pub fn access_policy(spec: &UpSpec, robot_id: &str) -> Option<AccessPolicy> {
         remote_token_keys: remote
             .iter()
             .map(|s| liveliness_key(robot_id, s))
-            // A remote service following the map (its token asks the mapper for the whole map).
+            // A remote service, or `vantage up`'s monitor and recorder there, following the map
+            // (its token asks the mapper for the whole map; at most one a second).
             .chain(
                 remote
                     .iter()
+                    .copied()
+                    .chain(if remote.is_empty() {
+                        vec![]
+                    } else {
+                        vec![MONITOR_NODE, RECORDER_NODE]
+                    })
                     .filter_map(|s| follower_key(robot_id, MAP.name(), s).ok()),
             )
             .collect(),
@@ -449,6 +457,8 @@ mod tests {
                 "vantage/tb3/follows/map/sampler",
                 "vantage/tb3/follows/map/gain",
                 "vantage/tb3/follows/map/frontier",
+                "vantage/tb3/follows/map/up-monitor",
+                "vantage/tb3/follows/map/up-recorder",
             ]
         );
         assert_eq!(p.remote_common_names, ["laptop"]);

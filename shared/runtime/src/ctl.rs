@@ -222,7 +222,7 @@ async fn inject_topic<T: WireMessage, R: Carrier<T>>(
     }
     report.push(format!(
         "{}: {n} malformed messages over {}",
-        topic.key(bus.robot_id()),
+        raw.key(),
         bus.transport_of(topic)
     ));
     Ok(n)

@@ -25,6 +25,12 @@ use crate::run::RunRecord;
 use crate::world::WorldSpec;
 use crate::RuntimeError;
 
+/// Node name of `vantage up`'s monitor on the bus (it follows the map: docs/security.md).
+pub const MONITOR_NODE: &str = "up-monitor";
+
+/// Node name of `vantage up`'s recorder and live view on the bus (it follows the map).
+pub const RECORDER_NODE: &str = "up-recorder";
+
 /// Exit code: the time budget ran out.
 pub const EXIT_BUDGET: u8 = 3;
 /// Exit code: a service kept failing.
@@ -444,7 +450,7 @@ async fn run_inner(
                 (world.name.clone(), Some(world.explorable_area(&start)))
             },
         );
-        let bus = vantage_bus::Bus::open(bus_cfg.clone(), "up-monitor")
+        let bus = vantage_bus::Bus::open(bus_cfg.clone(), MONITOR_NODE)
             .await
             .map_err(|e| RuntimeError::BadMessage(e.to_string()))?;
         monitor = Some(
@@ -626,7 +632,7 @@ async fn start_recorder(
             "live view: ws://{host}:{port} (Foxglove: Open connection → Foxglove WebSocket; layout docs/foxglove-layout.json)"
         ));
     }
-    let bus = vantage_bus::Bus::open(bus_cfg.clone(), "up-recorder")
+    let bus = vantage_bus::Bus::open(bus_cfg.clone(), RECORDER_NODE)
         .await
         .map_err(|e| RuntimeError::BadMessage(e.to_string()))?;
     let up = crate::record::UpRecorder::start(bus, recorder, run_info)

@@ -265,7 +265,10 @@ async fn sender_keyed_suite(tx: &Bus, rx: &Bus) {
     mapper.publish(&last).expect("publish");
     let mut heard = Vec::new();
     while let Some(h) = health.recv_timeout(Duration::from_millis(500)).await {
-        heard.push(h.header.seq);
+        // (a late copy of the warm-up's seq 3 may still come)
+        if h.header.seq >= 4 {
+            heard.push(h.header.seq);
+        }
     }
     if keyed {
         assert_eq!(
@@ -418,36 +421,34 @@ async fn zenoh_liveliness_tokens_come_and_go() {
     }
 }
 
-/// `follower` declares itself a follower of `map` until `watcher` hears it come (declared again
-/// every 200 ms: the watcher's interest may still be on its way), then withdraws it and the watcher
-/// hears it go; a follower of another topic is not heard.
+/// `follower` declares itself a follower of `map` and `watcher` hears it come, then withdraws it
+/// and `watcher` hears it go; a follower of another topic is not heard. The watch is declared
+/// first and a message on another topic round-trips before the token: the watcher's declarations
+/// reach the follower in order, so the token is declared where the watch is known.
 async fn followers_come_and_go(watcher: &Bus, follower: &Bus, follower_name: &str) {
     let mut watch = watcher.watch_followers(topics::MAP).await.expect("watch");
+    let mut sub = watcher.subscriber(topics::CLOCK).await.expect("sub");
+    let clock = follower.publisher(topics::CLOCK).await.expect("pub");
+    publish_until_received(&clock, &mut sub, &fx::clock("tb3", 1)).await;
     let _other = follower
         .declare_follower(topics::ODOM)
         .await
         .expect("token");
-    let start = Instant::now();
-    let token = loop {
-        let token = follower.declare_follower(topics::MAP).await.expect("token");
-        assert_eq!(
-            token.key(),
-            format!("vantage/tb3/follows/map/{follower_name}")
-        );
-        if let Ok(Some(c)) = tokio::time::timeout(Duration::from_millis(200), watch.recv()).await {
-            assert_eq!(
-                c,
-                vantage_bus::AliveChange {
-                    name: follower_name.into(),
-                    alive: true
-                }
-            );
-            break token;
-        }
-        drop(token);
-        assert!(start.elapsed() < WAIT, "the follower never came");
-    };
-    while watch.try_recv().is_some() {}
+    let token = follower.declare_follower(topics::MAP).await.expect("token");
+    assert_eq!(
+        token.key(),
+        format!("vantage/tb3/follows/map/{follower_name}")
+    );
+    let came = tokio::time::timeout(WAIT, watch.recv())
+        .await
+        .expect("the follower never came");
+    assert_eq!(
+        came,
+        Some(vantage_bus::AliveChange {
+            name: follower_name.into(),
+            alive: true
+        })
+    );
     drop(token);
     let went = tokio::time::timeout(WAIT, watch.recv())
         .await
