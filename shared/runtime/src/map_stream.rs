@@ -205,7 +205,15 @@ pub struct FollowerStats {
     /// them before the version they apply to came (their base was lost, or they were a copy of
     /// one applied): the first kind left the follower waiting for a keyframe.
     pub gaps: u64,
+    /// Times a [`MapStream`] asked the mapper again for the whole map (deltas had waited
+    /// [`ASK_AGAIN_AFTER`] for a version it lacked); 0 on a bare [`MapFollower`].
+    pub asked_again: u64,
 }
+
+/// How long a [`MapStream`] holds deltas it cannot apply (the version they apply to never came: a
+/// delta or keyframe before them was lost) before it asks the mapper again for the whole map, by
+/// declaring its follower token anew; the mapper answers at most one join a second.
+pub const ASK_AGAIN_AFTER: std::time::Duration = std::time::Duration::from_millis(500);
 
 /// Rebuilds every map version from keyframes and deltas (module docs).
 #[derive(Debug, Default)]
@@ -224,6 +232,12 @@ impl MapFollower {
     /// Counters.
     pub fn stats(&self) -> FollowerStats {
         self.stats
+    }
+
+    /// Whether deltas wait for a version this follower lacks (one before them was lost, or is
+    /// still on its way).
+    pub fn waiting(&self) -> bool {
+        !self.ahead.is_empty()
     }
 
     /// Takes a keyframe; `true` if the map changed.
@@ -334,16 +348,26 @@ pub struct MapStream {
     keyframes: Subscriber<OccupancyGrid>,
     deltas: Subscriber<OccupancyGridDelta>,
     follower: MapFollower,
+    bus: Bus,
     /// The follower token on `map` (the mapper answers it with the whole map at once).
-    _following: Option<vantage_bus::AliveToken>,
+    following: Option<vantage_bus::AliveToken>,
+    /// The node cannot declare the token (its name is not a key chunk).
+    tokenless: bool,
+    /// When the token was last declared (the stream last asked for the whole map).
+    asked_at: std::time::Instant,
+    /// Since when deltas wait for a version this stream lacks.
+    waiting_since: Option<std::time::Instant>,
+    asked_again: u64,
 }
 
 impl MapStream {
     /// Subscribes to both topics of `bus`, then declares the node a follower of `map`
     /// ([`Bus::declare_follower`]): the mapper sends it the whole map within
     /// the mapper's `JOIN_KEYFRAME_DELAY` (0.1 s) instead of at its next periodic keyframe (up to
-    /// `mapper.full_map_every` scans). A node whose name is not a key chunk goes without the
-    /// token (warned): it waits for the periodic keyframe.
+    /// `mapper.full_map_every` scans). While deltas wait for a version it lacks, it declares the
+    /// token anew every [`ASK_AGAIN_AFTER`] ([`MapStream::recv`]): a lost delta costs a whole map
+    /// within about a second, not up to `full_map_every` scans. A node whose name is not a key
+    /// chunk goes without the token (warned): it waits for the periodic keyframe.
     pub async fn subscribe(bus: &Bus) -> Result<Self, BusError> {
         let keyframes = bus.subscriber(topics::MAP).await?;
         let deltas = bus.subscriber(topics::MAP_DELTA).await?;
@@ -358,17 +382,58 @@ impl MapStream {
             keyframes,
             deltas,
             follower: MapFollower::default(),
-            _following: following,
+            bus: bus.clone(),
+            tokenless: following.is_none(),
+            following,
+            asked_at: std::time::Instant::now(),
+            waiting_since: None,
+            asked_again: 0,
         })
+    }
+
+    /// Asks the mapper again for the whole map (the follower token withdrawn, then declared anew:
+    /// a join) when deltas have waited [`ASK_AGAIN_AFTER`] for a version this stream lacks, and as
+    /// long since the last ask; declares the token again, too, where a cancelled call left it
+    /// withdrawn.
+    async fn ask_again_if_stuck(&mut self) {
+        let now = std::time::Instant::now();
+        self.waiting_since = match (self.follower.waiting(), self.waiting_since) {
+            (false, _) => None,
+            (true, since) => Some(since.unwrap_or(now)),
+        };
+        let waited = |t: std::time::Instant| now.duration_since(t) >= ASK_AGAIN_AFTER;
+        let stuck = self.waiting_since.is_some_and(waited) && waited(self.asked_at);
+        if self.tokenless || !(stuck || self.following.is_none()) {
+            return;
+        }
+        // Withdrawn first, so that the new one is a join wherever it is heard.
+        drop(self.following.take());
+        match self.bus.declare_follower(topics::MAP).await {
+            Ok(token) => self.following = Some(token),
+            Err(error) => {
+                tracing::warn!(%error, "follower token not declared again: the whole map comes with the mapper's next periodic keyframe");
+                self.tokenless = true;
+            }
+        }
+        self.asked_at = std::time::Instant::now();
+        if stuck {
+            self.asked_again += 1;
+            tracing::debug!(
+                asked = self.asked_again,
+                "deltas wait for a version this follower lacks: asked the mapper for the whole map"
+            );
+        }
     }
 
     /// The next map version (a copy: the stream keeps its own to apply deltas to); `None` once the
     /// transport went away. It is the newest version the queued messages make (a subscriber that
     /// fell behind skips to it rather than copying each one). Cancel-safe: a version that changed
     /// is kept and returned, by this call or the next, and no message is lost when the call is
-    /// dropped.
+    /// dropped. Deltas that wait too long for their version make it ask for the whole map again
+    /// (checked as each message arrives).
     pub async fn recv(&mut self) -> Option<OccupancyGrid> {
         loop {
+            self.ask_again_if_stuck().await;
             let changed = tokio::select! {
                 k = self.keyframes.recv() => self.follower.keyframe(k?),
                 d = self.deltas.recv() => self.follower.delta(d?),
@@ -408,7 +473,10 @@ impl MapStream {
 
     /// The follower's counters.
     pub fn stats(&self) -> FollowerStats {
-        self.follower.stats()
+        FollowerStats {
+            asked_again: self.asked_again,
+            ..self.follower.stats()
+        }
     }
 }
 
@@ -859,6 +927,76 @@ mod tests {
         assert_eq!((m.header.seq, &m.data), (3, &g.occupancy_row_major()));
         assert!(stream.try_recv().is_none(), "nothing newer queued");
         assert_eq!(stream.stats().deltas, 3);
+    }
+
+    /// A stream that lost a delta holds the ones after it and, once they have waited
+    /// `ASK_AGAIN_AFTER`, declares its follower token anew: the mapper's side (here the test, as
+    /// the mapper does) sees a join and sends the whole map, and the stream is back on the newest
+    /// version without waiting for the periodic keyframe.
+    #[tokio::test(flavor = "current_thread")]
+    async fn a_stream_that_lost_a_delta_asks_again_for_the_whole_map() {
+        use std::time::{Duration, Instant};
+        let hub = vantage_bus::MemoryHub::new();
+        let mapper = Bus::in_memory("tb3", "mapper", &hub).expect("bus");
+        let mut joins = mapper.watch_followers(topics::MAP).await.expect("watch");
+        let keys = mapper.publisher(topics::MAP).await.expect("publisher");
+        let deltas = mapper
+            .publisher(topics::MAP_DELTA)
+            .await
+            .expect("publisher");
+        let bus = Bus::in_memory("tb3", "frontier", &hub).expect("bus");
+        let mut stream = MapStream::subscribe(&bus).await.expect("subscribe");
+        let came = joins.try_recv().expect("the stream's join");
+        assert_eq!((came.name.as_str(), came.alive), ("frontier", true));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut g = grid();
+        let mut sender = DeltaSender::new(&g, "tb3", 0, 0.0);
+        keys.publish(sender.keyframe()).expect("publish");
+        let mut next_delta = |seq: u64| {
+            let rect = scribble(&mut g, &mut rng);
+            sender.delta(&g, rect, seq, seq as f64).expect("delta")
+        };
+        deltas.publish(&next_delta(1)).expect("publish");
+        let m = stream.recv().await.expect("bus open");
+        assert_eq!(m.header.seq, 1);
+        // Long after the join: the wait is counted from the first delta that cannot apply.
+        tokio::time::sleep(ASK_AGAIN_AFTER + Duration::from_millis(100)).await;
+        let _lost = next_delta(2);
+        // Deltas every 100 ms, none of which applies, until the stream asks again.
+        let started = Instant::now();
+        let mut seq = 3;
+        let asked_after = loop {
+            deltas.publish(&next_delta(seq)).expect("publish");
+            seq += 1;
+            let got = tokio::time::timeout(Duration::from_millis(100), stream.recv()).await;
+            assert!(got.is_err(), "a version without its base: {got:?}");
+            if let Some(c) = joins.try_recv() {
+                assert_eq!(
+                    (c.name.as_str(), c.alive),
+                    ("frontier", false),
+                    "withdrawn first"
+                );
+                let c = joins.try_recv().expect("declared again");
+                assert_eq!((c.name.as_str(), c.alive), ("frontier", true));
+                break started.elapsed();
+            }
+            assert!(
+                started.elapsed() < Duration::from_secs(5),
+                "the stream never asked again"
+            );
+        };
+        assert!(
+            asked_after >= ASK_AGAIN_AFTER,
+            "asked after {asked_after:?}"
+        );
+        assert_eq!(stream.stats().asked_again, 1);
+        // The mapper answers with the whole map: the stream has the newest version.
+        keys.publish(sender.keyframe()).expect("publish");
+        let m = tokio::time::timeout(Duration::from_secs(2), stream.recv())
+            .await
+            .expect("the whole map")
+            .expect("bus open");
+        assert_eq!((m.header.seq, &m.data), (seq - 1, &g.occupancy_row_major()));
     }
 
     #[test]
