@@ -212,8 +212,13 @@ pub struct FollowerStats {
 
 /// How long a [`MapStream`] holds deltas it cannot apply (the version they apply to never came: a
 /// delta or keyframe before them was lost) before it asks the mapper again for the whole map, by
-/// declaring its follower token anew; the mapper answers at most one join a second.
+/// declaring its follower token anew; the mapper answers at most one join a second. A stream that
+/// stays stuck asks again after twice as long each time, up to [`ASK_AGAIN_MAX`] (a congested
+/// link is not given a whole map a second), and from [`ASK_AGAIN_AFTER`] again once its map moves.
 pub const ASK_AGAIN_AFTER: std::time::Duration = std::time::Duration::from_millis(500);
+
+/// The longest a stuck [`MapStream`] waits between two asks ([`ASK_AGAIN_AFTER`]).
+pub const ASK_AGAIN_MAX: std::time::Duration = std::time::Duration::from_secs(4);
 
 /// Rebuilds every map version from keyframes and deltas (module docs).
 #[derive(Debug, Default)]
@@ -355,13 +360,16 @@ pub struct MapStream {
     tokenless: bool,
     /// When the token was last declared (the stream last asked for the whole map).
     asked_at: std::time::Instant,
-    /// Since when deltas wait for a version this stream lacks.
+    /// Since when deltas wait for a version this stream lacks, with no new version made since.
     waiting_since: Option<std::time::Instant>,
+    /// How long after the last ask the next may come (doubles while stuck).
+    ask_gap: std::time::Duration,
     asked_again: u64,
 }
 
 impl MapStream {
-    /// Subscribes to both topics of `bus`, then declares the node a follower of `map`
+    /// Subscribes to both topics of `bus`, then declares the node a follower of `map` (one stream
+    /// per node: two of one node share the token's key, and one's ask would not be a join)
     /// ([`Bus::declare_follower`]): the mapper sends it the whole map within
     /// the mapper's `JOIN_KEYFRAME_DELAY` (0.1 s) instead of at its next periodic keyframe (up to
     /// `mapper.full_map_every` scans). While deltas wait for a version it lacks, it declares the
@@ -387,22 +395,35 @@ impl MapStream {
             following,
             asked_at: std::time::Instant::now(),
             waiting_since: None,
+            ask_gap: ASK_AGAIN_AFTER,
             asked_again: 0,
         })
     }
 
+    /// The map made a new version: whatever waited before is not a gap of this version, and the
+    /// next gap is asked for after [`ASK_AGAIN_AFTER`] again. (A delta that can never apply —
+    /// one of another mapper, of an old grid — stays in the bounded buffer without making the
+    /// stream ask while its map moves on.)
+    fn moved_on(&mut self) {
+        self.waiting_since = None;
+        self.ask_gap = ASK_AGAIN_AFTER;
+    }
+
     /// Asks the mapper again for the whole map (the follower token withdrawn, then declared anew:
-    /// a join) when deltas have waited [`ASK_AGAIN_AFTER`] for a version this stream lacks, and as
-    /// long since the last ask; declares the token again, too, where a cancelled call left it
-    /// withdrawn.
+    /// a join) when deltas have waited [`ASK_AGAIN_AFTER`] for a version this stream lacks with no
+    /// new version made meanwhile, and the gap since the last ask has passed (it doubles while
+    /// stuck, up to [`ASK_AGAIN_MAX`]); declares the token again, too, where a cancelled call left
+    /// it withdrawn.
     async fn ask_again_if_stuck(&mut self) {
         let now = std::time::Instant::now();
         self.waiting_since = match (self.follower.waiting(), self.waiting_since) {
             (false, _) => None,
             (true, since) => Some(since.unwrap_or(now)),
         };
-        let waited = |t: std::time::Instant| now.duration_since(t) >= ASK_AGAIN_AFTER;
-        let stuck = self.waiting_since.is_some_and(waited) && waited(self.asked_at);
+        let stuck = self
+            .waiting_since
+            .is_some_and(|t| now.duration_since(t) >= ASK_AGAIN_AFTER)
+            && now.duration_since(self.asked_at) >= self.ask_gap;
         if self.tokenless || !(stuck || self.following.is_none()) {
             return;
         }
@@ -418,6 +439,7 @@ impl MapStream {
         self.asked_at = std::time::Instant::now();
         if stuck {
             self.asked_again += 1;
+            self.ask_gap = (self.ask_gap * 2).min(ASK_AGAIN_MAX);
             tracing::debug!(
                 asked = self.asked_again,
                 "deltas wait for a version this follower lacks: asked the mapper for the whole map"
@@ -439,6 +461,7 @@ impl MapStream {
                 d = self.deltas.recv() => self.follower.delta(d?),
             };
             if changed {
+                self.moved_on();
                 self.drain_queued();
                 return self.follower.map().cloned();
             }
@@ -467,6 +490,9 @@ impl MapStream {
             } else {
                 break;
             }
+        }
+        if changed {
+            self.moved_on();
         }
         changed
     }
@@ -997,6 +1023,85 @@ mod tests {
             .expect("the whole map")
             .expect("bus open");
         assert_eq!((m.header.seq, &m.data), (seq - 1, &g.occupancy_row_major()));
+    }
+
+    /// A delta that can never apply (here one of another grid) waits in the buffer, but while the
+    /// map moves on by the mapper's deltas the stream does not ask for the whole map: it asks only
+    /// when no version comes. And a stream that stays stuck asks less and less often.
+    #[tokio::test(flavor = "current_thread")]
+    async fn a_stray_delta_does_not_make_a_moving_stream_ask_and_a_stuck_one_backs_off() {
+        use std::time::{Duration, Instant};
+        let hub = vantage_bus::MemoryHub::new();
+        let mapper = Bus::in_memory("tb3", "mapper", &hub).expect("bus");
+        let mut joins = mapper.watch_followers(topics::MAP).await.expect("watch");
+        let keys = mapper.publisher(topics::MAP).await.expect("publisher");
+        let deltas = mapper
+            .publisher(topics::MAP_DELTA)
+            .await
+            .expect("publisher");
+        let bus = Bus::in_memory("tb3", "frontier", &hub).expect("bus");
+        let mut stream = MapStream::subscribe(&bus).await.expect("subscribe");
+        while joins.try_recv().is_some() {}
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        let mut g = grid();
+        let mut sender = DeltaSender::new(&g, "tb3", 0, 0.0);
+        keys.publish(sender.keyframe()).expect("publish");
+        // A delta of another grid, far ahead: it never follows this map and is never passed.
+        let other = CoreGrid::new(8, 8, 0.2, Point2::origin(), Cell::Unknown);
+        let mut stray = DeltaSender::new(&other, "tb3", 0, 0.0)
+            .delta(&other, CellRect::whole(8, 8), 1_000_000, 1e6)
+            .expect("delta");
+        stray.base_seq = 999_999;
+        deltas.publish(&stray).expect("publish");
+        let mut seq = 1;
+        let started = Instant::now();
+        while started.elapsed() < Duration::from_millis(1500) {
+            let rect = scribble(&mut g, &mut rng);
+            deltas
+                .publish(&sender.delta(&g, rect, seq, seq as f64).expect("delta"))
+                .expect("publish");
+            seq += 1;
+            let m = tokio::time::timeout(Duration::from_secs(2), stream.recv())
+                .await
+                .expect("a version")
+                .expect("bus open");
+            assert_eq!(m.header.seq, seq - 1);
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        assert!(stream.follower.waiting(), "the stray delta waits");
+        assert_eq!(
+            stream.stats().asked_again,
+            0,
+            "asked while the map moved on"
+        );
+        assert!(joins.try_recv().is_none(), "a join while the map moved on");
+        // Now a lost delta and no keyframe: asks at ≥ 0.5 s, then ≥ 1 s after it.
+        let rect = scribble(&mut g, &mut rng);
+        let _lost = sender.delta(&g, rect, seq, seq as f64).expect("delta");
+        seq += 1;
+        let mut asks = Vec::new();
+        let stuck = Instant::now();
+        while asks.len() < 2 {
+            let rect = scribble(&mut g, &mut rng);
+            deltas
+                .publish(&sender.delta(&g, rect, seq, seq as f64).expect("delta"))
+                .expect("publish");
+            seq += 1;
+            let got = tokio::time::timeout(Duration::from_millis(100), stream.recv()).await;
+            assert!(got.is_err(), "a version without its base");
+            while let Some(c) = joins.try_recv() {
+                if c.alive {
+                    asks.push(stuck.elapsed());
+                }
+            }
+            assert!(stuck.elapsed() < Duration::from_secs(10), "asks: {asks:?}");
+        }
+        assert!(asks[0] >= ASK_AGAIN_AFTER, "{asks:?}");
+        assert!(
+            asks[1] - asks[0] >= 2 * ASK_AGAIN_AFTER,
+            "no back-off: {asks:?}"
+        );
+        assert_eq!(stream.stats().asked_again, 2);
     }
 
     #[test]
