@@ -955,6 +955,27 @@ mod tests {
         assert_eq!(stream.stats().deltas, 3);
     }
 
+    /// The mapper's side of a memory bus (its watch of followers, its keyframe and delta
+    /// publishers) and a stream of node `frontier` that joined it.
+    async fn mapper_side_and_stream() -> (
+        vantage_bus::AliveWatch,
+        vantage_bus::Publisher<OccupancyGrid>,
+        vantage_bus::Publisher<OccupancyGridDelta>,
+        MapStream,
+    ) {
+        let hub = vantage_bus::MemoryHub::new();
+        let mapper = Bus::in_memory("tb3", "mapper", &hub).expect("bus");
+        let joins = mapper.watch_followers(topics::MAP).await.expect("watch");
+        let keys = mapper.publisher(topics::MAP).await.expect("publisher");
+        let deltas = mapper
+            .publisher(topics::MAP_DELTA)
+            .await
+            .expect("publisher");
+        let bus = Bus::in_memory("tb3", "frontier", &hub).expect("bus");
+        let stream = MapStream::subscribe(&bus).await.expect("subscribe");
+        (joins, keys, deltas, stream)
+    }
+
     /// A stream that lost a delta holds the ones after it and, once they have waited
     /// `ASK_AGAIN_AFTER`, declares its follower token anew: the mapper's side (here the test, as
     /// the mapper does) sees a join and sends the whole map, and the stream is back on the newest
@@ -962,16 +983,7 @@ mod tests {
     #[tokio::test(flavor = "current_thread")]
     async fn a_stream_that_lost_a_delta_asks_again_for_the_whole_map() {
         use std::time::{Duration, Instant};
-        let hub = vantage_bus::MemoryHub::new();
-        let mapper = Bus::in_memory("tb3", "mapper", &hub).expect("bus");
-        let mut joins = mapper.watch_followers(topics::MAP).await.expect("watch");
-        let keys = mapper.publisher(topics::MAP).await.expect("publisher");
-        let deltas = mapper
-            .publisher(topics::MAP_DELTA)
-            .await
-            .expect("publisher");
-        let bus = Bus::in_memory("tb3", "frontier", &hub).expect("bus");
-        let mut stream = MapStream::subscribe(&bus).await.expect("subscribe");
+        let (mut joins, keys, deltas, mut stream) = mapper_side_and_stream().await;
         let came = joins.try_recv().expect("the stream's join");
         assert_eq!((came.name.as_str(), came.alive), ("frontier", true));
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
@@ -1031,16 +1043,7 @@ mod tests {
     #[tokio::test(flavor = "current_thread")]
     async fn a_stray_delta_does_not_make_a_moving_stream_ask_and_a_stuck_one_backs_off() {
         use std::time::{Duration, Instant};
-        let hub = vantage_bus::MemoryHub::new();
-        let mapper = Bus::in_memory("tb3", "mapper", &hub).expect("bus");
-        let mut joins = mapper.watch_followers(topics::MAP).await.expect("watch");
-        let keys = mapper.publisher(topics::MAP).await.expect("publisher");
-        let deltas = mapper
-            .publisher(topics::MAP_DELTA)
-            .await
-            .expect("publisher");
-        let bus = Bus::in_memory("tb3", "frontier", &hub).expect("bus");
-        let mut stream = MapStream::subscribe(&bus).await.expect("subscribe");
+        let (mut joins, keys, deltas, mut stream) = mapper_side_and_stream().await;
         while joins.try_recv().is_some() {}
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
         let mut g = grid();
