@@ -643,9 +643,9 @@ impl Bus {
     }
 
     /// What a port on `topic` is. A sender-keyed topic over Zenoh or in memory has one key per
-    /// sender: a publisher's is `vantage/<robot>/<topic>/<sender>` (`sender` must be given), a
-    /// subscriber's takes every sender (`…/<topic>/*`). Over iceoryx2 (one host, no access
-    /// control between hosts) every sender shares the topic's key.
+    /// sender: a publisher's is `vantage/<robot>/<topic>/<sender>` (`sender` must be given, and a
+    /// key chunk, on every transport), a subscriber's takes every sender (`…/<topic>/*`). Over
+    /// iceoryx2 (one host, no access control between hosts) every sender shares the topic's key.
     fn port_info<T: WireMessage, R: Carrier<T>>(
         &self,
         topic: Topic<T, R>,
@@ -654,17 +654,26 @@ impl Bus {
     ) -> Result<PortInfo, BusError> {
         let transport = self.transport_of(topic);
         let robot = self.robot_id();
-        let key = match (topic.sender_fn(), transport, direction, sender) {
-            (None, ..) | (Some(_), TransportKind::Iceoryx2, ..) => topic.key(robot),
-            (Some(_), _, Direction::Subscribe, _) => topic.every_sender_key(robot),
-            (Some(_), _, Direction::Publish, Some(s)) => topic
-                .sender_key(robot, s)
-                .map_err(|e| BusError::Runtime(format!("topic `{}`: {e}", topic.name())))?,
-            (Some(_), _, Direction::Publish, None) => {
-                return Err(BusError::Runtime(format!(
-                    "topic `{}` is keyed by its sender: publish it with Bus::publisher_as",
-                    topic.name()
-                )))
+        let one_key = transport == TransportKind::Iceoryx2;
+        let key = match (topic.sender_fn(), direction) {
+            (None, _) => topic.key(robot),
+            (Some(_), Direction::Subscribe) if one_key => topic.key(robot),
+            (Some(_), Direction::Subscribe) => topic.every_sender_key(robot),
+            (Some(_), Direction::Publish) => {
+                let sender = sender.ok_or_else(|| {
+                    BusError::Runtime(format!(
+                        "topic `{}` is keyed by its sender: publish it with Bus::publisher_as",
+                        topic.name()
+                    ))
+                })?;
+                let key = topic
+                    .sender_key(robot, sender)
+                    .map_err(|e| BusError::Runtime(format!("topic `{}`: {e}", topic.name())))?;
+                if one_key {
+                    topic.key(robot)
+                } else {
+                    key
+                }
             }
         };
         Ok(PortInfo {
@@ -704,12 +713,6 @@ impl Bus {
         &self,
         topic: Topic<T, R>,
     ) -> Result<Publisher<T>, BusError> {
-        if topic.sender_fn().is_some() {
-            return Err(BusError::Runtime(format!(
-                "topic `{}` is keyed by its sender: publish it with Bus::publisher_as",
-                topic.name()
-            )));
-        }
         self.open_publisher(topic, None).await
     }
 
@@ -727,10 +730,6 @@ impl Bus {
                 topic.name()
             )));
         }
-        // The sender is checked on every transport (iceoryx2's key does not hold it).
-        topic
-            .sender_key(self.robot_id(), sender)
-            .map_err(|e| BusError::Runtime(format!("topic `{}`: {e}", topic.name())))?;
         self.open_publisher(topic, Some(sender)).await
     }
 

@@ -143,6 +143,14 @@ impl MemoryHub {
     }
 }
 
+/// Takes the entries of `v` that `gone` picks out of it, for the caller to drop once the hub's
+/// lock is released (a callback dropped under it could not use the hub).
+fn take_where<T>(v: &mut Vec<T>, gone: impl Fn(&T) -> bool) -> Vec<T> {
+    let (taken, kept) = std::mem::take(v).into_iter().partition(gone);
+    *v = kept;
+    taken
+}
+
 /// Removes its callback from the hub when dropped.
 pub(crate) struct MemorySubscription {
     hub: MemoryHub,
@@ -153,18 +161,9 @@ pub(crate) struct MemorySubscription {
 impl Drop for MemorySubscription {
     /// The callback is dropped after the hub's lock is released.
     fn drop(&mut self) {
-        let _removed: Vec<_> = {
-            let mut inner = self.hub.lock();
-            match inner.subscribers.get_mut(&self.key) {
-                Some(v) => {
-                    let (gone, kept) = std::mem::take(v)
-                        .into_iter()
-                        .partition(|(id, _)| *id == self.id);
-                    *v = kept;
-                    gone
-                }
-                None => Vec::new(),
-            }
+        let _removed = match self.hub.lock().subscribers.get_mut(&self.key) {
+            Some(v) => take_where(v, |(id, _)| *id == self.id),
+            None => Vec::new(),
         };
     }
 }
@@ -211,13 +210,8 @@ pub(crate) struct MemoryAliveWatch {
 impl Drop for MemoryAliveWatch {
     /// The watcher's callback is dropped after the hub's lock is released.
     fn drop(&mut self) {
-        let _removed: Vec<_> = {
-            let mut inner = self.hub.lock();
-            let (gone, kept) = std::mem::take(&mut inner.alive_watchers)
-                .into_iter()
-                .partition(|(id, _, _)| *id == self.id);
-            inner.alive_watchers = kept;
-            gone
-        };
+        let _removed = take_where(&mut self.hub.lock().alive_watchers, |(id, _, _)| {
+            *id == self.id
+        });
     }
 }

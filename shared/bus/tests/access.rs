@@ -35,17 +35,27 @@ async fn heard_within_15_s(
     sub: &mut Subscriber<NextBestView>,
     bytes: &[u8],
 ) -> bool {
+    put_until_heard(session, "vantage/tb3/next_best_view", sub, bytes)
+        .await
+        .is_some()
+}
+
+/// Puts `bytes` on `key` every 200 ms until `sub` hears a message: that message, if one came
+/// within 15 s.
+async fn put_until_heard<T: vantage_msgs::WireMessage>(
+    session: &zenoh::Session,
+    key: &str,
+    sub: &mut Subscriber<T>,
+    bytes: &[u8],
+) -> Option<T> {
     let until = Instant::now() + Duration::from_secs(15);
     while Instant::now() < until {
-        session
-            .put("vantage/tb3/next_best_view", bytes.to_vec())
-            .await
-            .expect("put");
-        if sub.recv_timeout(Duration::from_millis(200)).await.is_some() {
-            return true;
+        session.put(key, bytes.to_vec()).await.expect("put");
+        if let Some(m) = sub.recv_timeout(Duration::from_millis(200)).await {
+            return Some(m);
         }
     }
-    false
+    None
 }
 
 /// The robot's bus on mutual TLS with an access policy that lets the peer named `laptop` put
@@ -217,15 +227,13 @@ async fn the_laptop_cannot_beat_for_a_robot_service() {
     let (robot, laptop) = robot_and_laptop(&dir, &[sampler_key]).await;
     let mut health = robot.subscriber(topics::HEALTH).await.expect("sub");
     // The laptop's own service's heartbeat passes (the control).
-    let until = Instant::now() + Duration::from_secs(15);
-    let mut heard = None;
-    while heard.is_none() && Instant::now() < until {
-        laptop
-            .put(sampler_key, heartbeat_bytes("sampler", 1))
-            .await
-            .expect("put");
-        heard = health.recv_timeout(Duration::from_millis(200)).await;
-    }
+    let heard = put_until_heard(
+        &laptop,
+        sampler_key,
+        &mut health,
+        &heartbeat_bytes("sampler", 1),
+    )
+    .await;
     assert_eq!(
         heard.map(|h| h.service).as_deref(),
         Some("sampler"),

@@ -30,6 +30,33 @@ async fn publish_until_received<T: WireMessage>(
     }
 }
 
+/// Publishes `msg`'s bytes through `raw` every 20 ms until `sub` receives a message that `is_it`
+/// (a raw publisher is a second port on the topic: on iceoryx2 it connects on its first sends).
+async fn raw_until_received<T: WireMessage>(
+    raw: &vantage_bus::RawPublisher,
+    sub: &mut Subscriber<T>,
+    msg: &T,
+    is_it: impl Fn(&T) -> bool,
+) {
+    let bytes = vantage_msgs::encode(msg);
+    let start = Instant::now();
+    loop {
+        raw.publish_bytes(&bytes).expect("raw publish");
+        if sub
+            .recv_timeout(Duration::from_millis(20))
+            .await
+            .is_some_and(|m| is_it(&m))
+        {
+            return;
+        }
+        assert!(
+            start.elapsed() < WAIT,
+            "the raw publisher never reached the subscriber on {}",
+            sub.info().key
+        );
+    }
+}
+
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
         .expect("bind")
@@ -121,23 +148,8 @@ async fn suite(tx: &Bus, rx: &Bus) {
     publish_until_received(&cmd_pub, &mut cmd_sub, &fx::twist("tb3", 0)).await;
     // The raw publisher is a second port on the topic: wait until its messages arrive too (on
     // iceoryx2 it connects to the subscriber on its first sends), so the garbage below is not lost.
-    let warm_up = vantage_msgs::encode(&fx::twist("tb3", 1));
-    let start = Instant::now();
-    loop {
-        raw.publish_bytes(&warm_up).expect("raw publish");
-        if cmd_sub
-            .recv_timeout(Duration::from_millis(20))
-            .await
-            .map(|t| t.header.seq)
-            == Some(1)
-        {
-            break;
-        }
-        assert!(
-            start.elapsed() < WAIT,
-            "raw publisher never reached the subscriber"
-        );
-    }
+    let warm_up = fx::twist("tb3", 1);
+    raw_until_received(&raw, &mut cmd_sub, &warm_up, |t| t.header.seq == 1).await;
     while cmd_sub.try_recv().is_some() {}
     let good = fx::twist("tb3", 99);
     let mut wrong_version = vantage_msgs::encode(&good);
@@ -241,22 +253,8 @@ async fn sender_keyed_suite(tx: &Bus, rx: &Bus) {
         .raw_publisher(topics::HEALTH)
         .await
         .expect("raw publisher");
-    let own = vantage_msgs::encode(&heartbeat_of(vantage_bus::RAW_SENDER, 3));
-    let start = Instant::now();
-    loop {
-        raw.publish_bytes(&own).expect("raw publish");
-        if health
-            .recv_timeout(Duration::from_millis(20))
-            .await
-            .is_some_and(|h| h.header.seq == 3)
-        {
-            break;
-        }
-        assert!(
-            start.elapsed() < WAIT,
-            "the raw publisher never reached the subscriber"
-        );
-    }
+    let own = heartbeat_of(vantage_bus::RAW_SENDER, 3);
+    raw_until_received(&raw, &mut health, &own, |h| h.header.seq == 3).await;
     while health.try_recv().is_some() {}
     let before = health.stats().decode_errors;
     raw.publish_bytes(&vantage_msgs::encode(&heartbeat_of("mapper", 4)))
