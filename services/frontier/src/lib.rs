@@ -1,6 +1,8 @@
 //! The frontier planner: on a global `plan_request` it waits for a map and an odometry at least as
 //! new as the request, finds the frontier nearest by path through known free space and a
-//! collision-free path to it (the core's `plan_drive`), and publishes it on `global_path`. An empty
+//! collision-free path to it (the core's `GlobalPlanner`: `plan_drive` with what it derived from
+//! the map kept between requests, brought up to date where the map changed), and publishes it on
+//! `global_path`. An empty
 //! path means no reachable frontier is left: exploration is complete. The path keeps the robot's
 //! body (the profile's radius plus margin, `[robot] profile`) in known free space.
 //!
@@ -15,9 +17,7 @@
 use serde::Deserialize;
 use vantage_bus::{Service, ServiceContext, ServiceError, ServicePorts, Settings};
 use vantage_core::footprint::{body_radius_vox, disc_sweep_clear, planning_radius_vox};
-use vantage_core::global::{
-    plan_drive_in_known, plan_drive_to_in_known, GlobalParams, HOME_SLACK_CELLS,
-};
+use vantage_core::global::{plan_drive_to_in_known, GlobalParams, GlobalPlanner, HOME_SLACK_CELLS};
 use vantage_core::motion::RobotProfile;
 use vantage_core::sim::SegmentCheck;
 use vantage_core::{GridPose, OccupancyGrid};
@@ -40,17 +40,19 @@ pub struct Frontier {
 }
 
 /// Path poses (map frame) to a frontier for a robot of `profile` at `pose` on `map` (the core's
-/// [`plan_drive_in_known`]: `plan_drive` on the configuration space of the robot's body, on the
-/// known part of the map, and
-/// [`vantage_core::global::GlobalPath::legs`]), or `None` when none is left.
+/// [`GlobalPlanner`]: `plan_drive` on the configuration space of the robot's body, on the known
+/// part of the map, what it derived from the map kept from `planner`'s last plan and brought up
+/// to date where the map changed; and [`vantage_core::global::GlobalPath::legs`]), or `None` when
+/// none is left.
 pub fn frontier_path(
+    planner: &mut GlobalPlanner,
     map: &OccupancyGrid,
     pose: &GridPose,
     params: &GlobalParams,
     profile: &RobotProfile,
 ) -> Option<Vec<nalgebra::Isometry2<f64>>> {
     let radius = planning_radius_vox(profile, map.resolution_m());
-    let path = plan_drive_in_known(map, radius, pose, params, SegmentCheck::ExactTraversal)?;
+    let path = planner.plan(map, radius, pose, params, SegmentCheck::ExactTraversal)?;
     Some(
         path.legs()
             .iter()
@@ -159,6 +161,7 @@ impl Service for Frontier {
         let path_pub = bus.publisher(topics::GLOBAL_PATH).await?;
         let mut inputs = FreshInputs::default();
         let mut answered: Option<u64> = None;
+        let mut planner = GlobalPlanner::new();
         loop {
             tokio::select! {
                 r = requests.recv() => match r {
@@ -196,7 +199,7 @@ impl Service for Frontier {
                 }
                 _ => (
                     PathKind::GlobalFrontier,
-                    self.frontier_answer(&grid, &pose, &req),
+                    self.frontier_answer(&mut planner, &grid, &pose, &req),
                 ),
             };
             path_pub.publish_or_count(&Path {
@@ -219,11 +222,15 @@ impl Frontier {
     /// The path to the nearest reachable frontier for `req` (empty: none left), logged.
     fn frontier_answer(
         &self,
+        planner: &mut GlobalPlanner,
         grid: &OccupancyGrid,
         pose: &GridPose,
         req: &vantage_msgs::PlanRequest,
     ) -> Vec<nalgebra::Isometry2<f64>> {
-        let poses = frontier_path(grid, pose, &self.params, &self.profile).unwrap_or_default();
+        let started = std::time::Instant::now();
+        let poses =
+            frontier_path(planner, grid, pose, &self.params, &self.profile).unwrap_or_default();
+        let plan_ms = started.elapsed().as_secs_f64() * 1e3;
         if poses.is_empty() {
             let left = frontiers_left(grid, pose, &self.params);
             if left > 0 && self.profile.inflation_m() > 0.0 {
@@ -241,7 +248,13 @@ impl Frontier {
                 );
             }
         } else {
-            tracing::info!(plan = req.plan_seq, reason = ?req.reason, waypoints = poses.len(), "frontier path");
+            tracing::info!(
+                plan = req.plan_seq,
+                reason = ?req.reason,
+                waypoints = poses.len(),
+                plan_ms = format!("{plan_ms:.1}"),
+                "frontier path"
+            );
         }
         poses
     }
@@ -276,7 +289,14 @@ mod tests {
         let g = corridor();
         let pose = GridPose::new(Point2::new(3.0, 10.0), 0.0);
         let burger = RobotProfile::turtlebot3_burger();
-        let poses = frontier_path(&g, &pose, &GlobalParams::default(), &burger).expect("fits");
+        let poses = frontier_path(
+            &mut GlobalPlanner::new(),
+            &g,
+            &pose,
+            &GlobalParams::default(),
+            &burger,
+        )
+        .expect("fits");
         for p in &poses {
             let c = g.grid_pose_from_map(p);
             assert!((c.position.y - 10.0).abs() < 1e-6, "off the middle: {c:?}");
@@ -285,15 +305,28 @@ mod tests {
         // Two cells short of the unknown: the nearest cell whose disc stays in known space.
         assert!((end.position.x - 28.0).abs() < 1e-6, "{end:?}");
         let waffle = RobotProfile::turtlebot3_waffle();
-        assert!(frontier_path(&g, &pose, &GlobalParams::default(), &waffle).is_none());
+        assert!(frontier_path(
+            &mut GlobalPlanner::new(),
+            &g,
+            &pose,
+            &GlobalParams::default(),
+            &waffle
+        )
+        .is_none());
     }
 
     #[test]
     fn the_path_leads_through_free_space_to_the_frontier_facing_it() {
         let g = corridor();
         let pose = GridPose::new(Point2::new(3.0, 10.0), std::f64::consts::PI);
-        let poses = frontier_path(&g, &pose, &GlobalParams::default(), &RobotProfile::paper())
-            .expect("a frontier");
+        let poses = frontier_path(
+            &mut GlobalPlanner::new(),
+            &g,
+            &pose,
+            &GlobalParams::default(),
+            &RobotProfile::paper(),
+        )
+        .expect("a frontier");
         let last = poses.last().expect("a pose");
         let end = g.grid_pose_from_map(last);
         // It ends on the last free cells before the unknown, facing east (+x) towards it.
@@ -392,8 +425,13 @@ mod tests {
             }
         }
         let pose = GridPose::new(Point2::new(3.0, 10.0), 0.0);
-        assert!(
-            frontier_path(&g, &pose, &GlobalParams::default(), &RobotProfile::paper()).is_none()
-        );
+        assert!(frontier_path(
+            &mut GlobalPlanner::new(),
+            &g,
+            &pose,
+            &GlobalParams::default(),
+            &RobotProfile::paper()
+        )
+        .is_none());
     }
 }

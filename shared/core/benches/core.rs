@@ -177,14 +177,39 @@ fn building(n: usize, known: usize) -> (OccupancyGrid, nalgebra::Point2<f64>) {
     (g, nalgebra::Point2::new(mid + 0.3, mid - 0.2))
 }
 
+/// `map` (a [`building`] of `n`² cells, `known`² of them known) with a scan's worth of new cells:
+/// a strip of 140 × 70 cells (7 m × 3.5 m, an LDS-01's reach) beside the known part's edge, half
+/// of it free, the rest the building's wall and the unknown.
+fn with_a_scan(map: &OccupancyGrid, n: usize, known: usize) -> OccupancyGrid {
+    let mut g = map.clone();
+    let lo = (n - known) / 2;
+    let x0 = n / 2 - 70;
+    for x in x0..x0 + 140 {
+        for y in lo - 70..lo {
+            let c = if y == lo - 35 {
+                Cell::Occupied
+            } else if y > lo - 35 {
+                Cell::Free
+            } else {
+                continue;
+            };
+            g.set(x, y, c);
+        }
+    }
+    g
+}
+
 /// A global plan (the frontier nearest by path and the way there) for a TurtleBot3 Burger on
 /// building maps of 1000², 4000² and 10000² cells at 0.05 m (50 m to 500 m a side) of which a
 /// 30 m × 30 m part is explored; and on a 4000² map explored but for a band, where the known part
-/// is the map. On the known part ([`plan_drive_in_known`]) and, where it fits in a bench run, on
-/// the whole map (configuration space of the map + [`plan_drive`], what a global plan cost before).
+/// is the map. On the known part afresh ([`plan_drive_in_known`]); by a [`GlobalPlanner`] that
+/// planned on the map before a scan changed it (each iteration adds or takes away the scan of
+/// [`with_a_scan`]: what the frontier service and the lab's drive pay); and, where it fits in a
+/// bench run, on the whole map (configuration space of the map + [`plan_drive`], what a global
+/// plan cost before).
 fn global_plan(c: &mut Criterion) {
     use vantage_core::footprint::{free_space, planning_radius_vox};
-    use vantage_core::global::{plan_drive, plan_drive_in_known, GlobalParams};
+    use vantage_core::global::{plan_drive, plan_drive_in_known, GlobalParams, GlobalPlanner};
     use vantage_core::GridPose;
     let burger = RobotProfile::turtlebot3_burger();
     let r = planning_radius_vox(&burger, 0.05);
@@ -207,6 +232,27 @@ fn global_plan(c: &mut Criterion) {
         group.bench_function(format!("known_part/{name}"), |b| {
             b.iter(|| plan_drive_in_known(black_box(&map), r, &pose, &params, check))
         });
+        let maps = [map.clone(), with_a_scan(&map, n, known)];
+        let mut planner = GlobalPlanner::new();
+        for m in &maps {
+            assert_eq!(
+                planner.plan(m, r, &pose, &params, check),
+                plan_drive_in_known(m, r, &pose, &params, check),
+                "{name}: the kept plan is the plan"
+            );
+        }
+        let mut k = 0;
+        group.bench_function(format!("kept_after_a_scan/{name}"), |b| {
+            b.iter(|| {
+                k ^= 1;
+                planner.plan(black_box(&maps[k]), r, &pose, &params, check)
+            })
+        });
+        let stats = planner.stats();
+        assert!(
+            stats.rebuilds <= 2 && stats.reach_floods == 0,
+            "{name}: a scan is caught up with, not derived afresh: {stats:?}"
+        );
         if whole_too {
             group.bench_function(format!("whole_map/{name}"), |b| {
                 b.iter(|| {

@@ -9,7 +9,7 @@
 use crate::encoding::LocalMap;
 use crate::footprint::{body_radius_vox, free_space, local_free_space, planning_radius_vox};
 use crate::frontier::{is_local_minimum, ReachableFrom};
-use crate::global::{plan_drive_in_known, plan_teleport, GlobalParams};
+use crate::global::{plan_teleport, GlobalParams, GlobalPlanner};
 use crate::grid::{Cell, GridPose, OccupancyGrid};
 use crate::motion::{MotionModel, RobotProfile};
 use crate::planner::{LocalPlan, LocalPlanner, PlanContext, RaycastGain};
@@ -439,6 +439,7 @@ pub fn run_episode(
         }],
         last_plan: None,
         last_global: Vec::new(),
+        global_planner: GlobalPlanner::new(),
     };
     let mut raycast = RaycastGain::default();
     let mut free_space_cache = FreeSpaceCache::default();
@@ -696,6 +697,8 @@ struct Runner {
     trajectory: Vec<TrajectoryPoint>,
     last_plan: Option<(GridPose, LocalPlan)>,
     last_global: Vec<GridPose>,
+    /// The drive's global planner, which keeps what it derived from the map between calls.
+    global_planner: GlobalPlanner,
 }
 
 impl Runner {
@@ -769,8 +772,9 @@ impl Runner {
                 });
             }
             GlobalMove::Drive => {
-                // On the known part of the map only: the cost of the explored area, not the map.
-                let Some(path) = plan_drive_in_known(
+                // On the known part of the map only, brought up to date where it changed since
+                // the last call: the cost of the change and of the search, not of the map.
+                let Some(path) = self.global_planner.plan(
                     &robot.observed,
                     planning_radius_vox(&config.robot, robot.observed.resolution_m()),
                     &robot.pose,

@@ -19,7 +19,7 @@ use nalgebra::{Point2, Vector2};
 use std::borrow::Cow;
 
 /// Below this (voxels) a distance counts as equal to the radius: touching, not overlapping.
-const TOUCH_TOLERANCE_VOX: f64 = 1e-9;
+pub(crate) const TOUCH_TOLERANCE_VOX: f64 = 1e-9;
 
 /// A swept disc wider than this (voxels) is refused outright (never clear): no robot profile comes
 /// near it, and the test's cost grows with the square of the radius.
@@ -46,9 +46,35 @@ pub(crate) fn square_gap(dx: i64, dy: i64) -> f64 {
 
 /// The disc's reach in cells for a grid of `nx` × `ny`: `ceil(radius_vox)`, never more than the
 /// grid's larger side plus one (past that every answer is the same).
-fn reach_cells(radius_vox: f64, nx: usize, ny: usize) -> i64 {
+pub(crate) fn reach_cells(radius_vox: f64, nx: usize, ny: usize) -> i64 {
     let cap = nx.max(ny) as f64 + 1.0;
     radius_vox.ceil().clamp(0.0, cap) as i64
+}
+
+/// [`grow`]'s test per row offset `dy` in `-reach..=reach`: "a set cell `k` columns away touches"
+/// holds for `k = 0 ..= k_max[dy]` (−1: for no `k`; the gap between the squares grows with `k`).
+fn touch_table(radius_vox: f64, reach: i64) -> Vec<i64> {
+    (-reach..=reach)
+        .map(|dy| {
+            (0..=reach)
+                .take_while(|&k| {
+                    k == 0 && dy == 0 || square_gap(k, dy) < radius_vox - TOUCH_TOLERANCE_VOX
+                })
+                .last()
+                .unwrap_or(-1)
+        })
+        .collect()
+}
+
+/// The cells one set cell sets when a mask is [`grow`]n by `radius_vox` (finite, > 0), as offsets
+/// `(dx, dy)` from it (itself included): what a [`crate::global::GlobalPlanner`] adds or takes
+/// away where one cell of the mask changes.
+pub(crate) fn grow_offsets(radius_vox: f64) -> Vec<(i64, i64)> {
+    let reach = radius_vox.ceil().max(0.0) as i64;
+    (-reach..=reach)
+        .zip(touch_table(radius_vox, reach))
+        .flat_map(|(dy, k)| (-k..=k).map(move |dx| (dx, dy)))
+        .collect()
 }
 
 /// `mask` grown by a disc of `radius_vox` (finite, > 0): a cell is set when some set cell's square
@@ -95,16 +121,7 @@ pub(crate) fn grow(
     // The test per row offset dy, "a set cell k columns away touches": the gap between the squares
     // grows with k, so it holds for k = 0 ..= k_max[dy] (−1: for no k). A table, not a square root
     // per read.
-    let k_max: Vec<i64> = (-reach..=reach)
-        .map(|dy| {
-            (0..far)
-                .take_while(|&k| {
-                    k == 0 && dy == 0 || square_gap(k, dy) < radius_vox - TOUCH_TOLERANCE_VOX
-                })
-                .last()
-                .unwrap_or(-1)
-        })
-        .collect();
+    let k_max = touch_table(radius_vox, reach);
     let mut out = vec![false; nx * ny];
     for x in 0..nx {
         let col = &along_x[x * ny..(x + 1) * ny];
@@ -226,7 +243,7 @@ pub fn local_free_space(
 
 /// Marks free the cell of `p` (grid coordinates) — every cell it touches when it lies on a cell
 /// boundary, so that any rounding of the position finds it free — if inside the grid.
-fn set_free_at(grid: &mut OccupancyGrid, p: Point2<f64>) {
+pub(crate) fn set_free_at(grid: &mut OccupancyGrid, p: Point2<f64>) {
     for (x, y) in cells_under_disc(grid, p, 0.0) {
         grid.set(x, y, Cell::Free);
     }
@@ -422,6 +439,25 @@ mod tests {
             }
         }
         g
+    }
+
+    #[test]
+    fn one_cells_grow_offsets_are_the_cells_it_grows_into() {
+        let n = 31;
+        let mut one = vec![false; n * n];
+        one[15 * n + 15] = true;
+        for radius in [0.3, 1.0, 1.5, 2.0, 2.5, 3.5, 3.9, 5.8, 7.0] {
+            let grown = grow(&one, n, n, radius, false);
+            let mut want: Vec<(i64, i64)> = (0..n * n)
+                .filter(|&i| grown[i])
+                .map(|i| ((i / n) as i64 - 15, (i % n) as i64 - 15))
+                .collect();
+            let mut got = grow_offsets(radius);
+            want.sort_unstable();
+            got.sort_unstable();
+            assert_eq!(got, want, "radius {radius}");
+            assert!(got.len() > 1, "radius {radius}: more than the cell itself");
+        }
     }
 
     #[test]

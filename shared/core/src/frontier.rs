@@ -187,7 +187,7 @@ pub fn frontier_clusters(
 }
 
 /// 8-connected clusters of `mask`, each with its cells sorted row-major.
-fn cluster_8(mask: &[bool], nx: usize, ny: usize) -> Vec<FrontierCluster> {
+pub(crate) fn cluster_8(mask: &[bool], nx: usize, ny: usize) -> Vec<FrontierCluster> {
     let mut seen = vec![false; nx * ny];
     let mut clusters = Vec::new();
     for s in 0..nx * ny {

@@ -11,13 +11,15 @@
 //! itself for a point robot). A robot with a body stops next to the frontier at the nearest cell its
 //! disc fits in, and a frontier behind a gap narrower than the robot is not reachable.
 
+mod incremental;
+
+pub use incremental::{GlobalPlanner, PlannerStats, LOCAL_CLUSTER_MAX, MAX_KEPT_RADIUS_VOX};
+
 use crate::frontier::{frontier_cells, frontier_cells_in_known, ReachableFrom};
 use crate::grid::{Cell, CellRect, GridPose, OccupancyGrid};
 use crate::sim::{is_safe, SegmentCheck};
 use nalgebra::{Point2, Vector2};
 use rand::{Rng, RngCore};
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 use std::f64::consts::TAU;
 
 /// Parameters of the global planner (metres, as in the original's config).
@@ -188,6 +190,17 @@ impl GlobalPath {
             .collect()
     }
 
+    /// The same path `offset` cells (whole numbers) further along the grid: a plan made on a
+    /// crop of the map, in the map's coordinates.
+    fn shifted(self, offset: Vector2<f64>) -> Self {
+        let (ox, oy) = (offset.x as usize, offset.y as usize);
+        Self {
+            waypoints: self.waypoints.into_iter().map(|p| p + offset).collect(),
+            final_yaw_rad: self.final_yaw_rad,
+            frontier_cell: (self.frontier_cell.0 + ox, self.frontier_cell.1 + oy),
+        }
+    }
+
     /// Path length (voxels).
     pub fn length_vox(&self) -> f64 {
         self.waypoints
@@ -231,19 +244,90 @@ pub fn plan_drive(
     for &(x, y) in &frontier {
         is_frontier[observed.index(x, y)] = true;
     }
+    let near = if has_body(radius_vox) {
+        Near::Mask(crate::footprint::grow(
+            &is_frontier,
+            nx,
+            ny,
+            radius_vox + 1.0,
+            false,
+        ))
+    } else {
+        Near::Point
+    };
+    let frontier = FrontierView {
+        is_frontier: &is_frontier,
+        near,
+    };
+    plan_drive_on(
+        observed,
+        free_space,
+        radius_vox,
+        pose,
+        &frontier,
+        &mut Search::default(),
+        check,
+    )
+}
+
+/// Whether a radius (voxels) makes a body for the goal test (a disc's goals, not a point's).
+fn has_body(radius_vox: f64) -> bool {
+    radius_vox.is_finite() && radius_vox > 0.0
+}
+
+/// The frontier a global plan heads for, as masks over the grid: the frontier cells (their
+/// clusters' minimum size applied; at least one) and the cells from which a disc's goal test may
+/// find one.
+pub(crate) struct FrontierView<'a> {
+    /// Frontier cells (grid layout as [`OccupancyGrid::index`]).
+    pub(crate) is_frontier: &'a [bool],
+    /// Which cells come within reach of a frontier cell.
+    pub(crate) near: Near<'a>,
+}
+
+/// The cells within `radius + 1` (square gap) of a frontier cell, where a disc's path may end.
+pub(crate) enum Near<'a> {
+    /// A point robot: its goals are the 4-neighbours of frontier cells.
+    Point,
+    /// A mask over the grid ([`crate::footprint::grow`] of the frontier).
+    Mask(Vec<bool>),
+    /// How many frontier cells reach each cell (0: none), kept up to date by a
+    /// [`GlobalPlanner`].
+    Counts(&'a [u16]),
+}
+
+/// [`plan_drive`]'s search once the frontier is known: Dijkstra from the robot's cell through the
+/// free cells of `free_space` to the first goal, the path shortened, the heading facing the
+/// frontier's centroid near its cell.
+pub(crate) fn plan_drive_on(
+    observed: &OccupancyGrid,
+    free_space: &OccupancyGrid,
+    radius_vox: f64,
+    pose: &GridPose,
+    frontier: &FrontierView<'_>,
+    search: &mut Search,
+    check: SegmentCheck,
+) -> Option<GlobalPath> {
+    let ny = observed.size_y();
     let (sx, sy) = pose.cell(observed);
     let start = observed.index(sx, sy);
-    let goal_test = GoalTest::new(observed, &is_frontier, radius_vox);
-    let (goal, parent) = dijkstra_to_goal(free_space, start, |i| goal_test.is_goal(i))?;
+    let goal_test = GoalTest::new(observed, frontier, radius_vox);
+    let goal = search.run(
+        free_space,
+        start,
+        |i| goal_test.candidate(i),
+        |i| goal_test.is_goal(i),
+    )?;
     let frontier_idx = goal_test.frontier_of(goal)?;
-    let cells = reconstruct(&parent, start, goal, ny);
+    let cells = reconstruct(search, start, goal, ny);
     let mut waypoints = vec![pose.position];
     waypoints.extend(shortcut(free_space, pose.position, &cells, check));
     let frontier_cell = (frontier_idx / ny, frontier_idx % ny);
     let last = *waypoints.last()?;
     let cell = Point2::new(frontier_cell.0 as f64, frontier_cell.1 as f64);
     // Relative to whole cells, so the same plan on a crop of the map faces the same way exactly.
-    let facing = (cell - last) + frontier_centroid_offset(&frontier, frontier_cell, 8.0);
+    let facing = (cell - last)
+        + frontier_centroid_offset(frontier.is_frontier, observed, frontier_cell, 8.0);
     let final_yaw_rad = if facing.norm() > 1e-9 {
         facing.y.atan2(facing.x).rem_euclid(TAU)
     } else {
@@ -312,62 +396,15 @@ struct KnownWindow {
 }
 
 impl KnownWindow {
-    /// The known cells' box with the robot's cell (and a goal's cell with its slack), grown by the
-    /// reach of a disc of `radius_vox` plus two cells, its origin rounded down to even indices.
-    /// `None` when the pose or the goal is not a finite position.
+    /// The known cells' box with the robot's cell (and a goal's cell with its slack) cut out of
+    /// `map` ([`known_rect`]). `None` when the pose or the goal is not a finite position.
     fn around(
         map: &OccupancyGrid,
         radius_vox: f64,
         pose: &GridPose,
         goal: Option<(&GridPose, i64)>,
     ) -> Option<Self> {
-        let (nx, ny) = (map.size_x(), map.size_y());
-        if nx == 0 || ny == 0 || !(pose.position.x.is_finite() && pose.position.y.is_finite()) {
-            return None;
-        }
-        let (rx, ry) = pose.cell(map);
-        let mut rect = map
-            .known_bounds()
-            .unwrap_or(CellRect {
-                x0: rx,
-                y0: ry,
-                w: 1,
-                h: 1,
-            })
-            .with_cell(rx, ry);
-        let cap = nx.max(ny);
-        if let Some((goal, slack)) = goal {
-            if !(goal.position.x.is_finite() && goal.position.y.is_finite()) {
-                return None;
-            }
-            let (gx, gy) = map.clamp_cell(goal.position.x, goal.position.y);
-            let slack = slack.clamp(0, cap as i64) as usize;
-            let around_goal = CellRect {
-                x0: gx,
-                y0: gy,
-                w: 1,
-                h: 1,
-            }
-            .grown(slack, nx, ny);
-            rect = rect.with_cell(around_goal.x0, around_goal.y0).with_cell(
-                around_goal.x0 + around_goal.w - 1,
-                around_goal.y0 + around_goal.h - 1,
-            );
-        }
-        let reach = if radius_vox.is_finite() && radius_vox > 0.0 {
-            (radius_vox + 1.0).ceil().min(cap as f64) as usize + 1
-        } else {
-            1
-        };
-        let mut rect = rect.grown(reach + 2, nx, ny);
-        // Even origin: round-half-to-even of a coordinate is then the same in both grids.
-        let (ex, ey) = (rect.x0 % 2, rect.y0 % 2);
-        rect = CellRect {
-            x0: rect.x0 - ex,
-            y0: rect.y0 - ey,
-            w: rect.w + ex,
-            h: rect.h + ey,
-        };
+        let rect = known_rect(map, radius_vox, pose, goal)?;
         Some(Self {
             grid: map.cropped(rect),
             offset: Vector2::new(rect.x0 as f64, rect.y0 as f64),
@@ -381,17 +418,68 @@ impl KnownWindow {
 
     /// A path planned in the cut-out, in the map's grid coordinates.
     fn path_back(&self, path: GlobalPath) -> GlobalPath {
-        let (ox, oy) = (self.offset.x as usize, self.offset.y as usize);
-        GlobalPath {
-            waypoints: path
-                .waypoints
-                .into_iter()
-                .map(|p| p + self.offset)
-                .collect(),
-            final_yaw_rad: path.final_yaw_rad,
-            frontier_cell: (path.frontier_cell.0 + ox, path.frontier_cell.1 + oy),
-        }
+        path.shifted(self.offset)
     }
+}
+
+/// The part of `map` a global plan for a disc of `radius_vox` needs: the known cells' box with
+/// the robot's cell (and a goal's cell with its slack), grown by the disc's reach plus two cells,
+/// its origin rounded down to even indices. `None` when the map is empty or the pose or the goal
+/// is not a finite position.
+fn known_rect(
+    map: &OccupancyGrid,
+    radius_vox: f64,
+    pose: &GridPose,
+    goal: Option<(&GridPose, i64)>,
+) -> Option<CellRect> {
+    let (nx, ny) = (map.size_x(), map.size_y());
+    if nx == 0 || ny == 0 || !(pose.position.x.is_finite() && pose.position.y.is_finite()) {
+        return None;
+    }
+    let (rx, ry) = pose.cell(map);
+    let mut rect = map
+        .known_bounds()
+        .unwrap_or(CellRect {
+            x0: rx,
+            y0: ry,
+            w: 1,
+            h: 1,
+        })
+        .with_cell(rx, ry);
+    let cap = nx.max(ny);
+    if let Some((goal, slack)) = goal {
+        if !(goal.position.x.is_finite() && goal.position.y.is_finite()) {
+            return None;
+        }
+        let (gx, gy) = map.clamp_cell(goal.position.x, goal.position.y);
+        let slack = slack.clamp(0, cap as i64) as usize;
+        let around_goal = CellRect {
+            x0: gx,
+            y0: gy,
+            w: 1,
+            h: 1,
+        }
+        .grown(slack, nx, ny);
+        rect = rect.with_cell(around_goal.x0, around_goal.y0).with_cell(
+            around_goal.x0 + around_goal.w - 1,
+            around_goal.y0 + around_goal.h - 1,
+        );
+    }
+    let reach = if radius_vox.is_finite() && radius_vox > 0.0 {
+        (radius_vox + 1.0).ceil().min(cap as f64) as usize + 1
+    } else {
+        1
+    };
+    let mut rect = rect.grown(reach + 2, nx, ny);
+    // Even origin: round-half-to-even of a coordinate is then the same in both grids.
+    let (ex, ey) = (rect.x0 % 2, rect.y0 % 2);
+    rect = CellRect {
+        x0: rect.x0 - ex,
+        y0: rect.y0 - ey,
+        w: rect.w + ex,
+        h: rect.h + ey,
+    };
+    Some(rect)
 }
 
 /// The least slack (cells, Chebyshev) around the goal's cell where a path home may end when the
@@ -427,12 +515,18 @@ pub fn plan_drive_to(
     let exact_free = free_space.get(gx as usize, gy as usize) == Cell::Free;
     // To the goal's cell; or every cell the robot can reach, then the free one within the slack
     // nearest the goal.
-    let (found, parent) = dijkstra(free_space, start, |i| exact_free && i == goal_cell);
+    let mut search = Search::default();
+    let found = search.run(
+        free_space,
+        start,
+        |i| i == goal_cell,
+        |i| exact_free && i == goal_cell,
+    );
     let slack_cells = slack_cells.clamp(0, nx.max(ny));
     let end = if let Some(end) = found {
         end
     } else {
-        let reachable = |i: usize| i == start || parent[i] != u32::MAX;
+        let reachable = |i: usize| i == start || search.parent(i, ny as usize).is_some();
         let mut best: Option<(i64, usize)> = None;
         for x in (gx - slack_cells).max(0)..=(gx + slack_cells).min(nx - 1) {
             for y in (gy - slack_cells).max(0)..=(gy + slack_cells).min(ny - 1) {
@@ -448,7 +542,7 @@ pub fn plan_drive_to(
         }
         best?.1
     };
-    let cells = reconstruct(&parent, start, end, ny as usize);
+    let cells = reconstruct(&search, start, end, ny as usize);
     let mut waypoints = vec![pose.position];
     waypoints.extend(shortcut(free_space, pose.position, &cells, check));
     // End on the goal itself, not its cell's centre, where the last segment allows.
@@ -472,9 +566,8 @@ struct GoalTest<'a> {
     is_frontier: &'a [bool],
     nx: i64,
     ny: i64,
-    /// For a robot with a body: cells from which a frontier cell is within reach (`None`: a point
-    /// robot, whose goals are the 4-neighbours of frontier cells).
-    near: Option<Vec<bool>>,
+    /// For a robot with a body: cells from which a frontier cell is within reach.
+    near: &'a Near<'a>,
     /// How far (cells, Chebyshev) a goal may be from its frontier cell.
     reach: i64,
     /// The disc's radius (voxels; 0 for a point).
@@ -484,25 +577,33 @@ struct GoalTest<'a> {
 impl<'a> GoalTest<'a> {
     /// Goals for a disc of `radius_vox`: a point robot's are the 4-neighbours of frontier cells;
     /// a disc's are the cells whose square comes within `radius_vox + 1` of a frontier cell's (the
-    /// nearest cells its configuration space can leave free) and that see it (no occupied cell of
-    /// `observed` on the line between their centres).
-    fn new(observed: &'a OccupancyGrid, is_frontier: &'a [bool], radius_vox: f64) -> Self {
+    /// nearest cells its configuration space can leave free: `frontier.near`) and that see it (no
+    /// occupied cell of `observed` on the line between their centres).
+    fn new(observed: &'a OccupancyGrid, frontier: &'a FrontierView<'a>, radius_vox: f64) -> Self {
         let (nx, ny) = (observed.size_x(), observed.size_y());
-        let body = radius_vox.is_finite() && radius_vox > 0.0;
+        let body = has_body(radius_vox) && !matches!(frontier.near, Near::Point);
         let cap = nx.max(ny) as f64 + 2.0;
         Self {
             observed,
-            is_frontier,
+            is_frontier: frontier.is_frontier,
             nx: nx as i64,
             ny: ny as i64,
-            near: body
-                .then(|| crate::footprint::grow(is_frontier, nx, ny, radius_vox + 1.0, false)),
+            near: &frontier.near,
             reach: if body {
                 (radius_vox + 1.0).ceil().min(cap) as i64 + 1
             } else {
                 1
             },
             radius_vox: if body { radius_vox.min(cap) } else { 0.0 },
+        }
+    }
+
+    /// Whether a disc's goal test may find a frontier cell from cell `i` (a point robot: always).
+    fn near(&self, i: usize) -> bool {
+        match self.near {
+            Near::Point => true,
+            Near::Mask(mask) => mask[i],
+            Near::Counts(counts) => counts[i] > 0,
         }
     }
 
@@ -541,12 +642,21 @@ impl<'a> GoalTest<'a> {
         clear
     }
 
+    /// Whether cell `i` may end the path: the part of [`GoalTest::is_goal`] one read decides (a
+    /// disc: within reach of a frontier cell; a point: beside one).
+    fn candidate(&self, i: usize) -> bool {
+        if matches!(self.near, Near::Point) {
+            let (x, y) = ((i as i64) / self.ny, (i as i64) % self.ny);
+            return [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)]
+                .into_iter()
+                .any(|(dx, dy)| self.frontier_at(x + dx, y + dy));
+        }
+        self.near(i)
+    }
+
     /// Whether the settled cell `i` ends the path.
     fn is_goal(&self, i: usize) -> bool {
-        match &self.near {
-            Some(near) => near[i] && self.frontier_of(i).is_some(),
-            None => self.frontier_of(i).is_some(),
-        }
+        self.near(i) && self.frontier_of(i).is_some()
     }
 
     /// The frontier cell goal `i` faces: a point robot's first 4-neighbour frontier cell (+x, −x,
@@ -556,7 +666,7 @@ impl<'a> GoalTest<'a> {
     fn frontier_of(&self, i: usize) -> Option<usize> {
         let (x, y) = ((i as i64) / self.ny, (i as i64) % self.ny);
         let index = |(fx, fy): (i64, i64)| (fx * self.ny + fy) as usize;
-        if self.near.is_none() {
+        if matches!(self.near, Near::Point) {
             return [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)]
                 .into_iter()
                 .map(|(dx, dy)| (x + dx, y + dy))
@@ -579,67 +689,174 @@ impl<'a> GoalTest<'a> {
     }
 }
 
-/// Dijkstra over free cells from `start` until the first settled cell that `is_goal`. Returns
-/// (goal cell, parents).
-fn dijkstra_to_goal(
-    g: &OccupancyGrid,
-    start: usize,
-    is_goal: impl Fn(usize) -> bool,
-) -> Option<(usize, Vec<u32>)> {
-    let (goal, parent) = dijkstra(g, start, is_goal);
-    goal.map(|goal| (goal, parent))
+/// Distances of a grid search come in steps of 10 (a side) and 14 (a diagonal): a ring of 15
+/// buckets holds every distance the queue can hold at once.
+const RING: u32 = DIAG + 1;
+
+/// Dijkstra over the free cells of a grid (8-connected, no corner cutting, steps of
+/// [`ORTHO`] and [`DIAG`]), its arrays kept for the next search: a [`GlobalPlanner`] searches the
+/// same grid again and again.
+///
+/// The queue is a ring of buckets by distance (Dial's algorithm), each bucket sorted by cell
+/// index when its turn comes: cells are settled in order of (distance, index), exactly the order
+/// of a binary heap of `(distance, index)`, so the goal, the parents and every tie are the
+/// heap's (a test compares them), at a constant cost a cell instead of the heap's logarithm.
+/// A cell's distance and parent lie side by side in one array over the grid with a border, and a
+/// blocked cell's distance is 0 (distances start at 1): a neighbour costs one read, no bounds
+/// test, no separate free mask — on a big map each read is a cache miss. For the same reason
+/// whether a cell may be a goal (`candidate`, asked of every free cell in order while the array
+/// is filled) is a bit beside its parent, and only those cells are asked `is_goal` when settled.
+#[derive(Default)]
+pub(crate) struct Search {
+    /// Per cell of the grid with a one-cell border (`(x + 1) · (ny + 2) + y + 1`): distance + 1
+    /// (0: blocked or the border, `u32::MAX`: not reached) and parent (the grid index of the cell
+    /// it was reached from, `u32::MAX` for none).
+    nodes: Vec<[u32; 2]>,
+    /// Rows of the bordered grid (`ny + 2`).
+    stride: usize,
+    buckets: Vec<Vec<u32>>,
 }
 
-/// Dijkstra over free cells from `start` until the first settled cell that `is_goal` (or every
-/// reachable cell settled). Returns (that cell, parents: `u32::MAX` for cells not reached and for
-/// `start`).
-fn dijkstra(
-    g: &OccupancyGrid,
-    start: usize,
-    is_goal: impl Fn(usize) -> bool,
-) -> (Option<usize>, Vec<u32>) {
-    let ny = g.size_y() as i64;
-    let mut dist = vec![u32::MAX; g.cells().len()];
-    let mut parent = vec![u32::MAX; g.cells().len()];
-    let mut heap = BinaryHeap::new();
-    dist[start] = 0;
-    heap.push(Reverse((0u32, start)));
-    let free = |x: i64, y: i64| g.get_checked(x, y) == Some(Cell::Free);
-    while let Some(Reverse((d, i))) = heap.pop() {
-        if d > dist[i] {
-            continue;
-        }
-        if is_goal(i) {
-            return (Some(i), parent);
-        }
-        let (x, y) = ((i as i64) / ny, (i as i64) % ny);
-        for ddx in -1i64..=1 {
-            for ddy in -1i64..=1 {
-                if (ddx, ddy) == (0, 0) || !free(x + ddx, y + ddy) {
-                    continue;
-                }
-                let diagonal = ddx != 0 && ddy != 0;
-                if diagonal && !(free(x + ddx, y) && free(x, y + ddy)) {
-                    continue;
-                }
-                let j = ((x + ddx) * ny + y + ddy) as usize;
-                let nd = d + if diagonal { DIAG } else { ORTHO };
-                if nd < dist[j] {
-                    dist[j] = nd;
-                    parent[j] = i as u32;
-                    heap.push(Reverse((nd, j)));
+/// A cell's distance that says it is blocked (or the border).
+const BLOCKED: u32 = 0;
+/// The parent's bit that says the cell may be a goal.
+const CANDIDATE: u32 = 1 << 31;
+/// A parent (flag aside) that says none.
+const NO_PARENT: u32 = CANDIDATE - 1;
+
+impl Search {
+    /// Searches `g` from `start` until the first settled cell that is a `candidate` and
+    /// `is_goal` (returned), or every reachable cell settled (`None`). [`Search::parent`] then
+    /// holds the search tree. `candidate` must hold for every goal (it is the cheap, sequential
+    /// half of the test).
+    pub(crate) fn run(
+        &mut self,
+        g: &OccupancyGrid,
+        start: usize,
+        candidate: impl Fn(usize) -> bool,
+        is_goal: impl Fn(usize) -> bool,
+    ) -> Option<usize> {
+        let (nx, ny) = (g.size_x(), g.size_y());
+        self.stride = ny + 2;
+        self.nodes.clear();
+        self.nodes
+            .resize((nx + 2) * self.stride, [BLOCKED, NO_PARENT]);
+        // Grid indices must leave the parent's top bit to the candidate flag.
+        let flags = nx * ny < CANDIDATE as usize;
+        for (x, column) in g.cells().chunks_exact(ny.max(1)).enumerate() {
+            let from = (x + 1) * self.stride + 1;
+            for (y, (node, c)) in self.nodes[from..from + ny]
+                .iter_mut()
+                .zip(column)
+                .enumerate()
+            {
+                if *c == Cell::Free {
+                    node[0] = u32::MAX;
+                    if !flags || candidate(x * ny + y) {
+                        node[1] = NO_PARENT | CANDIDATE;
+                    }
                 }
             }
         }
+        // The start may be settled whatever its cell (the robot is there).
+        if start < nx * ny && (!flags || candidate(start)) {
+            let q = (start / ny.max(1) + 1) * self.stride + start % ny.max(1) + 1;
+            self.nodes[q][1] |= CANDIDATE;
+        }
+        self.buckets.resize_with(RING as usize, Vec::new);
+        self.buckets.iter_mut().for_each(Vec::clear);
+        if start >= nx * ny {
+            return None;
+        }
+        let found = self.settle_in_order(ny, start, is_goal);
+        self.buckets.iter_mut().for_each(Vec::clear);
+        found
     }
-    (None, parent)
+
+    fn settle_in_order(
+        &mut self,
+        ny: usize,
+        start: usize,
+        is_goal: impl Fn(usize) -> bool,
+    ) -> Option<usize> {
+        let stride = self.stride;
+        let s = stride as isize;
+        // The 4 sides, then the 4 diagonals with the two sides each must not cut.
+        let sides: [isize; 4] = [-s, s, -1, 1];
+        let diagonals: [(isize, usize, usize); 4] =
+            [(-s - 1, 0, 2), (-s + 1, 0, 3), (s - 1, 1, 2), (s + 1, 1, 3)];
+        let q0 = (start / ny + 1) * stride + start % ny + 1;
+        // The start is where the robot is: searched from whatever its cell is.
+        let mut d = 1u32;
+        self.nodes[q0][0] = d;
+        self.buckets[(d % RING) as usize].push(q0 as u32);
+        let mut pending = 1usize;
+        let mut current = Vec::new();
+        while pending > 0 {
+            let slot = (d % RING) as usize;
+            // Every entry of this bucket is at distance `d`; the cells it settles push only to
+            // `d + ORTHO` and `d + DIAG`, other buckets.
+            std::mem::swap(&mut current, &mut self.buckets[slot]);
+            pending -= current.len();
+            current.sort_unstable();
+            for &q in &current {
+                let q = q as usize;
+                if self.nodes[q][0] < d {
+                    continue; // settled nearer already
+                }
+                let i = (q / stride - 1) * ny + q % stride - 1;
+                if self.nodes[q][1] & CANDIDATE != 0 && is_goal(i) {
+                    return Some(i);
+                }
+                let mut open = [false; 4];
+                for (k, &dq) in sides.iter().enumerate() {
+                    let j = q.wrapping_add_signed(dq);
+                    open[k] = self.nodes[j][0] != BLOCKED;
+                    pending += usize::from(self.relax(j, d + ORTHO, i));
+                }
+                for &(dq, a, b) in &diagonals {
+                    if open[a] && open[b] {
+                        let j = q.wrapping_add_signed(dq);
+                        pending += usize::from(self.relax(j, d + DIAG, i));
+                    }
+                }
+            }
+            current.clear();
+            std::mem::swap(&mut current, &mut self.buckets[slot]);
+            d += 1;
+        }
+        None
+    }
+
+    /// Reaches bordered cell `j` at distance `nd` from grid cell `from` if that is nearer than
+    /// it was (never for a blocked cell, whose distance is 0); whether it did.
+    fn relax(&mut self, j: usize, nd: u32, from: usize) -> bool {
+        let node = &mut self.nodes[j];
+        if nd >= node[0] {
+            return false;
+        }
+        *node = [nd, from as u32 | (node[1] & CANDIDATE)];
+        self.buckets[(nd % RING) as usize].push(j as u32);
+        true
+    }
+
+    /// The cell grid cell `i` was reached from in the last search (`None`: not reached, or the
+    /// start).
+    pub(crate) fn parent(&self, i: usize, ny: usize) -> Option<usize> {
+        let q = (i / ny + 1) * self.stride + i % ny + 1;
+        let p = self.nodes.get(q)?[1] & !CANDIDATE;
+        (p != NO_PARENT).then_some(p as usize)
+    }
 }
 
-fn reconstruct(parent: &[u32], start: usize, goal: usize, ny: usize) -> Vec<Point2<f64>> {
+fn reconstruct(search: &Search, start: usize, goal: usize, ny: usize) -> Vec<Point2<f64>> {
     let mut cells = vec![goal];
     let mut i = goal;
     while i != start {
-        i = parent[i] as usize;
+        let Some(p) = search.parent(i, ny) else {
+            break; // not reached from the start (never for a cell the search returned)
+        };
+        i = p;
         cells.push(i);
     }
     cells.reverse();
@@ -678,19 +895,33 @@ fn shortcut(
     out
 }
 
-/// Mean offset (voxels) from `cell` of the frontier cells within `radius_vox` of it (zero when
-/// none): the centroid of the frontier near `cell` is `cell` plus it.
+/// Mean offset (voxels) from `cell` of the frontier cells (`is_frontier` over `grid`'s layout)
+/// within `radius_vox` of it (zero when none): the centroid of the frontier near `cell` is `cell`
+/// plus it. Summed in row-major order (the frontier list's), so a crop of the map gives the same
+/// sum to the bit.
 fn frontier_centroid_offset(
-    frontier: &[(usize, usize)],
+    is_frontier: &[bool],
+    grid: &OccupancyGrid,
     cell: (usize, usize),
     radius_vox: f64,
 ) -> Vector2<f64> {
+    let (nx, ny) = (grid.size_x(), grid.size_y());
+    let r = if radius_vox.is_finite() {
+        radius_vox.max(0.0).min(nx.max(ny) as f64) as usize
+    } else {
+        nx.max(ny)
+    };
     let (mut sum, mut n) = (Vector2::zeros(), 0.0);
-    for &(x, y) in frontier {
-        let d = Vector2::new(x as f64 - cell.0 as f64, y as f64 - cell.1 as f64);
-        if d.norm() <= radius_vox {
-            sum += d;
-            n += 1.0;
+    for x in cell.0.saturating_sub(r)..=(cell.0 + r).min(nx - 1) {
+        for y in cell.1.saturating_sub(r)..=(cell.1 + r).min(ny - 1) {
+            if !is_frontier[x * ny + y] {
+                continue;
+            }
+            let d = Vector2::new(x as f64 - cell.0 as f64, y as f64 - cell.1 as f64);
+            if d.norm() <= radius_vox {
+                sum += d;
+                n += 1.0;
+            }
         }
     }
     if n > 0.0 {
@@ -703,6 +934,90 @@ fn frontier_centroid_offset(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+
+    /// Dijkstra with a binary heap of `(distance, index)`, as the planner searched before
+    /// [`Search`]: the reference its settling order must equal.
+    fn dijkstra_with_a_heap(
+        g: &OccupancyGrid,
+        start: usize,
+        is_goal: impl Fn(usize) -> bool,
+    ) -> (Option<usize>, Vec<u32>) {
+        let ny = g.size_y() as i64;
+        let mut dist = vec![u32::MAX; g.cells().len()];
+        let mut parent = vec![u32::MAX; g.cells().len()];
+        let mut heap = BinaryHeap::new();
+        dist[start] = 0;
+        heap.push(Reverse((0u32, start)));
+        let free = |x: i64, y: i64| g.get_checked(x, y) == Some(Cell::Free);
+        while let Some(Reverse((d, i))) = heap.pop() {
+            if d > dist[i] {
+                continue;
+            }
+            if is_goal(i) {
+                return (Some(i), parent);
+            }
+            let (x, y) = ((i as i64) / ny, (i as i64) % ny);
+            for ddx in -1i64..=1 {
+                for ddy in -1i64..=1 {
+                    if (ddx, ddy) == (0, 0) || !free(x + ddx, y + ddy) {
+                        continue;
+                    }
+                    let diagonal = ddx != 0 && ddy != 0;
+                    if diagonal && !(free(x + ddx, y) && free(x, y + ddy)) {
+                        continue;
+                    }
+                    let j = ((x + ddx) * ny + y + ddy) as usize;
+                    let nd = d + if diagonal { DIAG } else { ORTHO };
+                    if nd < dist[j] {
+                        dist[j] = nd;
+                        parent[j] = i as u32;
+                        heap.push(Reverse((nd, j)));
+                    }
+                }
+            }
+        }
+        (None, parent)
+    }
+
+    #[test]
+    fn the_bucket_search_settles_cells_in_the_heaps_order() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut search = Search::default();
+        let mut goals_found = 0;
+        for round in 0..200 {
+            let (nx, ny) = (rng.gen_range(1..40), rng.gen_range(1..40));
+            let mut g = OccupancyGrid::new(nx, ny, 0.05, Point2::origin(), Cell::Free);
+            let walls = rng.gen_range(0.0..0.5);
+            for i in 0..nx * ny {
+                if rng.gen_bool(walls) {
+                    g.set_at(i, Cell::Occupied);
+                }
+            }
+            let start = rng.gen_range(0..nx * ny);
+            g.set_at(start, Cell::Free);
+            // Goals: a few random cells, or none (every reachable cell settled).
+            let goals: Vec<usize> = (0..rng.gen_range(0..4))
+                .map(|_| rng.gen_range(0..nx * ny))
+                .collect();
+            let is_goal = |i: usize| goals.contains(&i);
+            let (want_goal, want_parents) = dijkstra_with_a_heap(&g, start, is_goal);
+            // Every cell a candidate, or the goals only (the candidate test is exact).
+            let goal = if round % 2 == 0 {
+                search.run(&g, start, |_| true, is_goal)
+            } else {
+                search.run(&g, start, is_goal, is_goal)
+            };
+            assert_eq!(goal, want_goal, "round {round}: the goal");
+            let parents: Vec<u32> = (0..nx * ny)
+                .map(|i| search.parent(i, ny).map_or(u32::MAX, |p| p as u32))
+                .collect();
+            assert_eq!(parents, want_parents, "round {round}: parents");
+            goals_found += usize::from(goal.is_some());
+        }
+        assert!(goals_found > 40, "{goals_found} searches found a goal");
+    }
 
     #[test]
     fn legs_head_along_each_segment_and_face_the_frontier_at_the_end() {
