@@ -772,8 +772,9 @@ impl Runner {
                 });
             }
             GlobalMove::Drive => {
-                // On the known part of the map only, brought up to date where it changed since
-                // the last call: the cost of the change and of the search, not of the map.
+                // On the known part of the map only, its layers brought up to date where the map
+                // changed since the last call: the cost of the change and of the search (plus a
+                // pass over the map for its known box), not of deriving the explored area anew.
                 let Some(path) = self.global_planner.plan(
                     &robot.observed,
                     planning_radius_vox(&config.robot, robot.observed.resolution_m()),

@@ -710,12 +710,18 @@ const RING: u32 = DIAG + 1;
 pub(crate) struct Search {
     /// Per cell of the grid with a one-cell border (`(x + 1) · (ny + 2) + y + 1`): distance + 1
     /// (0: blocked or the border, `u32::MAX`: not reached) and parent (the grid index of the cell
-    /// it was reached from, `u32::MAX` for none).
+    /// it was reached from, [`NO_PARENT`] for none; the top bit is [`CANDIDATE`]).
     nodes: Vec<[u32; 2]>,
     /// Rows of the bordered grid (`ny + 2`).
     stride: usize,
     buckets: Vec<Vec<u32>>,
+    /// The bucket being settled (its allocation kept between searches).
+    current: Vec<u32>,
 }
+
+/// A grid with a border of at least this many cells is not searched: indices and parents are
+/// 31 bits. No map Vantage reads comes near (map images are at most 2^28 cells, wire maps 2^25).
+const MAX_SEARCH_CELLS: usize = 1 << 31;
 
 /// A cell's distance that says it is blocked (or the border).
 const BLOCKED: u32 = 0;
@@ -728,7 +734,8 @@ impl Search {
     /// Searches `g` from `start` until the first settled cell that is a `candidate` and
     /// `is_goal` (returned), or every reachable cell settled (`None`). [`Search::parent`] then
     /// holds the search tree. `candidate` must hold for every goal (it is the cheap, sequential
-    /// half of the test).
+    /// half of the test). A grid of [`MAX_SEARCH_CELLS`] cells or more (border included) finds
+    /// nothing.
     pub(crate) fn run(
         &mut self,
         g: &OccupancyGrid,
@@ -738,6 +745,11 @@ impl Search {
     ) -> Option<usize> {
         let (nx, ny) = (g.size_x(), g.size_y());
         self.stride = ny + 2;
+        let bordered = (nx + 2).checked_mul(self.stride);
+        if start >= nx * ny || bordered.is_none_or(|n| n >= MAX_SEARCH_CELLS) {
+            self.nodes.clear();
+            return None;
+        }
         self.nodes.clear();
         self.nodes
             .resize((nx + 2) * self.stride, [BLOCKED, NO_PARENT]);
@@ -786,19 +798,26 @@ impl Search {
         let diagonals: [(isize, usize, usize); 4] =
             [(-s - 1, 0, 2), (-s + 1, 0, 3), (s - 1, 1, 2), (s + 1, 1, 3)];
         let q0 = (start / ny + 1) * stride + start % ny + 1;
-        // The start is where the robot is: searched from whatever its cell is.
+        // The start is where the robot is: searched from whatever its cell is. A blocked start
+        // then counts as a free side for the diagonals around it (the heap asked the grid), which
+        // changes nothing: such a diagonal joins two of the start's 4-neighbours, each reached
+        // from the start at distance ORTHO, by a step of DIAG after them.
         let mut d = 1u32;
         self.nodes[q0][0] = d;
         self.buckets[(d % RING) as usize].push(q0 as u32);
         let mut pending = 1usize;
-        let mut current = Vec::new();
-        while pending > 0 {
+        let mut current = std::mem::take(&mut self.current);
+        let found = loop {
+            if pending == 0 {
+                break None;
+            }
             let slot = (d % RING) as usize;
             // Every entry of this bucket is at distance `d`; the cells it settles push only to
             // `d + ORTHO` and `d + DIAG`, other buckets.
             std::mem::swap(&mut current, &mut self.buckets[slot]);
             pending -= current.len();
             current.sort_unstable();
+            let mut goal = None;
             for &q in &current {
                 let q = q as usize;
                 if self.nodes[q][0] < d {
@@ -806,7 +825,8 @@ impl Search {
                 }
                 let i = (q / stride - 1) * ny + q % stride - 1;
                 if self.nodes[q][1] & CANDIDATE != 0 && is_goal(i) {
-                    return Some(i);
+                    goal = Some(i);
+                    break;
                 }
                 let mut open = [false; 4];
                 for (k, &dq) in sides.iter().enumerate() {
@@ -823,9 +843,14 @@ impl Search {
             }
             current.clear();
             std::mem::swap(&mut current, &mut self.buckets[slot]);
+            if goal.is_some() {
+                break goal;
+            }
             d += 1;
-        }
-        None
+        };
+        current.clear();
+        self.current = current;
+        found
     }
 
     /// Reaches bordered cell `j` at distance `nd` from grid cell `from` if that is nearer than
@@ -854,7 +879,8 @@ fn reconstruct(search: &Search, start: usize, goal: usize, ny: usize) -> Vec<Poi
     let mut i = goal;
     while i != start {
         let Some(p) = search.parent(i, ny) else {
-            break; // not reached from the start (never for a cell the search returned)
+            debug_assert!(false, "cell {i} is on no path from the start");
+            break;
         };
         i = p;
         cells.push(i);
@@ -995,8 +1021,11 @@ mod tests {
                     g.set_at(i, Cell::Occupied);
                 }
             }
+            // The robot's cell may be blocked (inside a wall's inflation): searched from all the same.
             let start = rng.gen_range(0..nx * ny);
-            g.set_at(start, Cell::Free);
+            if round % 3 != 0 {
+                g.set_at(start, Cell::Free);
+            }
             // Goals: a few random cells, or none (every reachable cell settled).
             let goals: Vec<usize> = (0..rng.gen_range(0..4))
                 .map(|_| rng.gen_range(0..nx * ny))

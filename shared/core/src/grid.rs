@@ -93,6 +93,14 @@ impl CellRect {
         x >= self.x0 && x - self.x0 < self.w && y >= self.y0 && y - self.y0 < self.h
     }
 
+    /// Whether `other` lies inside this rectangle.
+    pub fn holds_rect(&self, other: &CellRect) -> bool {
+        other.x0 >= self.x0
+            && other.y0 >= self.y0
+            && other.x0 + other.w <= self.x0 + self.w
+            && other.y0 + other.h <= self.y0 + self.h
+    }
+
     /// The rectangle grown by `margin` cells on every side, clipped to a `nx × ny` grid.
     pub fn grown(&self, margin: usize, nx: usize, ny: usize) -> Self {
         let x0 = self.x0.saturating_sub(margin);

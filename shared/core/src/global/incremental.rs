@@ -23,21 +23,27 @@
 //!   whose reach covers them, moved where a frontier cell comes or goes.
 //!
 //! The plan is [`super::plan_drive_in_known`]'s to the bit: the same layers, the same search (a
-//! test compares the two on random maps changed at random between plans). The window only grows
-//! (rebuilt with a quarter's margin when the known part leaves it) and is dropped for a map of
-//! another size, origin or resolution, another radius or cluster size. What a plan still costs
-//! is one pass over the window's cells to find the changes and the search itself: Dijkstra to the
-//! nearest frontier, which settles every free cell nearer than it.
+//! test compares the two on random maps changed at random between plans, and every kept layer
+//! with the layer derived afresh), with `plan_drive_in_known`'s own exception in principle: the
+//! window's origin is not the known box's, and a segment check whose sum lands exactly on a half
+//! cell may round differently. The window is derived anew — the needed part with a quarter's
+//! margin — when the known part leaves it, and for a map of another size, origin or resolution,
+//! another radius or cluster size (a SLAM map relayed whole that grows at each update is derived
+//! anew each time: what `plan_drive_in_known` costs). What a plan still costs is one pass over the
+//! map for its known box, one comparison of the window with its copy, filling the search's array
+//! over the window, and the search itself: Dijkstra to the nearest frontier, which settles every
+//! free cell nearer than it.
 
 use super::{
     has_body, known_rect, plan_drive_in_known, plan_drive_on, FrontierView, GlobalParams,
     GlobalPath, Near, Search,
 };
-use crate::footprint::{cells_under_disc, free_space, grow_offsets, TOUCH_TOLERANCE_VOX};
+use crate::footprint::{cells_under_disc, free_space, grow_offsets};
 use crate::frontier::{cluster_8, component_4, dilate_cross};
 use crate::grid::{Cell, CellRect, GridPose, OccupancyGrid};
 use crate::sim::SegmentCheck;
 use nalgebra::Vector2;
+use std::borrow::Cow;
 
 /// Side (cells) of the tiles in which the configuration space is brought up to date.
 const TILE: usize = 32;
@@ -174,16 +180,6 @@ fn window_around(needed: CellRect, map: &OccupancyGrid) -> CellRect {
     }
 }
 
-impl CellRect {
-    /// Whether `other` lies inside this rectangle.
-    fn holds_rect(&self, other: &CellRect) -> bool {
-        other.x0 >= self.x0
-            && other.y0 >= self.y0
-            && other.x0 + other.w <= self.x0 + self.w
-            && other.y0 + other.h <= self.y0 + self.h
-    }
-}
-
 /// The layers kept for one window of the map (window cell coordinates, layout as
 /// [`OccupancyGrid::index`]).
 struct Kept {
@@ -213,8 +209,11 @@ impl Kept {
     fn derive(map: &OccupancyGrid, rect: CellRect, key: Key, pose: &GridPose) -> Self {
         let observed = map.cropped(rect);
         let radius = key.radius_vox();
-        let cspace = (radius > TOUCH_TOLERANCE_VOX)
-            .then(|| free_space(&observed, radius, None).into_owned());
+        // `free_space` hands back the map itself for a point robot: nothing to keep.
+        let cspace = match free_space(&observed, radius, None) {
+            Cow::Borrowed(_) => None,
+            Cow::Owned(cspace) => Some(cspace),
+        };
         let n = observed.cells().len();
         let mut kept = Self {
             key,
@@ -393,7 +392,7 @@ impl Kept {
             return;
         };
         let (w, h) = (self.observed.size_x(), self.observed.size_y());
-        let radius = f64::from_bits(self.key.radius_bits);
+        let radius = self.key.radius_vox();
         let margin = crate::footprint::reach_cells(radius, w, h) as usize + 1;
         for &(tx, ty) in tiles {
             let tile = CellRect {
@@ -762,6 +761,10 @@ mod tests {
             .filter(|&i| map.at(i) == Cell::Free)
             .collect();
         let ny = map.size_y();
+        if rng.gen_bool(0.03) {
+            // Off the map.
+            return GridPose::new(Point2::new(-4.0, map.size_y() as f64 + 2.5), 0.0);
+        }
         let i = if free.is_empty() || rng.gen_bool(0.1) {
             rng.gen_range(0..map.cells().len())
         } else {
@@ -896,7 +899,13 @@ mod tests {
         assert!(first.is_some());
         assert_eq!(planner.plan(&map, 1.3, &pose, &params, check), first);
         assert_eq!(planner.stats().rebuilds, 1, "the same map: kept");
-        // Another radius, another cluster size, the map moved: derived again.
+        // Another radius, another cluster size, the map moved, the map grown: derived again.
+        let mut grown = OccupancyGrid::new(80, 96, 0.05, Point2::new(3.0, 0.0), Cell::Unknown);
+        for x in 0..80 {
+            for y in 0..80 {
+                grown.set(x, y, map.get(x, y));
+            }
+        }
         let other = GlobalParams {
             min_frontier_cells: 5,
             ..params
@@ -916,6 +925,7 @@ mod tests {
                 2.0,
                 other,
             ),
+            (grown, 2.0, other),
         ] {
             let before = planner.stats().rebuilds;
             let want = plan_drive_in_known(&map, radius, &pose, &params, check);
