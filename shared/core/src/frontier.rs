@@ -130,14 +130,10 @@ pub fn frontier_cells_in_known(
     let Some(known) = map.known_bounds() else {
         return Vec::new();
     };
-    let grown = known.with_cell(start_cell.0, start_cell.1).grown(2, nx, ny);
-    let (ex, ey) = (grown.x0 % 2, grown.y0 % 2);
-    let rect = crate::grid::CellRect {
-        x0: grown.x0 - ex,
-        y0: grown.y0 - ey,
-        w: grown.w + ex,
-        h: grown.h + ey,
-    };
+    let rect = known
+        .with_cell(start_cell.0, start_cell.1)
+        .grown(2, nx, ny)
+        .with_even_origin();
     let (x0, y0) = (rect.x0, rect.y0);
     frontier_cells(
         &map.cropped(rect),

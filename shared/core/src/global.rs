@@ -470,16 +470,8 @@ fn known_rect(
     } else {
         1
     };
-    let mut rect = rect.grown(reach + 2, nx, ny);
     // Even origin: round-half-to-even of a coordinate is then the same in both grids.
-    let (ex, ey) = (rect.x0 % 2, rect.y0 % 2);
-    rect = CellRect {
-        x0: rect.x0 - ex,
-        y0: rect.y0 - ey,
-        w: rect.w + ex,
-        h: rect.h + ey,
-    };
-    Some(rect)
+    Some(rect.grown(reach + 2, nx, ny).with_even_origin())
 }
 
 /// The least slack (cells, Chebyshev) around the goal's cell where a path home may end when the

@@ -93,6 +93,19 @@ impl CellRect {
         x >= self.x0 && x - self.x0 < self.w && y >= self.y0 && y - self.y0 < self.h
     }
 
+    /// The rectangle with its first column and row rounded down to even indices (its far edges
+    /// kept): a crop from there shifts coordinates by even numbers, so rounding half to even is
+    /// the same in the crop as in the map.
+    pub fn with_even_origin(&self) -> Self {
+        let (ex, ey) = (self.x0 % 2, self.y0 % 2);
+        Self {
+            x0: self.x0 - ex,
+            y0: self.y0 - ey,
+            w: self.w + ex,
+            h: self.h + ey,
+        }
+    }
+
     /// Whether `other` lies inside this rectangle.
     pub fn holds_rect(&self, other: &CellRect) -> bool {
         other.x0 >= self.x0

@@ -170,14 +170,9 @@ impl Key {
 /// (as [`known_rect`]'s, so that cell rounding is the same as on the map).
 fn window_around(needed: CellRect, map: &OccupancyGrid) -> CellRect {
     let margin = (needed.w.max(needed.h) / 4).max(64);
-    let grown = needed.grown(margin, map.size_x(), map.size_y());
-    let (ex, ey) = (grown.x0 % 2, grown.y0 % 2);
-    CellRect {
-        x0: grown.x0 - ex,
-        y0: grown.y0 - ey,
-        w: grown.w + ex,
-        h: grown.h + ey,
-    }
+    needed
+        .grown(margin, map.size_x(), map.size_y())
+        .with_even_origin()
 }
 
 /// The layers kept for one window of the map (window cell coordinates, layout as
