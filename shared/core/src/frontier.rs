@@ -67,6 +67,31 @@ pub enum ReachableFrom {
     Cell,
 }
 
+/// The cell a start position (grid coordinates) stands in under [`ReachableFrom::Cell`]: rounded
+/// half to even; `None` when that is off a grid of `nx × ny` cells or the position is not finite.
+pub(crate) fn start_cell(start: (f64, f64), nx: usize, ny: usize) -> Option<(usize, usize)> {
+    let (sx, sy) = (start.0.round_ties_even(), start.1.round_ties_even());
+    let on_map = |v: f64, n: usize| v.is_finite() && v >= 0.0 && v < n as f64;
+    (on_map(sx, nx) && on_map(sy, ny)).then_some((sx as usize, sy as usize))
+}
+
+/// The free cells of `map` 4-connected to `start` (none when `start` is not free).
+pub(crate) fn reachable_free(map: &OccupancyGrid, start: (usize, usize)) -> Vec<bool> {
+    let free: Vec<bool> = map.cells().iter().map(|c| *c == Cell::Free).collect();
+    component_4(&free, map.size_x(), map.size_y(), start)
+}
+
+/// The unknown cells of `map` in `reachable` or 4-adjacent to one of its cells: the frontier
+/// before its clusters are counted.
+pub(crate) fn raw_frontier(map: &OccupancyGrid, reachable: &[bool]) -> Vec<bool> {
+    let dilated = dilate_cross(reachable, map.size_x(), map.size_y());
+    map.cells()
+        .iter()
+        .zip(&dilated)
+        .map(|(c, d)| *c == Cell::Unknown && *d)
+        .collect()
+}
+
 /// A cluster of frontier cells (8-connected), with its cells as `(x, y)` in row-major order.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FrontierCluster {
@@ -117,15 +142,11 @@ pub fn frontier_cells_in_known(
             }
             (fx as usize, fy as usize)
         }
-        ReachableFrom::Cell => {
-            let (sx, sy) = (start.0.round_ties_even(), start.1.round_ties_even());
-            let on_map = |v: f64, n: usize| v.is_finite() && v >= 0.0 && v < n as f64;
-            if !(on_map(sx, nx) && on_map(sy, ny)) {
-                // The start's cell is not on the map, so it is not free: nothing is reachable.
-                return Vec::new();
-            }
-            (sx as usize, sy as usize)
-        }
+        // A start's cell not on the map is not free: nothing is reachable.
+        ReachableFrom::Cell => match start_cell(start, nx, ny) {
+            Some(cell) => cell,
+            None => return Vec::new(),
+        },
     };
     let Some(known) = map.known_bounds() else {
         return Vec::new();
@@ -155,28 +176,24 @@ pub fn frontier_clusters(
     min_cluster_size: usize,
 ) -> Vec<FrontierCluster> {
     let (nx, ny) = (map.size_x(), map.size_y());
-    let free: Vec<bool> = map.cells().iter().map(|c| *c == Cell::Free).collect();
-    let (sx, sy) = match rule {
-        ReachableFrom::FlooredCellPaperQuirk => (start.0.floor() as i64, start.1.floor() as i64),
-        ReachableFrom::Cell => (
-            start.0.round_ties_even() as i64,
-            start.1.round_ties_even() as i64,
-        ),
+    // The start's cell if it is free (the paper's floor with its saturating casts).
+    let start_free = match rule {
+        ReachableFrom::FlooredCellPaperQuirk => {
+            let (fx, fy) = (start.0.floor() as i64, start.1.floor() as i64);
+            (map.get_checked(fx, fy) == Some(Cell::Free)).then_some((fx as usize, fy as usize))
+        }
+        ReachableFrom::Cell => {
+            start_cell(start, nx, ny).filter(|&(x, y)| map.get(x, y) == Cell::Free)
+        }
     };
-    let start_free = map.get_checked(sx, sy) == Some(Cell::Free);
     let reachable = match (start_free, rule) {
-        (true, _) => component_4(&free, nx, ny, (sx as usize, sy as usize)),
-        (false, ReachableFrom::FlooredCellPaperQuirk) => free.iter().map(|f| !f).collect(),
-        (false, ReachableFrom::Cell) => return Vec::new(),
+        (Some(cell), _) => reachable_free(map, cell),
+        (None, ReachableFrom::FlooredCellPaperQuirk) => {
+            map.cells().iter().map(|c| *c != Cell::Free).collect()
+        }
+        (None, ReachableFrom::Cell) => return Vec::new(),
     };
-    let dilated = dilate_cross(&reachable, nx, ny);
-    let frontier: Vec<bool> = map
-        .cells()
-        .iter()
-        .zip(&dilated)
-        .map(|(c, d)| *c == Cell::Unknown && *d)
-        .collect();
-    cluster_8(&frontier, nx, ny)
+    cluster_8(&raw_frontier(map, &reachable), nx, ny)
         .into_iter()
         .filter(|c| c.cells.len() >= min_cluster_size)
         .collect()

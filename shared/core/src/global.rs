@@ -711,9 +711,11 @@ pub(crate) struct Search {
     current: Vec<u32>,
 }
 
-/// A grid with a border of at least this many cells is not searched: indices and parents are
-/// 31 bits. No map Vantage reads comes near (map images are at most 2^28 cells, wire maps 2^25).
-const MAX_SEARCH_CELLS: usize = 1 << 31;
+/// A grid with a border of at least this many cells (≈ 3.07 · 10^8) is not searched: indices and
+/// parents are 31 bits, and a distance (at most 14 a step, one step a cell, plus one) must stay
+/// below `u32::MAX`. No map Vantage reads comes near (map images are at most 2^28 cells, wire maps
+/// 2^25).
+const MAX_SEARCH_CELLS: usize = (u32::MAX / DIAG) as usize - 1;
 
 /// A cell's distance that says it is blocked (or the border).
 const BLOCKED: u32 = 0;
@@ -738,15 +740,13 @@ impl Search {
         let (nx, ny) = (g.size_x(), g.size_y());
         self.stride = ny + 2;
         let bordered = (nx + 2).checked_mul(self.stride);
+        self.nodes.clear();
         if start >= nx * ny || bordered.is_none_or(|n| n >= MAX_SEARCH_CELLS) {
-            self.nodes.clear();
             return None;
         }
-        self.nodes.clear();
+        // From here on grid indices leave the parent's top bit to the candidate flag.
         self.nodes
             .resize((nx + 2) * self.stride, [BLOCKED, NO_PARENT]);
-        // Grid indices must leave the parent's top bit to the candidate flag.
-        let flags = nx * ny < CANDIDATE as usize;
         for (x, column) in g.cells().chunks_exact(ny.max(1)).enumerate() {
             let from = (x + 1) * self.stride + 1;
             for (y, (node, c)) in self.nodes[from..from + ny]
@@ -756,22 +756,19 @@ impl Search {
             {
                 if *c == Cell::Free {
                     node[0] = u32::MAX;
-                    if !flags || candidate(x * ny + y) {
+                    if candidate(x * ny + y) {
                         node[1] = NO_PARENT | CANDIDATE;
                     }
                 }
             }
         }
         // The start may be settled whatever its cell (the robot is there).
-        if start < nx * ny && (!flags || candidate(start)) {
-            let q = (start / ny.max(1) + 1) * self.stride + start % ny.max(1) + 1;
+        if candidate(start) {
+            let q = (start / ny + 1) * self.stride + start % ny + 1;
             self.nodes[q][1] |= CANDIDATE;
         }
         self.buckets.resize_with(RING as usize, Vec::new);
         self.buckets.iter_mut().for_each(Vec::clear);
-        if start >= nx * ny {
-            return None;
-        }
         let found = self.settle_in_order(ny, start, is_goal);
         self.buckets.iter_mut().for_each(Vec::clear);
         found

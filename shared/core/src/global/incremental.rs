@@ -4,8 +4,8 @@
 //! A global plan needs four layers of the map: the robot's configuration space, the free space
 //! reachable from the robot, the frontier along it (clusters under the minimum size dropped) and,
 //! for a disc, the cells within reach of a frontier cell. Derived afresh they cost the explored
-//! area: on a 4000² map at 0.05 m seen all but its edge, 1.3 s of a 2.7 s plan
-//! (docs/performance.md). Between two plans a robot's scans change a few thousand cells. The
+//! area: on a 4000² map at 0.05 m seen all but its edge, ≈ 0.9 s of the 1.28 s plan (kept, it
+//! is 393 ms; docs/performance.md). Between two plans a robot's scans change a few thousand cells. The
 //! planner keeps the layers for a window of the map (the known part's box with a margin) and, at
 //! each plan, compares the map with its copy of the window column by column:
 //!
@@ -39,7 +39,7 @@ use super::{
     GlobalPath, Near, Search,
 };
 use crate::footprint::{cells_under_disc, free_space, grow_offsets};
-use crate::frontier::{cluster_8, component_4, dilate_cross};
+use crate::frontier::{cluster_8, raw_frontier, reachable_free};
 use crate::grid::{Cell, CellRect, GridPose, OccupancyGrid};
 use crate::sim::SegmentCheck;
 use nalgebra::Vector2;
@@ -248,13 +248,9 @@ impl Kept {
     /// [`crate::frontier::ReachableFrom::Cell`]), if it is in the window and free.
     fn start_cell(&self, pose: &GridPose) -> Option<usize> {
         let p = pose.position - self.offset();
-        let (sx, sy) = (p.x.round_ties_even(), p.y.round_ties_even());
         let (w, h) = self.size();
-        let inside = |v: f64, n: usize| v.is_finite() && v >= 0.0 && v < n as f64;
-        if !(inside(sx, w) && inside(sy, h)) {
-            return None;
-        }
-        let i = self.observed.index(sx as usize, sy as usize);
+        let (sx, sy) = crate::frontier::start_cell((p.x, p.y), w, h)?;
+        let i = self.observed.index(sx, sy);
         (self.observed.at(i) == Cell::Free).then_some(i)
     }
 
@@ -262,30 +258,14 @@ impl Kept {
     fn flood_reach(&mut self, start: Option<usize>) {
         let (w, h) = self.size();
         self.reach = match start {
-            Some(s) => {
-                let free: Vec<bool> = self
-                    .observed
-                    .cells()
-                    .iter()
-                    .map(|c| *c == Cell::Free)
-                    .collect();
-                component_4(&free, w, h, (s / h, s % h))
-            }
+            Some(s) => reachable_free(&self.observed, (s / h, s % h)),
             None => vec![false; w * h],
         };
     }
 
     /// The frontier, its clusters and the reach counts derived whole from `reach`.
     fn derive_frontier(&mut self) {
-        let (w, h) = self.size();
-        let dilated = dilate_cross(&self.reach, w, h);
-        self.raw_frontier = self
-            .observed
-            .cells()
-            .iter()
-            .zip(&dilated)
-            .map(|(c, d)| *c == Cell::Unknown && *d)
-            .collect();
+        self.raw_frontier = raw_frontier(&self.observed, &self.reach);
         self.cluster_frontier_whole();
     }
 
@@ -662,6 +642,28 @@ impl GlobalPlanner {
             "{context}: frontier count"
         );
         assert!(kept.near == fresh.near, "{context}: reach counts");
+        // And against the functions a plan afresh calls, not the planner's own derivation.
+        let (w, h) = kept.size();
+        let start = pose.position - kept.offset();
+        let mut frontier = vec![false; w * h];
+        for (x, y) in crate::frontier::frontier_cells(
+            &kept.observed,
+            (start.x, start.y),
+            crate::frontier::ReachableFrom::Cell,
+            kept.key.min_cluster,
+        ) {
+            frontier[x * h + y] = true;
+        }
+        assert!(kept.frontier == frontier, "{context}: frontier_cells");
+        let radius = kept.key.radius_vox();
+        if has_body(radius) {
+            let near = crate::footprint::grow(&frontier, w, h, radius + 1.0, false);
+            let counted: Vec<bool> = kept.near.iter().map(|&n| n > 0).collect();
+            assert!(
+                counted == near,
+                "{context}: the frontier grown by the reach"
+            );
+        }
     }
 }
 
@@ -835,6 +837,52 @@ mod tests {
             "the reachable space was flooded again only sometimes: {total:?}"
         );
         assert!(total.tiles_changed > total.plans, "{total:?}");
+    }
+
+    #[test]
+    fn a_window_the_known_part_outgrows_is_derived_anew_inside_a_larger_map() {
+        let check = SegmentCheck::ExactTraversal;
+        let params = GlobalParams::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let (nx, ny) = (420, 380);
+        let truth = truth(nx, ny, 16, 8, 0.9, &mut rng);
+        let mut map = truth.like(Cell::Unknown);
+        let mut pose = GridPose::new(Point2::new(200.0, 184.0), 0.0);
+        reveal(&mut map, &truth, 200, 184, 8);
+        let mut planner = GlobalPlanner::new();
+        let (mut legs, mut windows_inside) = (0, 0);
+        while let Some(path) = planner.plan(&map, 1.3, &pose, &params, check) {
+            let want = plan_drive_in_known(&map, 1.3, &pose, &params, check);
+            assert_eq!(Some(&path), want.as_ref(), "leg {legs}");
+            planner.assert_layers_fresh(&pose, &format!("leg {legs}"));
+            let rect = planner.kept.as_ref().expect("a plan keeps a window").rect;
+            // A window with edges that are not the map's: the cells beyond them must stay out.
+            windows_inside += usize::from(rect.w < nx && rect.h < ny);
+            let end = *path.waypoints.last().expect("a path has its start");
+            pose = GridPose::new(end, path.final_yaw_rad);
+            reveal(
+                &mut map,
+                &truth,
+                end.x.round() as i64,
+                end.y.round() as i64,
+                8,
+            );
+            legs += 1;
+            if legs == 150 {
+                break;
+            }
+        }
+        let stats = planner.stats();
+        eprintln!("{legs} legs, {windows_inside} in a window inside the map; {stats:?}");
+        assert!(legs >= 100, "{legs} legs");
+        assert!(
+            stats.rebuilds >= 3,
+            "the known part outgrew its window at least twice: {stats:?}"
+        );
+        assert!(
+            windows_inside >= 50,
+            "{windows_inside} plans in a window inside the map"
+        );
     }
 
     #[test]
