@@ -265,6 +265,38 @@ fn global_plan(c: &mut Criterion) {
     group.finish();
 }
 
+/// A TurtleBot3 Burger's global plan down a hall of 4000 × 41 cells at 0.05 m (200 m × 2 m,
+/// known, its far end unknown): the path is 3990 cells on one line, which the shortcut walks in
+/// hops of at most `MAX_HOP_CELLS` cells (it checked every later cell's segment from each
+/// waypoint before: quadratic in the path's length).
+fn hall_plan(c: &mut Criterion) {
+    use vantage_core::footprint::planning_radius_vox;
+    use vantage_core::global::{plan_drive_in_known, GlobalParams};
+    use vantage_core::GridPose;
+    let r = planning_radius_vox(&RobotProfile::turtlebot3_burger(), 0.05);
+    let (len, width) = (4000, 41);
+    let mut map = OccupancyGrid::new(len, width, 0.05, nalgebra::Point2::origin(), Cell::Free);
+    for x in 0..len {
+        for y in [0, width - 1] {
+            map.set(x, y, Cell::Occupied);
+        }
+        if x >= len - 5 {
+            (1..width - 1).for_each(|y| map.set(x, y, Cell::Unknown));
+        }
+    }
+    let pose = GridPose::new(nalgebra::Point2::new(5.0, 20.0), 0.0);
+    let params = GlobalParams::default();
+    let check = SegmentCheck::ExactTraversal;
+    let path = plan_drive_in_known(&map, r, &pose, &params, check).expect("the hall's end");
+    assert!(path.length_vox() > 3900.0, "down the hall: {path:?}");
+    let mut group = c.benchmark_group("global_plan_burger");
+    group.sample_size(10);
+    group.bench_function("hall_4000x41", |b| {
+        b.iter(|| plan_drive_in_known(black_box(&map), r, &pose, &params, check))
+    });
+    group.finish();
+}
+
 /// One candidate's ray-cast gain for the LDS-01 (360°, 3.5 m, exact traversal, 660 rays) at 0.05 m
 /// in the middle of building maps of 1000² and 10000² cells: the dedup marks cover the lidar's
 /// reach (145² cells), whatever the map's size.
@@ -315,5 +347,5 @@ fn teleport(c: &mut Criterion) {
 }
 
 criterion_group!(core, benches);
-criterion_group!(large_maps, global_plan, lidar_gain, teleport);
+criterion_group!(large_maps, global_plan, hall_plan, lidar_gain, teleport);
 criterion_main!(core, large_maps);

@@ -881,8 +881,17 @@ fn reconstruct(search: &Search, start: usize, goal: usize, ny: usize) -> Vec<Poi
         .collect()
 }
 
+/// The most cells of a path one shortened segment may skip: a waypoint's look-ahead checks the
+/// segments to at most this many later cells of the path. Each check walks its segment's cells, so
+/// the look-ahead costs up to this number squared over 2 cell visits and a path of `L` cells about
+/// `L ·` this over 2, where an unbounded one cost `L²` over 2 on a long straight path (a hall of a
+/// building at 0.05 m). 512 cells are 25.6 m at 0.05 m (a long hall gets a waypoint on its line
+/// every 25.6 m) and 102 m at the paper's 0.2 m, longer than the diagonal of its 250² mazes.
+pub(crate) const MAX_HOP_CELLS: usize = 512;
+
 /// Greedy line-of-sight shortening: from each waypoint, jump to the farthest later cell reachable in a
-/// straight safe segment. Returns the waypoints after `from` (the goal cell last).
+/// straight safe segment, at most [`MAX_HOP_CELLS`] cells of the path on. Returns the waypoints
+/// after `from` (the goal cell last).
 fn shortcut(
     g: &OccupancyGrid,
     from: Point2<f64>,
@@ -894,7 +903,7 @@ fn shortcut(
     let mut i = usize::from(cells.first() == Some(&from));
     while i < cells.len() {
         let mut best = None;
-        for (j, c) in cells.iter().enumerate().skip(i) {
+        for (j, c) in cells.iter().enumerate().skip(i).take(MAX_HOP_CELLS) {
             if is_safe(g, current, *c - current, check) {
                 best = Some(j);
             } else if best.is_some_and(|b| j > b + 8) {
@@ -1113,6 +1122,46 @@ mod tests {
             path.length_vox() > (goal - pose.position).norm() + 0.5,
             "the path detours through the door"
         );
+    }
+
+    /// A hall of `len` × 9 cells, free but its walls, and unknown beyond its far end.
+    fn hall(len: usize) -> OccupancyGrid {
+        let mut g = OccupancyGrid::new(len + 2, 9, 0.05, Point2::origin(), Cell::Free);
+        for x in 0..len + 2 {
+            for y in 0..9 {
+                let c = match (x, y) {
+                    (_, 0 | 8) => Cell::Occupied,
+                    (x, _) if x > len => Cell::Unknown,
+                    _ => Cell::Free,
+                };
+                g.set(x, y, c);
+            }
+        }
+        g
+    }
+
+    #[test]
+    fn a_long_hall_gets_a_waypoint_at_most_every_max_hop_cells_on_its_line() {
+        let len = 2000;
+        let g = hall(len);
+        let pose = GridPose::new(Point2::new(1.0, 4.0), 0.0);
+        let path = drive(&g, &pose, 0.0).expect("the hall's end is a frontier");
+        let goal = *path.waypoints.last().unwrap();
+        assert_eq!(goal, Point2::new(len as f64, 4.0), "{path:?}");
+        let hops = path.waypoints.len() - 1;
+        // The straight way down the hall in hops of MAX_HOP_CELLS cells: no more, no fewer.
+        assert_eq!(
+            hops,
+            (len - 1).div_ceil(MAX_HOP_CELLS),
+            "{:?}",
+            path.waypoints
+        );
+        for w in path.waypoints.windows(2) {
+            assert_eq!(w[1].y, 4.0, "on the hall's line: {w:?}");
+            assert!(w[1].x > w[0].x, "{w:?}");
+            assert!(w[1].x - w[0].x <= MAX_HOP_CELLS as f64, "{w:?}");
+            assert!(is_safe(&g, w[0], w[1] - w[0], SegmentCheck::ExactTraversal));
+        }
     }
 
     #[test]
