@@ -266,9 +266,9 @@ fn global_plan(c: &mut Criterion) {
 }
 
 /// A TurtleBot3 Burger's global plan down a hall of 4000 × 41 cells at 0.05 m (200 m × 2 m,
-/// known, its far end unknown): the path is 3990 cells on one line, which the shortcut walks in
-/// hops of at most `MAX_HOP_CELLS` cells (it checked every later cell's segment from each
-/// waypoint before: quadratic in the path's length).
+/// known, its far end unknown): the path is 3990 cells on one line, which the shortening's
+/// look-ahead tries at most `MAX_HOP_CELLS` cells at a time (it checked every later cell's segment
+/// from each waypoint before: quadratic in the path's length); the result is one segment both ways.
 fn hall_plan(c: &mut Criterion) {
     use vantage_core::footprint::planning_radius_vox;
     use vantage_core::global::{plan_drive_in_known, GlobalParams};

@@ -63,7 +63,8 @@ pub enum ReachableFrom {
     /// The authors' rule: the floored position. If that cell is not free, "reachable" becomes every
     /// non-free cell (their scipy label-0 edge case), so almost every unknown cell is a frontier.
     FlooredCellPaperQuirk,
-    /// The cell the robot is in (rounded); if not free, nothing is reachable.
+    /// The cell the robot is in (rounded half to even); if it is not free, off the map or the
+    /// position is not finite (NaN), nothing is reachable.
     Cell,
 }
 
@@ -305,6 +306,39 @@ pub(crate) mod tests {
             frontier_cells(&g, (2.0, 5.0), ReachableFrom::Cell, 3).len(),
             3
         );
+    }
+
+    #[test]
+    fn a_start_off_the_map_or_not_a_number_reaches_nothing() {
+        let g = fixture(
+            "
+            ...?
+            ...?
+            ####
+            ",
+        );
+        assert_eq!(
+            frontier_cells(&g, (1.0, 1.0), ReachableFrom::Cell, 1).len(),
+            2
+        );
+        // A NaN's saturating cast would be index 0, a free cell here: the rule says no cell.
+        let starts = [
+            (f64::NAN, 1.0),
+            (1.0, f64::NAN),
+            (-1.0, 1.0),
+            (1.0, 3.0),
+            (f64::INFINITY, 1.0),
+        ];
+        for start in starts {
+            assert!(
+                frontier_cells(&g, start, ReachableFrom::Cell, 1).is_empty(),
+                "{start:?}"
+            );
+            assert!(
+                frontier_cells_in_known(&g, start, ReachableFrom::Cell, 1).is_empty(),
+                "{start:?}"
+            );
+        }
     }
 
     #[test]

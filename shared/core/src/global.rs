@@ -881,17 +881,20 @@ fn reconstruct(search: &Search, start: usize, goal: usize, ny: usize) -> Vec<Poi
         .collect()
 }
 
-/// The most cells of a path one shortened segment may skip: a waypoint's look-ahead checks the
-/// segments to at most this many later cells of the path. Each check walks its segment's cells, so
-/// the look-ahead costs up to this number squared over 2 cell visits and a path of `L` cells about
+/// The most cells of a path a waypoint's look-ahead tries: the shortening checks the segments from
+/// a waypoint to at most this many later cells of the path. Each check walks its segment's cells,
+/// so a look-ahead costs up to this number squared over 2 cell visits and a path of `L` cells about
 /// `L ·` this over 2, where an unbounded one cost `L²` over 2 on a long straight path (a hall of a
-/// building at 0.05 m). 512 cells are 25.6 m at 0.05 m (a long hall gets a waypoint on its line
-/// every 25.6 m) and 102 m at the paper's 0.2 m, longer than the diagonal of its 250² mazes.
+/// building at 0.05 m). 512 cells are 25.6 m at 0.05 m and 102 m at the paper's 0.2 m; the paper's
+/// mazes (250² cells) never reach it: their golden values are unchanged.
 pub(crate) const MAX_HOP_CELLS: usize = 512;
 
 /// Greedy line-of-sight shortening: from each waypoint, jump to the farthest later cell reachable in a
-/// straight safe segment, at most [`MAX_HOP_CELLS`] cells of the path on. Returns the waypoints
-/// after `from` (the goal cell last).
+/// straight safe segment, looking at most [`MAX_HOP_CELLS`] cells of the path on. A waypoint placed
+/// only because the look-ahead ended there is dropped when the next waypoint is in sight of the one
+/// before it, so a straight hall stays one segment (the merge re-checks the longer segment: a line
+/// in sight over `m` cells costs about `m²/1024` more cell visits, against `m²/2` unbounded).
+/// Returns the waypoints after `from` (the goal cell last).
 fn shortcut(
     g: &OccupancyGrid,
     from: Point2<f64>,
@@ -900,23 +903,47 @@ fn shortcut(
 ) -> Vec<Point2<f64>> {
     let mut out = Vec::new();
     let mut current = from;
+    // The waypoint before `current` when the look-ahead that placed `current` ended at the bound.
+    let mut cut_short_from: Option<Point2<f64>> = None;
     let mut i = usize::from(cells.first() == Some(&from));
     while i < cells.len() {
-        let mut best = None;
-        for (j, c) in cells.iter().enumerate().skip(i).take(MAX_HOP_CELLS) {
-            if is_safe(g, current, *c - current, check) {
-                best = Some(j);
-            } else if best.is_some_and(|b| j > b + 8) {
-                break;
+        let (j, cut_short) = farthest_in_sight(g, current, cells, i, check);
+        let mut start = current;
+        if let Some(before) = cut_short_from {
+            if is_safe(g, before, cells[j] - before, check) {
+                out.pop();
+                start = before;
             }
         }
-        // The next grid step is always safe for an 8-connected path without corner cutting.
-        let j = best.unwrap_or(i);
+        cut_short_from = cut_short.then_some(start);
         current = cells[j];
         out.push(current);
         i = j + 1;
     }
     out
+}
+
+/// The farthest of the path's cells `cells[i..]`, at most [`MAX_HOP_CELLS`] of them, that a safe
+/// straight segment from `from` reaches (`i` when none is: the next grid step is always safe for
+/// an 8-connected path without corner cutting), and whether the look-ahead ended at that bound
+/// with cells of the path left beyond it (rather than at the path's end or after 9 cells out of
+/// sight).
+fn farthest_in_sight(
+    g: &OccupancyGrid,
+    from: Point2<f64>,
+    cells: &[Point2<f64>],
+    i: usize,
+    check: SegmentCheck,
+) -> (usize, bool) {
+    let mut best = None;
+    for (j, c) in cells.iter().enumerate().skip(i).take(MAX_HOP_CELLS) {
+        if is_safe(g, from, *c - from, check) {
+            best = Some(j);
+        } else if let Some(b) = best.filter(|&b| j > b + 8) {
+            return (b, false);
+        }
+    }
+    (best.unwrap_or(i), cells.len() - i > MAX_HOP_CELLS)
 }
 
 /// Mean offset (voxels) from `cell` of the frontier cells (`is_frontier` over `grid`'s layout)
@@ -1141,27 +1168,61 @@ mod tests {
     }
 
     #[test]
-    fn a_long_hall_gets_a_waypoint_at_most_every_max_hop_cells_on_its_line() {
+    fn a_look_ahead_tries_max_hop_cells_of_the_path_and_says_when_more_were_left() {
+        let g = hall(2000);
+        let cells: Vec<_> = (1..=2000).map(|x| Point2::new(x as f64, 4.0)).collect();
+        let check = SegmentCheck::ExactTraversal;
+        // Every cell of the hall is in sight of its start: the bound alone ends the look-ahead.
+        assert_eq!(
+            farthest_in_sight(&g, cells[0], &cells, 1, check),
+            (MAX_HOP_CELLS, true)
+        );
+        // Fewer than the bound left: the path's end.
+        assert_eq!(
+            farthest_in_sight(&g, cells[1500], &cells, 1501, check),
+            (1999, false)
+        );
+    }
+
+    #[test]
+    fn a_long_hall_stays_one_segment_though_each_look_ahead_ends_at_its_bound() {
         let len = 2000;
         let g = hall(len);
         let pose = GridPose::new(Point2::new(1.0, 4.0), 0.0);
         let path = drive(&g, &pose, 0.0).expect("the hall's end is a frontier");
-        let goal = *path.waypoints.last().unwrap();
-        assert_eq!(goal, Point2::new(len as f64, 4.0), "{path:?}");
-        let hops = path.waypoints.len() - 1;
-        // The straight way down the hall in hops of MAX_HOP_CELLS cells: no more, no fewer.
         assert_eq!(
-            hops,
-            (len - 1).div_ceil(MAX_HOP_CELLS),
-            "{:?}",
-            path.waypoints
+            path.waypoints,
+            vec![pose.position, Point2::new(len as f64, 4.0)],
+            "one stop at the hall's end, none every {MAX_HOP_CELLS} cells"
         );
-        for w in path.waypoints.windows(2) {
-            assert_eq!(w[1].y, 4.0, "on the hall's line: {w:?}");
-            assert!(w[1].x > w[0].x, "{w:?}");
-            assert!(w[1].x - w[0].x <= MAX_HOP_CELLS as f64, "{w:?}");
-            assert!(is_safe(&g, w[0], w[1] - w[0], SegmentCheck::ExactTraversal));
+    }
+
+    #[test]
+    fn an_open_room_crossed_on_a_bent_cell_path_longer_than_the_bound_is_one_segment() {
+        // 1200 × 700 cells, free inside a wall, an unknown block in the far corner.
+        let mut g = OccupancyGrid::new(1200, 700, 0.05, Point2::origin(), Cell::Free);
+        for x in 0..1200 {
+            for y in 0..700 {
+                let wall = x == 0 || y == 0 || x == 1199 || y == 699;
+                let unknown = (1150..1190).contains(&x) && (640..690).contains(&y);
+                if wall || unknown {
+                    g.set(x, y, if wall { Cell::Occupied } else { Cell::Unknown });
+                }
+            }
         }
+        let pose = GridPose::new(Point2::new(2.0, 2.0), 0.0);
+        let path = drive(&g, &pose, 0.0).expect("the block is a frontier");
+        // The search's 8-connected cells run diagonal, then straight (≈ 1150 cells): the cell at
+        // the first look-ahead's bound is off the straight line, yet the goal is in sight.
+        let goal = *path.waypoints.last().unwrap();
+        assert!(goal.x > 1100.0 && goal.y > 600.0, "{path:?}");
+        assert_eq!(path.waypoints, vec![pose.position, goal], "{path:?}");
+        assert!(is_safe(
+            &g,
+            pose.position,
+            goal - pose.position,
+            SegmentCheck::ExactTraversal
+        ));
     }
 
     #[test]

@@ -856,7 +856,7 @@ mod tests {
             assert_eq!(Some(&path), want.as_ref(), "leg {legs}");
             planner.assert_layers_fresh(&pose, &format!("leg {legs}"));
             let rect = planner.kept.as_ref().expect("a plan keeps a window").rect;
-            // A window with edges that are not the map's: the cells beyond them must stay out.
+            // A window smaller than the map: the cells outside it must stay out of every layer.
             windows_inside += usize::from(rect.w < nx && rect.h < ny);
             let end = *path.waypoints.last().expect("a path has its start");
             pose = GridPose::new(end, path.final_yaw_rad);
