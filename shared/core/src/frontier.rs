@@ -310,24 +310,33 @@ pub(crate) mod tests {
 
     #[test]
     fn a_start_off_the_map_or_not_a_number_reaches_nothing() {
+        // Free on every edge but one unknown corner: a start clamped or cast onto the map would
+        // find the frontier.
         let g = fixture(
             "
             ...?
-            ...?
-            ####
+            ....
+            ....
             ",
         );
-        assert_eq!(
-            frontier_cells(&g, (1.0, 1.0), ReachableFrom::Cell, 1).len(),
-            2
-        );
-        // A NaN's saturating cast would be index 0, a free cell here: the rule says no cell.
+        for start in [(1.0, 1.0), (2.4, 1.0), (1.0, 3.4), (-0.4, 0.0)] {
+            assert_eq!(
+                frontier_cells(&g, start, ReachableFrom::Cell, 1),
+                vec![(0, 3)],
+                "{start:?}"
+            );
+        }
+        // Off the map on each side (2.6 rounds to 3, past the last row), not a number (a NaN's
+        // saturating cast would be index 0, a free cell), and an unknown start cell.
         let starts = [
+            (2.6, 1.0),
+            (1.0, 3.6),
+            (-1.0, 1.0),
+            (1.0, -1.0),
+            (f64::INFINITY, 1.0),
             (f64::NAN, 1.0),
             (1.0, f64::NAN),
-            (-1.0, 1.0),
-            (1.0, 3.0),
-            (f64::INFINITY, 1.0),
+            (0.0, 3.0),
         ];
         for start in starts {
             assert!(

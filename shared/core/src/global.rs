@@ -885,15 +885,18 @@ fn reconstruct(search: &Search, start: usize, goal: usize, ny: usize) -> Vec<Poi
 /// a waypoint to at most this many later cells of the path. Each check walks its segment's cells,
 /// so a look-ahead costs up to this number squared over 2 cell visits and a path of `L` cells about
 /// `L ·` this over 2, where an unbounded one cost `L²` over 2 on a long straight path (a hall of a
-/// building at 0.05 m). 512 cells are 25.6 m at 0.05 m and 102 m at the paper's 0.2 m; the paper's
-/// mazes (250² cells) never reach it: their golden values are unchanged.
+/// building at 0.05 m). 512 cells are 25.6 m at 0.05 m and 102 m at the paper's 0.2 m. On the
+/// paper's 250² mazes a stretch of a shortest path in sight of a waypoint has at most about
+/// `dx + dy` ≤ 498 cells, so the bound does not bind there (their golden values are unchanged).
 pub(crate) const MAX_HOP_CELLS: usize = 512;
 
 /// Greedy line-of-sight shortening: from each waypoint, jump to the farthest later cell reachable in a
 /// straight safe segment, looking at most [`MAX_HOP_CELLS`] cells of the path on. A waypoint placed
 /// only because the look-ahead ended there is dropped when the next waypoint is in sight of the one
-/// before it, so a straight hall stays one segment (the merge re-checks the longer segment: a line
-/// in sight over `m` cells costs about `m²/1024` more cell visits, against `m²/2` unbounded).
+/// before it, so a straight hall stays one segment. The merge re-checks the longer segment, at
+/// most once per look-ahead that ran its whole bound (≥ 503 cells of the path on), each check at
+/// most the map's diagonal `D` long: at most `L · D / 503` cell visits in all, `m²/1024` for one
+/// line in sight over `m` cells (against `m²/2` unbounded).
 /// Returns the waypoints after `from` (the goal cell last).
 fn shortcut(
     g: &OccupancyGrid,
@@ -926,8 +929,8 @@ fn shortcut(
 /// The farthest of the path's cells `cells[i..]`, at most [`MAX_HOP_CELLS`] of them, that a safe
 /// straight segment from `from` reaches (`i` when none is: the next grid step is always safe for
 /// an 8-connected path without corner cutting), and whether the look-ahead ended at that bound
-/// with cells of the path left beyond it (rather than at the path's end or after 9 cells out of
-/// sight).
+/// with a cell in sight and cells of the path left beyond it (rather than at the path's end or
+/// after 9 cells out of sight). `i` must be an index of `cells`.
 fn farthest_in_sight(
     g: &OccupancyGrid,
     from: Point2<f64>,
@@ -935,6 +938,11 @@ fn farthest_in_sight(
     i: usize,
     check: SegmentCheck,
 ) -> (usize, bool) {
+    debug_assert!(
+        i < cells.len(),
+        "look-ahead from index {i} of {}",
+        cells.len()
+    );
     let mut best = None;
     for (j, c) in cells.iter().enumerate().skip(i).take(MAX_HOP_CELLS) {
         if is_safe(g, from, *c - from, check) {
@@ -943,7 +951,8 @@ fn farthest_in_sight(
             return (b, false);
         }
     }
-    (best.unwrap_or(i), cells.len() - i > MAX_HOP_CELLS)
+    let cut_short = best.is_some() && cells.len() - i > MAX_HOP_CELLS;
+    (best.unwrap_or(i), cut_short)
 }
 
 /// Mean offset (voxels) from `cell` of the frontier cells (`is_frontier` over `grid`'s layout)
@@ -1182,6 +1191,46 @@ mod tests {
             farthest_in_sight(&g, cells[1500], &cells, 1501, check),
             (1999, false)
         );
+        // A wall across the hall at x = 101: out of sight after cell 100, 9 cells on it stops.
+        let mut walled = g.clone();
+        (1..8).for_each(|y| walled.set(101, y, Cell::Occupied));
+        assert_eq!(
+            farthest_in_sight(&walled, cells[0], &cells, 1, check),
+            (99, false)
+        );
+    }
+
+    #[test]
+    fn a_waypoint_at_the_look_ahead_bound_stays_when_the_line_past_it_is_blocked() {
+        // A hall 1300 × 20: the cell path runs along y = 4 to x = 1000, diagonally up to y = 15
+        // and on to x = 1200. Posts at (300, 6..=8) stand off the path but on the line from its
+        // start to the cell 1024 cells on, where the second look-ahead ends.
+        let mut g = OccupancyGrid::new(1300, 20, 0.05, Point2::origin(), Cell::Free);
+        for x in 0..1300 {
+            g.set(x, 0, Cell::Occupied);
+            g.set(x, 19, Cell::Occupied);
+        }
+        (6..=8).for_each(|y| g.set(300, y, Cell::Occupied));
+        let cells: Vec<Point2<f64>> = (1..=1000)
+            .map(|x| Point2::new(x as f64, 4.0))
+            .chain((1..=11).map(|d| Point2::new(1000.0 + d as f64, 4.0 + d as f64)))
+            .chain((1012..=1200).map(|x| Point2::new(x as f64, 15.0)))
+            .collect();
+        let check = SegmentCheck::ExactTraversal;
+        let start = cells[0];
+        assert!(
+            !is_safe(&g, start, cells[1024] - start, check),
+            "the posts block it"
+        );
+        let out = shortcut(&g, start, &cells, check);
+        // The first look-ahead's end is kept (the merge is refused); the second's goes (the goal
+        // is in sight of the first).
+        assert_eq!(out, vec![cells[512], cells[1199]], "{out:?}");
+        let mut from = start;
+        for w in &out {
+            assert!(is_safe(&g, from, *w - from, check), "{from:?} → {w:?}");
+            from = *w;
+        }
     }
 
     #[test]
