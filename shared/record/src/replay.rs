@@ -199,6 +199,39 @@ mod tests {
     }
 
     #[test]
+    fn a_record_that_runs_past_its_uncompressed_chunk_ends_the_read_there() {
+        // Found by the `mcap` fuzz target: mcap 0.26 subtracted such a record's length from what
+        // was left of its chunk, which overflowed (a panic with overflow checks, else the rest of
+        // the file read as that chunk's records); third_party/mcap stops at the chunk's end.
+        let mut file = b"\x89MCAP0\r\n".to_vec();
+        // Header record: opcode 1, 8 bytes (empty profile and library).
+        file.push(0x01);
+        file.extend(8u64.to_le_bytes());
+        file.extend([0u8; 8]);
+        // Chunk record, uncompressed: times, uncompressed size 5, no CRC, compression "",
+        // compressed size 5; its record claims 100 bytes.
+        let mut chunk = Vec::new();
+        chunk.extend([0u8; 16]);
+        chunk.extend(5u64.to_le_bytes());
+        chunk.extend([0u8; 8]);
+        chunk.extend(5u64.to_le_bytes());
+        chunk.push(0x80);
+        chunk.extend(100u64.to_le_bytes());
+        file.push(0x06);
+        file.extend((40u64 + 5).to_le_bytes());
+        file.extend(&chunk);
+        // More bytes than the record claims, so it can be read whole.
+        file.extend([0u8; 200]);
+        let summary = read_messages_from(&file[..], "chunk.mcap", |_| {}).expect("a header read");
+        assert_eq!(
+            summary.cut_short,
+            Some(McapError::UnexpectedEoc.to_string()),
+            "{summary:?}"
+        );
+        assert_eq!(summary.messages, 0);
+    }
+
+    #[test]
     fn a_record_that_claims_more_than_the_file_holds_is_not_allocated_for() {
         // Found by the `mcap` fuzz target: a 3 KB file whose record claimed 900 MiB made the
         // reader ask for (and zero) the whole claim before a byte of it was read.
