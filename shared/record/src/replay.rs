@@ -199,36 +199,65 @@ mod tests {
     }
 
     #[test]
-    fn a_record_that_runs_past_its_uncompressed_chunk_ends_the_read_there() {
-        // Found by the `mcap` fuzz target: mcap 0.26 subtracted such a record's length from what
-        // was left of its chunk, which overflowed (a panic with overflow checks, else the rest of
-        // the file read as that chunk's records); third_party/mcap stops at the chunk's end.
+    fn a_record_that_runs_past_its_uncompressed_chunk_is_an_error_before_it_is_read() {
+        // Found by the `mcap` fuzz target: mcap 0.26 read such a record and then subtracted its
+        // length from what was left of its chunk, which overflowed (a panic with overflow checks,
+        // else the rest of the file read as that chunk's records); third_party/mcap refuses it
+        // before reading past the chunk, so the error is the same whether the file holds the
+        // claim or not.
+        // (chunk bytes, bytes after the chunk): a record's header and 3 bytes of its claimed 100,
+        // the same with the claim there to read, and a chunk too short for a record's header.
+        for (chunk_len, after) in [(12usize, 0usize), (12, 200), (5, 0)] {
+            let mut file = b"\x89MCAP0\r\n".to_vec();
+            // Header record: opcode 1, 8 bytes (empty profile and library).
+            file.push(0x01);
+            file.extend(8u64.to_le_bytes());
+            file.extend([0u8; 8]);
+            // Chunk record, uncompressed: times, uncompressed size, no CRC, compression "", then
+            // its compressed size and data: one record (opcode 0x80) that claims 100 bytes.
+            let mut record = vec![0x80];
+            record.extend(100u64.to_le_bytes());
+            record.resize(chunk_len, 0);
+            file.push(0x06);
+            file.extend((40 + chunk_len as u64).to_le_bytes());
+            file.extend([0u8; 16]);
+            file.extend((chunk_len as u64).to_le_bytes());
+            file.extend([0u8; 8]);
+            file.extend((chunk_len as u64).to_le_bytes());
+            file.extend(&record);
+            file.extend(vec![0u8; after]);
+            let shown = format!("chunk-{chunk_len}-{after}.mcap");
+            let err = read_messages_from(&file[..], &shown, |_| {}).expect_err("a damaged chunk");
+            let text = err.to_string();
+            assert!(matches!(err, ReplayError::NotMcap { .. }), "{text}");
+            assert!(text.contains(&shown), "{text}");
+            let want = if chunk_len < 9 { 9 } else { 109 };
+            assert!(
+                text.contains(&format!("({want}) exceeds space in record ({chunk_len})")),
+                "{text}"
+            );
+        }
+    }
+
+    #[test]
+    fn an_attachment_too_short_for_its_crc_is_named_not_a_panic() {
+        // Found by the `mcap` fuzz target: mcap 0.26 sliced an attachment's data as
+        // `header..len - 4`, which panicked when the record was too short for its CRC.
         let mut file = b"\x89MCAP0\r\n".to_vec();
-        // Header record: opcode 1, 8 bytes (empty profile and library).
         file.push(0x01);
         file.extend(8u64.to_le_bytes());
         file.extend([0u8; 8]);
-        // Chunk record, uncompressed: times, uncompressed size 5, no CRC, compression "",
-        // compressed size 5; its record claims 100 bytes.
-        let mut chunk = Vec::new();
-        chunk.extend([0u8; 16]);
-        chunk.extend(5u64.to_le_bytes());
-        chunk.extend([0u8; 8]);
-        chunk.extend(5u64.to_le_bytes());
-        chunk.push(0x80);
-        chunk.extend(100u64.to_le_bytes());
-        file.push(0x06);
-        file.extend((40u64 + 5).to_le_bytes());
-        file.extend(&chunk);
-        // More bytes than the record claims, so it can be read whole.
-        file.extend([0u8; 200]);
-        let summary = read_messages_from(&file[..], "chunk.mcap", |_| {}).expect("a header read");
-        assert_eq!(
-            summary.cut_short,
-            Some(McapError::UnexpectedEoc.to_string()),
-            "{summary:?}"
+        // Attachment (opcode 9): log and create time, empty name and media type, data length 0
+        // (32 bytes), then 2 bytes where its data's 4-byte CRC should be.
+        file.push(0x09);
+        file.extend(34u64.to_le_bytes());
+        file.extend([0u8; 34]);
+        let summary = read_messages_from(&file[..], "attachment.mcap", |_| {}).expect("a header");
+        let why = summary.cut_short.expect("stopped at the attachment");
+        assert!(
+            why.contains("Attachment length (4) exceeds space in record (2)"),
+            "{why}"
         );
-        assert_eq!(summary.messages, 0);
     }
 
     #[test]
