@@ -719,6 +719,47 @@ mod tests {
         }
     }
 
+    /// A robot of `radius` at `start` that plans with a kept planner, drives to each frontier it
+    /// is given and looks around there (`truth` within 8 cells; the building does not change),
+    /// for at most `max_legs` plans. Every plan is checked against `plan_drive_in_known` and
+    /// every kept layer against the layer derived afresh; `each_leg` sees the planner after each
+    /// plan. Returns the legs driven and the planner's counts.
+    fn drive_and_look(
+        truth: &OccupancyGrid,
+        radius: f64,
+        start: (i64, i64),
+        max_legs: usize,
+        mut each_leg: impl FnMut(&GlobalPlanner),
+    ) -> (usize, PlannerStats) {
+        let check = SegmentCheck::ExactTraversal;
+        let params = GlobalParams::default();
+        let mut map = truth.like(Cell::Unknown);
+        let mut pose = GridPose::new(Point2::new(start.0 as f64, start.1 as f64), 0.0);
+        reveal(&mut map, truth, start.0, start.1, 8);
+        let mut planner = GlobalPlanner::new();
+        let mut legs = 0;
+        while legs < max_legs {
+            let Some(path) = planner.plan(&map, radius, &pose, &params, check) else {
+                break;
+            };
+            let want = plan_drive_in_known(&map, radius, &pose, &params, check);
+            assert_eq!(Some(&path), want.as_ref(), "radius {radius}, leg {legs}");
+            planner.assert_layers_fresh(&pose, &format!("radius {radius}, leg {legs}"));
+            each_leg(&planner);
+            let end = *path.waypoints.last().expect("a path has its start");
+            pose = GridPose::new(end, path.final_yaw_rad);
+            reveal(
+                &mut map,
+                truth,
+                end.x.round() as i64,
+                end.y.round() as i64,
+                8,
+            );
+            legs += 1;
+        }
+        (legs, planner.stats())
+    }
+
     /// One random change of a robot's map: a look around somewhere known (most often), or a few
     /// known cells turned to something else (a noisy scan, a door closed, a cell forgotten), or
     /// a wall drawn across a stretch of free space (it may cut the reachable space in two).
@@ -841,38 +882,15 @@ mod tests {
 
     #[test]
     fn a_window_the_known_part_outgrows_is_derived_anew_inside_a_larger_map() {
-        let check = SegmentCheck::ExactTraversal;
-        let params = GlobalParams::default();
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let (nx, ny) = (420, 380);
         let truth = truth(nx, ny, 16, 8, 0.9, &mut rng);
-        let mut map = truth.like(Cell::Unknown);
-        let mut pose = GridPose::new(Point2::new(200.0, 184.0), 0.0);
-        reveal(&mut map, &truth, 200, 184, 8);
-        let mut planner = GlobalPlanner::new();
-        let (mut legs, mut windows_inside) = (0, 0);
-        while let Some(path) = planner.plan(&map, 1.3, &pose, &params, check) {
-            let want = plan_drive_in_known(&map, 1.3, &pose, &params, check);
-            assert_eq!(Some(&path), want.as_ref(), "leg {legs}");
-            planner.assert_layers_fresh(&pose, &format!("leg {legs}"));
+        let mut windows_inside = 0;
+        let (legs, stats) = drive_and_look(&truth, 1.3, (200, 184), 150, |planner| {
             let rect = planner.kept.as_ref().expect("a plan keeps a window").rect;
             // A window smaller than the map: the cells outside it must stay out of every layer.
             windows_inside += usize::from(rect.w < nx && rect.h < ny);
-            let end = *path.waypoints.last().expect("a path has its start");
-            pose = GridPose::new(end, path.final_yaw_rad);
-            reveal(
-                &mut map,
-                &truth,
-                end.x.round() as i64,
-                end.y.round() as i64,
-                8,
-            );
-            legs += 1;
-            if legs == 150 {
-                break;
-            }
-        }
-        let stats = planner.stats();
+        });
         eprintln!("{legs} legs, {windows_inside} in a window inside the map; {stats:?}");
         assert!(legs >= 100, "{legs} legs");
         assert!(
@@ -887,38 +905,11 @@ mod tests {
 
     #[test]
     fn a_robot_that_drives_to_each_frontier_and_looks_keeps_every_layer() {
-        let check = SegmentCheck::ExactTraversal;
-        let params = GlobalParams::default();
         for (seed, radius) in [(1u64, 0.0), (2, 0.625), (3, 2.5)] {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            // Doors the widest disc gets through.
+            // Doors the widest disc gets through; the robot starts in the middle of a room.
             let truth = truth(200, 160, 16, 8, 0.9, &mut rng);
-            let mut map = truth.like(Cell::Unknown);
-            // In the middle of a room.
-            let mut pose = GridPose::new(Point2::new(104.0, 88.0), 0.0);
-            reveal(&mut map, &truth, 104, 88, 8);
-            let mut planner = GlobalPlanner::new();
-            let mut legs = 0;
-            while let Some(path) = planner.plan(&map, radius, &pose, &params, check) {
-                let want = plan_drive_in_known(&map, radius, &pose, &params, check);
-                assert_eq!(Some(&path), want.as_ref(), "seed {seed} leg {legs}");
-                planner.assert_layers_fresh(&pose, &format!("seed {seed} leg {legs}"));
-                let end = *path.waypoints.last().expect("a path has its start");
-                pose = GridPose::new(end, path.final_yaw_rad);
-                // What the robot sees where it stops (the building does not change).
-                reveal(
-                    &mut map,
-                    &truth,
-                    end.x.round() as i64,
-                    end.y.round() as i64,
-                    8,
-                );
-                legs += 1;
-                if legs == 60 {
-                    break;
-                }
-            }
-            let stats = planner.stats();
+            let (legs, stats) = drive_and_look(&truth, radius, (104, 88), 60, |_| {});
             assert!(legs >= 20, "seed {seed}: {legs} legs");
             assert_eq!(stats.reach_floods, 0, "seed {seed}: {stats:?}");
             assert!(
