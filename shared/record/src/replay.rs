@@ -128,13 +128,13 @@ pub fn read_messages_from(
             }
             LinearReadEvent::Record { data, opcode } => {
                 records += 1;
-                let record = match mcap::parse_record(opcode, data) {
-                    Ok(r) => r,
-                    Err(e) => {
-                        summary.cut_short = Some(format!("record {records}: {e}"));
-                        break;
-                    }
-                };
+                // The reader hands over whole records only, so one that does not parse is
+                // damage, not a file cut short.
+                let record =
+                    mcap::parse_record(opcode, data).map_err(|e| ReplayError::NotMcap {
+                        path: shown.clone(),
+                        why: format!("record {records}: {e}"),
+                    })?;
                 match record {
                     Record::Schema { header, .. } => {
                         schemas.insert(header.id, header.name);
@@ -252,11 +252,13 @@ mod tests {
         file.push(0x09);
         file.extend(34u64.to_le_bytes());
         file.extend([0u8; 34]);
-        let summary = read_messages_from(&file[..], "attachment.mcap", |_| {}).expect("a header");
-        let why = summary.cut_short.expect("stopped at the attachment");
+        let err = read_messages_from(&file[..], "attachment.mcap", |_| {}).expect_err("damage");
+        let text = err.to_string();
+        assert!(matches!(err, ReplayError::NotMcap { .. }), "{text}");
+        assert!(text.contains("attachment.mcap"), "{text}");
         assert!(
-            why.contains("Attachment length (4) exceeds space in record (2)"),
-            "{why}"
+            text.contains("record 2: Attachment length (4) exceeds space in record (2)"),
+            "{text}"
         );
     }
 
