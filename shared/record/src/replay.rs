@@ -39,7 +39,8 @@ pub struct ReadSummary {
     pub cut_short: Option<String>,
 }
 
-/// Why a file cannot be read at all.
+/// Why a file cannot be read, or could not be read to its end (messages handed over before the
+/// error stand).
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
     /// The file cannot be opened or read.
@@ -50,7 +51,9 @@ pub enum ReplayError {
         /// The cause.
         source: std::io::Error,
     },
-    /// Not an MCAP file, or broken before its first message.
+    /// Not an MCAP file, or damaged anywhere (a record that does not parse or does not fit its
+    /// chunk, an unknown compression); a file merely cut short is a
+    /// [`ReadSummary::cut_short`] instead.
     #[error("{path} is not a readable MCAP file: {why}")]
     NotMcap {
         /// The file.
